@@ -1,0 +1,66 @@
+cmake_minimum_required(VERSION 3.16)
+project(vsmsync VERSION 0.1.0 LANGUAGES C)
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+add_compile_options(-Wall -Wextra -Wpedantic)
+add_compile_definitions(_POSIX_C_SOURCE=200809L)
+
+option(VSM_SANITIZE "build with -fsanitize=address,undefined" OFF)
+if(VSM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(CycloneDDS REQUIRED)
+find_package(GSL REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CJSON REQUIRED IMPORTED_TARGET libcjson)
+
+# --- numerics: the equations; libm + GSL only, no DDS, no I/O -------------------------------
+add_library(vsm_numerics STATIC
+  numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_rk4.c numerics/vsm_network.c
+  numerics/vsm_equilibrium.c numerics/vsm_metrics.c)
+target_include_directories(vsm_numerics PUBLIC numerics)
+target_link_libraries(vsm_numerics PUBLIC GSL::gsl m)
+
+# --- core: scenario files, outputs, logging, flags (no DDS) ----------------------------------
+add_library(vsm_core STATIC
+  core/vsm_scenario.c core/vsm_recorder.c core/vsm_log.c core/vsm_cli.c core/vsm_plan.c
+  core/vsm_refsim.c)
+target_include_directories(vsm_core PUBLIC core)
+target_link_libraries(vsm_core PUBLIC vsm_numerics PkgConfig::CJSON)
+
+# --- transport: the only code that sees dds/dds.h -------------------------------------------
+idlc_generate(TARGET vsm_idl FILES idl/vsm.idl WARNINGS no-implicit-extensibility)
+set(LOOPBACK_XML ${CMAKE_SOURCE_DIR}/launch_scripts/cyclonedds-loopback.xml)
+set(LOOPBACK_H ${CMAKE_BINARY_DIR}/generated/vsm_loopback_xml.h)
+add_custom_command(OUTPUT ${LOOPBACK_H}
+  COMMAND ${CMAKE_COMMAND} -DIN=${LOOPBACK_XML} -DOUT=${LOOPBACK_H} -DNAME=vsm_loopback_xml
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
+  DEPENDS ${LOOPBACK_XML} ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake)
+add_library(vsm_transport STATIC transport/vsm_bus.c ${LOOPBACK_H})
+target_include_directories(vsm_transport PUBLIC transport PRIVATE ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(vsm_transport PUBLIC vsm_idl vsm_core CycloneDDS::ddsc)
+
+# --- programs -------------------------------------------------------------------------------
+add_executable(vsm-node nodes/vsm_node_main.c nodes/vsm_node.c)
+target_include_directories(vsm-node PRIVATE nodes)
+target_link_libraries(vsm-node PRIVATE vsm_transport)
+
+add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c coordinator/vsm_coord.c)
+target_include_directories(vsm-coordinator PRIVATE coordinator)
+target_link_libraries(vsm-coordinator PRIVATE vsm_transport)
+
+add_executable(vsm-reference tools/vsm_reference.c)
+target_link_libraries(vsm-reference PRIVATE vsm_core)
+
+# --- tests ----------------------------------------------------------------------------------
+include(CTest)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()

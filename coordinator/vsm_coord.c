@@ -1,0 +1,503 @@
+/* vsm_coord: handshake, lockstep clock and collection for one run; see vsm_coord.h and
+ * docs/protocol.md. */
+#include "vsm_coord.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "vsm_bus.h"
+#include "vsm_cli.h"
+#include "vsm_log.h"
+#include "vsm_plan.h"
+#include "vsm_recorder.h"
+#include "vsm_scenario.h"
+#include "vsm_status.h"
+
+#define ROW_RING (VSM_TICK_WINDOW + 4)
+
+typedef struct {
+  uint64_t nonce; /* 0 = unassigned */
+  int32_t pid;
+  int ready, left, lost;
+} node_slot;
+
+typedef struct {
+  long long step; /* -1 = empty */
+  size_t have;    /* how many nodes reported */
+  unsigned char *got;
+  vsm_sample *rows;
+} row_slot;
+
+typedef struct {
+  const vsm_coord_opts *o;
+  vsm_scenario s;
+  vsm_plan plan;
+  vsm_recorder rec;
+  vsm_bus *bus;
+  uint32_t run;
+  size_t n;
+  node_slot *nodes;
+  uint32_t *ids_sorted; /* ids in ascending order */
+  size_t *idx_sorted;   /* matching node indices */
+  row_slot rows[ROW_RING];
+  long long next_tick, next_rec;
+  size_t ev_next;
+  vsm_Event *evbuf;
+  int lost_any;
+  char lost_msg[1024];
+  unsigned long long dropped_foreign, dropped_bad;
+} coord_ctx;
+
+static vsm_bus *active_bus;
+void vsm_coord_wake(void) { vsm_bus_wake(active_bus); }
+
+static long index_of(const coord_ctx *c, uint32_t id) {
+  size_t lo = 0, hi = c->n;
+  while (lo < hi) {
+    size_t mid = (lo + hi) / 2;
+    if (c->ids_sorted[mid] < id)
+      lo = mid + 1;
+    else
+      hi = mid;
+  }
+  return (lo < c->n && c->ids_sorted[lo] == id) ? (long)c->idx_sorted[lo] : -1;
+}
+
+static uint32_t random_run_id(void) {
+  uint32_t v = 0;
+  FILE *f = fopen("/dev/urandom", "rb");
+  if (f) {
+    if (fread(&v, sizeof v, 1, f) != 1)
+      v = 0;
+    fclose(f);
+  }
+  if (v == 0)
+    v = (uint32_t)time(NULL) ^ ((uint32_t)getpid() << 16);
+  return v ? v : 1;
+}
+
+/* --- handshake ---------------------------------------------------------------------------- */
+
+static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *reject) {
+  vsm_Config cfg;
+  memset(&cfg, 0, sizeof cfg);
+  cfg.node = j->node;
+  cfg.nonce = j->nonce;
+  cfg.run = c->run;
+  cfg.status = reject ? 1 : 0;
+  cfg.reason = (char *)(reject ? reject : "");
+  vsm_Neighbor *nbs = NULL;
+  if (!reject) {
+    const vsm_plan *p = &c->plan;
+    size_t i = (size_t)idx, k = p->nb_off[i + 1] - p->nb_off[i];
+    nbs = calloc(k ? k : 1, sizeof *nbs);
+    if (!nbs) {
+      VSM_ERROR("out of memory answering node %u", (unsigned)j->node);
+      return;
+    }
+    for (size_t e = 0; e < k; e++) {
+      nbs[e].id = c->s.nodes[p->nb_idx[p->nb_off[i] + e]].id;
+      nbs[e].K = p->nb_K[p->nb_off[i] + e];
+    }
+    cfg.n_nodes = (uint32_t)c->n;
+    cfg.dt = c->s.dt;
+    cfg.steps = c->s.steps;
+    cfg.controller = c->s.controller == VSM_CTRL_PI_WASHOUT ? 1 : 0;
+    cfg.M = p->params[i].M;
+    cfg.D = p->params[i].D;
+    cfg.P0 = p->P0[i];
+    cfg.Kp = p->params[i].Kp;
+    cfg.Ki = p->params[i].Ki;
+    cfg.tau = p->params[i].tau;
+    cfg.theta0 = p->theta0[i];
+    cfg.neighbors._buffer = nbs;
+    cfg.neighbors._length = cfg.neighbors._maximum = (uint32_t)k;
+    cfg.step_timeout = c->o->step_timeout;
+  }
+  int rc = vsm_bus_write(c->bus, VSM_TOPIC_CONFIG, &cfg);
+  if (rc != VSM_OK)
+    VSM_ERROR("cannot answer node %u: %s", (unsigned)j->node, vsm_strstatus(rc));
+  free(nbs);
+}
+
+static void on_join(void *ctx, const void *sample, int alive) {
+  coord_ctx *c = ctx;
+  const vsm_Join *j = sample;
+  long idx = index_of(c, j->node);
+  node_slot *ns = idx >= 0 ? &c->nodes[idx] : NULL;
+  if (!alive) {
+    if (ns && ns->nonce == j->nonce && !ns->left && !ns->lost) {
+      ns->lost = 1;
+      if (!c->lost_any)
+        snprintf(c->lost_msg, sizeof c->lost_msg, "node %u (pid %d) was lost at step %lld",
+                 (unsigned)j->node, (int)ns->pid, c->next_rec);
+      c->lost_any = 1;
+    }
+    return;
+  }
+  if (j->run != 0 && j->run != c->run)
+    return; /* a node of another run */
+  if (j->phase == 0) {
+    char why[256];
+    if (!ns) {
+      size_t used = 0;
+      char ids[128] = "";
+      for (size_t i = 0; i < c->n && used + 12 < sizeof ids; i++)
+        used += (size_t)snprintf(ids + used, sizeof ids - used, "%s%u", i ? ", " : "", c->s.nodes[i].id);
+      snprintf(why, sizeof why, "node %u is not in scenario %s (nodes %s%s)", (unsigned)j->node,
+               c->s.name, ids, used + 12 >= sizeof ids ? ", ..." : "");
+      VSM_WARN("refused a process claiming node %u (pid %d): unknown id", (unsigned)j->node, (int)j->pid);
+      send_config(c, j, -1, why);
+    } else if (ns->nonce && ns->nonce != j->nonce) {
+      snprintf(why, sizeof why, "node %u is already taken by pid %d in run %08x", (unsigned)j->node,
+               (int)ns->pid, (unsigned)c->run);
+      VSM_WARN("refused pid %d: duplicate id %u (held by pid %d)", (int)j->pid, (unsigned)j->node,
+               (int)ns->pid);
+      send_config(c, j, -1, why);
+    } else if (!ns->nonce) {
+      ns->nonce = j->nonce;
+      ns->pid = j->pid;
+      VSM_DEBUG("node %u joined (pid %d)", (unsigned)j->node, (int)j->pid);
+      send_config(c, j, idx, NULL);
+    }
+  } else if (ns && ns->nonce == j->nonce) {
+    if (j->phase == 1)
+      ns->ready = 1;
+    else if (j->phase == 2)
+      ns->left = 1;
+  }
+}
+
+/* --- collection --------------------------------------------------------------------------- */
+
+static void on_state(void *ctx, const void *sample, int alive) {
+  coord_ctx *c = ctx;
+  const vsm_State *m = sample;
+  if (!alive)
+    return; /* node liveliness is tracked on the Join topic */
+  long idx = index_of(c, m->node);
+  if (m->run != c->run || idx < 0) {
+    c->dropped_foreign++;
+    return;
+  }
+  if (m->step < c->next_rec || m->step >= c->next_rec + ROW_RING || m->step > c->s.steps ||
+      !isfinite(m->theta) || !isfinite(m->omega) || !isfinite(m->z) || !isfinite(m->u) ||
+      !isfinite(m->p_m)) {
+    c->dropped_bad++;
+    return;
+  }
+  row_slot *r = &c->rows[m->step % ROW_RING];
+  if (r->step != m->step) {
+    r->step = m->step;
+    r->have = 0;
+    memset(r->got, 0, c->n);
+  }
+  if (r->got[idx]) {
+    c->dropped_bad++;
+    return;
+  }
+  r->got[idx] = 1;
+  r->have++;
+  vsm_sample *x = &r->rows[idx];
+  x->theta = m->theta;
+  x->omega = m->omega;
+  x->z = m->z;
+  x->u = m->u;
+  x->p_m = m->p_m;
+}
+
+static int publish_tick(coord_ctx *c, long long step, int kind, const char *reason) {
+  vsm_Tick t;
+  memset(&t, 0, sizeof t);
+  t.run = c->run;
+  t.step = step;
+  t.kind = (uint8_t)kind;
+  t.reason = (char *)(reason ? reason : "");
+  size_t ne = 0;
+  if (kind == 0) {
+    vsm_plan_omega_ref(&c->plan, (long)step, t.omega_ref);
+    while (c->ev_next < c->plan.n_ev && c->plan.ev[c->ev_next].step == step) {
+      const vsm_plan_event *e = &c->plan.ev[c->ev_next++];
+      c->evbuf[ne].node = c->s.nodes[e->node].id;
+      c->evbuf[ne].dP = e->dP;
+      ne++;
+    }
+  }
+  t.events._buffer = c->evbuf;
+  t.events._length = t.events._maximum = (uint32_t)ne;
+  return vsm_bus_write(c->bus, VSM_TOPIC_TICK, &t);
+}
+
+static int drain(coord_ctx *c) {
+  if (vsm_bus_take(c->bus, VSM_TOPIC_JOIN, on_join, c) < 0)
+    return VSM_EDDS;
+  if (c->next_tick >= 0 && vsm_bus_take(c->bus, VSM_TOPIC_STATE, on_state, c) < 0)
+    return VSM_EDDS;
+  return VSM_OK;
+}
+
+static void missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
+  size_t used = 0;
+  buf[0] = 0;
+  const row_slot *r = &c->rows[c->next_rec % ROW_RING];
+  for (size_t i = 0; i < c->n && used + 16 < len; i++) {
+    int miss = what == 0 ? !c->nodes[i].nonce
+               : what == 1 ? !c->nodes[i].ready
+               : what == 2 ? !(c->nodes[i].left || c->nodes[i].lost)
+                           : !(r->step == c->next_rec && r->got[i]);
+    if (miss)
+      used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", c->s.nodes[i].id);
+  }
+}
+
+static int all_ready(coord_ctx *c) {
+  for (size_t i = 0; i < c->n; i++)
+    if (!c->nodes[i].ready)
+      return 0;
+  int r, w;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || r < (int)c->n)
+    return 0;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || w < (int)c->n)
+    return 0;
+  return 1;
+}
+
+static int all_left(coord_ctx *c) {
+  for (size_t i = 0; i < c->n; i++)
+    if (!c->nodes[i].left && !c->nodes[i].lost)
+      return 0;
+  return 1;
+}
+
+/* Returns VSM_OK when the run completed, else a status with c->lost_msg describing why. */
+static int lockstep(coord_ctx *c) {
+  const double start = vsm_cli_now();
+  char miss[256];
+  /* 1. every node joined and wired up */
+  c->next_tick = -1;
+  for (;;) {
+    if (drain(c) != VSM_OK)
+      return VSM_EDDS;
+    if (all_ready(c))
+      break;
+    if (c->lost_any)
+      return VSM_ELOST;
+    if (*c->o->stop) {
+      snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes");
+      return VSM_EINTR;
+    }
+    double rem = start + c->o->start_timeout - vsm_cli_now();
+    if (rem <= 0) {
+      char ready[256];
+      missing_nodes(c, 0, miss, sizeof miss);
+      missing_nodes(c, 1, ready, sizeof ready);
+      if (miss[0])
+        snprintf(c->lost_msg, sizeof c->lost_msg,
+                 "start deadline (%.0f s) passed: node(s) %s never joined", c->o->start_timeout, miss);
+      else
+        snprintf(c->lost_msg, sizeof c->lost_msg,
+                 "start deadline (%.0f s) passed: node(s) %s joined but never got wired up",
+                 c->o->start_timeout, ready);
+      return VSM_ETIMEOUT;
+    }
+    if (vsm_bus_wait(c->bus, rem < 0.25 ? rem : 0.25) < 0)
+      return VSM_EDDS;
+  }
+  VSM_DEBUG("all %zu nodes ready after %.3f s", c->n, vsm_cli_now() - start);
+  /* 2. the clock */
+  c->next_tick = 0;
+  c->next_rec = 0;
+  double last_progress = vsm_cli_now();
+  while (c->next_rec <= c->s.steps) {
+    while (c->next_tick <= c->s.steps && c->next_tick < c->next_rec + VSM_TICK_WINDOW) {
+      int rc = publish_tick(c, c->next_tick, 0, NULL);
+      if (rc != VSM_OK) {
+        snprintf(c->lost_msg, sizeof c->lost_msg, "publishing tick %lld failed: %s", c->next_tick,
+                 vsm_strstatus(rc));
+        return rc;
+      }
+      c->next_tick++;
+    }
+    if (drain(c) != VSM_OK)
+      return VSM_EDDS;
+    int progressed = 0;
+    for (;;) {
+      row_slot *r = &c->rows[c->next_rec % ROW_RING];
+      if (r->step != c->next_rec || r->have != c->n)
+        break;
+      int rc = vsm_recorder_push(&c->rec, (long)c->next_rec, r->rows);
+      if (rc != VSM_OK) {
+        snprintf(c->lost_msg, sizeof c->lost_msg, "recording step %lld failed: %s", c->next_rec,
+                 vsm_strstatus(rc));
+        return rc;
+      }
+      r->step = -1;
+      c->next_rec++;
+      progressed = 1;
+      if (c->next_rec > c->s.steps)
+        break;
+    }
+    if (c->next_rec > c->s.steps)
+      break;
+    if (c->lost_any)
+      return VSM_ELOST;
+    if (*c->o->stop) {
+      snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted at step %lld", c->next_rec);
+      return VSM_EINTR;
+    }
+    double now = vsm_cli_now();
+    if (progressed) {
+      last_progress = now;
+      continue;
+    }
+    if (now - last_progress > c->o->step_timeout) {
+      missing_nodes(c, 3, miss, sizeof miss);
+      snprintf(c->lost_msg, sizeof c->lost_msg,
+               "step %lld did not complete within the step timeout (%.1f s): no state from node(s) %s",
+               c->next_rec, c->o->step_timeout, miss);
+      return VSM_ETIMEOUT;
+    }
+    if (vsm_bus_wait(c->bus, 0.25) < 0)
+      return VSM_EDDS;
+  }
+  return VSM_OK;
+}
+
+static int setup(coord_ctx *c, char *err, size_t errlen) {
+  const size_t n = c->s.n;
+  c->n = n;
+  c->nodes = calloc(n, sizeof *c->nodes);
+  c->ids_sorted = calloc(n, sizeof *c->ids_sorted);
+  c->idx_sorted = calloc(n, sizeof *c->idx_sorted);
+  c->evbuf = calloc(c->plan.n_ev + 1, sizeof *c->evbuf);
+  if (!c->nodes || !c->ids_sorted || !c->idx_sorted || !c->evbuf)
+    goto nomem;
+  for (int r = 0; r < ROW_RING; r++) {
+    c->rows[r].step = -1;
+    c->rows[r].got = calloc(n, 1);
+    c->rows[r].rows = calloc(n, sizeof(vsm_sample));
+    if (!c->rows[r].got || !c->rows[r].rows)
+      goto nomem;
+  }
+  for (size_t i = 0; i < n; i++) { /* insertion sort: ids are few and mostly sorted */
+    size_t k = i;
+    while (k > 0 && c->ids_sorted[k - 1] > c->s.nodes[i].id) {
+      c->ids_sorted[k] = c->ids_sorted[k - 1];
+      c->idx_sorted[k] = c->idx_sorted[k - 1];
+      k--;
+    }
+    c->ids_sorted[k] = c->s.nodes[i].id;
+    c->idx_sorted[k] = i;
+  }
+  return VSM_OK;
+nomem:
+  snprintf(err, errlen, "out of memory");
+  return VSM_ENOMEM;
+}
+
+static void teardown(coord_ctx *c) {
+  for (int r = 0; r < ROW_RING; r++) {
+    free(c->rows[r].got);
+    free(c->rows[r].rows);
+  }
+  free(c->nodes);
+  free(c->ids_sorted);
+  free(c->idx_sorted);
+  free(c->evbuf);
+}
+
+int vsm_coord_run(const vsm_coord_opts *o) {
+  coord_ctx c;
+  memset(&c, 0, sizeof c);
+  c.o = o;
+  char err[1024];
+  if (vsm_scenario_load(o->scenario, &c.s, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  if (vsm_plan_build(&c.s, &c.plan, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    vsm_scenario_free(&c.s);
+    return 2;
+  }
+  int status = 1, have_rec = 0;
+  char defdir[512];
+  const char *out = o->out;
+  if (!out) {
+    snprintf(defdir, sizeof defdir, "out/%s", c.s.name);
+    out = defdir;
+  }
+  if (setup(&c, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    goto done;
+  }
+  if (vsm_recorder_open(&c.rec, &c.plan, out, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    goto done;
+  }
+  have_rec = 1;
+  c.run = o->run ? o->run : random_run_id();
+  int rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_JOIN), VSM_BIT(VSM_TOPIC_CONFIG));
+  if (rc == VSM_OK)
+    rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_STATE), VSM_BIT(VSM_TOPIC_TICK));
+  if (rc != VSM_OK) {
+    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain, vsm_strstatus(rc));
+    goto done;
+  }
+  active_bus = c.bus;
+  VSM_INFO("run %08x: scenario %s, %zu nodes, %ld steps, domain %u; waiting for nodes", (unsigned)c.run,
+           c.s.name, c.n, c.s.steps, (unsigned)o->domain);
+  const double t0 = vsm_cli_now();
+  rc = lockstep(&c);
+  const double wall = vsm_cli_now() - t0;
+  vsm_recorder_final fin = {"dds", "ok", NULL, wall, c.run};
+  if (rc == VSM_OK) {
+    publish_tick(&c, c.s.steps + 1, 1, NULL);
+    VSM_INFO("run %08x: %ld steps done in %.3f s", (unsigned)c.run, c.s.steps, wall);
+  } else {
+    if (!c.lost_msg[0])
+      snprintf(c.lost_msg, sizeof c.lost_msg, "%s", vsm_strstatus(rc));
+    VSM_ERROR("run %08x aborted: %s", (unsigned)c.run, c.lost_msg);
+    publish_tick(&c, c.next_rec, 2, c.lost_msg);
+    fin.status = "aborted";
+    fin.reason = c.lost_msg;
+  }
+  if (c.dropped_foreign || c.dropped_bad)
+    VSM_INFO("dropped %llu samples of other runs/unknown nodes and %llu out-of-window or invalid",
+             c.dropped_foreign, c.dropped_bad);
+  if (vsm_recorder_finish(&c.rec, &fin, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    rc = VSM_EIO;
+  }
+  if (rc == VSM_OK) {
+    /* let the nodes see the end before our writers go away */
+    const double deadline = vsm_cli_now() + 5.0;
+    while (!all_left(&c) && vsm_cli_now() < deadline && !*o->stop) {
+      if (drain(&c) != VSM_OK)
+        break;
+      if (!all_left(&c))
+        vsm_bus_wait(c.bus, 0.1);
+    }
+    if (!all_left(&c)) {
+      char miss[256];
+      missing_nodes(&c, 2, miss, sizeof miss);
+      VSM_WARN("node(s) %s did not confirm the end of the run within 5 s", miss);
+    }
+    if (!o->quiet)
+      vsm_recorder_print_table(&c.rec, stdout);
+    status = 0;
+  }
+done:
+  active_bus = NULL;
+  vsm_bus_close(c.bus);
+  if (have_rec)
+    vsm_recorder_free(&c.rec);
+  teardown(&c);
+  vsm_plan_free(&c.plan);
+  vsm_scenario_free(&c.s);
+  return status;
+}

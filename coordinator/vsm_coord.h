@@ -1,0 +1,34 @@
+/* vsm_coord: the coordinator of one run (the logic behind vsm-coordinator's thin main).
+ *
+ * It owns the scenario: validates it, solves the initial angles, answers each node's Join with
+ * that node's parameters and neighbour list (or a refusal: unknown or duplicate id), waits for
+ * every node to be wired up (a deadline names the missing ones), then drives the lockstep
+ * clock: Tick n grants step n with the reference omega_ref and the power increments that apply
+ * from step n on, at most VSM_TICK_WINDOW steps ahead of the last step it has recorded. It
+ * collects every node's State per step into the recorder (trajectory, metrics, summary), ends
+ * the run with an END tick, and aborts with a reason (ABORT tick, status "aborted") if a node
+ * is lost or a step does not complete within the step timeout. */
+#ifndef VSM_COORD_H
+#define VSM_COORD_H
+
+#include <signal.h>
+#include <stdint.h>
+
+#define VSM_TICK_WINDOW 64
+
+typedef struct {
+  const char *scenario;  /* path */
+  const char *out;       /* output directory, NULL = out/<name> */
+  uint32_t domain;
+  uint32_t run;          /* 0 = pick a random run id */
+  double start_timeout;  /* s to wait for all nodes */
+  double step_timeout;   /* s for one step to complete */
+  int quiet;             /* no table */
+  volatile sig_atomic_t *stop;
+} vsm_coord_opts;
+
+/* Exit status: 0 ok, 1 run failed or aborted, 2 invalid scenario. */
+int vsm_coord_run(const vsm_coord_opts *opts);
+void vsm_coord_wake(void);
+
+#endif

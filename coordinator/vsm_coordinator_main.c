@@ -1,0 +1,106 @@
+/* vsm-coordinator: the run's coordinator process. Parses flags and runs vsm_coord_run(). */
+#include <getopt.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsm_cli.h"
+#include "vsm_coord.h"
+#include "vsm_log.h"
+
+static volatile sig_atomic_t stop_flag;
+
+static void on_signal(int sig) {
+  (void)sig;
+  stop_flag = 1;
+  vsm_coord_wake();
+}
+
+static void usage(FILE *f) {
+  fprintf(f,
+          "usage: vsm-coordinator SCENARIO.json [--out DIR] [--run RUN_ID] [--domain D]\n"
+          "                       [--start-timeout S] [--step-timeout S] [--quiet] [--verbose]\n"
+          "Coordinate one distributed run: start the nodes separately (vsm-node --id I), or use\n"
+          "launch_scripts/run_scenario.sh which starts everything.\n"
+          "  -o, --out DIR          output directory (default out/<scenario name>)\n"
+          "  -r, --run RUN_ID       run id, 1-8 hex digits (default random)\n"
+          "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
+          "  -s, --start-timeout S  seconds to wait for all nodes to join (default 30)\n"
+          "  -T, --step-timeout S   seconds one step may take before the run is aborted (default 10)\n"
+          "  -q, --quiet            do not print the power-sharing table\n"
+          "  -v, --verbose          debug logging\n"
+          "  -h, --help             this text\n"
+          "Exit status: 0 ok, 1 run failed or aborted, 2 usage error or invalid scenario.\n");
+}
+
+int main(int argc, char **argv) {
+  vsm_log_init("vsm-coordinator", VSM_LOG_INFO);
+  static const struct option opts[] = {{"out", required_argument, NULL, 'o'},
+                                       {"run", required_argument, NULL, 'r'},
+                                       {"domain", required_argument, NULL, 'd'},
+                                       {"start-timeout", required_argument, NULL, 's'},
+                                       {"step-timeout", required_argument, NULL, 'T'},
+                                       {"quiet", no_argument, NULL, 'q'},
+                                       {"verbose", no_argument, NULL, 'v'},
+                                       {"help", no_argument, NULL, 'h'},
+                                       {NULL, 0, NULL, 0}};
+  vsm_coord_opts o = {NULL, NULL, 0, 0, 30.0, 10.0, 0, &stop_flag};
+  long v;
+  const char *env_domain = getenv("VSM_DOMAIN");
+  if (env_domain && *env_domain) {
+    if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {
+      VSM_ERROR("VSM_DOMAIN must be an integer in [0, 229] (got '%s')", env_domain);
+      return 2;
+    }
+    o.domain = (uint32_t)v;
+  }
+  int c;
+  opterr = 0;
+  while ((c = getopt_long(argc, argv, ":o:r:d:s:T:qvh", opts, NULL)) != -1) {
+    switch (c) {
+    case 'o': o.out = optarg; break;
+    case 'r':
+      if (vsm_cli_run_id(optarg, &o.run) != 0) {
+        VSM_ERROR("--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'd':
+      if (vsm_cli_long(optarg, 0, 229, &v) != 0) {
+        VSM_ERROR("--domain must be an integer in [0, 229] (got '%s')", optarg);
+        return 2;
+      }
+      o.domain = (uint32_t)v;
+      break;
+    case 's':
+      if (vsm_cli_double(optarg, 0.1, 3600.0, &o.start_timeout) != 0) {
+        VSM_ERROR("--start-timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'T':
+      if (vsm_cli_double(optarg, 0.1, 3600.0, &o.step_timeout) != 0) {
+        VSM_ERROR("--step-timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'q': o.quiet = 1; break;
+    case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
+    case 'h': usage(stdout); return 0;
+    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    }
+  }
+  if (optind != argc - 1) {
+    VSM_ERROR("expected exactly one SCENARIO.json argument (see --help)");
+    return 2;
+  }
+  o.scenario = argv[optind];
+  struct sigaction sa;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, NULL);
+  sigaction(SIGTERM, &sa, NULL);
+  return vsm_coord_run(&o);
+}

@@ -1,0 +1,147 @@
+/* vsm_plan: derived run data shared by the coordinator and the reference; see vsm_plan.h. */
+#include "vsm_plan.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsm_network.h"
+#include "vsm_status.h"
+
+#define EQ_TOL 1e-12
+
+void vsm_plan_omega_ref(const vsm_plan *plan, long step, double out[3]) {
+  (void)step;
+  out[0] = out[1] = out[2] = plan->s->omega_ref;
+}
+
+int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta,
+                         vsm_equilibrium_info *info) {
+  const vsm_scenario *s = plan->s;
+  double sumP = 0.0, sumD = 0.0;
+  for (size_t i = 0; i < s->n; i++) {
+    sumP += P[i];
+    sumD += s->nodes[i].D;
+  }
+  double *Pe = malloc(s->n * sizeof *Pe), *M = malloc(s->n * sizeof *M);
+  if (!Pe || !M) {
+    free(Pe);
+    free(M);
+    return VSM_ENOMEM;
+  }
+  double ws = (fabs(sumP) > 1e-12 && sumD > 0.0) ? sumP / sumD : 0.0;
+  for (size_t i = 0; i < s->n; i++) {
+    Pe[i] = P[i] - s->nodes[i].D * ws;
+    M[i] = s->nodes[i].M;
+  }
+  int rc = vsm_equilibrium_solve(s->n, M, Pe, s->K, EQ_TOL, theta, info);
+  free(Pe);
+  free(M);
+  return rc;
+}
+
+static void describe_nosync(const vsm_plan *plan, const vsm_equilibrium_info *info,
+                            const char *what, char *err, size_t errlen) {
+  const vsm_scenario *s = plan->s;
+  if (info->node >= 0) {
+    size_t i = (size_t)info->node;
+    double cap = 0.0;
+    for (size_t j = 0; j < s->n; j++)
+      cap += s->K[i * s->n + j];
+    snprintf(err, errlen,
+             "%s: no synchronous equilibrium for the %s: node %u has |P| = %g but its couplings "
+             "total only %g",
+             s->path, what, s->nodes[i].id, fabs(plan->P0[i]), cap);
+  } else {
+    snprintf(err, errlen,
+             "%s: no synchronous equilibrium for the %s (Newton stopped at residual %.3g after %d "
+             "iterations%s): the powers are too large for the coupling, or the network is "
+             "disconnected",
+             s->path, what, info->residual, info->iterations,
+             isnan(info->lambda2) ? "" : ", or only an unstable equilibrium exists");
+  }
+}
+
+int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errlen) {
+  memset(plan, 0, sizeof *plan);
+  plan->s = s;
+  const size_t n = s->n;
+  plan->n = n;
+  size_t ne = 0;
+  for (size_t i = 0; i < n * n; i++)
+    ne += s->K[i] != 0.0;
+  plan->params = calloc(n, sizeof *plan->params);
+  plan->nb_off = calloc(n + 1, sizeof *plan->nb_off);
+  plan->nb_idx = calloc(ne + 1, sizeof *plan->nb_idx);
+  plan->nb_K = calloc(ne + 1, sizeof *plan->nb_K);
+  plan->theta0 = calloc(n, sizeof *plan->theta0);
+  plan->P0 = calloc(n, sizeof *plan->P0);
+  plan->theta_final_eq = calloc(n, sizeof *plan->theta_final_eq);
+  plan->ev = calloc(s->n_dist * n + 1, sizeof *plan->ev);
+  double *delta = calloc(n, sizeof *delta), *Pf = calloc(n, sizeof *Pf);
+  int rc = VSM_ENOMEM;
+  if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->theta0 ||
+      !plan->P0 || !plan->theta_final_eq || !plan->ev || !delta || !Pf) {
+    snprintf(err, errlen, "%s: out of memory", s->path);
+    goto fail;
+  }
+  size_t e = 0;
+  for (size_t i = 0; i < n; i++) {
+    vsm_scenario_node_params(s, i, &plan->params[i]);
+    plan->P0[i] = s->nodes[i].P;
+    plan->nb_off[i] = e;
+    for (size_t j = 0; j < n; j++)
+      if (s->K[i * n + j] != 0.0) {
+        plan->nb_idx[e] = j;
+        plan->nb_K[e] = s->K[i * n + j];
+        e++;
+      }
+  }
+  plan->nb_off[n] = e;
+
+  rc = vsm_plan_equilibrium(plan, plan->P0, plan->theta0, &plan->eq0);
+  if (rc != VSM_OK) {
+    describe_nosync(plan, &plan->eq0, "base powers (initial angles)", err, errlen);
+    goto fail;
+  }
+
+  memcpy(Pf, plan->P0, n * sizeof *Pf);
+  for (size_t d = 0; d < s->n_dist; d++) {
+    const vsm_scn_disturbance *ds = &s->dist[d];
+    vsm_disturbance_delta(n, ds->node, ds->dP, ds->balanced, delta);
+    for (size_t i = 0; i < n; i++) {
+      if (delta[i] == 0.0)
+        continue;
+      vsm_plan_event *ev = &plan->ev[plan->n_ev++];
+      ev->step = ds->step;
+      ev->node = i;
+      ev->dP = delta[i];
+      ev->src = d;
+      Pf[i] += delta[i];
+    }
+  }
+  plan->t_first = s->n_dist ? s->dist[0].t : 0.0;
+  vsm_equilibrium_info info;
+  plan->have_final_eq = vsm_plan_equilibrium(plan, Pf, plan->theta_final_eq, &info) == VSM_OK;
+  free(delta);
+  free(Pf);
+  return VSM_OK;
+fail:
+  free(delta);
+  free(Pf);
+  vsm_plan_free(plan);
+  return rc;
+}
+
+void vsm_plan_free(vsm_plan *plan) {
+  free(plan->params);
+  free(plan->nb_off);
+  free(plan->nb_idx);
+  free(plan->nb_K);
+  free(plan->theta0);
+  free(plan->P0);
+  free(plan->theta_final_eq);
+  free(plan->ev);
+  memset(plan, 0, sizeof *plan);
+}

@@ -1,0 +1,57 @@
+/* vsm_plan: everything a run derives from a validated scenario, computed once and shared by
+ * the coordinator (which hands it to the nodes) and the in-process reference (which uses it
+ * directly), so both start from the very same numbers:
+ *   - per-node model parameters and the adjacency in CSR form (neighbours in index order: the
+ *     summation order of the coupling everywhere);
+ *   - the initial angles: the synchronous equilibrium of the base powers, COI gauge;
+ *   - the disturbance schedule flattened to per-node power increments at exact steps;
+ *   - the post-disturbance equilibrium (for the summary), when one exists.
+ * With allow_imbalance and sum P != 0 there is no equilibrium at omega = 0; the angles are then
+ * solved for the drift-corrected powers P_i - D_i omega_s, omega_s = sum P / sum D (the state
+ * the network would lock to), and the run starts at omega = 0 as the paper's flat start. */
+#ifndef VSM_PLAN_H
+#define VSM_PLAN_H
+
+#include <stdbool.h>
+#include <stddef.h>
+
+#include "vsm_equilibrium.h"
+#include "vsm_scenario.h"
+
+typedef struct {
+  long step;   /* applies from this step on */
+  size_t node; /* node index */
+  double dP;   /* increment of P, pu */
+  size_t src;  /* index of the disturbance in the scenario (or injected request) */
+} vsm_plan_event;
+
+typedef struct {
+  const vsm_scenario *s;
+  size_t n;
+  vsm_node_params *params; /* [n] */
+  size_t *nb_off;          /* [n+1] */
+  size_t *nb_idx;          /* [nb_off[n]] */
+  double *nb_K;            /* [nb_off[n]] */
+  double *theta0;          /* [n] initial angles, rad */
+  double *P0;              /* [n] base powers, pu */
+  vsm_equilibrium_info eq0;
+  bool have_final_eq;     /* a post-disturbance equilibrium exists */
+  double *theta_final_eq; /* [n] its COI-relative angles, rad */
+  size_t n_ev;
+  vsm_plan_event *ev; /* flattened, by step, then disturbance order, then node index */
+  double t_first;     /* time of the first disturbance, s (0 if none) */
+} vsm_plan;
+
+/* Build the plan. On error (no synchronous start) returns VSM_ENOSYNC/VSM_ENOMEM with one line
+ * in err naming the scenario file. */
+int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errlen);
+void vsm_plan_free(vsm_plan *plan);
+
+/* The reference omega_ref at t_n, t_n + h/2, t_n + h for step n. */
+void vsm_plan_omega_ref(const vsm_plan *plan, long step, double out[3]);
+
+/* Solve the equilibrium for powers P[n] (drift-corrected if they do not sum to zero). */
+int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta,
+                         vsm_equilibrium_info *info);
+
+#endif

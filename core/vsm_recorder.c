@@ -1,0 +1,230 @@
+/* vsm_recorder: trajectory CSV, metrics and summary JSON; see vsm_recorder.h. */
+#include "vsm_recorder.h"
+
+#include <cjson/cJSON.h>
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "vsm_model.h"
+#include "vsm_status.h"
+
+int vsm_mkdir_p(const char *dir) {
+  char buf[4096];
+  if (snprintf(buf, sizeof buf, "%s", dir) >= (int)sizeof buf) {
+    errno = ENAMETOOLONG;
+    return -1;
+  }
+  for (char *p = buf + 1; *p; p++) {
+    if (*p != '/')
+      continue;
+    *p = 0;
+    if (mkdir(buf, 0777) != 0 && errno != EEXIST)
+      return -1;
+    *p = '/';
+  }
+  if (mkdir(buf, 0777) != 0 && errno != EEXIST)
+    return -1;
+  struct stat st;
+  if (stat(buf, &st) != 0 || !S_ISDIR(st.st_mode)) {
+    errno = ENOTDIR;
+    return -1;
+  }
+  return 0;
+}
+
+int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, char *err,
+                      size_t errlen) {
+  memset(r, 0, sizeof *r);
+  r->plan = plan;
+  r->last_step = -1;
+  const size_t n = plan->n;
+  if (vsm_mkdir_p(dir) != 0) {
+    snprintf(err, errlen, "%s: cannot create output directory: %s", dir, strerror(errno));
+    return VSM_EIO;
+  }
+  r->dir = strdup(dir);
+  r->theta_rel = calloc(n, sizeof(double));
+  r->omega = calloc(n, sizeof(double));
+  r->pe = calloc(n, sizeof(double));
+  r->nbuf = calloc(n, sizeof(double));
+  r->last = calloc(n, sizeof(vsm_sample));
+  if (!r->dir || !r->theta_rel || !r->omega || !r->pe || !r->nbuf || !r->last ||
+      vsm_metrics_init(&r->m, n, plan->t_first) != VSM_OK) {
+    snprintf(err, errlen, "%s: out of memory", dir);
+    vsm_recorder_free(r);
+    return VSM_ENOMEM;
+  }
+  char path[4200];
+  snprintf(path, sizeof path, "%s/trajectory.csv", dir);
+  r->csv = fopen(path, "w");
+  if (!r->csv) {
+    snprintf(err, errlen, "%s: cannot write: %s", path, strerror(errno));
+    vsm_recorder_free(r);
+    return VSM_EIO;
+  }
+  fputs("t,node,theta,omega,theta_rel,z,u,p_m,p_e\n", r->csv);
+  return VSM_OK;
+}
+
+int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
+  const vsm_plan *pl = r->plan;
+  const vsm_scenario *s = pl->s;
+  const size_t n = pl->n;
+  double num = 0.0, den = 0.0;
+  for (size_t i = 0; i < n; i++) {
+    num += s->nodes[i].M * rows[i].theta;
+    den += s->nodes[i].M;
+  }
+  const double coi = num / den;
+  for (size_t i = 0; i < n; i++) {
+    size_t k = 0;
+    for (size_t e = pl->nb_off[i]; e < pl->nb_off[i + 1]; e++)
+      r->nbuf[k++] = rows[pl->nb_idx[e]].theta;
+    r->pe[i] = vsm_coupling_sum(rows[i].theta, k, pl->nb_K + pl->nb_off[i], r->nbuf);
+    r->theta_rel[i] = rows[i].theta - coi;
+    r->omega[i] = rows[i].omega;
+  }
+  const double t = (double)step * s->dt;
+  int rc = vsm_metrics_push(&r->m, t, r->omega, r->theta_rel);
+  if (rc != VSM_OK)
+    return rc;
+  if (step % s->output_every == 0 || step == s->steps) {
+    for (size_t i = 0; i < n; i++)
+      fprintf(r->csv, "%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, s->nodes[i].id,
+              rows[i].theta, rows[i].omega, r->theta_rel[i], rows[i].z, rows[i].u, rows[i].p_m,
+              r->pe[i]);
+  }
+  memcpy(r->last, rows, n * sizeof *rows);
+  r->last_step = step;
+  return VSM_OK;
+}
+
+static cJSON *num_or_null(double v) { return isfinite(v) ? cJSON_CreateNumber(v) : cJSON_CreateNull(); }
+
+int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *err, size_t errlen) {
+  const vsm_plan *pl = r->plan;
+  const vsm_scenario *s = pl->s;
+  int rc = VSM_OK;
+  if (r->csv) {
+    if (fclose(r->csv) != 0) {
+      snprintf(err, errlen, "%s/trajectory.csv: write failed: %s", r->dir, strerror(errno));
+      rc = VSM_EIO;
+    }
+    r->csv = NULL;
+  }
+  vsm_metrics_result mr;
+  vsm_metrics_result_get(&r->m, &mr);
+  cJSON *j = cJSON_CreateObject();
+  cJSON_AddStringToObject(j, "scenario", s->name);
+  cJSON_AddStringToObject(j, "scenario_file", s->path);
+  cJSON_AddStringToObject(j, "controller", s->controller == VSM_CTRL_PI_WASHOUT ? "pi_washout" : "none");
+  cJSON_AddStringToObject(j, "mode", fin->mode);
+  cJSON_AddStringToObject(j, "status", fin->status);
+  if (fin->reason)
+    cJSON_AddStringToObject(j, "reason", fin->reason);
+  if (fin->run_id) {
+    char rid[16];
+    snprintf(rid, sizeof rid, "%08x", (unsigned)fin->run_id);
+    cJSON_AddStringToObject(j, "run_id", rid);
+  }
+  cJSON_AddNumberToObject(j, "n_nodes", (double)pl->n);
+  cJSON_AddNumberToObject(j, "dt", s->dt);
+  cJSON_AddNumberToObject(j, "t_end", s->t_end);
+  cJSON_AddNumberToObject(j, "steps", (double)(r->last_step < 0 ? 0 : r->last_step));
+  cJSON_AddNumberToObject(j, "t_final", r->last_step < 0 ? 0.0 : (double)r->last_step * s->dt);
+  cJSON_AddNumberToObject(j, "wall_seconds", fin->wall_seconds);
+  cJSON_AddNumberToObject(j, "t_first_disturbance", pl->t_first);
+  cJSON_AddItemToObject(j, "peak_abs_omega", num_or_null(mr.peak_abs_omega));
+  cJSON_AddItemToObject(j, "t_peak", num_or_null(mr.t_peak));
+  cJSON_AddItemToObject(j, "settling_time", num_or_null(mr.settling_time));
+  cJSON_AddBoolToObject(j, "settled", mr.settled);
+  cJSON_AddItemToObject(j, "max_abs_theta_rel", num_or_null(mr.max_abs_theta_rel));
+  cJSON *nodes = cJSON_AddArrayToObject(j, "nodes");
+  for (size_t i = 0; i < pl->n && r->last_step >= 0; i++) {
+    cJSON *o = cJSON_CreateObject();
+    const vsm_sample *x = &r->last[i];
+    cJSON_AddNumberToObject(o, "id", s->nodes[i].id);
+    cJSON_AddItemToObject(o, "p_m", num_or_null(x->p_m));
+    cJSON_AddItemToObject(o, "u", num_or_null(x->u));
+    cJSON_AddItemToObject(o, "p_e", num_or_null(r->pe[i]));
+    cJSON_AddItemToObject(o, "error", num_or_null(x->p_m + x->u - r->pe[i]));
+    cJSON_AddItemToObject(o, "theta_rel_final", num_or_null(r->theta_rel[i]));
+    cJSON_AddItemToObject(o, "omega_final", num_or_null(x->omega));
+    cJSON_AddItemToObject(o, "peak_abs_omega", num_or_null(vsm_metrics_node_peak(&r->m, i)));
+    cJSON_AddNumberToObject(o, "zero_crossings", vsm_metrics_zero_crossings(&r->m, i));
+    cJSON_AddItemToArray(nodes, o);
+  }
+  cJSON *eq = cJSON_AddArrayToObject(j, "equilibrium");
+  cJSON *eq0 = cJSON_AddArrayToObject(j, "equilibrium_initial");
+  for (size_t i = 0; i < pl->n; i++) {
+    cJSON *o = cJSON_CreateObject();
+    cJSON_AddNumberToObject(o, "id", s->nodes[i].id);
+    if (pl->have_final_eq)
+      cJSON_AddNumberToObject(o, "theta_rel", pl->theta_final_eq[i]);
+    else
+      cJSON_AddNullToObject(o, "theta_rel");
+    cJSON_AddItemToArray(eq, o);
+    o = cJSON_CreateObject();
+    cJSON_AddNumberToObject(o, "id", s->nodes[i].id);
+    cJSON_AddNumberToObject(o, "theta_rel", pl->theta0[i]);
+    cJSON_AddItemToArray(eq0, o);
+  }
+  char *text = cJSON_Print(j);
+  cJSON_Delete(j);
+  char path[4200];
+  snprintf(path, sizeof path, "%s/summary.json", r->dir);
+  FILE *f = text ? fopen(path, "w") : NULL;
+  if (!f || fputs(text, f) < 0 || fputc('\n', f) < 0 || fclose(f) != 0) {
+    if (rc == VSM_OK)
+      snprintf(err, errlen, "%s: cannot write: %s", path, text ? strerror(errno) : "out of memory");
+    rc = VSM_EIO;
+  }
+  free(text);
+  return rc;
+}
+
+void vsm_recorder_print_table(const vsm_recorder *r, FILE *out) {
+  const vsm_plan *pl = r->plan;
+  const vsm_scenario *s = pl->s;
+  if (r->last_step < 0)
+    return;
+  const int pi = s->controller == VSM_CTRL_PI_WASHOUT;
+  fprintf(out, "Steady-state power sharing at t = %.3f s: %s (%s)\n", (double)r->last_step * s->dt,
+          s->name, pi ? "reference-tracking PI with washout" : "natural, no reference");
+  if (pi)
+    fprintf(out, "%-6s %12s %14s %12s %12s\n", "Osc.", "P_m (pu)", "u (pu)", "P_e (pu)", "Error");
+  else
+    fprintf(out, "%-6s %12s %12s %12s\n", "Osc.", "P_m (pu)", "P_e (pu)", "Error");
+  double sm = 0.0, se = 0.0, su = 0.0;
+  for (size_t i = 0; i < pl->n; i++) {
+    const vsm_sample *x = &r->last[i];
+    double e = x->p_m + x->u - r->pe[i];
+    sm += x->p_m;
+    se += r->pe[i];
+    su += x->u;
+    if (pi)
+      fprintf(out, "%-6u %12.5f %14.3e %12.5f %12.1e\n", s->nodes[i].id, x->p_m, x->u, r->pe[i], e);
+    else
+      fprintf(out, "%-6u %12.5f %12.5f %12.1e\n", s->nodes[i].id, x->p_m, r->pe[i], e);
+  }
+  if (pi)
+    fprintf(out, "%-6s %12.5f %14.3e %12.5f %12s\n", "Total", sm + 0.0, su, se + 0.0, "---");
+  else
+    fprintf(out, "%-6s %12.5f %12.5f %12s\n", "Total", sm + 0.0, se + 0.0, "---");
+}
+
+void vsm_recorder_free(vsm_recorder *r) {
+  if (r->csv)
+    fclose(r->csv);
+  vsm_metrics_free(&r->m);
+  free(r->dir);
+  free(r->theta_rel);
+  free(r->omega);
+  free(r->pe);
+  free(r->nbuf);
+  free(r->last);
+  memset(r, 0, sizeof *r);
+}

@@ -1,0 +1,57 @@
+/* vsm_recorder: turns the per-step states of all nodes into the run's outputs, the same way
+ * for the DDS coordinator and the in-process reference:
+ *   DIR/trajectory.csv  t,node,theta,omega,theta_rel,z,u,p_m,p_e  (every output_interval, plus
+ *                       t = 0 and t_end; %.17g, so a run's file is its exact numbers)
+ *   DIR/summary.json    metrics, steady-state power sharing, equilibria, status
+ * and prints the paper's Table II/III power-sharing table. p_e and theta_rel are computed
+ * here from the angles (the same coupling sum, in the same order, as in the nodes). */
+#ifndef VSM_RECORDER_H
+#define VSM_RECORDER_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+#include "vsm_metrics.h"
+#include "vsm_plan.h"
+
+typedef struct {
+  double theta; /* rad */
+  double omega; /* rad/s */
+  double z;     /* rad */
+  double u;     /* pu */
+  double p_m;   /* pu */
+} vsm_sample;
+
+typedef struct {
+  const vsm_plan *plan;
+  char *dir;
+  FILE *csv;
+  vsm_metrics m;
+  double *theta_rel, *omega, *pe, *nbuf; /* [n] scratch (nbuf: max degree) */
+  vsm_sample *last;                      /* [n] last pushed sample */
+  long last_step;                        /* -1 before the first push */
+} vsm_recorder;
+
+typedef struct {
+  const char *mode;   /* "dds" or "reference" */
+  const char *status; /* "ok", "aborted", "unstable" */
+  const char *reason; /* NULL when ok */
+  double wall_seconds;
+  uint32_t run_id; /* 0 for the reference */
+} vsm_recorder_final;
+
+/* Create DIR (and parents) and open trajectory.csv. One line in err on failure. */
+int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, char *err,
+                      size_t errlen);
+/* All nodes' samples at step (consecutive from 0). */
+int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows);
+/* Write summary.json and close the CSV. */
+int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *err, size_t errlen);
+/* The steady-state power-sharing table at the last pushed step (paper Tables II/III). */
+void vsm_recorder_print_table(const vsm_recorder *r, FILE *out);
+void vsm_recorder_free(vsm_recorder *r);
+
+/* mkdir -p; 0 or -1 with errno. */
+int vsm_mkdir_p(const char *dir);
+
+#endif

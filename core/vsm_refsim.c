@@ -1,0 +1,45 @@
+/* vsm_refsim: in-process reference run; see vsm_refsim.h. */
+#include "vsm_refsim.h"
+
+#include <stdlib.h>
+
+#include "vsm_network.h"
+#include "vsm_status.h"
+
+int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec) {
+  const size_t n = plan->n;
+  const vsm_scenario *s = plan->s;
+  vsm_node_state *y0 = calloc(n, sizeof *y0);
+  vsm_sample *rows = calloc(n, sizeof *rows);
+  if (!y0 || !rows) {
+    free(y0);
+    free(rows);
+    return VSM_ENOMEM;
+  }
+  for (size_t i = 0; i < n; i++)
+    y0[i].theta = plan->theta0[i];
+  vsm_network net;
+  int rc = vsm_network_init(&net, n, s->dt, plan->params, plan->nb_off, plan->nb_idx,
+                            plan->nb_K, y0, plan->P0);
+  size_t k = 0;
+  for (long step = 0; rc == VSM_OK && step <= s->steps; step++) {
+    for (; k < plan->n_ev && plan->ev[k].step == step; k++)
+      net.P[plan->ev[k].node] += plan->ev[k].dP;
+    double wref[3];
+    vsm_plan_omega_ref(plan, step, wref);
+    for (size_t i = 0; i < n; i++) {
+      rows[i].theta = net.y[i].theta;
+      rows[i].omega = net.y[i].omega;
+      rows[i].z = net.y[i].z;
+      rows[i].u = vsm_model_u(&plan->params[i], &net.y[i], wref[0]);
+      rows[i].p_m = net.P[i];
+    }
+    rc = vsm_recorder_push(rec, step, rows);
+    if (step < s->steps)
+      vsm_network_step(&net, wref);
+  }
+  vsm_network_free(&net);
+  free(y0);
+  free(rows);
+  return rc;
+}

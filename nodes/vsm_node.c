@@ -1,0 +1,485 @@
+/* vsm_node: the generator process's protocol and integration loop; see vsm_node.h and
+ * docs/protocol.md. */
+#include "vsm_node.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "vsm_bus.h"
+#include "vsm_cli.h"
+#include "vsm_log.h"
+#include "vsm_rk4.h"
+#include "vsm_status.h"
+
+/* Neighbours can be at most two steps ahead of us in the exact (no delay) scheme: they cannot
+ * finish step n without our Stage n. The ring leaves room to spare. */
+#define NB_RING 16
+/* Must exceed the coordinator's tick window (VSM_TICK_WINDOW in the coordinator). */
+#define TICK_RING 512
+
+typedef struct {
+  long long step; /* step this slot holds, -1 = empty */
+  int have_state, have_stage;
+  double theta, omega, a3, a4;
+} nb_slot;
+
+typedef struct {
+  uint32_t id;
+  double K;
+  int lost;
+  nb_slot ring[NB_RING];
+} nb_t;
+
+typedef struct {
+  long long step; /* -1 = empty */
+  double wref[3];
+  size_t n_dp, cap_dp;
+  double *dp; /* this node's power increments at this step, in order */
+} tick_slot;
+
+typedef struct {
+  const vsm_node_opts *o;
+  vsm_bus *bus;
+  uint64_t nonce;
+  uint32_t run;
+  /* configuration from the coordinator */
+  int have_cfg, cfg_rejected;
+  char reason[256];
+  uint32_t n_nodes;
+  double dt, step_timeout;
+  long long steps;
+  vsm_node_params p;
+  double P, theta0;
+  nb_t *nb;
+  size_t k;
+  double *Kbuf, *abuf;
+  /* lockstep */
+  tick_slot ticks[TICK_RING];
+  long long cur; /* step being computed */
+  int ended, aborted, coord_lost;
+  char abort_reason[256];
+  unsigned long long dropped;
+} node_ctx;
+
+static vsm_bus *active_bus; /* for vsm_node_wake() */
+
+void vsm_node_wake(void) { vsm_bus_wake(active_bus); }
+
+static uint64_t make_nonce(void) {
+  uint64_t v = 0;
+  FILE *f = fopen("/dev/urandom", "rb");
+  if (f) {
+    if (fread(&v, sizeof v, 1, f) != 1)
+      v = 0;
+    fclose(f);
+  }
+  if (v == 0) {
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    v = ((uint64_t)ts.tv_nsec << 20) ^ (uint64_t)ts.tv_sec ^ ((uint64_t)getpid() << 40);
+  }
+  return v ? v : 1;
+}
+
+static nb_t *find_nb(node_ctx *c, uint32_t id) {
+  for (size_t j = 0; j < c->k; j++) /* degree is small; a linear scan beats a hash here */
+    if (c->nb[j].id == id)
+      return &c->nb[j];
+  return NULL;
+}
+
+/* --- sample handlers ---------------------------------------------------------------------- */
+
+static void on_config(void *ctx, const void *sample, int alive) {
+  node_ctx *c = ctx;
+  const vsm_Config *cfg = sample;
+  if (!alive || c->have_cfg || cfg->node != c->o->id || cfg->nonce != c->nonce)
+    return;
+  if (c->o->run && cfg->run != c->o->run)
+    return;
+  c->have_cfg = 1;
+  c->run = cfg->run;
+  if (cfg->status != 0) {
+    c->cfg_rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "%s", cfg->reason ? cfg->reason : "(no reason given)");
+    return;
+  }
+  c->n_nodes = cfg->n_nodes;
+  c->dt = cfg->dt;
+  c->steps = cfg->steps;
+  c->step_timeout = cfg->step_timeout;
+  c->p.M = cfg->M;
+  c->p.D = cfg->D;
+  c->p.Kp = cfg->Kp;
+  c->p.Ki = cfg->Ki;
+  c->p.tau = cfg->tau;
+  c->p.ctrl = cfg->controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE;
+  c->P = cfg->P0;
+  c->theta0 = cfg->theta0;
+  c->k = cfg->neighbors._length;
+  c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
+  c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
+  c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
+  if (!c->nb || !c->Kbuf || !c->abuf) {
+    c->cfg_rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "out of memory");
+    return;
+  }
+  for (size_t j = 0; j < c->k; j++) {
+    c->nb[j].id = cfg->neighbors._buffer[j].id;
+    c->nb[j].K = cfg->neighbors._buffer[j].K;
+    c->Kbuf[j] = c->nb[j].K;
+    for (int r = 0; r < NB_RING; r++)
+      c->nb[j].ring[r].step = -1;
+  }
+}
+
+static void on_tick(void *ctx, const void *sample, int alive) {
+  node_ctx *c = ctx;
+  const vsm_Tick *t = sample;
+  if (!alive) {
+    c->coord_lost = 1;
+    return;
+  }
+  if (t->run != c->run) {
+    c->dropped++;
+    return;
+  }
+  if (t->kind == 1) {
+    c->ended = 1;
+    return;
+  }
+  if (t->kind == 2) {
+    c->aborted = 1;
+    snprintf(c->abort_reason, sizeof c->abort_reason, "%s", t->reason ? t->reason : "");
+    return;
+  }
+  if (t->step < c->cur || t->step >= c->cur + TICK_RING || t->step > c->steps) {
+    c->dropped++;
+    return;
+  }
+  tick_slot *s = &c->ticks[t->step % TICK_RING];
+  if (s->step == t->step) {
+    c->dropped++; /* duplicate */
+    return;
+  }
+  s->step = t->step;
+  memcpy(s->wref, t->omega_ref, sizeof s->wref);
+  s->n_dp = 0;
+  for (uint32_t e = 0; e < t->events._length; e++) {
+    if (t->events._buffer[e].node != c->o->id)
+      continue;
+    if (s->n_dp == s->cap_dp) {
+      size_t nc = s->cap_dp ? 2 * s->cap_dp : 4;
+      double *q = realloc(s->dp, nc * sizeof *q);
+      if (!q) {
+        c->aborted = 1;
+        snprintf(c->abort_reason, sizeof c->abort_reason, "out of memory");
+        return;
+      }
+      s->dp = q;
+      s->cap_dp = nc;
+    }
+    s->dp[s->n_dp++] = t->events._buffer[e].dP;
+  }
+}
+
+static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long step, int *lost,
+                         int alive) {
+  nb_t *nb = find_nb(c, node);
+  if (!nb)
+    return NULL; /* not a neighbour: every node hears every State, only neighbours matter */
+  if (!alive) {
+    nb->lost = 1;
+    *lost = 1;
+    return NULL;
+  }
+  if (run != c->run || step < c->cur || step >= c->cur + NB_RING) {
+    c->dropped++;
+    return NULL;
+  }
+  nb_slot *s = &nb->ring[step % NB_RING];
+  if (s->step != step) {
+    s->step = step;
+    s->have_state = s->have_stage = 0;
+  }
+  return s;
+}
+
+static void on_state(void *ctx, const void *sample, int alive) {
+  node_ctx *c = ctx;
+  const vsm_State *m = sample;
+  int lost = 0;
+  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive);
+  if (!s)
+    return;
+  if (!isfinite(m->theta) || !isfinite(m->omega) || s->have_state) {
+    c->dropped++;
+    return;
+  }
+  s->theta = m->theta;
+  s->omega = m->omega;
+  s->have_state = 1;
+}
+
+static void on_stage(void *ctx, const void *sample, int alive) {
+  node_ctx *c = ctx;
+  const vsm_Stage *m = sample;
+  int lost = 0;
+  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive);
+  if (!s)
+    return;
+  if (!isfinite(m->a3) || !isfinite(m->a4) || s->have_stage) {
+    c->dropped++;
+    return;
+  }
+  s->a3 = m->a3;
+  s->a4 = m->a4;
+  s->have_stage = 1;
+}
+
+static int drain(node_ctx *c) {
+  int rc;
+  if (!c->have_cfg)
+    return vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, on_config, c) < 0 ? VSM_EDDS : VSM_OK;
+  if ((rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c)) < 0 ||
+      (rc = vsm_bus_take(c->bus, VSM_TOPIC_STATE, on_state, c)) < 0 ||
+      (rc = vsm_bus_take(c->bus, VSM_TOPIC_STAGE, on_stage, c)) < 0)
+    return VSM_EDDS;
+  return VSM_OK;
+}
+
+/* --- waiting ------------------------------------------------------------------------------ */
+
+typedef int (*ready_fn)(node_ctx *c);
+
+static int cfg_ready(node_ctx *c) { return c->have_cfg; }
+
+static int wired_ready(node_ctx *c) {
+  int r, w, n = (int)c->n_nodes;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < n + 1 || w < n)
+    return 0;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < n || w < n)
+    return 0;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || w < 1)
+    return 0;
+  return 1;
+}
+
+static int tick_ready(node_ctx *c) { return c->ticks[c->cur % TICK_RING].step == c->cur; }
+
+static int states_ready(node_ctx *c) {
+  for (size_t j = 0; j < c->k; j++) {
+    const nb_slot *s = &c->nb[j].ring[c->cur % NB_RING];
+    if (s->step != c->cur || !s->have_state)
+      return 0;
+  }
+  return 1;
+}
+
+static int stages_ready(node_ctx *c) {
+  for (size_t j = 0; j < c->k; j++) {
+    const nb_slot *s = &c->nb[j].ring[c->cur % NB_RING];
+    if (s->step != c->cur || !s->have_stage)
+      return 0;
+  }
+  return 1;
+}
+
+static int end_ready(node_ctx *c) { return c->ended; }
+
+/* Neighbours whose data for the current step is missing, for the timeout message. */
+static void missing_list(node_ctx *c, int stage, char *buf, size_t len) {
+  size_t used = 0;
+  buf[0] = 0;
+  for (size_t j = 0; j < c->k && used + 16 < len; j++) {
+    const nb_slot *s = &c->nb[j].ring[c->cur % NB_RING];
+    if (s->step != c->cur || !(stage ? s->have_stage : s->have_state))
+      used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", (unsigned)c->nb[j].id);
+  }
+}
+
+static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *what) {
+  const double deadline = vsm_cli_now() + timeout;
+  for (;;) {
+    if (drain(c) != VSM_OK) {
+      VSM_ERROR("DDS read failed while waiting for %s", what);
+      return VSM_EDDS;
+    }
+    if (c->aborted) {
+      VSM_ERROR("the coordinator aborted the run at step %lld: %s", c->cur, c->abort_reason);
+      return VSM_EREJECT;
+    }
+    if (ready(c))
+      return VSM_OK;
+    if (c->coord_lost) {
+      VSM_ERROR("lost the coordinator (its writer disappeared) while waiting for %s at step %lld",
+                what, c->cur);
+      return VSM_ELOST;
+    }
+    for (size_t j = 0; j < c->k; j++)
+      if (c->nb[j].lost) {
+        VSM_ERROR("lost neighbour node %u while waiting for %s at step %lld",
+                  (unsigned)c->nb[j].id, what, c->cur);
+        return VSM_ELOST;
+      }
+    if (*c->o->stop) {
+      VSM_ERROR("interrupted while waiting for %s", what);
+      return VSM_EINTR;
+    }
+    double rem = deadline - vsm_cli_now();
+    if (rem <= 0) {
+      char miss[256] = "";
+      if (ready == states_ready || ready == stages_ready)
+        missing_list(c, ready == stages_ready, miss, sizeof miss);
+      VSM_ERROR("timed out after %.1f s waiting for %s%s%s", timeout, what,
+                miss[0] ? " from node(s) " : "", miss);
+      return VSM_ETIMEOUT;
+    }
+    if (vsm_bus_wait(c->bus, rem < 0.25 ? rem : 0.25) < 0) {
+      VSM_ERROR("DDS wait failed while waiting for %s", what);
+      return VSM_EDDS;
+    }
+  }
+}
+
+/* --- the run ------------------------------------------------------------------------------ */
+
+static int publish_join(node_ctx *c, int phase) {
+  vsm_Join j = {c->o->id, c->nonce, c->o->run ? c->o->run : c->run, (int32_t)getpid(),
+                (uint8_t)phase};
+  return vsm_bus_write(c->bus, VSM_TOPIC_JOIN, &j);
+}
+
+static double coupling(node_ctx *c, double theta_i, int stage) {
+  const long long r = c->cur % NB_RING;
+  for (size_t j = 0; j < c->k; j++) {
+    const nb_slot *s = &c->nb[j].ring[r];
+    switch (stage) {
+    case 0: c->abuf[j] = s->theta; break;
+    case 1: {
+      vsm_stage_angles a;
+      vsm_rk4_angles12(s->theta, s->omega, c->dt, &a);
+      c->abuf[j] = a.a[1];
+      break;
+    }
+    case 2: c->abuf[j] = s->a3; break;
+    default: c->abuf[j] = s->a4; break;
+    }
+  }
+  return vsm_coupling_sum(theta_i, c->k, c->Kbuf, c->abuf);
+}
+
+static int integrate(node_ctx *c) {
+  vsm_node_state y = {c->theta0, 0.0, 0.0};
+  const double step_wait = 2.0 * c->step_timeout; /* the coordinator names a culprit first */
+  char what[96];
+  for (c->cur = 0;; c->cur++) {
+    snprintf(what, sizeof what, "the coordinator's tick for step %lld", c->cur);
+    int rc = wait_for(c, tick_ready, step_wait, what);
+    if (rc != VSM_OK)
+      return rc;
+    tick_slot *t = &c->ticks[c->cur % TICK_RING];
+    for (size_t e = 0; e < t->n_dp; e++)
+      c->P += t->dp[e];
+    double wref[3];
+    memcpy(wref, t->wref, sizeof wref);
+    t->step = -1;
+    vsm_State st = {c->run, c->o->id, c->cur, y.theta, y.omega, y.z,
+                    vsm_model_u(&c->p, &y, wref[0]), c->P};
+    if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_STATE, &st)) != VSM_OK) {
+      VSM_ERROR("publishing state of step %lld failed: %s", c->cur, vsm_strstatus(rc));
+      return rc;
+    }
+    if (c->cur == c->steps)
+      return VSM_OK;
+
+    snprintf(what, sizeof what, "neighbour states of step %lld", c->cur);
+    if ((rc = wait_for(c, states_ready, step_wait, what)) != VSM_OK)
+      return rc;
+    vsm_stage_angles mine;
+    vsm_rk4_angles12(y.theta, y.omega, c->dt, &mine);
+    double S1 = coupling(c, mine.a[0], 0), S2 = coupling(c, mine.a[1], 1);
+    vsm_rk4_work w;
+    vsm_rk4_round_a(&c->p, &y, c->P, S1, S2, wref, c->dt, &w, &mine);
+    vsm_Stage sg = {c->run, c->o->id, c->cur, mine.a[2], mine.a[3]};
+    if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_STAGE, &sg)) != VSM_OK) {
+      VSM_ERROR("publishing stage angles of step %lld failed: %s", c->cur, vsm_strstatus(rc));
+      return rc;
+    }
+
+    snprintf(what, sizeof what, "neighbour stage angles of step %lld", c->cur);
+    if ((rc = wait_for(c, stages_ready, step_wait, what)) != VSM_OK)
+      return rc;
+    double S3 = coupling(c, mine.a[2], 2), S4 = coupling(c, mine.a[3], 3);
+    vsm_rk4_round_b(&c->p, &y, c->P, S3, S4, wref, c->dt, &w, &y);
+    for (size_t j = 0; j < c->k; j++)
+      c->nb[j].ring[c->cur % NB_RING].step = -1;
+  }
+}
+
+int vsm_node_run(const vsm_node_opts *o) {
+  node_ctx c;
+  memset(&c, 0, sizeof c);
+  c.o = o;
+  c.nonce = make_nonce();
+  for (int i = 0; i < TICK_RING; i++)
+    c.ticks[i].step = -1;
+  int status = 1, rc;
+  if ((rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
+      VSM_OK) {
+    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain, vsm_strstatus(rc));
+    goto out;
+  }
+  active_bus = c.bus;
+  if ((rc = publish_join(&c, 0)) != VSM_OK) {
+    VSM_ERROR("cannot announce node %u: %s", (unsigned)o->id, vsm_strstatus(rc));
+    goto out;
+  }
+  char what[160];
+  snprintf(what, sizeof what, "a coordinator's configuration for node %u on domain %u%s",
+           (unsigned)o->id, (unsigned)o->domain, o->run ? " (run given by --run)" : "");
+  if (wait_for(&c, cfg_ready, o->start_timeout, what) != VSM_OK)
+    goto out;
+  if (c.cfg_rejected) {
+    VSM_ERROR("refused by the coordinator of run %08x: %s", (unsigned)c.run, c.reason);
+    status = 2;
+    goto out;
+  }
+  VSM_DEBUG("configured for run %08x: %u nodes, %zu neighbours, %lld steps", (unsigned)c.run,
+            (unsigned)c.n_nodes, c.k, c.steps);
+  if ((rc = vsm_bus_join_run(c.bus, c.run,
+                             VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE),
+                             VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE))) != VSM_OK) {
+    VSM_ERROR("cannot join run %08x: %s", (unsigned)c.run, vsm_strstatus(rc));
+    goto out;
+  }
+  if (wait_for(&c, wired_ready, o->start_timeout, "all participants of the run to be discovered") !=
+      VSM_OK)
+    goto out;
+  if ((rc = publish_join(&c, 1)) != VSM_OK) {
+    VSM_ERROR("cannot report ready: %s", vsm_strstatus(rc));
+    goto out;
+  }
+  if (integrate(&c) != VSM_OK)
+    goto out;
+  if (wait_for(&c, end_ready, 2.0 * c.step_timeout + 5.0, "the coordinator's end of run") != VSM_OK)
+    goto out;
+  if (c.dropped)
+    VSM_INFO("dropped %llu stray samples", c.dropped);
+  publish_join(&c, 2);
+  status = 0;
+out:
+  active_bus = NULL;
+  vsm_bus_close(c.bus);
+  for (int i = 0; i < TICK_RING; i++)
+    free(c.ticks[i].dp);
+  free(c.nb);
+  free(c.Kbuf);
+  free(c.abuf);
+  return status;
+}

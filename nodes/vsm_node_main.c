@@ -1,0 +1,106 @@
+/* vsm-node: one generator process. Parses flags and runs vsm_node_run(). */
+#include <getopt.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsm_cli.h"
+#include "vsm_log.h"
+#include "vsm_node.h"
+
+static volatile sig_atomic_t stop_flag;
+
+static void on_signal(int sig) {
+  (void)sig;
+  stop_flag = 1;
+  vsm_node_wake();
+}
+
+static void usage(FILE *f) {
+  fprintf(f,
+          "usage: vsm-node --id ID [--run RUN_ID] [--domain D] [--start-timeout S] [--verbose]\n"
+          "One generator of a vsmsync co-simulation. Its parameters come from the coordinator.\n"
+          "  -i, --id ID            node id (positive integer, as in the scenario)\n"
+          "  -r, --run RUN_ID       join only this run (hex, as the coordinator prints); default any\n"
+          "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
+          "  -t, --start-timeout S  seconds to wait for the coordinator (default 30)\n"
+          "  -v, --verbose          debug logging\n"
+          "  -h, --help             this text\n"
+          "Exit status: 0 run completed, 1 run failed, 2 usage error or id refused.\n");
+}
+
+int main(int argc, char **argv) {
+  vsm_log_init("vsm-node", VSM_LOG_INFO);
+  static const struct option opts[] = {{"id", required_argument, NULL, 'i'},
+                                       {"run", required_argument, NULL, 'r'},
+                                       {"domain", required_argument, NULL, 'd'},
+                                       {"start-timeout", required_argument, NULL, 't'},
+                                       {"verbose", no_argument, NULL, 'v'},
+                                       {"help", no_argument, NULL, 'h'},
+                                       {NULL, 0, NULL, 0}};
+  vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag};
+  long v;
+  const char *env_domain = getenv("VSM_DOMAIN");
+  if (env_domain && *env_domain) {
+    if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {
+      VSM_ERROR("VSM_DOMAIN must be an integer in [0, 229] (got '%s')", env_domain);
+      return 2;
+    }
+    o.domain = (uint32_t)v;
+  }
+  int c, have_id = 0;
+  opterr = 0;
+  while ((c = getopt_long(argc, argv, ":i:r:d:t:vh", opts, NULL)) != -1) {
+    switch (c) {
+    case 'i':
+      if (vsm_cli_long(optarg, 1, 4294967295L, &v) != 0) {
+        VSM_ERROR("--id must be a positive integer (got '%s')", optarg);
+        return 2;
+      }
+      o.id = (uint32_t)v;
+      have_id = 1;
+      break;
+    case 'r':
+      if (vsm_cli_run_id(optarg, &o.run) != 0) {
+        VSM_ERROR("--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'd':
+      if (vsm_cli_long(optarg, 0, 229, &v) != 0) {
+        VSM_ERROR("--domain must be an integer in [0, 229] (got '%s')", optarg);
+        return 2;
+      }
+      o.domain = (uint32_t)v;
+      break;
+    case 't':
+      if (vsm_cli_double(optarg, 0.1, 3600.0, &o.start_timeout) != 0) {
+        VSM_ERROR("--start-timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
+    case 'h': usage(stdout); return 0;
+    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    }
+  }
+  if (optind != argc) {
+    VSM_ERROR("unexpected argument '%s' (see --help)", argv[optind]);
+    return 2;
+  }
+  if (!have_id) {
+    VSM_ERROR("--id is required (see --help)");
+    return 2;
+  }
+  char name[32];
+  snprintf(name, sizeof name, "node-%u", (unsigned)o.id);
+  vsm_log_init(name, vsm_log_get_level());
+  struct sigaction sa;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, NULL);
+  sigaction(SIGTERM, &sa, NULL);
+  return vsm_node_run(&o);
+}

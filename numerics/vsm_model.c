@@ -1,0 +1,29 @@
+/* vsm_model: swing right-hand side, PI + washout controller and the sinusoidal coupling sum.
+ * See vsm_model.h for the equations. */
+#include "vsm_model.h"
+
+#include <math.h>
+
+double vsm_model_u(const vsm_node_params *p, const vsm_node_state *y, double omega_ref) {
+  if (p->ctrl != VSM_CTRL_PI_WASHOUT)
+    return 0.0;
+  return -p->Kp * (y->omega - omega_ref) - p->Ki * y->z;
+}
+
+void vsm_model_rhs(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
+                   double omega_ref, vsm_node_state *dydt) {
+  double u = vsm_model_u(p, y, omega_ref);
+  dydt->theta = y->omega;
+  dydt->omega = (P - p->D * y->omega - S + u) / p->M;
+  if (p->ctrl == VSM_CTRL_PI_WASHOUT)
+    dydt->z = (y->omega - omega_ref) - y->z / p->tau;
+  else
+    dydt->z = 0.0;
+}
+
+double vsm_coupling_sum(double theta_i, size_t k, const double *K, const double *theta_nb) {
+  double s = 0.0;
+  for (size_t j = 0; j < k; j++)
+    s += K[j] * sin(theta_i - theta_nb[j]);
+  return s;
+}

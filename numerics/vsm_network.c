@@ -1,0 +1,88 @@
+/* vsm_network: central RK4 over the whole network using the per-node rounds; see the header. */
+#include "vsm_network.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsm_status.h"
+
+int vsm_network_init(vsm_network *net, size_t n, double h, const vsm_node_params *p,
+                     const size_t *nb_off, const size_t *nb_idx, const double *nb_K,
+                     const vsm_node_state *y0, const double *P0) {
+  memset(net, 0, sizeof *net);
+  if (n == 0 || !(h > 0.0))
+    return VSM_EINVAL;
+  size_t maxdeg = 1;
+  for (size_t i = 0; i < n; i++)
+    if (nb_off[i + 1] - nb_off[i] > maxdeg)
+      maxdeg = nb_off[i + 1] - nb_off[i];
+  net->n = n;
+  net->h = h;
+  net->p = p;
+  net->nb_off = nb_off;
+  net->nb_idx = nb_idx;
+  net->nb_K = nb_K;
+  net->y = malloc(n * sizeof *net->y);
+  net->P = malloc(n * sizeof *net->P);
+  net->ang = malloc(n * sizeof *net->ang);
+  net->w = malloc(n * sizeof *net->w);
+  net->nbuf = malloc(maxdeg * sizeof *net->nbuf);
+  if (!net->y || !net->P || !net->ang || !net->w || !net->nbuf) {
+    vsm_network_free(net);
+    return VSM_ENOMEM;
+  }
+  memcpy(net->y, y0, n * sizeof *net->y);
+  memcpy(net->P, P0, n * sizeof *net->P);
+  return VSM_OK;
+}
+
+/* Coupling sum of node i at stage s from the stage angles of its neighbours. */
+static double stage_sum(vsm_network *net, size_t i, int s, double theta_i) {
+  size_t k = 0;
+  for (size_t e = net->nb_off[i]; e < net->nb_off[i + 1]; e++)
+    net->nbuf[k++] = net->ang[net->nb_idx[e]].a[s];
+  return vsm_coupling_sum(theta_i, k, net->nb_K + net->nb_off[i], net->nbuf);
+}
+
+void vsm_network_step(vsm_network *net, const double omega_ref[3]) {
+  const size_t n = net->n;
+  const double h = net->h;
+  for (size_t i = 0; i < n; i++)
+    vsm_rk4_angles12(net->y[i].theta, net->y[i].omega, h, &net->ang[i]);
+  for (size_t i = 0; i < n; i++) {
+    double S1 = stage_sum(net, i, 0, net->ang[i].a[0]);
+    double S2 = stage_sum(net, i, 1, net->ang[i].a[1]);
+    vsm_stage_angles mine;
+    vsm_rk4_round_a(&net->p[i], &net->y[i], net->P[i], S1, S2, omega_ref, h, &net->w[i], &mine);
+    net->ang[i].a[2] = mine.a[2]; /* a[0], a[1] are unchanged: same expressions */
+    net->ang[i].a[3] = mine.a[3];
+  }
+  for (size_t i = 0; i < n; i++) {
+    double S3 = stage_sum(net, i, 2, net->ang[i].a[2]);
+    double S4 = stage_sum(net, i, 3, net->ang[i].a[3]);
+    vsm_rk4_round_b(&net->p[i], &net->y[i], net->P[i], S3, S4, omega_ref, h, &net->w[i],
+                    &net->y[i]);
+  }
+}
+
+double vsm_network_pe(const vsm_network *net, size_t i) {
+  size_t k = 0;
+  for (size_t e = net->nb_off[i]; e < net->nb_off[i + 1]; e++)
+    net->nbuf[k++] = net->y[net->nb_idx[e]].theta;
+  return vsm_coupling_sum(net->y[i].theta, k, net->nb_K + net->nb_off[i], net->nbuf);
+}
+
+void vsm_network_free(vsm_network *net) {
+  free(net->y);
+  free(net->P);
+  free(net->ang);
+  free(net->w);
+  free(net->nbuf);
+  memset(net, 0, sizeof *net);
+}
+
+void vsm_disturbance_delta(size_t n, size_t k, double dP, int balanced, double *delta) {
+  double mean = balanced ? dP / (double)n : 0.0;
+  for (size_t i = 0; i < n; i++)
+    delta[i] = (i == k ? dP : 0.0) - mean;
+}

@@ -1,0 +1,46 @@
+/* vsm_network: the whole network advanced in one process, the in-process reference solver.
+ *
+ * It calls exactly the per-node functions of vsm_rk4 that each node process calls (round A for
+ * every node, then round B for every node), with neighbours' stage angles summed in the same
+ * order, so a distributed run without delay reproduces it bit for bit. Adjacency is given in
+ * CSR form: the neighbours of node i are nb_idx[nb_off[i] .. nb_off[i+1]) with weights nb_K. */
+#ifndef VSM_NETWORK_H
+#define VSM_NETWORK_H
+
+#include <stddef.h>
+
+#include "vsm_rk4.h"
+
+typedef struct {
+  size_t n;
+  double h;                  /* step, s */
+  const vsm_node_params *p;  /* [n] */
+  const size_t *nb_off;      /* [n+1] */
+  const size_t *nb_idx;      /* [nb_off[n]] */
+  const double *nb_K;        /* [nb_off[n]] pu */
+  vsm_node_state *y;         /* [n] current states (owned) */
+  double *P;                 /* [n] current mechanical powers, pu (owned) */
+  vsm_stage_angles *ang;     /* [n] scratch */
+  vsm_rk4_work *w;           /* [n] scratch */
+  double *nbuf;              /* [max degree] scratch */
+} vsm_network;
+
+/* Set up with initial states y0[n] and powers P0[n]. Pointers p, nb_* must outlive net. */
+int vsm_network_init(vsm_network *net, size_t n, double h, const vsm_node_params *p,
+                     const size_t *nb_off, const size_t *nb_idx, const double *nb_K,
+                     const vsm_node_state *y0, const double *P0);
+
+/* Advance every node one step with the reference omega_ref[0..2] at t, t+h/2, t+h. */
+void vsm_network_step(vsm_network *net, const double omega_ref[3]);
+
+/* Coupling sum S_i = p_e of node i at the current angles, pu. */
+double vsm_network_pe(const vsm_network *net, size_t i);
+
+void vsm_network_free(vsm_network *net);
+
+/* Per-node increments of a power step of dP on node k: dP on k, minus dP/n on every node when
+ * balanced (the paper's mean removal). Node processes and the reference both apply exactly
+ * these increments, so P stays bit-identical. */
+void vsm_disturbance_delta(size_t n, size_t k, double dP, int balanced, double *delta);
+
+#endif

@@ -1,0 +1,27 @@
+# Unit tests: every tests/unit/test_*.c is one ctest program (label unit), linked with the
+# libraries; it prints "N passed, M failed" and exits non-zero on any failure.
+file(GLOB VSM_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_*.c)
+foreach(src ${VSM_UNIT_TESTS})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit)
+  target_link_libraries(${name} PRIVATE vsm_core)
+  if(name MATCHES "^test_bus")
+    target_link_libraries(${name} PRIVATE vsm_transport)
+  endif()
+  add_test(NAME unit.${name} COMMAND ${name})
+  set_tests_properties(unit.${name} PROPERTIES LABELS unit TIMEOUT 60
+    ENVIRONMENT "VSM_SOURCE_DIR=${CMAKE_SOURCE_DIR};VSM_BUILD_DIR=${CMAKE_BINARY_DIR}")
+endforeach()
+
+# Integration tests: every tests/integration/test_*.sh runs the real launch scripts against
+# the built binaries (label integration). Each gets its own DDS domain, so ctest -j2 is safe.
+file(GLOB VSM_INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_*.sh)
+set(domain 40)
+foreach(src ${VSM_INTEGRATION_TESTS})
+  get_filename_component(name ${src} NAME_WE)
+  math(EXPR domain "${domain} + 1")
+  add_test(NAME integration.${name} COMMAND bash ${src})
+  set_tests_properties(integration.${name} PROPERTIES LABELS integration TIMEOUT 240
+    ENVIRONMENT "VSM_SOURCE_DIR=${CMAKE_SOURCE_DIR};VSM_BUILD_DIR=${CMAKE_BINARY_DIR};VSM_DOMAIN=${domain}")
+endforeach()

@@ -1,0 +1,96 @@
+/* vsm-reference: the scenario solved in one process with no DDS, writing the same outputs as
+ * vsm-coordinator. Users check the co-simulation against it and measure its overhead. */
+#include <getopt.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsm_cli.h"
+#include "vsm_log.h"
+#include "vsm_plan.h"
+#include "vsm_recorder.h"
+#include "vsm_refsim.h"
+#include "vsm_scenario.h"
+#include "vsm_status.h"
+
+static void usage(FILE *f) {
+  fprintf(f,
+          "usage: vsm-reference SCENARIO.json [--out DIR] [--quiet]\n"
+          "Solve the scenario in one process (no DDS) and write DIR/trajectory.csv and\n"
+          "DIR/summary.json, as vsm-coordinator does for the distributed run.\n"
+          "  -o, --out DIR   output directory (default: out/<scenario name>-reference)\n"
+          "  -q, --quiet     do not print the power-sharing table\n"
+          "  -h, --help      this text\n");
+}
+
+int main(int argc, char **argv) {
+  vsm_log_init("vsm-reference", VSM_LOG_INFO);
+  static const struct option opts[] = {{"out", required_argument, NULL, 'o'},
+                                       {"quiet", no_argument, NULL, 'q'},
+                                       {"help", no_argument, NULL, 'h'},
+                                       {NULL, 0, NULL, 0}};
+  const char *out = NULL;
+  int quiet = 0, c;
+  opterr = 0;
+  while ((c = getopt_long(argc, argv, ":o:qh", opts, NULL)) != -1) {
+    switch (c) {
+    case 'o': out = optarg; break;
+    case 'q': quiet = 1; break;
+    case 'h': usage(stdout); return 0;
+    case ':':
+      VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]);
+      return 2;
+    default:
+      VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]);
+      return 2;
+    }
+  }
+  if (optind != argc - 1) {
+    VSM_ERROR("expected exactly one SCENARIO.json argument (see --help)");
+    return 2;
+  }
+  char err[1024];
+  vsm_scenario s = {0};
+  vsm_plan plan;
+  vsm_recorder rec;
+  int rc = vsm_scenario_load(argv[optind], &s, err, sizeof err);
+  if (rc != VSM_OK) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  if (vsm_plan_build(&s, &plan, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    vsm_scenario_free(&s);
+    return 2;
+  }
+  char defdir[512];
+  if (!out) {
+    snprintf(defdir, sizeof defdir, "out/%s-reference", s.name);
+    out = defdir;
+  }
+  int status = 1;
+  double t0 = vsm_cli_now();
+  if (vsm_recorder_open(&rec, &plan, out, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    goto done_plan;
+  }
+  rc = vsm_refsim_run(&plan, &rec);
+  if (rc != VSM_OK) {
+    VSM_ERROR("run failed: %s", vsm_strstatus(rc));
+    goto done_rec;
+  }
+  vsm_recorder_final fin = {"reference", "ok", NULL, vsm_cli_now() - t0, 0};
+  if (vsm_recorder_finish(&rec, &fin, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    goto done_rec;
+  }
+  if (!quiet)
+    vsm_recorder_print_table(&rec, stdout);
+  status = 0;
+done_rec:
+  vsm_recorder_free(&rec);
+done_plan:
+  vsm_plan_free(&plan);
+  vsm_scenario_free(&s);
+  return status;
+}

@@ -1,0 +1,67 @@
+/* vsm_bus: vsmsync's DDS transport, the only module that includes dds/dds.h.
+ *
+ * One participant per process. Two partitions: "vsm" holds the discovery handshake (Join,
+ * Config; reliable, transient-local, keep-last 1 per instance, so start order does not
+ * matter), and "vsm.run.<id>" holds one run's lockstep traffic (Tick, State, Stage; reliable,
+ * keep-all, volatile: nothing may be lost, and nothing from another run is ever delivered).
+ * Unless CYCLONEDDS_URI is set, the domain is created from the loopback-only configuration
+ * compiled in from launch_scripts/cyclonedds-loopback.xml. All waits have finite timeouts and a
+ * guard condition lets a signal handler wake them. QoS choices are explained in
+ * docs/protocol.md. */
+#ifndef VSM_BUS_H
+#define VSM_BUS_H
+
+#include <stdint.h>
+
+#include "vsm.h" /* generated from idl/vsm.idl */
+
+typedef enum {
+  VSM_TOPIC_JOIN = 0,
+  VSM_TOPIC_CONFIG,
+  VSM_TOPIC_TICK,
+  VSM_TOPIC_STATE,
+  VSM_TOPIC_STAGE,
+  VSM_TOPIC_COUNT
+} vsm_topic;
+
+#define VSM_BIT(t) (1u << (t))
+
+typedef struct vsm_bus vsm_bus;
+
+/* Open a participant on `domain`, with readers for the topics in read_mask and writers for
+ * write_mask among JOIN and CONFIG (the "vsm" partition). */
+int vsm_bus_open(vsm_bus **bus, uint32_t domain, unsigned read_mask, unsigned write_mask);
+
+/* Create the run partition's readers/writers (TICK, STATE, STAGE) for run `run`. */
+int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned write_mask);
+
+/* Publish one sample of the topic's IDL type. */
+int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);
+
+/* Dispose and unregister the instance of a keyed sample (JOIN/CONFIG), so late joiners stop
+ * seeing it. */
+int vsm_bus_dispose(vsm_bus *bus, vsm_topic t, const void *sample);
+
+/* Take every available sample of topic t, calling fn for each valid one (alive = 1) and for
+ * instances whose writer disappeared (alive = 0, key fields valid only). Returns the number of
+ * samples seen or a negative status. */
+typedef void (*vsm_bus_fn)(void *ctx, const void *sample, int alive);
+int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx);
+
+/* Wait up to timeout seconds for data on any reader or a wake-up. 1: something to do,
+ * 0: timed out, negative: error. */
+int vsm_bus_wait(vsm_bus *bus, double timeout);
+
+/* Wake vsm_bus_wait (async-signal-safe use from a signal handler). */
+void vsm_bus_wake(vsm_bus *bus);
+
+/* Matched remote endpoints: readers matched to our writer of t, writers matched to our reader
+ * of t (-1 where we have no such endpoint). */
+int vsm_bus_matched(vsm_bus *bus, vsm_topic t, int *readers, int *writers);
+
+void vsm_bus_close(vsm_bus *bus);
+
+/* Text of the last DDS error (for messages). */
+const char *vsm_bus_strerror(int rc);
+
+#endif
