@@ -31,6 +31,11 @@
 #define VSM_SCN_GRID_TOL 1e-9                  /* relative tolerance of the step grid */
 #define VSM_SCN_BALANCE_TOL 1e-9               /* |sum of P| allowed without allow_imbalance */
 #define VSM_SCN_ID_MAX 4294967295.0            /* largest node id (UINT32_MAX) */
+#if LONG_MAX > 1000000000000000L
+#define VSM_SCN_MAX_STEPS 1e15 /* most steps t_end / dt (exact in a double and in a long) */
+#else
+#define VSM_SCN_MAX_STEPS ((double)LONG_MAX)
+#endif
 
 _Static_assert(UINT_MAX >= UINT32_MAX, "node ids need a 32-bit unsigned");
 
@@ -651,9 +656,9 @@ static int parse_header(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
   if (!(s->t_end >= s->dt))
     return scn_fail(c, "t_end must be >= dt = %s (got %s)", fmt_num(d, s->dt),
                     fmt_num(g, s->t_end));
-  const double max_steps = LONG_MAX < 1e15 ? (double)LONG_MAX : 1e15;
+  const double max_steps = VSM_SCN_MAX_STEPS;
   if (!(s->t_end / s->dt <= max_steps))
-    return scn_fail(c, "t_end / dt must be at most %.0f steps (got %g)", max_steps,
+    return scn_fail(c, "t_end / dt must be at most %g steps (got %g)", max_steps,
                     s->t_end / s->dt);
   if ((rc = on_grid(c, "t_end", s->t_end, s->dt, 1, LONG_MAX, &s->steps)))
     return rc;
@@ -663,7 +668,7 @@ static int parse_header(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
   if (!(s->output_interval > 0.0))
     return scn_fail(c, "output_interval must be > 0 (got %s)", fmt_num(g, s->output_interval));
   if (!(s->output_interval / s->dt <= max_steps))
-    return scn_fail(c, "output_interval / dt must be at most %.0f steps (got %g)", max_steps,
+    return scn_fail(c, "output_interval / dt must be at most %g steps (got %g)", max_steps,
                     s->output_interval / s->dt);
   if ((rc = on_grid(c, "output_interval", s->output_interval, s->dt, 1, LONG_MAX,
                     &s->output_every)))
@@ -703,17 +708,21 @@ static void line_col(const char *text, size_t pos, size_t *line, size_t *col) {
 
 static int syntax_error(vsm_scn_ctx *c, const char *text, size_t len, size_t pos,
                         const char *what) {
-  char near[160], snip[24], q[128];
+  char near[160], snip[40], q[128];
   size_t line, col;
   if (pos > len)
     pos = len;
   line_col(text, pos, &line, &col);
-  size_t k = 0;
-  while (pos + k < len && k < sizeof snip - 1 && text[pos + k] != '\n' && text[pos + k] != '\r'
-         && text[pos + k] != '\0') {
-    snip[k] = text[pos + k];
-    k++;
-  }
+  /* Up to 16 bytes either side of the position, within its line. */
+  size_t b = pos - (col - 1), e = pos;
+  if (pos - b > 16)
+    b = pos - 16;
+  while (e < len && e - pos < 16 && text[e] != '\n' && text[e] != '\r' && text[e] != '\0')
+    e++;
+  while (b < e && (text[b] == ' ' || text[b] == '\t'))
+    b++;
+  size_t k = e - b < sizeof snip ? e - b : sizeof snip - 1;
+  memcpy(snip, text + b, k);
   snip[k] = '\0';
   if (k == 0)
     snprintf(near, sizeof near, "at end of %s", pos >= len ? "input" : "line");

@@ -48,6 +48,7 @@ typedef struct {
   uint32_t run;
   /* configuration from the coordinator */
   int have_cfg, cfg_rejected;
+  int joined; /* run partition readers exist */
   char reason[256];
   uint32_t n_nodes;
   double dt, step_timeout;
@@ -63,6 +64,8 @@ typedef struct {
   int ended, aborted, coord_lost;
   char abort_reason[256];
   unsigned long long dropped;
+  unsigned long long n_wait, n_wait_timeout; /* wait statistics (debug log) */
+  double t_wait;
 } node_ctx;
 
 static vsm_bus *active_bus; /* for vsm_node_wake() */
@@ -244,8 +247,12 @@ static void on_stage(void *ctx, const void *sample, int alive) {
 
 static int drain(node_ctx *c) {
   int rc;
-  if (!c->have_cfg)
-    return vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, on_config, c) < 0 ? VSM_EDDS : VSM_OK;
+  /* Always drain Config: every node hears every node's answer, and a sample left in a reader
+   * would keep the waitset triggered (a busy loop). */
+  if (vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, on_config, c) < 0)
+    return VSM_EDDS;
+  if (!c->joined)
+    return VSM_OK;
   if ((rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c)) < 0 ||
       (rc = vsm_bus_take(c->bus, VSM_TOPIC_STATE, on_state, c)) < 0 ||
       (rc = vsm_bus_take(c->bus, VSM_TOPIC_STAGE, on_stage, c)) < 0)
@@ -340,7 +347,13 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
                 miss[0] ? " from node(s) " : "", miss);
       return VSM_ETIMEOUT;
     }
-    if (vsm_bus_wait(c->bus, rem < 0.25 ? rem : 0.25) < 0) {
+    const double tw = vsm_cli_now();
+    int wr = vsm_bus_wait(c->bus, rem < 0.25 ? rem : 0.25);
+    c->t_wait += vsm_cli_now() - tw;
+    c->n_wait++;
+    if (wr == 0)
+      c->n_wait_timeout++;
+    if (wr < 0) {
       VSM_ERROR("DDS wait failed while waiting for %s", what);
       return VSM_EDDS;
     }
@@ -458,6 +471,7 @@ int vsm_node_run(const vsm_node_opts *o) {
     VSM_ERROR("cannot join run %08x: %s", (unsigned)c.run, vsm_strstatus(rc));
     goto out;
   }
+  c.joined = 1;
   if (wait_for(&c, wired_ready, o->start_timeout, "all participants of the run to be discovered") !=
       VSM_OK)
     goto out;
@@ -472,6 +486,7 @@ int vsm_node_run(const vsm_node_opts *o) {
   if (c.dropped)
     VSM_INFO("dropped %llu stray samples", c.dropped);
   publish_join(&c, 2);
+  VSM_DEBUG("%llu waits (%llu timed out), %.3f s waiting", c.n_wait, c.n_wait_timeout, c.t_wait);
   status = 0;
 out:
   active_bus = NULL;
