@@ -8,6 +8,9 @@
 #include "vsm_cli.h"
 #include "vsm_coord.h"
 #include "vsm_log.h"
+#include "vsm_plan.h"
+#include "vsm_scenario.h"
+#include "vsm_status.h"
 
 static volatile sig_atomic_t stop_flag;
 
@@ -15,6 +18,27 @@ static void on_signal(int sig) {
   (void)sig;
   stop_flag = 1;
   vsm_coord_wake();
+}
+
+/* --check: everything the run would refuse, refused now, before any process starts. */
+static int check_scenario(const char *path) {
+  char err[1024];
+  vsm_scenario s = {0};
+  vsm_plan plan;
+  if (vsm_scenario_load(path, &s, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  if (vsm_plan_build(&s, &plan, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    vsm_scenario_free(&s);
+    return 2;
+  }
+  for (size_t i = 0; i < s.n; i++)
+    printf("%u\n", s.nodes[i].id);
+  vsm_plan_free(&plan);
+  vsm_scenario_free(&s);
+  return 0;
 }
 
 static void usage(FILE *f) {
@@ -29,6 +53,8 @@ static void usage(FILE *f) {
           "  -s, --start-timeout S  seconds to wait for all nodes to join (default 30)\n"
           "  -T, --step-timeout S   seconds one step may take before the run is aborted (default 10)\n"
           "  -q, --quiet            do not print the power-sharing table\n"
+          "  -c, --check            validate the scenario (and its initial equilibrium), print\n"
+          "                         the node ids one per line, and exit (0 valid, 2 invalid)\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"
           "Exit status: 0 ok, 1 run failed or aborted, 2 usage error or invalid scenario.\n");
@@ -42,6 +68,7 @@ int main(int argc, char **argv) {
                                        {"start-timeout", required_argument, NULL, 's'},
                                        {"step-timeout", required_argument, NULL, 'T'},
                                        {"quiet", no_argument, NULL, 'q'},
+                                       {"check", no_argument, NULL, 'c'},
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
@@ -55,9 +82,9 @@ int main(int argc, char **argv) {
     }
     o.domain = (uint32_t)v;
   }
-  int c;
+  int c, check = 0;
   opterr = 0;
-  while ((c = getopt_long(argc, argv, ":o:r:d:s:T:qvh", opts, NULL)) != -1) {
+  while ((c = getopt_long(argc, argv, ":o:r:d:s:T:qcvh", opts, NULL)) != -1) {
     switch (c) {
     case 'o': o.out = optarg; break;
     case 'r':
@@ -86,6 +113,7 @@ int main(int argc, char **argv) {
       }
       break;
     case 'q': o.quiet = 1; break;
+    case 'c': check = 1; break;
     case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
     case 'h': usage(stdout); return 0;
     case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
@@ -97,6 +125,8 @@ int main(int argc, char **argv) {
     return 2;
   }
   o.scenario = argv[optind];
+  if (check)
+    return check_scenario(o.scenario);
   struct sigaction sa;
   memset(&sa, 0, sizeof sa);
   sa.sa_handler = on_signal;

@@ -6,7 +6,8 @@
  *       over t in [0, 20], the equilibrium held exactly before the step, and the linear
  *       invariant of the network (below) conserved to rounding;
  *   (c) a textbook RK4 on the full state vector written here from the model equations agrees
- *       with vsm_network to 1e-12, so the two-round split is central RK4.
+ *       with vsm_network to 1e-12 (also with a time-varying omega_ref), so the two-round split
+ *       is central RK4.
  *
  * Linear invariant. Summing M_i w_i' = P_i - D_i w_i - S_i + u_i over the nodes, the coupling
  * cancels (K symmetric, sin odd). Without controller d/dt sum M w = sum P - sum D w, so
@@ -242,21 +243,26 @@ static void test_network_convergence(vsm_controller ctrl) {
 /* ---------------------------------------------------------------- (c) textbook central RK4 */
 
 /* Y = [theta_0, omega_0, z_0, theta_1, ...]; f written from the model equations, dense K. */
-static void central_f(vsm_controller ctrl, const double *P, const double *Y, double *F) {
+static void central_f(vsm_controller ctrl, const double *P, double wref, const double *Y,
+                      double *F) {
   for (int i = 0; i < N; i++) {
     double th = Y[3 * i], w = Y[3 * i + 1], z = Y[3 * i + 2];
     double S = 0.0;
     for (int j = 0; j < N; j++)
       if (j != i)
         S += pK * sin(th - Y[3 * j]);
-    double u = ctrl == VSM_CTRL_PI_WASHOUT ? -pKp[i] * w - pKi[i] * z : 0.0;
+    double u = ctrl == VSM_CTRL_PI_WASHOUT ? -pKp[i] * (w - wref) - pKi[i] * z : 0.0;
     F[3 * i] = w;
     F[3 * i + 1] = (P[i] - pD[i] * w - S + u) / pM[i];
-    F[3 * i + 2] = ctrl == VSM_CTRL_PI_WASHOUT ? w - z / pTau[i] : 0.0;
+    F[3 * i + 2] = ctrl == VSM_CTRL_PI_WASHOUT ? (w - wref) - z / pTau[i] : 0.0;
   }
 }
 
-static void test_central_equivalence(vsm_controller ctrl, double h) {
+/* A time-varying frequency reference, to check which stage sees which reference (the textbook
+ * non-autonomous RK4 evaluates at t, t + h/2, t + h/2, t + h). */
+static double ref_signal(double t) { return 0.02 * sin(1.3 * t); }
+
+static void test_central_equivalence(vsm_controller ctrl, double h, int with_ref) {
   enum { L = 3 * N };
   const double T = 20.0;
   const long steps = lround(T / h), kstep = lround(T_STEP / h);
@@ -275,9 +281,12 @@ static void test_central_equivalence(vsm_controller ctrl, double h) {
     CHECK(0, "vsm_network_init failed");
     return;
   }
-  const double wref[3] = {0.0, 0.0, 0.0};
   double maxd = 0.0, maxmove = 0.0;
   for (long k = 0; k < steps; k++) {
+    const double tk = (double)k * h;
+    const double wref[3] = {with_ref ? ref_signal(tk) : 0.0,
+                            with_ref ? ref_signal(tk + 0.5 * h) : 0.0,
+                            with_ref ? ref_signal(tk + h) : 0.0};
     if (k == kstep) {
       double delta[N];
       vsm_disturbance_delta(N, 0, DP, 1, delta);
@@ -288,16 +297,16 @@ static void test_central_equivalence(vsm_controller ctrl, double h) {
     }
     vsm_network_step(&net, wref);
     double k1[L], k2[L], k3[L], k4[L], t[L];
-    central_f(ctrl, P, Y, k1);
+    central_f(ctrl, P, wref[0], Y, k1);
     for (int q = 0; q < L; q++)
       t[q] = Y[q] + 0.5 * h * k1[q];
-    central_f(ctrl, P, t, k2);
+    central_f(ctrl, P, wref[1], t, k2);
     for (int q = 0; q < L; q++)
       t[q] = Y[q] + 0.5 * h * k2[q];
-    central_f(ctrl, P, t, k3);
+    central_f(ctrl, P, wref[1], t, k3);
     for (int q = 0; q < L; q++)
       t[q] = Y[q] + h * k3[q];
-    central_f(ctrl, P, t, k4);
+    central_f(ctrl, P, wref[2], t, k4);
     for (int q = 0; q < L; q++)
       Y[q] += h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q]);
     for (int i = 0; i < N; i++) {
@@ -308,9 +317,10 @@ static void test_central_equivalence(vsm_controller ctrl, double h) {
     }
   }
   vsm_network_free(&net);
-  printf("(c) %s dt=%g: vsm_network vs textbook RK4 max diff %.3e (peak |omega| %.4f)\n",
-         cname(ctrl), h, maxd, maxmove);
-  CHECK(maxd < 1e-12, "%s dt=%g: two-round RK4 vs central RK4: %g", cname(ctrl), h, maxd);
+  printf("(c) %s dt=%g%s: vsm_network vs textbook RK4 max diff %.3e (peak |omega| %.4f)\n",
+         cname(ctrl), h, with_ref ? " omega_ref(t)" : "", maxd, maxmove);
+  CHECK(maxd < 1e-12, "%s dt=%g ref %d: two-round RK4 vs central RK4: %g", cname(ctrl), h,
+        with_ref, maxd);
   CHECK(maxmove > 0.01, "transient visible: %g", maxmove);
 }
 
@@ -372,16 +382,16 @@ static void test_split_sensitivity(void) {
     Y[3 * i + 1] = y[i].omega;
     Y[3 * i + 2] = 0.0;
   }
-  central_f(VSM_CTRL_NONE, P, Y, k1);
+  central_f(VSM_CTRL_NONE, P, 0.0, Y, k1);
   for (int q = 0; q < 3 * N; q++)
     t[q] = Y[q] + 0.5 * h * k1[q];
-  central_f(VSM_CTRL_NONE, P, t, k2);
+  central_f(VSM_CTRL_NONE, P, 0.0, t, k2);
   for (int q = 0; q < 3 * N; q++)
     t[q] = Y[q] + 0.5 * h * k2[q];
-  central_f(VSM_CTRL_NONE, P, t, k3);
+  central_f(VSM_CTRL_NONE, P, 0.0, t, k3);
   for (int q = 0; q < 3 * N; q++)
     t[q] = Y[q] + h * k3[q];
-  central_f(VSM_CTRL_NONE, P, t, k4);
+  central_f(VSM_CTRL_NONE, P, 0.0, t, k4);
   double d = 0.0;
   for (int i = 0; i < N; i++) {
     double th = Y[3 * i] + h / 6.0 * (k1[3 * i] + 2 * k2[3 * i] + 2 * k3[3 * i] + k4[3 * i]);
@@ -419,10 +429,12 @@ int main(void) {
 
   test_network_convergence(VSM_CTRL_NONE);
   test_network_convergence(VSM_CTRL_PI_WASHOUT);
-  test_central_equivalence(VSM_CTRL_NONE, 1e-3);
-  test_central_equivalence(VSM_CTRL_PI_WASHOUT, 1e-3);
-  test_central_equivalence(VSM_CTRL_NONE, 0.05);
-  test_central_equivalence(VSM_CTRL_PI_WASHOUT, 0.05);
+  test_central_equivalence(VSM_CTRL_NONE, 1e-3, 0);
+  test_central_equivalence(VSM_CTRL_PI_WASHOUT, 1e-3, 0);
+  test_central_equivalence(VSM_CTRL_NONE, 0.05, 0);
+  test_central_equivalence(VSM_CTRL_PI_WASHOUT, 0.05, 0);
+  test_central_equivalence(VSM_CTRL_PI_WASHOUT, 1e-3, 1);
+  test_central_equivalence(VSM_CTRL_PI_WASHOUT, 0.05, 1);
   test_split_sensitivity();
   return vsm_test_done();
 }
