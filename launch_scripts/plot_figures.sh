@@ -33,7 +33,7 @@ an integer id). Nodes are discovered from the CSV; they are labelled "Osc. k"
 with k = id+1 when ids start at 0, otherwise k = id.
 
 The disturbance time is marked with a dotted vertical line when it is given
-with --disturbance-time, or found in DIR/summary.json (keys such as t_step,
+with --disturbance-time, or found in DIR/summary.json (keys such as t_first_disturbance, t_step,
 step_time, t0, disturbance_time, possibly nested).
 
 Exit status: 0 every PNG written and non-empty; 1 failure; 2 usage error.
@@ -218,7 +218,7 @@ def name(v):
                 return v[k]
         return ""
     return v if isinstance(v, str) else ("" if v is None else str(v))
-keys = ("t_step", "step_time", "t_disturbance", "disturbance_time",
+keys = ("t_first_disturbance", "t_step", "step_time", "t_disturbance", "disturbance_time",
         "t_dist", "t0_step", "step_t0", "t0")
 def find(v, depth=0):
     if depth > 4:

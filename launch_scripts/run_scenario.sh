@@ -1,0 +1,167 @@
+#!/usr/bin/env bash
+# run_scenario.sh: one distributed vsmsync run. Validates the scenario, starts the coordinator
+# and one vsm-node process per generator (N from the scenario), one log per process under
+# DIR/logs, and waits for all of them. Cleans up on any exit (TERM, then KILL, only for the
+# PIDs it started) and exits 0 only if every process exited 0.
+#
+#   launch_scripts/run_scenario.sh SCENARIO.json [--out DIR] [options]
+#
+# Exit status: 0 ok, 1 a process failed, 2 usage error or invalid scenario.
+set -euo pipefail
+
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+repo=$(dirname "$here")
+BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
+DOMAIN=${VSM_DOMAIN:-0}
+GRACE=${VSM_GRACE:-10}
+prog=run_scenario.sh
+
+usage() {
+  cat <<EOF
+usage: $prog SCENARIO.json [--out DIR] [options]
+Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per generator.
+  --out DIR            output directory (default out/<scenario file name>)
+  --domain D           DDS domain id (default \$VSM_DOMAIN or 0; now $DOMAIN)
+  --run ID             run id, 1-8 hex digits (default random)
+  --build DIR          where the binaries are (default \$VSM_BUILD_DIR or repo/build; now $BUILD_DIR)
+  --start-timeout S    coordinator/node start deadline in seconds (default 30)
+  --step-timeout S     coordinator step timeout in seconds (default 10)
+  --nodes-first        start the nodes before the coordinator (default: coordinator first)
+  --stagger S          sleep S seconds between process starts (default 0)
+  --quiet              do not print the power-sharing table
+  -h, --help           this text
+Outputs: DIR/trajectory.csv, DIR/summary.json, DIR/power_sharing.txt, DIR/logs/*.log,
+DIR/pids (the PIDs this script started). Settings: VSM_BUILD_DIR, VSM_DOMAIN, VSM_GRACE
+(seconds to let the others finish after a failure before they are stopped; now $GRACE).
+Exit status: 0 every process succeeded, 1 some process failed, 2 usage error or invalid scenario.
+EOF
+}
+
+die_usage() {
+  echo "$prog: error: $*" >&2
+  echo "$prog: see --help" >&2
+  exit 2
+}
+
+need_value() { [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "option $1 needs a value"; }
+
+scenario="" out="" run="" quiet=0 nodes_first=0 stagger=0
+coord_flags=()
+while [[ $# -gt 0 ]]; do
+  case $1 in
+    --out) need_value "$@"; out=$2; shift 2 ;;
+    --domain) need_value "$@"; DOMAIN=$2; shift 2 ;;
+    --run) need_value "$@"; run=$2; shift 2 ;;
+    --build) need_value "$@"; BUILD_DIR=$2; shift 2 ;;
+    --start-timeout) need_value "$@"; coord_flags+=(--start-timeout "$2"); start_timeout=$2; shift 2 ;;
+    --step-timeout) need_value "$@"; coord_flags+=(--step-timeout "$2"); shift 2 ;;
+    --nodes-first) nodes_first=1; shift ;;
+    --stagger) need_value "$@"; stagger=$2; shift 2 ;;
+    --quiet) quiet=1; shift ;;
+    -h | --help) usage; exit 0 ;;
+    -*) die_usage "unknown option $1" ;;
+    *)
+      [[ -z $scenario ]] || die_usage "only one SCENARIO.json may be given (got '$scenario' and '$1')"
+      scenario=$1; shift ;;
+  esac
+done
+[[ -n $scenario ]] || die_usage "missing SCENARIO.json"
+if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain must be an integer in [0, 229] (got '$DOMAIN')"; fi
+[[ $stagger =~ ^[0-9]+([.][0-9]+)?$ ]] || die_usage "--stagger must be a number of seconds (got '$stagger')"
+[[ $GRACE =~ ^[0-9]+$ ]] || die_usage "VSM_GRACE must be a whole number of seconds (got '$GRACE')"
+for b in vsm-coordinator vsm-node; do
+  [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake -S . -B build && cmake --build build)" >&2; exit 2; }
+done
+[[ -r $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
+
+# Validate before anything starts; the coordinator prints the node ids.
+ids=$("$BUILD_DIR/vsm-coordinator" --check "$scenario") || exit 2
+if [[ -z $run ]]; then
+  run=$(od -An -N4 -tx4 /dev/urandom | tr -d ' \n')
+  [[ $run != 00000000 ]] || run=1
+fi
+[[ -n $out ]] || out=out/$(basename "$scenario" .json)
+mkdir -p "$out/logs"
+rm -f "$out/trajectory.csv" "$out/summary.json" "$out/power_sharing.txt" "$out"/logs/*.log
+
+pids=() names=()
+# shellcheck disable=SC2317  # invoked through the EXIT trap
+cleanup() {
+  local p alive=()
+  for p in "${pids[@]}"; do
+    if kill -0 "$p" 2>/dev/null; then alive+=("$p"); kill -TERM "$p" 2>/dev/null || true; fi
+  done
+  if ((${#alive[@]})); then
+    for _ in $(seq 30); do
+      local any=0
+      for p in "${alive[@]}"; do kill -0 "$p" 2>/dev/null && any=1; done
+      ((any)) || break
+      sleep 0.1
+    done
+    for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+  fi
+  if [[ -n ${timer:-} ]]; then kill "$timer" 2>/dev/null || true; fi
+  wait 2>/dev/null || true
+}
+trap cleanup EXIT
+trap 'echo "$prog: interrupted; stopping run $run" >&2; exit 130' INT TERM
+
+start_coordinator() {
+  "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" --domain "$DOMAIN" \
+    "${coord_flags[@]}" >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" &
+  pids+=($!) names+=(coordinator)
+}
+start_nodes() {
+  local id first=1
+  for id in $ids; do
+    ((first)) || sleep "$stagger"
+    first=0
+    "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
+      ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 &
+    pids+=($!) names+=("node-$id")
+  done
+}
+if ((nodes_first)); then
+  start_nodes; sleep "$stagger"; start_coordinator
+else
+  start_coordinator; sleep "$stagger"; start_nodes
+fi
+printf '%s\n' "${pids[@]}" >"$out/pids"
+
+# Supervise: collect every exit status; after the first failure give the others GRACE seconds
+# to notice (the protocol makes them exit on their own), then the EXIT trap stops them.
+status=0 timer=""
+declare -A left
+for i in "${!pids[@]}"; do left[${pids[$i]}]=$i; done
+while ((${#left[@]})); do
+  done_pid="" rc=0
+  wait -n -p done_pid "${!left[@]}" ${timer:+"$timer"} || rc=$?
+  [[ -n $done_pid ]] || break
+  if [[ $done_pid == "$timer" ]]; then
+    echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
+    timer=""
+    break
+  fi
+  name=${names[${left[$done_pid]}]}
+  unset "left[$done_pid]"
+  if ((rc != 0)); then
+    log=$out/logs/$name.log
+    echo "$prog: error: $name (pid $done_pid) exited with status $rc; last lines of $log:" >&2
+    tail -n 3 "$log" | sed 's/^/  /' >&2
+    if ((status == 0)); then
+      status=1
+      sleep "$GRACE" &
+      timer=$!
+    fi
+  fi
+done
+[[ -z $timer ]] || { kill "$timer" 2>/dev/null || true; wait "$timer" 2>/dev/null || true; timer=""; }
+((${#left[@]} == 0)) || status=1
+
+if ((status == 0)); then
+  ((quiet)) || cat "$out/power_sharing.txt"
+  echo "$prog: run $run ok: outputs in $out" >&2
+else
+  echo "$prog: run $run failed: see $out/logs/" >&2
+fi
+exit "$status"
