@@ -298,10 +298,15 @@ static int lockstep(coord_ctx *c) {
       if (miss[0])
         snprintf(c->lost_msg, sizeof c->lost_msg,
                  "start deadline (%.0f s) passed: node(s) %s never joined", c->o->start_timeout, miss);
-      else
+      else if (ready[0])
         snprintf(c->lost_msg, sizeof c->lost_msg,
                  "start deadline (%.0f s) passed: node(s) %s joined but never got wired up",
                  c->o->start_timeout, ready);
+      else
+        snprintf(c->lost_msg, sizeof c->lost_msg,
+                 "start deadline (%.0f s) passed: every node reported ready but the "
+                 "coordinator's own endpoints never matched all of them",
+                 c->o->start_timeout);
       return VSM_ETIMEOUT;
     }
     if (vsm_bus_wait(c->bus, rem < 0.25 ? rem : 0.25) < 0)

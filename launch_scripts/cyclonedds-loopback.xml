@@ -1,8 +1,9 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- vsmsync's Cyclone DDS configuration: all traffic stays on this machine.
      Interface lo only, no multicast, discovery by unicast to 127.0.0.1 over the port range of
-     participant indices 0..MaxAutoParticipantIndex (a run of N nodes needs N+1 indices, plus
-     one per monitor/injector), and a short lease so a killed process is noticed within 2 s.
+     participant indices 0..MaxAutoParticipantIndex (a run of N nodes needs N+1 indices; 119
+     is the largest index whose ports, 7410 + 250 d + 2 i, stay inside domain d's range), and
+     a short lease so a killed process is noticed within 2 s.
      Every vsmsync binary uses this file (it is compiled in) unless CYCLONEDDS_URI is set. -->
 <CycloneDDS xmlns="https://cdds.io/config">
   <Domain Id="any">
@@ -14,7 +15,7 @@
     </General>
     <Discovery>
       <ParticipantIndex>auto</ParticipantIndex>
-      <MaxAutoParticipantIndex>200</MaxAutoParticipantIndex>
+      <MaxAutoParticipantIndex>119</MaxAutoParticipantIndex>
       <Peers>
         <Peer address="127.0.0.1"/>
       </Peers>

@@ -15,8 +15,9 @@
 #include "vsm_rk4.h"
 #include "vsm_status.h"
 
-/* Neighbours can be at most two steps ahead of us in the exact (no delay) scheme: they cannot
- * finish step n without our Stage n. The ring leaves room to spare. */
+/* A neighbour can be at most one step ahead of us in the exact (no delay) scheme: it cannot
+ * finish step n without our Stage n, so the newest sample it can send is its State n+1. The
+ * ring leaves room to spare. */
 #define NB_RING 16
 /* Must exceed the coordinator's tick window (VSM_TICK_WINDOW in the coordinator). */
 #define TICK_RING 512
@@ -328,7 +329,9 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
                 what, c->cur);
       return VSM_ELOST;
     }
-    for (size_t j = 0; j < c->k; j++)
+    /* After the last step a neighbour that leaves is done, not lost: only the coordinator's
+     * END matters then. */
+    for (size_t j = 0; j < c->k && ready != end_ready; j++)
       if (c->nb[j].lost) {
         VSM_ERROR("lost neighbour node %u while waiting for %s at step %lld",
                   (unsigned)c->nb[j].id, what, c->cur);

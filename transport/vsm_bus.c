@@ -162,13 +162,6 @@ int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample) {
   return rc < 0 ? fail(bus, rc) : VSM_OK;
 }
 
-int vsm_bus_dispose(vsm_bus *bus, vsm_topic t, const void *sample) {
-  if (!bus->writer[t])
-    return VSM_EINVAL;
-  int rc = dds_writedispose(bus->writer[t], sample);
-  return rc < 0 ? fail(bus, rc) : VSM_OK;
-}
-
 int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
   if (!bus->reader[t])
     return VSM_EINVAL;

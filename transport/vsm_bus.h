@@ -38,10 +38,6 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
 /* Publish one sample of the topic's IDL type. */
 int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);
 
-/* Dispose and unregister the instance of a keyed sample (JOIN/CONFIG), so late joiners stop
- * seeing it. */
-int vsm_bus_dispose(vsm_bus *bus, vsm_topic t, const void *sample);
-
 /* Take every available sample of topic t, calling fn for each valid one (alive = 1) and for
  * instances whose writer disappeared (alive = 0, key fields valid only). Returns the number of
  * samples seen or a negative status. */

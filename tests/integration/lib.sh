@@ -1,0 +1,59 @@
+# lib.sh: shared helpers for the integration tests (sourced). Each test runs the real launch
+# scripts against the built binaries on its own DDS domain (VSM_DOMAIN, set per test by ctest),
+# in its own temporary directory, and leaves no process behind.
+set -euo pipefail
+SRC=${VSM_SOURCE_DIR:?run through ctest (VSM_SOURCE_DIR unset)}
+export VSM_BUILD_DIR=${VSM_BUILD_DIR:?run through ctest (VSM_BUILD_DIR unset)}
+export VSM_DOMAIN=${VSM_DOMAIN:-42}
+BIN=$VSM_BUILD_DIR
+TEST_NAME=$(basename "$0" .sh)
+TMP=$(mktemp -d "${TMPDIR:-/tmp}/vsm-$TEST_NAME.XXXXXX")
+FAILS=0 PASSES=0
+BG_PIDS=()
+
+# shellcheck disable=SC2317  # invoked through the EXIT trap
+_cleanup() {
+  local p
+  for p in "${BG_PIDS[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  sleep 0.2
+  for p in "${BG_PIDS[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+  if ((FAILS)); then echo "$TEST_NAME: kept $TMP for inspection"; else rm -rf "$TMP"; fi
+}
+trap _cleanup EXIT
+
+pass() { PASSES=$((PASSES + 1)); echo "ok: $*"; }
+fail() { FAILS=$((FAILS + 1)); echo "FAIL: $*"; }
+check() { # check "description" command...
+  local what=$1
+  shift
+  if "$@"; then pass "$what"; else fail "$what"; fi
+}
+jget() { "$BIN/json_get" "$1" "$2"; }
+# Numeric checks refuse anything that is not a number (an empty value from a missing key must
+# fail the check, not compare as 0).
+_num() {
+  local v
+  for v in "$@"; do
+    [[ $v =~ ^[-+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]] || { echo "  not a number: '$v'"; return 1; }
+  done
+}
+# approx VALUE EXPECTED TOL: |VALUE - EXPECTED| <= TOL
+approx() { _num "$1" "$2" "$3" && awk -v a="$1" -v b="$2" -v t="$3" 'BEGIN { d = a - b; if (d < 0) d = -d; exit !(d <= t) }'; }
+# lt A B: A < B
+lt() { _num "$1" "$2" && awk -v a="$1" -v b="$2" 'BEGIN { exit !(a < b) }'; }
+abs_lt() { _num "$1" "$2" && awk -v a="$1" -v b="$2" 'BEGIN { if (a < 0) a = -a; exit !(a < b) }'; }
+# no process from a run's pid file is still alive
+none_alive() {
+  local p
+  for p in $(cat "$1"); do
+    if kill -0 "$p" 2>/dev/null; then echo "  pid $p still alive"; return 1; fi
+  done
+  return 0
+}
+# output contains a fixed string
+contains() { grep -qF -- "$2" <<<"$1"; }
+finish() {
+  echo "$PASSES passed, $FAILS failed"
+  ((FAILS == 0))
+}

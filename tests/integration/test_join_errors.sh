@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# The handshake refuses what it must and never waits forever: a node with an id the scenario
+# does not have exits 2; a second process claiming a taken id exits 2 and the run goes on
+# unharmed; a coordinator whose nodes never arrive names them when the start deadline passes;
+# a node with no coordinator gives up after its own deadline.
+source "$(dirname "$0")/lib.sh"
+scn=$SRC/tests/data/scenarios/short_pi.json
+run=5a1
+
+# 1. a coordinator whose nodes never come: start deadline names them all
+rc=0
+msg=$("$BIN/vsm-coordinator" "$scn" --out "$TMP/lonely" --run 77 --start-timeout 2 --quiet 2>&1) || rc=$?
+check "coordinator with no nodes exits 1 (got $rc)" test "$rc" = 1
+check "it names the missing nodes: $(tail -1 <<<"$msg")" contains "$msg" "node(s) 1, 2, 3 never joined"
+check "summary says aborted" test "$(jget "$TMP/lonely/summary.json" status)" = aborted
+
+# 2. a node with no coordinator: bounded wait, says what it waited for
+rc=0
+msg=$("$BIN/vsm-node" --id 1 --run 99 --start-timeout 1.5 2>&1) || rc=$?
+check "node with no coordinator exits 1 (got $rc)" test "$rc" = 1
+check "it says what it waited for: $msg" contains "$msg" "configuration for node 1"
+
+# 3. unknown id and duplicate id during a real run
+"$BIN/vsm-coordinator" "$scn" --out "$TMP/run" --run "$run" --quiet 2>"$TMP/coord.log" &
+coord=$!
+BG_PIDS+=("$coord")
+"$BIN/vsm-node" --id 1 --run "$run" 2>"$TMP/n1.log" &
+n1=$!
+BG_PIDS+=("$n1")
+sleep 0.5
+rc=0; msg=$("$BIN/vsm-node" --id 7 --run "$run" --start-timeout 10 2>&1) || rc=$?
+check "unknown id 7 exits 2 (got $rc)" test "$rc" = 2
+check "it says why: $msg" contains "$msg" "node 7 is not in scenario short-pi (nodes 1, 2, 3)"
+rc=0; msg=$("$BIN/vsm-node" --id 1 --run "$run" --start-timeout 10 2>&1) || rc=$?
+check "duplicate id 1 exits 2 (got $rc)" test "$rc" = 2
+check "it says why: $msg" contains "$msg" "node 1 is already taken by pid $n1"
+"$BIN/vsm-node" --id 2 --run "$run" 2>"$TMP/n2.log" &
+n2=$!
+"$BIN/vsm-node" --id 3 --run "$run" 2>"$TMP/n3.log" &
+n3=$!
+BG_PIDS+=("$n2" "$n3")
+for p in "$coord" "$n1" "$n2" "$n3"; do
+  rc=0; wait "$p" || rc=$?
+  check "process $p of the run exits 0 (got $rc)" test "$rc" = 0
+done
+"$BIN/vsm-reference" "$scn" --out "$TMP/ref" --quiet
+check "the run is unharmed by the refused processes" "$BIN/vsm-compare" "$TMP/run/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
+finish
