@@ -47,6 +47,7 @@ typedef struct {
   long long next_tick, next_rec;
   size_t ev_next;
   vsm_Event *evbuf;
+  double refbuf[3 * VSM_TICK_BATCH];
   int lost_any;
   char lost_msg[1024];
   unsigned long long dropped_foreign, dropped_bad;
@@ -174,9 +175,14 @@ static void on_join(void *ctx, const void *sample, int alive) {
 
 /* --- collection --------------------------------------------------------------------------- */
 
-static void on_state(void *ctx, const void *sample, int alive) {
+static int row_finite(const vsm_Row *r) {
+  return isfinite(r->theta) && isfinite(r->omega) && isfinite(r->z) && isfinite(r->u) &&
+         isfinite(r->p_m);
+}
+
+static void on_report(void *ctx, const void *sample, int alive) {
   coord_ctx *c = ctx;
-  const vsm_State *m = sample;
+  const vsm_Report *m = sample;
   if (!alive)
     return; /* node liveliness is tracked on the Join topic */
   long idx = index_of(c, m->node);
@@ -184,49 +190,56 @@ static void on_state(void *ctx, const void *sample, int alive) {
     c->dropped_foreign++;
     return;
   }
-  if (m->step < c->next_rec || m->step >= c->next_rec + ROW_RING || m->step > c->s.steps ||
-      !isfinite(m->theta) || !isfinite(m->omega) || !isfinite(m->z) || !isfinite(m->u) ||
-      !isfinite(m->p_m)) {
-    c->dropped_bad++;
-    return;
+  for (uint32_t k = 0; k < m->rows._length; k++) {
+    const long long step = m->step + k;
+    const vsm_Row *x = &m->rows._buffer[k];
+    if (step < c->next_rec || step >= c->next_rec + ROW_RING || step > c->s.steps || !row_finite(x)) {
+      c->dropped_bad++;
+      continue;
+    }
+    row_slot *r = &c->rows[step % ROW_RING];
+    if (r->step != step) {
+      r->step = step;
+      r->have = 0;
+      memset(r->got, 0, c->n);
+    }
+    if (r->got[idx]) {
+      c->dropped_bad++;
+      continue;
+    }
+    r->got[idx] = 1;
+    r->have++;
+    vsm_sample *y = &r->rows[idx];
+    y->theta = x->theta;
+    y->omega = x->omega;
+    y->z = x->z;
+    y->u = x->u;
+    y->p_m = x->p_m;
   }
-  row_slot *r = &c->rows[m->step % ROW_RING];
-  if (r->step != m->step) {
-    r->step = m->step;
-    r->have = 0;
-    memset(r->got, 0, c->n);
-  }
-  if (r->got[idx]) {
-    c->dropped_bad++;
-    return;
-  }
-  r->got[idx] = 1;
-  r->have++;
-  vsm_sample *x = &r->rows[idx];
-  x->theta = m->theta;
-  x->omega = m->omega;
-  x->z = m->z;
-  x->u = m->u;
-  x->p_m = m->p_m;
 }
 
-static int publish_tick(coord_ctx *c, long long step, int kind, const char *reason) {
+/* Grant steps [step, step + count) (kind 0), or end/abort the run (kind 1/2, count 0). */
+static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason) {
   vsm_Tick t;
   memset(&t, 0, sizeof t);
   t.run = c->run;
   t.step = step;
+  t.count = count;
   t.kind = (uint8_t)kind;
   t.reason = (char *)(reason ? reason : "");
   size_t ne = 0;
-  if (kind == 0) {
-    vsm_plan_omega_ref(&c->plan, (long)step, t.omega_ref);
-    while (c->ev_next < c->plan.n_ev && c->plan.ev[c->ev_next].step == step) {
+  for (uint32_t k = 0; k < count; k++) {
+    vsm_plan_omega_ref(&c->plan, (long)(step + k), &c->refbuf[3 * k]);
+    while (c->ev_next < c->plan.n_ev && c->plan.ev[c->ev_next].step == step + k) {
       const vsm_plan_event *e = &c->plan.ev[c->ev_next++];
+      c->evbuf[ne].step = e->step;
       c->evbuf[ne].node = c->s.nodes[e->node].id;
       c->evbuf[ne].dP = e->dP;
       ne++;
     }
   }
+  t.omega_ref._buffer = c->refbuf;
+  t.omega_ref._length = t.omega_ref._maximum = 3 * count;
   t.events._buffer = c->evbuf;
   t.events._length = t.events._maximum = (uint32_t)ne;
   return vsm_bus_write(c->bus, VSM_TOPIC_TICK, &t);
@@ -235,7 +248,7 @@ static int publish_tick(coord_ctx *c, long long step, int kind, const char *reas
 static int drain(coord_ctx *c) {
   if (vsm_bus_take(c->bus, VSM_TOPIC_JOIN, on_join, c) < 0)
     return VSM_EDDS;
-  if (c->next_tick >= 0 && vsm_bus_take(c->bus, VSM_TOPIC_STATE, on_state, c) < 0)
+  if (c->next_tick >= 0 && vsm_bus_take(c->bus, VSM_TOPIC_REPORT, on_report, c) < 0)
     return VSM_EDDS;
   return VSM_OK;
 }
@@ -261,7 +274,7 @@ static int all_ready(coord_ctx *c) {
   int r, w;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || r < (int)c->n)
     return 0;
-  if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || w < (int)c->n)
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || w < (int)c->n)
     return 0;
   return 1;
 }
@@ -318,14 +331,19 @@ static int lockstep(coord_ctx *c) {
   c->next_rec = 0;
   double last_progress = vsm_cli_now();
   while (c->next_rec <= c->s.steps) {
-    while (c->next_tick <= c->s.steps && c->next_tick < c->next_rec + VSM_TICK_WINDOW) {
-      int rc = publish_tick(c, c->next_tick, 0, NULL);
+    while (c->next_tick <= c->s.steps) {
+      long long count = c->s.steps + 1 - c->next_tick;
+      if (count > VSM_TICK_BATCH)
+        count = VSM_TICK_BATCH;
+      if (c->next_tick + count > c->next_rec + VSM_TICK_WINDOW)
+        break;
+      int rc = publish_tick(c, c->next_tick, (uint32_t)count, 0, NULL);
       if (rc != VSM_OK) {
         snprintf(c->lost_msg, sizeof c->lost_msg, "publishing tick %lld failed: %s", c->next_tick,
                  vsm_strstatus(rc));
         return rc;
       }
-      c->next_tick++;
+      c->next_tick += count;
     }
     if (drain(c) != VSM_OK)
       return VSM_EDDS;
@@ -448,7 +466,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   c.run = o->run ? o->run : random_run_id();
   int rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_JOIN), VSM_BIT(VSM_TOPIC_CONFIG));
   if (rc == VSM_OK)
-    rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_STATE), VSM_BIT(VSM_TOPIC_TICK));
+    rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT), VSM_BIT(VSM_TOPIC_TICK));
   if (rc != VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain, vsm_strstatus(rc));
     goto done;
@@ -461,13 +479,13 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   const double wall = vsm_cli_now() - t0;
   vsm_recorder_final fin = {"dds", "ok", NULL, wall, c.run};
   if (rc == VSM_OK) {
-    publish_tick(&c, c.s.steps + 1, 1, NULL);
+    publish_tick(&c, c.s.steps + 1, 0, 1, NULL);
     VSM_INFO("run %08x: %ld steps done in %.3f s", (unsigned)c.run, c.s.steps, wall);
   } else {
     if (!c.lost_msg[0])
       snprintf(c.lost_msg, sizeof c.lost_msg, "%s", vsm_strstatus(rc));
     VSM_ERROR("run %08x aborted: %s", (unsigned)c.run, c.lost_msg);
-    publish_tick(&c, c.next_rec, 2, c.lost_msg);
+    publish_tick(&c, c.next_rec, 0, 2, c.lost_msg);
     fin.status = "aborted";
     fin.reason = c.lost_msg;
   }

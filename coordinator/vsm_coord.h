@@ -3,9 +3,10 @@
  * It owns the scenario: validates it, solves the initial angles, answers each node's Join with
  * that node's parameters and neighbour list (or a refusal: unknown or duplicate id), waits for
  * every node to be wired up (a deadline names the missing ones), then drives the lockstep
- * clock: Tick n grants step n with the reference omega_ref and the power increments that apply
- * from step n on, at most VSM_TICK_WINDOW steps ahead of the last step it has recorded. It
- * collects every node's State per step into the recorder (trajectory, metrics, summary), ends
+ * clock: a Tick grants a block of steps with the reference omega_ref at every stage time and
+ * the power increments that apply at each step, at most VSM_TICK_WINDOW steps ahead of the
+ * last step it has recorded. It collects every node's states (sent in Report blocks) into the
+ * recorder (trajectory, metrics, summary), ends
  * the run with an END tick, and aborts with a reason (ABORT tick, status "aborted") if a node
  * is lost or a step does not complete within the step timeout. */
 #ifndef VSM_COORD_H
@@ -14,7 +15,9 @@
 #include <signal.h>
 #include <stdint.h>
 
-#define VSM_TICK_WINDOW 64
+/* Steps granted ahead of the last recorded step, and steps granted per Tick sample. */
+#define VSM_TICK_WINDOW 128
+#define VSM_TICK_BATCH 32
 
 typedef struct {
   const char *scenario;  /* path */

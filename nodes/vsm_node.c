@@ -21,6 +21,8 @@
 #define NB_RING 16
 /* Must exceed the coordinator's tick window (VSM_TICK_WINDOW in the coordinator). */
 #define TICK_RING 512
+/* States sent to the coordinator per Report sample. */
+#define REPORT_BLOCK 32
 
 typedef struct {
   long long step; /* step this slot holds, -1 = empty */
@@ -65,6 +67,8 @@ typedef struct {
   int ended, aborted, coord_lost;
   char abort_reason[256];
   unsigned long long dropped;
+  vsm_Row report[REPORT_BLOCK];
+  uint32_t n_report;
   unsigned long long n_wait, n_wait_timeout; /* wait statistics (debug log) */
   double t_wait;
 } node_ctx;
@@ -162,33 +166,38 @@ static void on_tick(void *ctx, const void *sample, int alive) {
     snprintf(c->abort_reason, sizeof c->abort_reason, "%s", t->reason ? t->reason : "");
     return;
   }
-  if (t->step < c->cur || t->step >= c->cur + TICK_RING || t->step > c->steps) {
+  if (t->count == 0 || t->omega_ref._length != 3 * t->count || t->step < c->cur ||
+      t->step + (long long)t->count > c->cur + TICK_RING || t->step + (long long)t->count > c->steps + 1) {
     c->dropped++;
     return;
   }
-  tick_slot *s = &c->ticks[t->step % TICK_RING];
-  if (s->step == t->step) {
-    c->dropped++; /* duplicate */
-    return;
-  }
-  s->step = t->step;
-  memcpy(s->wref, t->omega_ref, sizeof s->wref);
-  s->n_dp = 0;
-  for (uint32_t e = 0; e < t->events._length; e++) {
-    if (t->events._buffer[e].node != c->o->id)
+  for (uint32_t k = 0; k < t->count; k++) {
+    const long long step = t->step + k;
+    tick_slot *s = &c->ticks[step % TICK_RING];
+    if (s->step == step) {
+      c->dropped++; /* duplicate */
       continue;
-    if (s->n_dp == s->cap_dp) {
-      size_t nc = s->cap_dp ? 2 * s->cap_dp : 4;
-      double *q = realloc(s->dp, nc * sizeof *q);
-      if (!q) {
-        c->aborted = 1;
-        snprintf(c->abort_reason, sizeof c->abort_reason, "out of memory");
-        return;
-      }
-      s->dp = q;
-      s->cap_dp = nc;
     }
-    s->dp[s->n_dp++] = t->events._buffer[e].dP;
+    s->step = step;
+    memcpy(s->wref, &t->omega_ref._buffer[3 * k], sizeof s->wref);
+    s->n_dp = 0;
+    for (uint32_t e = 0; e < t->events._length; e++) {
+      const vsm_Event *ev = &t->events._buffer[e];
+      if (ev->node != c->o->id || ev->step != step)
+        continue;
+      if (s->n_dp == s->cap_dp) {
+        size_t nc = s->cap_dp ? 2 * s->cap_dp : 4;
+        double *q = realloc(s->dp, nc * sizeof *q);
+        if (!q) {
+          c->aborted = 1;
+          snprintf(c->abort_reason, sizeof c->abort_reason, "out of memory");
+          return;
+        }
+        s->dp = q;
+        s->cap_dp = nc;
+      }
+      s->dp[s->n_dp++] = ev->dP;
+    }
   }
 }
 
@@ -269,7 +278,9 @@ static int cfg_ready(node_ctx *c) { return c->have_cfg; }
 
 static int wired_ready(node_ctx *c) {
   int r, w, n = (int)c->n_nodes;
-  if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < n + 1 || w < n)
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < n || w < n)
+    return 0;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || r < 1)
     return 0;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < n || w < n)
     return 0;
@@ -405,14 +416,28 @@ static int integrate(node_ctx *c) {
     double wref[3];
     memcpy(wref, t->wref, sizeof wref);
     t->step = -1;
-    vsm_State st = {c->run, c->o->id, c->cur, y.theta, y.omega, y.z,
-                    vsm_model_u(&c->p, &y, wref[0]), c->P};
+    vsm_Row *row = &c->report[c->n_report++];
+    row->theta = y.theta;
+    row->omega = y.omega;
+    row->z = y.z;
+    row->u = vsm_model_u(&c->p, &y, wref[0]);
+    row->p_m = c->P;
+    if (c->n_report == REPORT_BLOCK || c->cur == c->steps) {
+      vsm_Report rep = {c->run, c->o->id, c->cur + 1 - c->n_report,
+                        {c->n_report, c->n_report, c->report, false}};
+      if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_REPORT, &rep)) != VSM_OK) {
+        VSM_ERROR("publishing the report up to step %lld failed: %s", c->cur, vsm_strstatus(rc));
+        return rc;
+      }
+      c->n_report = 0;
+    }
+    if (c->cur == c->steps)
+      return VSM_OK;
+    vsm_State st = {c->run, c->o->id, c->cur, y.theta, y.omega};
     if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_STATE, &st)) != VSM_OK) {
       VSM_ERROR("publishing state of step %lld failed: %s", c->cur, vsm_strstatus(rc));
       return rc;
     }
-    if (c->cur == c->steps)
-      return VSM_OK;
 
     snprintf(what, sizeof what, "neighbour states of step %lld", c->cur);
     if ((rc = wait_for(c, states_ready, step_wait, what)) != VSM_OK)
@@ -470,7 +495,8 @@ int vsm_node_run(const vsm_node_opts *o) {
             (unsigned)c.n_nodes, c.k, c.steps);
   if ((rc = vsm_bus_join_run(c.bus, c.run,
                              VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE),
-                             VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE))) != VSM_OK) {
+                             VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE) |
+                                 VSM_BIT(VSM_TOPIC_REPORT))) != VSM_OK) {
     VSM_ERROR("cannot join run %08x: %s", (unsigned)c.run, vsm_strstatus(rc));
     goto out;
   }

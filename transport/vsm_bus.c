@@ -23,9 +23,10 @@ struct vsm_bus {
 };
 
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
-    &vsm_Join_desc, &vsm_Config_desc, &vsm_Tick_desc, &vsm_State_desc, &vsm_Stage_desc};
-static const char *const names[VSM_TOPIC_COUNT] = {"vsm_join", "vsm_config", "vsm_tick",
-                                                   "vsm_state", "vsm_stage"};
+    &vsm_Join_desc, &vsm_Config_desc, &vsm_Tick_desc, &vsm_State_desc, &vsm_Stage_desc,
+    &vsm_Report_desc};
+static const char *const names[VSM_TOPIC_COUNT] = {"vsm_join",  "vsm_config", "vsm_tick",
+                                                   "vsm_state", "vsm_stage",  "vsm_report"};
 
 const char *vsm_bus_strerror(int rc) { return dds_strretcode(rc < 0 ? -rc : rc); }
 
@@ -129,7 +130,7 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
     return fail(bus, bus->pubr < 0 ? bus->pubr : bus->subr);
   dds_qos_t *q = qos_lockstep();
   int rc = VSM_OK;
-  for (int t = VSM_TOPIC_TICK; t <= VSM_TOPIC_STAGE && rc == VSM_OK; t++) {
+  for (int t = VSM_TOPIC_TICK; t <= VSM_TOPIC_REPORT && rc == VSM_OK; t++) {
     if (read_mask & VSM_BIT(t)) {
       bus->reader[t] = dds_create_reader(bus->subr, bus->topic[t], q, NULL);
       if (bus->reader[t] < 0) {

@@ -3,7 +3,8 @@
  * One participant per process. Two partitions: "vsm" holds the discovery handshake (Join,
  * Config; reliable, transient-local, keep-last 1 per instance, so start order does not
  * matter), and "vsm.run.<id>" holds one run's lockstep traffic (Tick, State, Stage; reliable,
- * keep-all, volatile: nothing may be lost, and nothing from another run is ever delivered).
+ * keep-all, volatile: nothing may be lost, and nothing from another run is ever delivered;
+ * Report carries the nodes' states to the coordinator in blocks).
  * Unless CYCLONEDDS_URI is set, the domain is created from the loopback-only configuration
  * compiled in from launch_scripts/cyclonedds-loopback.xml. All waits have finite timeouts and a
  * guard condition lets a signal handler wake them. QoS choices are explained in
@@ -21,6 +22,7 @@ typedef enum {
   VSM_TOPIC_TICK,
   VSM_TOPIC_STATE,
   VSM_TOPIC_STAGE,
+  VSM_TOPIC_REPORT,
   VSM_TOPIC_COUNT
 } vsm_topic;
 
@@ -32,7 +34,7 @@ typedef struct vsm_bus vsm_bus;
  * write_mask among JOIN and CONFIG (the "vsm" partition). */
 int vsm_bus_open(vsm_bus **bus, uint32_t domain, unsigned read_mask, unsigned write_mask);
 
-/* Create the run partition's readers/writers (TICK, STATE, STAGE) for run `run`. */
+/* Create the run partition's readers/writers (TICK, STATE, STAGE, REPORT) for run `run`. */
 int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned write_mask);
 
 /* Publish one sample of the topic's IDL type. */
