@@ -24,7 +24,8 @@ pkg_check_modules(CJSON REQUIRED IMPORTED_TARGET libcjson)
 # --- numerics: the equations; libm + GSL only, no DDS, no I/O -------------------------------
 add_library(vsm_numerics STATIC
   numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_rk4.c numerics/vsm_network.c
-  numerics/vsm_equilibrium.c numerics/vsm_metrics.c)
+  numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c
+  numerics/vsm_histo.c)
 target_include_directories(vsm_numerics PUBLIC numerics)
 target_link_libraries(vsm_numerics PUBLIC GSL::gsl m)
 

@@ -23,6 +23,9 @@ typedef struct {
   uint64_t nonce; /* 0 = unassigned */
   int32_t pid;
   int ready, left, lost;
+  size_t n_lat;
+  vsm_link_latency lat[64]; /* incoming links, reported when leaving */
+  unsigned long long dropped;
 } node_slot;
 
 typedef struct {
@@ -101,9 +104,16 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
       return;
     }
     for (size_t e = 0; e < k; e++) {
-      nbs[e].id = c->s.nodes[p->nb_idx[p->nb_off[i] + e]].id;
-      nbs[e].K = p->nb_K[p->nb_off[i] + e];
+      const size_t edge = p->nb_off[i] + e;
+      nbs[e].id = c->s.nodes[p->nb_idx[edge]].id;
+      nbs[e].K = p->nb_K[edge];
+      nbs[e].theta0 = p->theta0[p->nb_idx[edge]];
+      nbs[e].delay = p->nb_delay[edge];
     }
+    cfg.jitter = c->s.delay.jitter;
+    cfg.loss = c->s.delay.loss;
+    cfg.seed = c->s.delay.seed;
+    cfg.ref_delay = p->ref_delay;
     cfg.n_nodes = (uint32_t)c->n;
     cfg.dt = c->s.dt;
     cfg.steps = c->s.steps;
@@ -125,8 +135,9 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
   free(nbs);
 }
 
-static void on_join(void *ctx, const void *sample, int alive) {
+static void on_join(void *ctx, const void *sample, int alive, double latency) {
   coord_ctx *c = ctx;
+  (void)latency;
   const vsm_Join *j = sample;
   long idx = index_of(c, j->node);
   node_slot *ns = idx >= 0 ? &c->nodes[idx] : NULL;
@@ -166,10 +177,21 @@ static void on_join(void *ctx, const void *sample, int alive) {
       send_config(c, j, idx, NULL);
     }
   } else if (ns && ns->nonce == j->nonce) {
-    if (j->phase == 1)
+    if (j->phase == 1) {
       ns->ready = 1;
-    else if (j->phase == 2)
+    } else if (j->phase == 2 && !ns->left) {
       ns->left = 1;
+      ns->dropped = j->dropped;
+      ns->n_lat = 0;
+      for (uint32_t k = 0; k < j->latency._length && ns->n_lat < 64; k++) {
+        vsm_link_latency *l = &ns->lat[ns->n_lat++];
+        l->from = j->latency._buffer[k].from;
+        l->to = j->node;
+        l->count = j->latency._buffer[k].count;
+        l->median = j->latency._buffer[k].median;
+        l->p99 = j->latency._buffer[k].p99;
+      }
+    }
   }
 }
 
@@ -180,8 +202,9 @@ static int row_finite(const vsm_Row *r) {
          isfinite(r->p_m);
 }
 
-static void on_report(void *ctx, const void *sample, int alive) {
+static void on_report(void *ctx, const void *sample, int alive, double latency) {
   coord_ctx *c = ctx;
+  (void)latency;
   const vsm_Report *m = sample;
   if (!alive)
     return; /* node liveliness is tracked on the Join topic */
@@ -353,6 +376,11 @@ static int lockstep(coord_ctx *c) {
       if (r->step != c->next_rec || r->have != c->n)
         break;
       int rc = vsm_recorder_push(&c->rec, (long)c->next_rec, r->rows);
+      if (rc == VSM_EUNSTABLE) {
+        snprintf(c->lost_msg, sizeof c->lost_msg, "diverged at t = %.6g s: stopped early",
+                 (double)c->next_rec * c->s.dt);
+        return rc;
+      }
       if (rc != VSM_OK) {
         snprintf(c->lost_msg, sizeof c->lost_msg, "recording step %lld failed: %s", c->next_rec,
                  vsm_strstatus(rc));
@@ -477,27 +505,21 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   const double t0 = vsm_cli_now();
   rc = lockstep(&c);
   const double wall = vsm_cli_now() - t0;
-  vsm_recorder_final fin = {"dds", "ok", NULL, wall, c.run};
-  if (rc == VSM_OK) {
-    publish_tick(&c, c.s.steps + 1, 0, 1, NULL);
-    VSM_INFO("run %08x: %ld steps done in %.3f s", (unsigned)c.run, c.s.steps, wall);
-  } else {
-    if (!c.lost_msg[0])
-      snprintf(c.lost_msg, sizeof c.lost_msg, "%s", vsm_strstatus(rc));
-    VSM_ERROR("run %08x aborted: %s", (unsigned)c.run, c.lost_msg);
-    publish_tick(&c, c.next_rec, 0, 2, c.lost_msg);
-    fin.status = "aborted";
-    fin.reason = c.lost_msg;
-  }
-  if (c.dropped_foreign || c.dropped_bad)
-    VSM_INFO("dropped %llu samples of other runs/unknown nodes and %llu out-of-window or invalid",
-             c.dropped_foreign, c.dropped_bad);
-  if (vsm_recorder_finish(&c.rec, &fin, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    rc = VSM_EIO;
-  }
-  if (rc == VSM_OK) {
-    /* let the nodes see the end before our writers go away */
+  vsm_recorder_final fin = {"dds", "ok", NULL, wall, c.run, 0, NULL, 0, 0};
+  const int ended = rc == VSM_OK || rc == VSM_EUNSTABLE;
+  if (ended) {
+    /* END: the nodes exit 0; a diverged run is a result, not a failure */
+    int wrc = publish_tick(&c, c.next_rec, 0, 1, rc == VSM_OK ? NULL : c.lost_msg);
+    if (wrc != VSM_OK)
+      VSM_WARN("could not publish the end of the run: %s", vsm_strstatus(wrc));
+    if (rc == VSM_OK) {
+      VSM_INFO("run %08x: %ld steps done in %.3f s", (unsigned)c.run, c.s.steps, wall);
+    } else {
+      VSM_WARN("run %08x %s", (unsigned)c.run, c.lost_msg);
+      fin.status = "unstable";
+      fin.reason = c.lost_msg;
+    }
+    /* let the nodes see the end before our writers go away; they report latencies */
     const double deadline = vsm_cli_now() + 5.0;
     while (!all_left(&c) && vsm_cli_now() < deadline && !*o->stop) {
       if (drain(&c) != VSM_OK)
@@ -510,6 +532,34 @@ int vsm_coord_run(const vsm_coord_opts *o) {
       missing_nodes(&c, 2, miss, sizeof miss);
       VSM_WARN("node(s) %s did not confirm the end of the run within 5 s", miss);
     }
+  } else {
+    if (!c.lost_msg[0])
+      snprintf(c.lost_msg, sizeof c.lost_msg, "%s", vsm_strstatus(rc));
+    VSM_ERROR("run %08x aborted: %s", (unsigned)c.run, c.lost_msg);
+    int wrc = publish_tick(&c, c.next_rec, 0, 2, c.lost_msg);
+    if (wrc != VSM_OK)
+      VSM_WARN("could not publish the abort: %s", vsm_strstatus(wrc));
+    fin.status = "aborted";
+    fin.reason = c.lost_msg;
+  }
+  vsm_link_latency *lat = calloc(c.n * 64 + 1, sizeof *lat);
+  for (size_t i = 0; lat && i < c.n; i++) {
+    memcpy(&lat[fin.n_latency], c.nodes[i].lat, c.nodes[i].n_lat * sizeof *lat);
+    fin.n_latency += c.nodes[i].n_lat;
+    c.dropped_bad += c.nodes[i].dropped;
+  }
+  fin.latency = lat;
+  fin.dropped_foreign = c.dropped_foreign;
+  fin.dropped_invalid = c.dropped_bad;
+  if (c.dropped_foreign || c.dropped_bad)
+    VSM_INFO("dropped %llu samples of other runs/unknown nodes and %llu out-of-window or invalid",
+             c.dropped_foreign, c.dropped_bad);
+  if (vsm_recorder_finish(&c.rec, &fin, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    rc = VSM_EIO;
+  }
+  free(lat);
+  if (ended && rc != VSM_EIO) {
     if (!o->quiet)
       vsm_recorder_print_table(&c.rec, stdout);
     status = 0;

@@ -15,9 +15,6 @@
 #include <signal.h>
 #include <stdint.h>
 
-/* Steps granted ahead of the last recorded step, and steps granted per Tick sample. */
-#define VSM_TICK_WINDOW 128
-#define VSM_TICK_BATCH 32
 
 typedef struct {
   const char *scenario;  /* path */

@@ -11,9 +11,37 @@
 
 #define EQ_TOL 1e-12
 
+/* The schedule at half-step q (t = q dt / 2): steps compare as integers, ramps interpolate. */
+static double ref_at(const vsm_scenario *s, long q) {
+  double v = s->omega_ref;
+  for (size_t k = 0; k < s->n_ref; k++) {
+    const vsm_scn_ref_point *r = &s->ref[k];
+    const long q0 = 2 * r->step;
+    if (q < q0)
+      break;
+    if (!r->ramp) {
+      v = r->value;
+    } else {
+      const double tau = (double)(q - q0) * 0.5 * s->dt;
+      v = tau >= r->over ? r->value : v + (r->value - v) * (tau / r->over);
+    }
+  }
+  return v;
+}
+
 void vsm_plan_omega_ref(const vsm_plan *plan, long step, double out[3]) {
-  (void)step;
-  out[0] = out[1] = out[2] = plan->s->omega_ref;
+  for (int k = 0; k < 3; k++)
+    out[k] = ref_at(plan->s, 2 * step + k);
+}
+
+long vsm_plan_ref_source(const vsm_plan *plan, long step) { return step - plan->ref_delay; }
+
+void vsm_plan_links(const vsm_plan *plan, vsm_link *out) {
+  const vsm_scenario *s = plan->s;
+  for (size_t i = 0; i < plan->n; i++)
+    for (size_t e = plan->nb_off[i]; e < plan->nb_off[i + 1]; e++)
+      vsm_link_init(&out[e], s->delay.seed, s->nodes[plan->nb_idx[e]].id, s->nodes[i].id,
+                    plan->nb_delay[e], s->delay.jitter, s->dt, s->delay.loss);
 }
 
 int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta,
@@ -75,13 +103,14 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   plan->nb_off = calloc(n + 1, sizeof *plan->nb_off);
   plan->nb_idx = calloc(ne + 1, sizeof *plan->nb_idx);
   plan->nb_K = calloc(ne + 1, sizeof *plan->nb_K);
+  plan->nb_delay = calloc(ne + 1, sizeof *plan->nb_delay);
   plan->theta0 = calloc(n, sizeof *plan->theta0);
   plan->P0 = calloc(n, sizeof *plan->P0);
   plan->theta_final_eq = calloc(n, sizeof *plan->theta_final_eq);
   plan->ev = calloc(s->n_dist * n + 1, sizeof *plan->ev);
   double *delta = calloc(n, sizeof *delta), *Pf = calloc(n, sizeof *Pf);
   int rc = VSM_ENOMEM;
-  if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->theta0 ||
+  if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->nb_delay || !plan->theta0 ||
       !plan->P0 || !plan->theta_final_eq || !plan->ev || !delta || !Pf) {
     snprintf(err, errlen, "%s: out of memory", s->path);
     goto fail;
@@ -95,10 +124,16 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
       if (s->K[i * n + j] != 0.0) {
         plan->nb_idx[e] = j;
         plan->nb_K[e] = s->K[i * n + j];
+        plan->nb_delay[e] = vsm_scenario_link_delay_steps(s, j, i);
+        if (plan->nb_delay[e] > 0)
+          plan->has_delay = true;
         e++;
       }
   }
   plan->nb_off[n] = e;
+  plan->ref_delay = s->delay.reference_steps;
+  if (s->delay.jitter > 0.0 || s->delay.loss > 0.0)
+    plan->has_delay = true;
 
   rc = vsm_plan_equilibrium(plan, plan->P0, plan->theta0, &plan->eq0);
   if (rc != VSM_OK) {
@@ -139,6 +174,7 @@ void vsm_plan_free(vsm_plan *plan) {
   free(plan->nb_off);
   free(plan->nb_idx);
   free(plan->nb_K);
+  free(plan->nb_delay);
   free(plan->theta0);
   free(plan->P0);
   free(plan->theta_final_eq);

@@ -15,6 +15,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
+#include "vsm_delay.h"
 #include "vsm_equilibrium.h"
 #include "vsm_scenario.h"
 
@@ -32,6 +33,9 @@ typedef struct {
   size_t *nb_off;          /* [n+1] */
   size_t *nb_idx;          /* [nb_off[n]] */
   double *nb_K;            /* [nb_off[n]] */
+  long *nb_delay;          /* [nb_off[n]] delay in steps of link nb_idx[e] -> i */
+  bool has_delay;          /* any link delay, jitter or loss (else the exact coupling) */
+  long ref_delay;          /* reference delay, steps */
   double *theta0;          /* [n] initial angles, rad */
   double *P0;              /* [n] base powers, pu */
   vsm_equilibrium_info eq0;
@@ -47,8 +51,17 @@ typedef struct {
 int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errlen);
 void vsm_plan_free(vsm_plan *plan);
 
-/* The reference omega_ref at t_n, t_n + h/2, t_n + h for step n. */
+/* The broadcast reference omega_ref (the scenario's schedule) at t_n, t_n + h/2, t_n + h for
+ * step n >= 0. */
 void vsm_plan_omega_ref(const vsm_plan *plan, long step, double out[3]);
+
+/* The reference a node tracks at step n: the broadcast one of step n - ref_delay, and before
+ * t = 0 the value at t = 0. `broadcast` gives the broadcast values of that step (the node
+ * passes what the coordinator sent; the reference solver passes vsm_plan_omega_ref). */
+long vsm_plan_ref_source(const vsm_plan *plan, long step);
+
+/* The delayed links, one per CSR edge (receiver i, sender nb_idx[e]): out[nb_off[n]]. */
+void vsm_plan_links(const vsm_plan *plan, vsm_link *out);
 
 /* Solve the equilibrium for powers P[n] (drift-corrected if they do not sum to zero). */
 int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta,

@@ -91,7 +91,12 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
   int rc = vsm_metrics_push(&r->m, t, r->omega, r->theta_rel);
   if (rc != VSM_OK)
     return rc;
-  if (step % s->output_every == 0 || step == s->steps) {
+  int diverged = 0;
+  for (size_t i = 0; i < n; i++)
+    if (!isfinite(rows[i].theta) || !isfinite(rows[i].omega) || !isfinite(rows[i].z) ||
+        !(fabs(r->theta_rel[i]) <= VSM_DIVERGED_THETA_REL))
+      diverged = 1;
+  if (step % s->output_every == 0 || step == s->steps || diverged) {
     for (size_t i = 0; i < n; i++)
       fprintf(r->csv, "%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, s->nodes[i].id,
               rows[i].theta, rows[i].omega, r->theta_rel[i], rows[i].z, rows[i].u, rows[i].p_m,
@@ -99,7 +104,7 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
   }
   memcpy(r->last, rows, n * sizeof *rows);
   r->last_step = step;
-  return VSM_OK;
+  return diverged ? VSM_EUNSTABLE : VSM_OK;
 }
 
 static cJSON *num_or_null(double v) { return isfinite(v) ? cJSON_CreateNumber(v) : cJSON_CreateNull(); }
@@ -156,6 +161,45 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
     cJSON_AddItemToObject(o, "peak_abs_omega", num_or_null(vsm_metrics_node_peak(&r->m, i)));
     cJSON_AddNumberToObject(o, "zero_crossings", vsm_metrics_zero_crossings(&r->m, i));
     cJSON_AddItemToArray(nodes, o);
+  }
+  {
+    /* the delay model as run: effective delays in steps */
+    const vsm_scn_delay *d = &s->delay;
+    cJSON *dj = cJSON_AddObjectToObject(j, "delay");
+    cJSON_AddNumberToObject(dj, "coupling", d->coupling);
+    cJSON_AddNumberToObject(dj, "coupling_steps", (double)d->coupling_steps);
+    cJSON_AddNumberToObject(dj, "reference", d->reference);
+    cJSON_AddNumberToObject(dj, "reference_steps", (double)d->reference_steps);
+    cJSON_AddNumberToObject(dj, "jitter", d->jitter);
+    cJSON_AddNumberToObject(dj, "loss", d->loss);
+    cJSON_AddNumberToObject(dj, "seed", (double)d->seed);
+    cJSON *links = cJSON_AddArrayToObject(dj, "links");
+    for (size_t i = 0; i < pl->n; i++)
+      for (size_t e = pl->nb_off[i]; e < pl->nb_off[i + 1]; e++) {
+        cJSON *o = cJSON_CreateObject();
+        cJSON_AddNumberToObject(o, "from", s->nodes[pl->nb_idx[e]].id);
+        cJSON_AddNumberToObject(o, "to", s->nodes[i].id);
+        cJSON_AddNumberToObject(o, "steps", (double)pl->nb_delay[e]);
+        cJSON_AddItemToArray(links, o);
+      }
+  }
+  if (fin->n_latency) {
+    cJSON *lat = cJSON_AddArrayToObject(j, "latency");
+    for (size_t k = 0; k < fin->n_latency; k++) {
+      const vsm_link_latency *l = &fin->latency[k];
+      cJSON *o = cJSON_CreateObject();
+      cJSON_AddNumberToObject(o, "from", l->from);
+      cJSON_AddNumberToObject(o, "to", l->to);
+      cJSON_AddNumberToObject(o, "samples", (double)l->count);
+      cJSON_AddItemToObject(o, "median_s", num_or_null(l->median));
+      cJSON_AddItemToObject(o, "p99_s", num_or_null(l->p99));
+      cJSON_AddItemToArray(lat, o);
+    }
+  }
+  if (strcmp(fin->mode, "dds") == 0) {
+    cJSON *dr = cJSON_AddObjectToObject(j, "dropped");
+    cJSON_AddNumberToObject(dr, "foreign", (double)fin->dropped_foreign);
+    cJSON_AddNumberToObject(dr, "invalid", (double)fin->dropped_invalid);
   }
   cJSON *eq = cJSON_AddArrayToObject(j, "equilibrium");
   cJSON *eq0 = cJSON_AddArrayToObject(j, "equilibrium_initial");

@@ -32,18 +32,31 @@ typedef struct {
   long last_step;                        /* -1 before the first push */
 } vsm_recorder;
 
+/* Divergence: the run is stopped once an angle is this far from the centre of inertia. */
+#define VSM_DIVERGED_THETA_REL 50.0
+
+typedef struct {
+  uint32_t from, to;   /* sender and receiver node ids */
+  unsigned long long count;
+  double median, p99;  /* s */
+} vsm_link_latency;
+
 typedef struct {
   const char *mode;   /* "dds" or "reference" */
   const char *status; /* "ok", "aborted", "unstable" */
   const char *reason; /* NULL when ok */
   double wall_seconds;
   uint32_t run_id; /* 0 for the reference */
+  size_t n_latency;
+  const vsm_link_latency *latency; /* observed real message latency per link (DDS runs) */
+  unsigned long long dropped_foreign, dropped_invalid; /* samples dropped and not used */
 } vsm_recorder_final;
 
 /* Create DIR (and parents) and open trajectory.csv. One line in err on failure. */
 int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, char *err,
                       size_t errlen);
-/* All nodes' samples at step (consecutive from 0). */
+/* All nodes' samples at step (consecutive from 0). Returns VSM_EUNSTABLE (after recording the
+ * step) when the run has diverged: a non-finite state or |theta_rel| > VSM_DIVERGED_THETA_REL. */
 int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows);
 /* Write summary.json and close the CSV. */
 int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *err, size_t errlen);

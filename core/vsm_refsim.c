@@ -21,12 +21,28 @@ int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec) {
   vsm_network net;
   int rc = vsm_network_init(&net, n, s->dt, plan->params, plan->nb_off, plan->nb_idx,
                             plan->nb_K, y0, plan->P0);
+  vsm_link *links = NULL;
+  if (rc == VSM_OK && plan->has_delay) {
+    links = calloc(plan->nb_off[n] + 1, sizeof *links);
+    if (!links)
+      rc = VSM_ENOMEM;
+    else {
+      vsm_plan_links(plan, links);
+      rc = vsm_network_set_links(&net, links);
+    }
+  }
   size_t k = 0;
   for (long step = 0; rc == VSM_OK && step <= s->steps; step++) {
     for (; k < plan->n_ev && plan->ev[k].step == step; k++)
       net.P[plan->ev[k].node] += plan->ev[k].dP;
     double wref[3];
-    vsm_plan_omega_ref(plan, step, wref);
+    long rs = vsm_plan_ref_source(plan, step);
+    if (rs >= 0) {
+      vsm_plan_omega_ref(plan, rs, wref);
+    } else {
+      vsm_plan_omega_ref(plan, 0, wref);
+      wref[1] = wref[2] = wref[0];
+    }
     for (size_t i = 0; i < n; i++) {
       rows[i].theta = net.y[i].theta;
       rows[i].omega = net.y[i].omega;
@@ -39,6 +55,7 @@ int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec) {
       vsm_network_step(&net, wref);
   }
   vsm_network_free(&net);
+  free(links);
   free(y0);
   free(rows);
   return rc;

@@ -7,7 +7,8 @@
 #include "vsm_plan.h"
 #include "vsm_recorder.h"
 
-/* Run all steps of the plan into the recorder. */
+/* Run all steps of the plan into the recorder. Returns VSM_EUNSTABLE when the run diverged
+ * and was stopped early (the recorder holds it up to that step). */
 int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec);
 
 #endif

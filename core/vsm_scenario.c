@@ -5,7 +5,11 @@
  * relative), node ids, the coupling graph and the power balance. The first rule broken, in
  * file order, is reported as one line "<label>: <field path> <rule> (got <value>)", and the
  * output struct is left zeroed. Unknown and duplicate keys are refused everywhere, with a
- * suggestion when the key looks like a misspelt known one. See vsm_scenario.h for the schema. */
+ * suggestion when the key looks like a misspelt known one. See vsm_scenario.h for the schema.
+ *
+ * Sections are checked in this order: the header scalars (an omega_ref schedule among them,
+ * as it needs only dt and t_end), nodes, coupling, disturbances, delay (its links need the
+ * nodes and the coupling graph), then the power balance. */
 #include "vsm_scenario.h"
 
 #include <cjson/cJSON.h>
@@ -31,6 +35,7 @@
 #define VSM_SCN_GRID_TOL 1e-9                  /* relative tolerance of the step grid */
 #define VSM_SCN_BALANCE_TOL 1e-9               /* |sum of P| allowed without allow_imbalance */
 #define VSM_SCN_ID_MAX 4294967295.0            /* largest node id (UINT32_MAX) */
+#define VSM_SCN_SEED_MAX 9007199254740992.0    /* largest delay seed (2^53, exact in a double) */
 #if LONG_MAX > 1000000000000000L
 #define VSM_SCN_MAX_STEPS 1e15 /* most steps t_end / dt (exact in a double and in a long) */
 #else
@@ -337,11 +342,15 @@ static long lookup_id(const vsm_scn_id_entry *tab, size_t n, unsigned id) {
 
 static const char *const top_keys[] = {"name", "dt", "t_end", "output_interval", "controller",
                                        "omega_ref", "nodes", "coupling", "disturbances",
-                                       "allow_imbalance", NULL};
+                                       "allow_imbalance", "delay", NULL};
 static const char *const node_keys[] = {"id", "M", "D", "P", "Kp", "Ki", "tau", NULL};
 static const char *const coupling_keys[] = {"all_to_all", "edges", NULL};
 static const char *const edge_keys[] = {"i", "j", "K", NULL};
 static const char *const dist_keys[] = {"t", "node", "dP", "balanced", NULL};
+static const char *const delay_keys[] = {"coupling", "reference", "links", "jitter", "loss",
+                                         "seed", NULL};
+static const char *const link_keys[] = {"from", "to", "delay", NULL};
+static const char *const ref_keys[] = {"t", "value", "ramp_to", "over", NULL};
 
 /* Kp, Ki or tau: required under pi_washout; when present always checked, even if ignored. */
 static int controller_gain(vsm_scn_ctx *c, const cJSON *o, const char *where, const char *key,
@@ -555,28 +564,36 @@ static int cmp_order(const void *a, const void *b) {
   return x->k < y->k ? -1 : (x->k > y->k ? 1 : 0);
 }
 
+/* A required time at obj.key on the step grid, 0 <= t <= t_end (disturbances, omega_ref). */
+static int need_grid_time(vsm_scn_ctx *c, const cJSON *o, const char *where, const char *key,
+                          const vsm_scenario *s, double *t, long *step) {
+  char path[96], g[32], e[32];
+  int rc = need_number(c, o, where, key, t);
+  if (rc)
+    return rc;
+  join_path(path, sizeof path, where, key);
+  if (!(*t >= 0.0))
+    return scn_fail(c, "%s must be >= 0 (got %s)", path, fmt_num(g, *t));
+  if (*t > s->t_end) {
+    /* Allowed only when it is t_end up to the grid tolerance. */
+    double r = *t / s->dt;
+    if (!(fabs(r - (double)s->steps) <= VSM_SCN_GRID_TOL * fmax(1.0, r)))
+      return scn_fail(c, "%s must be <= t_end = %s (got %s)", path, fmt_num(e, s->t_end),
+                      fmt_num(g, *t));
+  }
+  return on_grid(c, path, *t, s->dt, 0, s->steps, step);
+}
+
 static int parse_disturbance(vsm_scn_ctx *c, const cJSON *o, size_t k, const vsm_scenario *s,
                              const vsm_scn_id_entry *tab, vsm_scn_disturbance *d) {
-  char where[48], path[96], g[32], e[32];
+  char where[48];
   snprintf(where, sizeof where, "disturbances[%zu]", k);
   if (!cJSON_IsObject(o))
     return scn_fail(c, "%s must be an object (got %s)", where, type_name(o));
   int rc = check_keys(c, o, where, dist_keys);
   if (rc)
     return rc;
-  if ((rc = need_number(c, o, where, "t", &d->t)))
-    return rc;
-  join_path(path, sizeof path, where, "t");
-  if (!(d->t >= 0.0))
-    return scn_fail(c, "%s must be >= 0 (got %s)", path, fmt_num(g, d->t));
-  if (d->t > s->t_end) {
-    /* Allowed only when it is t_end up to the grid tolerance. */
-    double r = d->t / s->dt;
-    if (!(fabs(r - (double)s->steps) <= VSM_SCN_GRID_TOL * fmax(1.0, r)))
-      return scn_fail(c, "%s must be <= t_end = %s (got %s)", path, fmt_num(e, s->t_end),
-                      fmt_num(g, d->t));
-  }
-  if ((rc = on_grid(c, path, d->t, s->dt, 0, s->steps, &d->step)))
+  if ((rc = need_grid_time(c, o, where, "t", s, &d->t, &d->step)))
     return rc;
   if ((rc = node_ref(c, o, where, "node", tab, s->n, &d->node)))
     return rc;
@@ -624,6 +641,214 @@ static int parse_disturbances(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s
   free(raw);
   free(ord);
   return rc;
+}
+
+/* One item of an omega_ref schedule; prev is the item before it (NULL for the first). */
+static int parse_ref_point(vsm_scn_ctx *c, const cJSON *o, const char *where,
+                           const char *prev_where, const vsm_scenario *s,
+                           const vsm_scn_ref_point *prev, vsm_scn_ref_point *r) {
+  char path[96], g[32], e[32];
+  if (!cJSON_IsObject(o))
+    return scn_fail(c, "%s must be an object (got %s)", where, type_name(o));
+  int rc = check_keys(c, o, where, ref_keys);
+  if (rc)
+    return rc;
+  if ((rc = need_grid_time(c, o, where, "t", s, &r->t, &r->step)))
+    return rc;
+  if (prev) {
+    if (r->step <= prev->step) {
+      join_path(path, sizeof path, where, "t");
+      return scn_fail(c, "%s must be greater than %s.t = %s (got %s)", path, prev_where,
+                      fmt_num(e, prev->t), fmt_num(g, r->t));
+    }
+    /* The ramp before must be over by this item's t (in steps, within the grid tolerance). */
+    if (prev->ramp) {
+      double end = (double)prev->step + prev->over / s->dt;
+      if (!(end <= (double)r->step + VSM_SCN_GRID_TOL * fmax(1.0, (double)r->step)))
+        return scn_fail(c, "%s ramps until t = %.15g but %s starts at t = %s", prev_where,
+                        prev->t + prev->over, where, fmt_num(g, r->t));
+    }
+  }
+  const cJSON *value = cJSON_GetObjectItemCaseSensitive(o, "value");
+  const cJSON *ramp_to = cJSON_GetObjectItemCaseSensitive(o, "ramp_to");
+  const cJSON *over = cJSON_GetObjectItemCaseSensitive(o, "over");
+  if (!value == !ramp_to)
+    return scn_fail(c, "%s must have exactly one of \"value\" or \"ramp_to\" (got %s)", where,
+                    value ? "both" : "neither");
+  if (value) {
+    if (over) {
+      join_path(path, sizeof path, where, "over");
+      return scn_fail(c, "%s is not allowed with \"value\"", path);
+    }
+    r->ramp = 0;
+    r->over = 0.0;
+    return need_number(c, o, where, "value", &r->value);
+  }
+  r->ramp = 1;
+  if ((rc = need_number(c, o, where, "ramp_to", &r->value)))
+    return rc;
+  join_path(path, sizeof path, where, "over");
+  if (!over)
+    return scn_fail(c, "%s is required with \"ramp_to\"", path);
+  if ((rc = need_number(c, o, where, "over", &r->over)))
+    return rc;
+  if (!(r->over > 0.0))
+    return scn_fail(c, "%s must be > 0 (got %s)", path, fmt_num(g, r->over));
+  return VSM_OK;
+}
+
+/* omega_ref: a number (constant reference) or a schedule, one object or a non-empty array of
+ * objects in strictly increasing t. Needs dt, t_end and steps. */
+static int parse_omega_ref(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
+  const cJSON *v = cJSON_GetObjectItemCaseSensitive(root, "omega_ref");
+  s->omega_ref = 0.0;
+  if (!v || cJSON_IsNumber(v)) {
+    bool present;
+    return get_number(c, root, "", "omega_ref", &s->omega_ref, &present);
+  }
+  if (cJSON_IsObject(v)) {
+    s->ref = calloc(1, sizeof *s->ref);
+    if (!s->ref)
+      return scn_nomem(c);
+    int rc = parse_ref_point(c, v, "omega_ref", NULL, s, NULL, &s->ref[0]);
+    if (rc == VSM_OK)
+      s->n_ref = 1;
+    return rc;
+  }
+  if (!cJSON_IsArray(v))
+    return scn_fail(c, "omega_ref must be a number, an object or an array (got %s)",
+                    type_name(v));
+  size_t m = 0;
+  for (const cJSON *it = v->child; it; it = it->next)
+    m++;
+  if (m == 0)
+    return scn_fail(c, "omega_ref must have at least 1 entry (got 0)");
+  s->ref = calloc(m, sizeof *s->ref);
+  if (!s->ref)
+    return scn_nomem(c);
+  char where[48], prev_where[48] = "";
+  size_t k = 0;
+  for (const cJSON *it = v->child; it; it = it->next, k++) {
+    snprintf(where, sizeof where, "omega_ref[%zu]", k);
+    int rc = parse_ref_point(c, it, where, prev_where, s, k ? &s->ref[k - 1] : NULL,
+                             &s->ref[k]);
+    if (rc)
+      return rc;
+    memcpy(prev_where, where, sizeof where);
+  }
+  s->n_ref = m;
+  return VSM_OK;
+}
+
+/* A delay in seconds at obj.key: >= 0 and a whole multiple of dt (*present as get_number). */
+static int get_delay_time(vsm_scn_ctx *c, const cJSON *o, const char *where, const char *key,
+                          double dt, double *sec, long *steps, bool *present) {
+  char path[96], g[32];
+  double v = 0.0;
+  int rc = get_number(c, o, where, key, &v, present);
+  if (rc || !*present)
+    return rc;
+  join_path(path, sizeof path, where, key);
+  if (!(v >= 0.0))
+    return scn_fail(c, "%s must be >= 0 (got %s)", path, fmt_num(g, v));
+  const double max_steps = VSM_SCN_MAX_STEPS;
+  if (!(v / dt <= max_steps))
+    return scn_fail(c, "%s / dt must be at most %g steps (got %g)", path, max_steps, v / dt);
+  if ((rc = on_grid(c, path, v, dt, 0, LONG_MAX, steps)))
+    return rc;
+  *sec = v;
+  return VSM_OK;
+}
+
+static int parse_link(vsm_scn_ctx *c, const cJSON *o, size_t k, vsm_scenario *s,
+                      const vsm_scn_id_entry *tab) {
+  char where[48];
+  vsm_scn_link_delay *l = &s->delay.links[k];
+  snprintf(where, sizeof where, "delay.links[%zu]", k);
+  if (!cJSON_IsObject(o))
+    return scn_fail(c, "%s must be an object (got %s)", where, type_name(o));
+  int rc = check_keys(c, o, where, link_keys);
+  if (rc)
+    return rc;
+  if ((rc = node_ref(c, o, where, "from", tab, s->n, &l->from)))
+    return rc;
+  if ((rc = node_ref(c, o, where, "to", tab, s->n, &l->to)))
+    return rc;
+  unsigned a = s->nodes[l->from].id, b = s->nodes[l->to].id;
+  if (l->from == l->to)
+    return scn_fail(c, "%s is a self loop (from = to = %u)", where, a);
+  if (s->K[l->from * s->n + l->to] == 0.0)
+    return scn_fail(c, "%s names nodes %u and %u, which are not neighbours", where, a, b);
+  bool present;
+  if ((rc = get_delay_time(c, o, where, "delay", s->dt, &l->delay, &l->steps, &present)))
+    return rc;
+  if (!present)
+    return fail_missing(c, where, "delay");
+  for (size_t p = 0; p < k; p++)
+    if (s->delay.links[p].from == l->from && s->delay.links[p].to == l->to)
+      return scn_fail(c, "%s duplicates delay.links[%zu] (link %u -> %u)", where, p, a, b);
+  return VSM_OK;
+}
+
+/* delay (optional): the communication delay model. Needs nodes and the coupling matrix. */
+static int parse_delay(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s,
+                       const vsm_scn_id_entry *tab) {
+  char g[32];
+  vsm_scn_delay *d = &s->delay;
+  d->seed = 1;
+  const cJSON *o = cJSON_GetObjectItemCaseSensitive(root, "delay");
+  if (!o)
+    return VSM_OK;
+  if (!cJSON_IsObject(o))
+    return scn_fail(c, "delay must be an object (got %s)", type_name(o));
+  int rc = check_keys(c, o, "delay", delay_keys);
+  if (rc)
+    return rc;
+  bool present;
+  if ((rc = get_delay_time(c, o, "delay", "coupling", s->dt, &d->coupling, &d->coupling_steps,
+                           &present)))
+    return rc;
+  if ((rc = get_delay_time(c, o, "delay", "reference", s->dt, &d->reference,
+                           &d->reference_steps, &present)))
+    return rc;
+
+  const cJSON *links = cJSON_GetObjectItemCaseSensitive(o, "links");
+  if (links) {
+    if (!cJSON_IsArray(links))
+      return scn_fail(c, "delay.links must be an array (got %s)", type_name(links));
+    size_t m = 0;
+    for (const cJSON *it = links->child; it; it = it->next)
+      m++;
+    if (m > 0) {
+      d->links = calloc(m, sizeof *d->links);
+      if (!d->links)
+        return scn_nomem(c);
+    }
+    size_t k = 0;
+    for (const cJSON *it = links->child; it; it = it->next, k++) {
+      if ((rc = parse_link(c, it, k, s, tab)))
+        return rc;
+      d->n_links = k + 1;
+    }
+  }
+
+  if ((rc = get_number(c, o, "delay", "jitter", &d->jitter, &present)))
+    return rc;
+  if (!(d->jitter >= 0.0))
+    return scn_fail(c, "delay.jitter must be >= 0 (got %s)", fmt_num(g, d->jitter));
+  if ((rc = get_number(c, o, "delay", "loss", &d->loss, &present)))
+    return rc;
+  if (!(d->loss >= 0.0 && d->loss < 1.0))
+    return scn_fail(c, "delay.loss must be in [0, 1) (got %s)", fmt_num(g, d->loss));
+  double seed = 1.0;
+  if ((rc = get_number(c, o, "delay", "seed", &seed, &present)))
+    return rc;
+  if (seed != floor(seed) || seed < 0.0)
+    return scn_fail(c, "delay.seed must be a non-negative integer (got %s)", fmt_num(g, seed));
+  if (seed > VSM_SCN_SEED_MAX)
+    return scn_fail(c, "delay.seed must be <= 9007199254740992 (got %s)", fmt_num(g, seed));
+  d->seed = (unsigned long long)seed;
+  return VSM_OK;
 }
 
 /* The top-level scalars: name, dt, t_end, output_interval, controller, omega_ref and
@@ -687,8 +912,7 @@ static int parse_header(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
     return scn_fail(c, "controller must be \"none\" or \"pi_washout\" (got %s)",
                     fmt_str(q, ctrl->valuestring));
 
-  s->omega_ref = 0.0;
-  if ((rc = get_number(c, root, "", "omega_ref", &s->omega_ref, &present)))
+  if ((rc = parse_omega_ref(c, root, s)))
     return rc;
   s->allow_imbalance = false;
   return get_bool(c, root, "", "allow_imbalance", &s->allow_imbalance, &present);
@@ -752,6 +976,8 @@ static int parse_root(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
     rc = parse_coupling(c, root, s, tab);
   if (rc == VSM_OK)
     rc = parse_disturbances(c, root, s, tab);
+  if (rc == VSM_OK)
+    rc = parse_delay(c, root, s, tab);
   free(tab);
   if (rc)
     return rc;
@@ -880,7 +1106,18 @@ void vsm_scenario_free(vsm_scenario *s) {
   free(s->nodes);
   free(s->K);
   free(s->dist);
+  free(s->delay.links);
+  free(s->ref);
   memset(s, 0, sizeof *s);
+}
+
+long vsm_scenario_link_delay_steps(const vsm_scenario *s, size_t from, size_t to) {
+  if (!s)
+    return 0;
+  for (size_t k = 0; k < s->delay.n_links; k++)
+    if (s->delay.links[k].from == from && s->delay.links[k].to == to)
+      return s->delay.links[k].steps;
+  return s->delay.coupling_steps;
 }
 
 long vsm_scenario_index_of(const vsm_scenario *s, unsigned id) {

@@ -13,6 +13,15 @@
  *   disturbances: [{t (on the step grid, 0 <= t <= t_end), node (an id), dP, balanced (bool,
  *     default true)}];
  *   allow_imbalance (bool, default false): otherwise sum of P must be 0 (|sum| <= 1e-9).
+ *   omega_ref may also be a schedule: one object or a list of objects in increasing t, each
+ *     {t, value} (a step to value at t) or {t, ramp_to, over} (linear from the value at t to
+ *     ramp_to over `over` > 0 seconds; it must end by the next item's t); t on the step grid,
+ *     0 <= t <= t_end. Before the first item omega_ref is 0.
+ *   delay (object, optional): {coupling, reference, links: [{from, to, delay}], jitter, loss,
+ *     seed}, all seconds except loss (probability in [0, 1)) and seed (non-negative integer,
+ *     default 1). coupling, reference and every links[].delay are >= 0 and whole multiples of
+ *     dt (otherwise the error names the nearest valid values); jitter >= 0 (need not be a
+ *     multiple); links name existing neighbours (from = sender, to = receiver), once each.
  * Unknown keys are refused (a typo must not silently change a study). */
 #ifndef VSM_SCENARIO_H
 #define VSM_SCENARIO_H
@@ -41,12 +50,39 @@ typedef struct {
 } vsm_scn_disturbance;
 
 typedef struct {
+  size_t from, to; /* node indices: sender, receiver (neighbours) */
+  double delay;    /* s */
+  long steps;      /* delay / dt */
+} vsm_scn_link_delay;
+
+/* Communication delay model (simulated time, deterministic). */
+typedef struct {
+  double coupling;        /* s, default 0 */
+  long coupling_steps;    /* coupling / dt */
+  double reference;       /* s, default 0 */
+  long reference_steps;   /* reference / dt */
+  size_t n_links;
+  vsm_scn_link_delay *links; /* per directed link overrides, file order */
+  double jitter;          /* s, >= 0 */
+  double loss;            /* probability in [0, 1) */
+  unsigned long long seed; /* default 1 */
+} vsm_scn_delay;
+
+typedef struct {
+  double t;      /* s, on the step grid */
+  long step;     /* t / dt */
+  int ramp;      /* 0: step to value at t; 1: ramp to value over `over` */
+  double value;  /* rad/s: the new value, or the ramp's end value */
+  double over;   /* s, ramp duration (> 0), 0 for steps */
+} vsm_scn_ref_point;
+
+typedef struct {
   char *path;             /* file the scenario came from (label in messages) */
   char *name;             /* "name" */
   double dt;              /* s */
   double t_end;           /* s */
   double output_interval; /* s */
-  double omega_ref;       /* rad/s */
+  double omega_ref;       /* rad/s when a number; 0 when omega_ref is a schedule */
   vsm_controller controller;
   bool allow_imbalance;
   size_t n;            /* number of nodes, >= 2 */
@@ -56,7 +92,14 @@ typedef struct {
   vsm_scn_disturbance *dist; /* [n_dist], sorted by step (stable: file order within a step) */
   long steps;                /* t_end / dt */
   long output_every;         /* output_interval / dt */
+  vsm_scn_delay delay;       /* all zero when the "delay" key is absent (seed 1) */
+  size_t n_ref;              /* omega_ref schedule items (0 when omega_ref is a number) */
+  vsm_scn_ref_point *ref;    /* [n_ref], increasing t */
 } vsm_scenario;
+
+/* Delay in steps of the directed link from node index `from` to node index `to` (the
+ * per-link override if there is one, else the coupling delay). */
+long vsm_scenario_link_delay_steps(const vsm_scenario *s, size_t from, size_t to);
 
 /* Parse and validate JSON text. label names the source in messages (usually the path). On
  * error returns VSM_EINVAL (or VSM_ENOMEM) and writes one line, without a trailing newline,

@@ -11,16 +11,21 @@
 
 #include "vsm_bus.h"
 #include "vsm_cli.h"
+#include "vsm_delay.h"
+#include "vsm_histo.h"
 #include "vsm_log.h"
 #include "vsm_rk4.h"
 #include "vsm_status.h"
 
-/* A neighbour can be at most one step ahead of us in the exact (no delay) scheme: it cannot
- * finish step n without our Stage n, so the newest sample it can send is its State n+1. The
- * ring leaves room to spare. */
-#define NB_RING 16
-/* Must exceed the coordinator's tick window (VSM_TICK_WINDOW in the coordinator). */
-#define TICK_RING 512
+/* Buffers are rings indexed by step. A neighbour's samples are kept from the oldest one a
+ * delayed link can still select (n - dmax) to the newest it can have sent: it is never more
+ * than the coordinator's tick window ahead of us. Ticks are kept back to n - ref_delay. */
+static long ring_size(long need) {
+  long r = 16;
+  while (r < need)
+    r *= 2;
+  return r;
+}
 /* States sent to the coordinator per Report sample. */
 #define REPORT_BLOCK 32
 
@@ -33,8 +38,12 @@ typedef struct {
 typedef struct {
   uint32_t id;
   double K;
+  double theta0; /* pre-t=0 history */
   int lost;
-  nb_slot ring[NB_RING];
+  vsm_link link; /* which of its samples we use at each step */
+  long src;      /* sample in use this step (-1: the pre-t=0 history) */
+  nb_slot *ring; /* [nb_ring] */
+  vsm_histo lat; /* observed real latency of its samples */
 } nb_t;
 
 typedef struct {
@@ -61,8 +70,10 @@ typedef struct {
   nb_t *nb;
   size_t k;
   double *Kbuf, *abuf;
+  long nb_ring, dmax_in, ref_delay;
   /* lockstep */
-  tick_slot ticks[TICK_RING];
+  tick_slot *ticks;
+  long tick_ring;
   long long cur; /* step being computed */
   int ended, aborted, coord_lost;
   char abort_reason[256];
@@ -102,7 +113,8 @@ static nb_t *find_nb(node_ctx *c, uint32_t id) {
 
 /* --- sample handlers ---------------------------------------------------------------------- */
 
-static void on_config(void *ctx, const void *sample, int alive) {
+static void on_config(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
   node_ctx *c = ctx;
   const vsm_Config *cfg = sample;
   if (!alive || c->have_cfg || cfg->node != c->o->id || cfg->nonce != c->nonce)
@@ -129,6 +141,7 @@ static void on_config(void *ctx, const void *sample, int alive) {
   c->P = cfg->P0;
   c->theta0 = cfg->theta0;
   c->k = cfg->neighbors._length;
+  c->ref_delay = (long)cfg->ref_delay;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
@@ -138,15 +151,40 @@ static void on_config(void *ctx, const void *sample, int alive) {
     return;
   }
   for (size_t j = 0; j < c->k; j++) {
-    c->nb[j].id = cfg->neighbors._buffer[j].id;
-    c->nb[j].K = cfg->neighbors._buffer[j].K;
-    c->Kbuf[j] = c->nb[j].K;
-    for (int r = 0; r < NB_RING; r++)
+    const vsm_Neighbor *nb = &cfg->neighbors._buffer[j];
+    c->nb[j].id = nb->id;
+    c->nb[j].K = nb->K;
+    c->nb[j].theta0 = nb->theta0;
+    c->Kbuf[j] = nb->K;
+    vsm_link_init(&c->nb[j].link, cfg->seed, nb->id, c->o->id, (long)nb->delay, cfg->jitter, cfg->dt,
+                  cfg->loss);
+    if (c->nb[j].link.dmax > c->dmax_in)
+      c->dmax_in = c->nb[j].link.dmax;
+  }
+  c->nb_ring = ring_size(c->dmax_in + VSM_TICK_WINDOW + 8);
+  c->tick_ring = ring_size(c->ref_delay + VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 8);
+  c->ticks = calloc((size_t)c->tick_ring, sizeof *c->ticks);
+  if (!c->ticks) {
+    c->cfg_rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "out of memory");
+    return;
+  }
+  for (long r = 0; r < c->tick_ring; r++)
+    c->ticks[r].step = -1;
+  for (size_t j = 0; j < c->k; j++) {
+    c->nb[j].ring = calloc((size_t)c->nb_ring, sizeof(nb_slot));
+    if (!c->nb[j].ring) {
+      c->cfg_rejected = 1;
+      snprintf(c->reason, sizeof c->reason, "out of memory");
+      return;
+    }
+    for (long r = 0; r < c->nb_ring; r++)
       c->nb[j].ring[r].step = -1;
   }
 }
 
-static void on_tick(void *ctx, const void *sample, int alive) {
+static void on_tick(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
   node_ctx *c = ctx;
   const vsm_Tick *t = sample;
   if (!alive) {
@@ -167,13 +205,14 @@ static void on_tick(void *ctx, const void *sample, int alive) {
     return;
   }
   if (t->count == 0 || t->omega_ref._length != 3 * t->count || t->step < c->cur ||
-      t->step + (long long)t->count > c->cur + TICK_RING || t->step + (long long)t->count > c->steps + 1) {
+      t->step + (long long)t->count > c->cur + c->tick_ring - c->ref_delay - 1 ||
+      t->step + (long long)t->count > c->steps + 1) {
     c->dropped++;
     return;
   }
   for (uint32_t k = 0; k < t->count; k++) {
     const long long step = t->step + k;
-    tick_slot *s = &c->ticks[step % TICK_RING];
+    tick_slot *s = &c->ticks[step & (c->tick_ring - 1)];
     if (s->step == step) {
       c->dropped++; /* duplicate */
       continue;
@@ -202,7 +241,7 @@ static void on_tick(void *ctx, const void *sample, int alive) {
 }
 
 static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long step, int *lost,
-                         int alive) {
+                         int alive, double latency) {
   nb_t *nb = find_nb(c, node);
   if (!nb)
     return NULL; /* not a neighbour: every node hears every State, only neighbours matter */
@@ -211,11 +250,13 @@ static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long ste
     *lost = 1;
     return NULL;
   }
-  if (run != c->run || step < c->cur || step >= c->cur + NB_RING) {
+  if (run != c->run || step < c->cur - c->dmax_in - 1 ||
+      step >= c->cur + c->nb_ring - c->dmax_in - 2) {
     c->dropped++;
     return NULL;
   }
-  nb_slot *s = &nb->ring[step % NB_RING];
+  vsm_histo_add(&nb->lat, latency);
+  nb_slot *s = &nb->ring[step & (c->nb_ring - 1)];
   if (s->step != step) {
     s->step = step;
     s->have_state = s->have_stage = 0;
@@ -223,11 +264,11 @@ static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long ste
   return s;
 }
 
-static void on_state(void *ctx, const void *sample, int alive) {
+static void on_state(void *ctx, const void *sample, int alive, double latency) {
   node_ctx *c = ctx;
   const vsm_State *m = sample;
   int lost = 0;
-  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive);
+  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive, latency);
   if (!s)
     return;
   if (!isfinite(m->theta) || !isfinite(m->omega) || s->have_state) {
@@ -239,11 +280,11 @@ static void on_state(void *ctx, const void *sample, int alive) {
   s->have_state = 1;
 }
 
-static void on_stage(void *ctx, const void *sample, int alive) {
+static void on_stage(void *ctx, const void *sample, int alive, double latency) {
   node_ctx *c = ctx;
   const vsm_Stage *m = sample;
   int lost = 0;
-  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive);
+  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive, latency);
   if (!s)
     return;
   if (!isfinite(m->a3) || !isfinite(m->a4) || s->have_stage) {
@@ -289,23 +330,33 @@ static int wired_ready(node_ctx *c) {
   return 1;
 }
 
-static int tick_ready(node_ctx *c) { return c->ticks[c->cur % TICK_RING].step == c->cur; }
+static int tick_ready(node_ctx *c) {
+  return c->ticks[c->cur & (c->tick_ring - 1)].step == c->cur;
+}
+
+/* The slot holding the sample neighbour j's link selected this step, or NULL for the
+ * pre-t=0 history. */
+static const nb_slot *src_slot(const node_ctx *c, size_t j) {
+  const nb_t *nb = &c->nb[j];
+  return nb->src < 0 ? NULL : &nb->ring[nb->src & (c->nb_ring - 1)];
+}
+
+static int have(const node_ctx *c, size_t j, int stage) {
+  const nb_slot *s = src_slot(c, j);
+  return !s || (s->step == c->nb[j].src && (stage ? s->have_stage : s->have_state));
+}
 
 static int states_ready(node_ctx *c) {
-  for (size_t j = 0; j < c->k; j++) {
-    const nb_slot *s = &c->nb[j].ring[c->cur % NB_RING];
-    if (s->step != c->cur || !s->have_state)
+  for (size_t j = 0; j < c->k; j++)
+    if (!have(c, j, 0))
       return 0;
-  }
   return 1;
 }
 
 static int stages_ready(node_ctx *c) {
-  for (size_t j = 0; j < c->k; j++) {
-    const nb_slot *s = &c->nb[j].ring[c->cur % NB_RING];
-    if (s->step != c->cur || !s->have_stage)
+  for (size_t j = 0; j < c->k; j++)
+    if (!have(c, j, 1))
       return 0;
-  }
   return 1;
 }
 
@@ -315,11 +366,9 @@ static int end_ready(node_ctx *c) { return c->ended; }
 static void missing_list(node_ctx *c, int stage, char *buf, size_t len) {
   size_t used = 0;
   buf[0] = 0;
-  for (size_t j = 0; j < c->k && used + 16 < len; j++) {
-    const nb_slot *s = &c->nb[j].ring[c->cur % NB_RING];
-    if (s->step != c->cur || !(stage ? s->have_stage : s->have_state))
+  for (size_t j = 0; j < c->k && used + 16 < len; j++)
+    if (!have(c, j, stage))
       used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", (unsigned)c->nb[j].id);
-  }
 }
 
 static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *what) {
@@ -335,6 +384,8 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
     }
     if (ready(c))
       return VSM_OK;
+    if (c->ended)
+      return 1; /* the coordinator ended the run early (it diverged): not an error */
     if (c->coord_lost) {
       VSM_ERROR("lost the coordinator (its writer disappeared) while waiting for %s at step %lld",
                 what, c->cur);
@@ -377,15 +428,38 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
 /* --- the run ------------------------------------------------------------------------------ */
 
 static int publish_join(node_ctx *c, int phase) {
-  vsm_Join j = {c->o->id, c->nonce, c->o->run ? c->o->run : c->run, (int32_t)getpid(),
-                (uint8_t)phase};
+  vsm_Join j;
+  memset(&j, 0, sizeof j);
+  j.node = c->o->id;
+  j.nonce = c->nonce;
+  j.run = c->o->run ? c->o->run : c->run;
+  j.pid = (int32_t)getpid();
+  j.phase = (uint8_t)phase;
+  vsm_Latency lat[64];
+  if (phase == 2) {
+    uint32_t n = 0;
+    for (size_t e = 0; e < c->k && n < 64; e++) {
+      const vsm_histo *h = &c->nb[e].lat;
+      lat[n].from = c->nb[e].id;
+      lat[n].count = h->count;
+      lat[n].median = h->count ? vsm_histo_quantile(h, 0.5) : 0.0;
+      lat[n].p99 = h->count ? vsm_histo_quantile(h, 0.99) : 0.0;
+      n++;
+    }
+    j.latency._buffer = lat;
+    j.latency._length = j.latency._maximum = n;
+    j.dropped = c->dropped;
+  }
   return vsm_bus_write(c->bus, VSM_TOPIC_JOIN, &j);
 }
 
 static double coupling(node_ctx *c, double theta_i, int stage) {
-  const long long r = c->cur % NB_RING;
   for (size_t j = 0; j < c->k; j++) {
-    const nb_slot *s = &c->nb[j].ring[r];
+    const nb_slot *s = src_slot(c, j);
+    if (!s) {
+      c->abuf[j] = c->nb[j].theta0;
+      continue;
+    }
     switch (stage) {
     case 0: c->abuf[j] = s->theta; break;
     case 1: {
@@ -410,12 +484,19 @@ static int integrate(node_ctx *c) {
     int rc = wait_for(c, tick_ready, step_wait, what);
     if (rc != VSM_OK)
       return rc;
-    tick_slot *t = &c->ticks[c->cur % TICK_RING];
+    const tick_slot *t = &c->ticks[c->cur & (c->tick_ring - 1)];
     for (size_t e = 0; e < t->n_dp; e++)
       c->P += t->dp[e];
+    /* the reference as it reaches us: the broadcast of step cur - ref_delay */
     double wref[3];
-    memcpy(wref, t->wref, sizeof wref);
-    t->step = -1;
+    const long long rs = c->cur - c->ref_delay;
+    if (rs >= 0) {
+      memcpy(wref, c->ticks[rs & (c->tick_ring - 1)].wref, sizeof wref);
+    } else {
+      wref[0] = wref[1] = wref[2] = c->ticks[0].wref[0];
+    }
+    for (size_t j = 0; j < c->k; j++)
+      c->nb[j].src = vsm_link_advance(&c->nb[j].link, (long)c->cur);
     vsm_Row *row = &c->report[c->n_report++];
     row->theta = y.theta;
     row->omega = y.omega;
@@ -458,8 +539,6 @@ static int integrate(node_ctx *c) {
       return rc;
     double S3 = coupling(c, mine.a[2], 2), S4 = coupling(c, mine.a[3], 3);
     vsm_rk4_round_b(&c->p, &y, c->P, S3, S4, wref, c->dt, &w, &y);
-    for (size_t j = 0; j < c->k; j++)
-      c->nb[j].ring[c->cur % NB_RING].step = -1;
   }
 }
 
@@ -468,8 +547,6 @@ int vsm_node_run(const vsm_node_opts *o) {
   memset(&c, 0, sizeof c);
   c.o = o;
   c.nonce = make_nonce();
-  for (int i = 0; i < TICK_RING; i++)
-    c.ticks[i].step = -1;
   int status = 1, rc;
   if ((rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
       VSM_OK) {
@@ -508,9 +585,11 @@ int vsm_node_run(const vsm_node_opts *o) {
     VSM_ERROR("cannot report ready: %s", vsm_strstatus(rc));
     goto out;
   }
-  if (integrate(&c) != VSM_OK)
+  rc = integrate(&c);
+  if (rc < 0)
     goto out;
-  if (wait_for(&c, end_ready, 2.0 * c.step_timeout + 5.0, "the coordinator's end of run") != VSM_OK)
+  if (rc == 0 &&
+      wait_for(&c, end_ready, 2.0 * c.step_timeout + 5.0, "the coordinator's end of run") != VSM_OK)
     goto out;
   if (c.dropped)
     VSM_INFO("dropped %llu stray samples", c.dropped);
@@ -520,8 +599,11 @@ int vsm_node_run(const vsm_node_opts *o) {
 out:
   active_bus = NULL;
   vsm_bus_close(c.bus);
-  for (int i = 0; i < TICK_RING; i++)
+  for (long i = 0; c.ticks && i < c.tick_ring; i++)
     free(c.ticks[i].dp);
+  free(c.ticks);
+  for (size_t j = 0; c.nb && j < c.k; j++)
+    free(c.nb[j].ring);
   free(c.nb);
   free(c.Kbuf);
   free(c.abuf);

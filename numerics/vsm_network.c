@@ -33,14 +33,51 @@ int vsm_network_init(vsm_network *net, size_t n, double h, const vsm_node_params
   }
   memcpy(net->y, y0, n * sizeof *net->y);
   memcpy(net->P, P0, n * sizeof *net->P);
+  net->theta0 = malloc(n * sizeof *net->theta0);
+  if (!net->theta0) {
+    vsm_network_free(net);
+    return VSM_ENOMEM;
+  }
+  for (size_t i = 0; i < n; i++)
+    net->theta0[i] = y0[i].theta;
   return VSM_OK;
+}
+
+int vsm_network_set_links(vsm_network *net, const vsm_link *links) {
+  const size_t ne = net->nb_off[net->n];
+  long dmax = 0;
+  for (size_t e = 0; e < ne; e++)
+    if (links[e].dmax > dmax)
+      dmax = links[e].dmax;
+  long R = 2;
+  while (R < dmax + 2)
+    R *= 2;
+  net->links = malloc((ne ? ne : 1) * sizeof *net->links);
+  net->src = malloc((ne ? ne : 1) * sizeof *net->src);
+  net->hist = malloc(net->n * (size_t)R * 4 * sizeof *net->hist);
+  if (!net->links || !net->src || !net->hist)
+    return VSM_ENOMEM;
+  memcpy(net->links, links, ne * sizeof *links);
+  net->R = R;
+  return VSM_OK;
+}
+
+/* Stage-s angle of the neighbour on edge e, as the receiver sees it this step. */
+static double edge_angle(const vsm_network *net, size_t e, int s) {
+  const size_t j = net->nb_idx[e];
+  const long m = net->links ? net->src[e] : net->step;
+  if (m == net->step)
+    return net->ang[j].a[s];
+  if (m < 0)
+    return net->theta0[j];
+  return net->hist[((size_t)j * (size_t)net->R + (size_t)(m & (net->R - 1))) * 4 + (size_t)s];
 }
 
 /* Coupling sum of node i at stage s from the stage angles of its neighbours. */
 static double stage_sum(vsm_network *net, size_t i, int s, double theta_i) {
   size_t k = 0;
   for (size_t e = net->nb_off[i]; e < net->nb_off[i + 1]; e++)
-    net->nbuf[k++] = net->ang[net->nb_idx[e]].a[s];
+    net->nbuf[k++] = edge_angle(net, e, s);
   return vsm_coupling_sum(theta_i, k, net->nb_K + net->nb_off[i], net->nbuf);
 }
 
@@ -49,6 +86,9 @@ void vsm_network_step(vsm_network *net, const double omega_ref[3]) {
   const double h = net->h;
   for (size_t i = 0; i < n; i++)
     vsm_rk4_angles12(net->y[i].theta, net->y[i].omega, h, &net->ang[i]);
+  if (net->links)
+    for (size_t e = 0; e < net->nb_off[n]; e++)
+      net->src[e] = vsm_link_advance(&net->links[e], net->step);
   for (size_t i = 0; i < n; i++) {
     double S1 = stage_sum(net, i, 0, net->ang[i].a[0]);
     double S2 = stage_sum(net, i, 1, net->ang[i].a[1]);
@@ -63,6 +103,11 @@ void vsm_network_step(vsm_network *net, const double omega_ref[3]) {
     vsm_rk4_round_b(&net->p[i], &net->y[i], net->P[i], S3, S4, omega_ref, h, &net->w[i],
                     &net->y[i]);
   }
+  if (net->hist)
+    for (size_t j = 0; j < n; j++)
+      memcpy(&net->hist[((size_t)j * (size_t)net->R + (size_t)(net->step & (net->R - 1))) * 4],
+             net->ang[j].a, 4 * sizeof(double));
+  net->step++;
 }
 
 double vsm_network_pe(const vsm_network *net, size_t i) {
@@ -78,6 +123,10 @@ void vsm_network_free(vsm_network *net) {
   free(net->ang);
   free(net->w);
   free(net->nbuf);
+  free(net->links);
+  free(net->src);
+  free(net->theta0);
+  free(net->hist);
   memset(net, 0, sizeof *net);
 }
 

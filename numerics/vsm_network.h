@@ -2,13 +2,17 @@
  *
  * It calls exactly the per-node functions of vsm_rk4 that each node process calls (round A for
  * every node, then round B for every node), with neighbours' stage angles summed in the same
- * order, so a distributed run without delay reproduces it bit for bit. Adjacency is given in
- * CSR form: the neighbours of node i are nb_idx[nb_off[i] .. nb_off[i+1]) with weights nb_K. */
+ * order, so a distributed run reproduces it bit for bit. Adjacency is given in CSR form: the
+ * neighbours of node i are nb_idx[nb_off[i] .. nb_off[i+1]) with weights nb_K. With links
+ * (vsm_network_set_links) node i couples to the stage angles of the sample of neighbour j that
+ * link e = (j -> i) selects at each step (vsm_delay), kept in a per-node history ring; before
+ * t = 0 the history is the initial angles. */
 #ifndef VSM_NETWORK_H
 #define VSM_NETWORK_H
 
 #include <stddef.h>
 
+#include "vsm_delay.h"
 #include "vsm_rk4.h"
 
 typedef struct {
@@ -23,12 +27,21 @@ typedef struct {
   vsm_stage_angles *ang;     /* [n] scratch */
   vsm_rk4_work *w;           /* [n] scratch */
   double *nbuf;              /* [max degree] scratch */
+  vsm_link *links;           /* [nb_off[n]] or NULL: exact coupling (no delay) */
+  long *src;                 /* [nb_off[n]] sample in use per edge this step */
+  double *theta0;            /* [n] pre-t=0 history */
+  double *hist;              /* [n * R * 4] stage angles by node and step */
+  long R;                    /* history length (power of two) */
+  long step;                 /* steps taken */
 } vsm_network;
 
 /* Set up with initial states y0[n] and powers P0[n]. Pointers p, nb_* must outlive net. */
 int vsm_network_init(vsm_network *net, size_t n, double h, const vsm_node_params *p,
                      const size_t *nb_off, const size_t *nb_idx, const double *nb_K,
                      const vsm_node_state *y0, const double *P0);
+
+/* Use delayed links, one per CSR edge e (receiver i, sender nb_idx[e]); copied. */
+int vsm_network_set_links(vsm_network *net, const vsm_link *links);
 
 /* Advance every node one step with the reference omega_ref[0..2] at t, t+h/2, t+h. */
 void vsm_network_step(vsm_network *net, const double omega_ref[3]);

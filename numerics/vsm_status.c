@@ -14,6 +14,7 @@ const char *vsm_strstatus(int status) {
   case VSM_EREJECT: return "rejected";
   case VSM_EINTR: return "interrupted";
   case VSM_ELOST: return "peer lost";
+  case VSM_EUNSTABLE: return "diverged";
   default: return "unknown status";
   }
 }

@@ -16,7 +16,8 @@ enum {
   VSM_EDDS = -7,     /* the DDS layer failed */
   VSM_EREJECT = -8,  /* a peer refused the request */
   VSM_EINTR = -9,    /* interrupted by a signal */
-  VSM_ELOST = -10    /* a peer was lost */
+  VSM_ELOST = -10,   /* a peer was lost */
+  VSM_EUNSTABLE = -11 /* the run diverged (lost synchronism or non-finite states) */
 };
 
 /* Human-readable text for a status code (never NULL). */

@@ -75,11 +75,17 @@ int main(int argc, char **argv) {
     goto done_plan;
   }
   rc = vsm_refsim_run(&plan, &rec);
-  if (rc != VSM_OK) {
+  if (rc != VSM_OK && rc != VSM_EUNSTABLE) {
     VSM_ERROR("run failed: %s", vsm_strstatus(rc));
     goto done_rec;
   }
-  vsm_recorder_final fin = {"reference", "ok", NULL, vsm_cli_now() - t0, 0};
+  char why[128] = "";
+  if (rc == VSM_EUNSTABLE) {
+    snprintf(why, sizeof why, "diverged at t = %.6g s: stopped early", (double)rec.last_step * s.dt);
+    VSM_WARN("run %s", why);
+  }
+  vsm_recorder_final fin = {"reference", rc == VSM_OK ? "ok" : "unstable", why[0] ? why : NULL,
+                            vsm_cli_now() - t0, 0, 0, NULL, 0, 0};
   if (vsm_recorder_finish(&rec, &fin, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     goto done_rec;

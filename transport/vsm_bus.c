@@ -173,11 +173,13 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
     int n = dds_take(bus->reader[t], buf, info, MAX_TAKE, MAX_TAKE);
     if (n < 0)
       return fail(bus, n);
+    const dds_time_t now = n > 0 ? dds_time() : 0;
     for (int i = 0; i < n; i++) {
+      const double lat = 1e-9 * (double)(now - info[i].source_timestamp);
       if (info[i].valid_data)
-        fn(ctx, buf[i], 1);
+        fn(ctx, buf[i], 1, lat);
       else if (info[i].instance_state != DDS_IST_ALIVE)
-        fn(ctx, buf[i], 0);
+        fn(ctx, buf[i], 0, lat);
     }
     if (n > 0)
       dds_return_loan(bus->reader[t], buf, n);

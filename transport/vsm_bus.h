@@ -28,6 +28,11 @@ typedef enum {
 
 #define VSM_BIT(t) (1u << (t))
 
+/* Protocol constants: steps the coordinator grants ahead of the last step it has recorded,
+ * and steps per Tick sample. A node's buffers are sized from the window. */
+#define VSM_TICK_WINDOW 128
+#define VSM_TICK_BATCH 32
+
 typedef struct vsm_bus vsm_bus;
 
 /* Open a participant on `domain`, with readers for the topics in read_mask and writers for
@@ -41,9 +46,10 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
 int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);
 
 /* Take every available sample of topic t, calling fn for each valid one (alive = 1) and for
- * instances whose writer disappeared (alive = 0, key fields valid only). Returns the number of
- * samples seen or a negative status. */
-typedef void (*vsm_bus_fn)(void *ctx, const void *sample, int alive);
+ * instances whose writer disappeared (alive = 0, key fields valid only). latency is the real
+ * time from the sample's source timestamp to now, in seconds. Returns the number of samples
+ * seen or a negative status. */
+typedef void (*vsm_bus_fn)(void *ctx, const void *sample, int alive, double latency);
 int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx);
 
 /* Wait up to timeout seconds for data on any reader or a wake-up. 1: something to do,

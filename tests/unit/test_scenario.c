@@ -1,6 +1,6 @@
 /* test_scenario: the scenario parser and validator (core/vsm_scenario.c).
  *
- * The two good fixtures in tests/data/scenarios/ must parse to exactly the values written in
+ * The good fixtures in tests/data/scenarios/ must parse to exactly the values written in
  * them; every case of the bad table, inline text or a bad_*.json fixture, must be refused with
  * VSM_EINVAL and one line naming the field and the rule; and the struct must be left zeroed
  * and safe to free after any failure. */
@@ -26,7 +26,11 @@ static int all_zero(const vsm_scenario *s) {
   static const vsm_scenario zero;
   return s->path == zero.path && s->name == zero.name && s->nodes == zero.nodes &&
          s->K == zero.K && s->dist == zero.dist && s->n == 0 && s->n_dist == 0 &&
-         s->steps == 0 && s->output_every == 0;
+         s->steps == 0 && s->output_every == 0 && s->ref == zero.ref && s->n_ref == 0 &&
+         s->delay.links == zero.delay.links && s->delay.n_links == 0 && s->delay.seed == 0 &&
+         s->delay.coupling == 0.0 && s->delay.coupling_steps == 0 &&
+         s->delay.reference == 0.0 && s->delay.reference_steps == 0 &&
+         s->delay.jitter == 0.0 && s->delay.loss == 0.0 && s->omega_ref == 0.0;
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -84,6 +88,14 @@ static void test_good_pi(void) {
   CHECK(vsm_scenario_index_of(&s, 1) == 0, "index_of 1");
   CHECK(vsm_scenario_index_of(&s, 3) == 2, "index_of 3");
   CHECK(vsm_scenario_index_of(&s, 4) == -1, "index_of 4");
+  /* no delay block: all zero but the seed, which defaults to 1; no omega_ref schedule */
+  CHECK(s.delay.seed == 1, "seed default %llu", s.delay.seed);
+  CHECK(s.delay.coupling == 0.0 && s.delay.coupling_steps == 0 && s.delay.reference == 0.0 &&
+            s.delay.reference_steps == 0 && s.delay.n_links == 0 && !s.delay.links &&
+            s.delay.jitter == 0.0 && s.delay.loss == 0.0,
+        "delay defaults");
+  CHECK(vsm_scenario_link_delay_steps(&s, 0, 1) == 0, "no delay: link 0 -> 1");
+  CHECK(s.n_ref == 0 && !s.ref, "no omega_ref schedule");
   vsm_scenario_free(&s);
   CHECK(all_zero(&s), "free zeroes the struct");
   vsm_scenario_free(&s); /* a second free of the freed struct is harmless */
@@ -100,6 +112,7 @@ static void test_good_edges(void) {
   CHECK(strcmp(s.name, "ring_of_four") == 0, "name %s", s.name);
   CHECK(s.controller == VSM_CTRL_NONE, "controller none");
   CHECK(s.omega_ref == 0.5, "omega_ref %g", s.omega_ref);
+  CHECK(s.n_ref == 0 && !s.ref, "a number is no schedule");
   CHECK(s.steps == 500, "steps %ld", s.steps);
   CHECK(s.output_every == 3, "output_every %ld (need not divide steps)", s.output_every);
   CHECK(s.n == 4, "n %zu", s.n);
@@ -144,6 +157,59 @@ static void test_good_edges(void) {
   CHECK(all_zero(&s), "free zeroes the struct");
 }
 
+static void test_good_delay(void) {
+  char path[1024], err[512] = "";
+  vsm_scenario s;
+  fixture(path, sizeof path, "delay_ring.json");
+  int rc = vsm_scenario_load(path, &s, err, sizeof err);
+  CHECK(rc == VSM_OK, "delay_ring.json: rc %d: %s", rc, err);
+  if (rc != VSM_OK)
+    return;
+  CHECK(s.steps == 500 && s.output_every == 5, "steps %ld output_every %ld", s.steps,
+        s.output_every);
+  CHECK(s.n == 4, "n %zu", s.n);
+  /* delay block */
+  const vsm_scn_delay *d = &s.delay;
+  CHECK(d->coupling == 0.05 && d->coupling_steps == 5, "coupling %g steps %ld", d->coupling,
+        d->coupling_steps);
+  CHECK(d->reference == 0.02 && d->reference_steps == 2, "reference %g steps %ld", d->reference,
+        d->reference_steps);
+  CHECK(d->jitter == 0.0037, "jitter %g (need not be on the grid)", d->jitter);
+  CHECK(d->loss == 0.25, "loss %g", d->loss);
+  CHECK(d->seed == 12345678901ULL, "seed %llu", d->seed);
+  CHECK(d->n_links == 2 && d->links, "n_links %zu", d->n_links);
+  if (d->n_links == 2) {
+    CHECK(d->links[0].from == 1 && d->links[0].to == 0, "links[0] %zu -> %zu", d->links[0].from,
+          d->links[0].to);
+    CHECK(d->links[0].delay == 0.1 && d->links[0].steps == 10, "links[0] delay %g steps %ld",
+          d->links[0].delay, d->links[0].steps);
+    CHECK(d->links[1].from == 0 && d->links[1].to == 3, "links[1] %zu -> %zu", d->links[1].from,
+          d->links[1].to);
+    CHECK(d->links[1].delay == 0.0 && d->links[1].steps == 0, "links[1] delay %g steps %ld",
+          d->links[1].delay, d->links[1].steps);
+  }
+  /* overrides are per direction: 20 -> 10 is 10 steps, 10 -> 20 the coupling default */
+  CHECK(vsm_scenario_link_delay_steps(&s, 1, 0) == 10, "link 20 -> 10 overridden");
+  CHECK(vsm_scenario_link_delay_steps(&s, 0, 1) == 5, "link 10 -> 20 default");
+  CHECK(vsm_scenario_link_delay_steps(&s, 0, 3) == 0, "link 10 -> 40 overridden to 0");
+  CHECK(vsm_scenario_link_delay_steps(&s, 2, 3) == 5, "link 30 -> 40 default");
+  /* omega_ref schedule: a step, a ramp that ends exactly at the next item, a step */
+  CHECK(s.omega_ref == 0.0, "omega_ref %g with a schedule", s.omega_ref);
+  CHECK(s.n_ref == 3 && s.ref, "n_ref %zu", s.n_ref);
+  if (s.n_ref == 3) {
+    const double t[3] = {0, 1, 3}, value[3] = {0.1, 0.5, -0.2}, over[3] = {0, 2, 0};
+    const long step[3] = {0, 100, 300};
+    const int ramp[3] = {0, 1, 0};
+    for (size_t k = 0; k < 3; k++)
+      CHECK(s.ref[k].t == t[k] && s.ref[k].step == step[k] && s.ref[k].ramp == ramp[k] &&
+                s.ref[k].value == value[k] && s.ref[k].over == over[k],
+            "ref[%zu]: t %g step %ld ramp %d value %g over %g", k, s.ref[k].t, s.ref[k].step,
+            s.ref[k].ramp, s.ref[k].value, s.ref[k].over);
+  }
+  vsm_scenario_free(&s);
+  CHECK(all_zero(&s), "free zeroes the struct");
+}
+
 /* ------------------------------------------------------------------------------------------ */
 /* Inline documents                                                                           */
 
@@ -160,6 +226,10 @@ static void test_good_edges(void) {
 #define GOOD DOC(HDR, NODES, A2A, "")
 #define EDGES(e) "\"coupling\":{\"edges\":[" e "]}"
 #define DIST(d) ",\"disturbances\":[" d "]"
+#define DELAY(x) ",\"delay\":{" x "}"
+#define LINKS(l) "\"links\":[" l "]"
+#define REF(r) HDR ",\"omega_ref\":" r
+#define EDGE12 EDGES("{\"i\":1,\"j\":2,\"K\":3},{\"i\":2,\"j\":3,\"K\":3}")
 
 static void test_inline_good(void) {
   char err[512] = "";
@@ -201,6 +271,91 @@ static void test_inline_good(void) {
   if (rc == VSM_OK)
     CHECK(s.steps == 3 && s.n_dist == 1 && s.dist[0].step == 3 && s.dist[0].node == 2,
           "steps %ld", s.steps);
+  vsm_scenario_free(&s);
+
+  /* a delay block on an all-to-all graph: both directions of a link are separate */
+  static const char dly[] = DOC(HDR, NODES, A2A,
+                                DELAY("\"coupling\":0.02," LINKS(
+                                    "{\"from\":2,\"to\":1,\"delay\":0.005},"
+                                    "{\"from\":1,\"to\":2,\"delay\":0.007}") ",\"seed\":0"));
+  rc = vsm_scenario_parse(dly, strlen(dly), "x.json", &s, err, sizeof err);
+  CHECK(rc == VSM_OK, "delay on all_to_all: %s", err);
+  if (rc == VSM_OK) {
+    CHECK(s.delay.coupling_steps == 20 && s.delay.n_links == 2 && s.delay.seed == 0 &&
+              s.delay.reference == 0.0 && s.delay.reference_steps == 0 &&
+              s.delay.jitter == 0.0 && s.delay.loss == 0.0,
+          "delay fields: coupling_steps %ld n_links %zu seed %llu", s.delay.coupling_steps,
+          s.delay.n_links, s.delay.seed);
+    CHECK(vsm_scenario_link_delay_steps(&s, 1, 0) == 5, "2 -> 1: %ld",
+          vsm_scenario_link_delay_steps(&s, 1, 0));
+    CHECK(vsm_scenario_link_delay_steps(&s, 0, 1) == 7, "1 -> 2: %ld",
+          vsm_scenario_link_delay_steps(&s, 0, 1));
+    CHECK(vsm_scenario_link_delay_steps(&s, 2, 0) == 20, "3 -> 1 default");
+  }
+  vsm_scenario_free(&s);
+
+  /* an empty delay block: everything default, seed 1 */
+  static const char dly0[] = DOC(HDR, NODES, A2A, DELAY("\"links\":[]"));
+  rc = vsm_scenario_parse(dly0, strlen(dly0), "x.json", &s, err, sizeof err);
+  CHECK(rc == VSM_OK, "empty delay block: %s", err);
+  if (rc == VSM_OK)
+    CHECK(s.delay.seed == 1 && s.delay.n_links == 0 && s.delay.coupling_steps == 0 &&
+              vsm_scenario_link_delay_steps(&s, 0, 1) == 0,
+          "empty delay block defaults");
+  vsm_scenario_free(&s);
+
+  /* the largest seed, 2^53 */
+  static const char dlyseed[] = DOC(HDR, NODES, A2A, DELAY("\"seed\":9007199254740992"));
+  rc = vsm_scenario_parse(dlyseed, strlen(dlyseed), "x.json", &s, err, sizeof err);
+  CHECK(rc == VSM_OK && s.delay.seed == 9007199254740992ULL, "seed 2^53: %s", err);
+  vsm_scenario_free(&s);
+
+  /* omega_ref as a single ramp object */
+  static const char ramp1[] = DOC(REF("{\"t\":2,\"ramp_to\":1.5,\"over\":0.5}"), NODES, A2A,
+                                  "");
+  rc = vsm_scenario_parse(ramp1, strlen(ramp1), "x.json", &s, err, sizeof err);
+  CHECK(rc == VSM_OK, "single ramp object: %s", err);
+  if (rc == VSM_OK) {
+    CHECK(s.n_ref == 1 && s.omega_ref == 0.0, "n_ref %zu omega_ref %g", s.n_ref, s.omega_ref);
+    if (s.n_ref == 1)
+      CHECK(s.ref[0].t == 2.0 && s.ref[0].step == 2000 && s.ref[0].ramp == 1 &&
+                s.ref[0].value == 1.5 && s.ref[0].over == 0.5,
+            "ramp: t %g step %ld ramp %d value %g over %g", s.ref[0].t, s.ref[0].step,
+            s.ref[0].ramp, s.ref[0].value, s.ref[0].over);
+  }
+  vsm_scenario_free(&s);
+
+  /* omega_ref as a list of steps, the last at t_end */
+  static const char steps[] = DOC(REF("[{\"t\":0,\"value\":0.2},{\"t\":5.5,\"value\":-1},"
+                                      "{\"t\":20,\"value\":0}]"),
+                                  NODES, A2A, "");
+  rc = vsm_scenario_parse(steps, strlen(steps), "x.json", &s, err, sizeof err);
+  CHECK(rc == VSM_OK, "list of steps: %s", err);
+  if (rc == VSM_OK) {
+    CHECK(s.n_ref == 3, "n_ref %zu", s.n_ref);
+    if (s.n_ref == 3) {
+      const double t[3] = {0, 5.5, 20}, value[3] = {0.2, -1, 0};
+      const long step[3] = {0, 5500, 20000};
+      for (size_t k = 0; k < 3; k++)
+        CHECK(s.ref[k].t == t[k] && s.ref[k].step == step[k] && s.ref[k].ramp == 0 &&
+                  s.ref[k].value == value[k] && s.ref[k].over == 0.0,
+              "ref[%zu]: t %g step %ld ramp %d value %g over %g", k, s.ref[k].t, s.ref[k].step,
+              s.ref[k].ramp, s.ref[k].value, s.ref[k].over);
+    }
+  }
+  vsm_scenario_free(&s);
+
+  /* a ramp ending at the next item up to rounding noise (0.1 + 0.2 > 0.3) is accepted */
+  static const char rnoisy[] = DOC("\"name\":\"t\",\"dt\":0.1,\"t_end\":1,"
+                                   "\"output_interval\":0.1,\"controller\":\"pi_washout\","
+                                   "\"omega_ref\":[{\"t\":0.1,\"ramp_to\":1,\"over\":0.2},"
+                                   "{\"t\":0.3,\"value\":0}]",
+                                   NODES, A2A, "");
+  rc = vsm_scenario_parse(rnoisy, strlen(rnoisy), "x.json", &s, err, sizeof err);
+  CHECK(rc == VSM_OK, "ramp end within the grid tolerance: %s", err);
+  if (rc == VSM_OK)
+    CHECK(s.n_ref == 2 && s.ref[0].step == 1 && s.ref[1].step == 3, "steps %ld %ld",
+          s.ref[0].step, s.ref[1].step);
   vsm_scenario_free(&s);
 
   /* a text that is not NUL-terminated: only len bytes are read */
@@ -258,7 +413,7 @@ static const bad_case bad_cases[] = {
     {DOC(HDR ",\"allow_imbalance\":1", NODES, A2A, ""), NULL, VSM_EINVAL,
      "allow_imbalance must be a boolean (got number)", NULL},
     {DOC(HDR ",\"omega_ref\":null", NODES, A2A, ""), NULL, VSM_EINVAL,
-     "omega_ref must be a number (got null)", NULL},
+     "omega_ref must be a number, an object or an array (got null)", NULL},
     {DOC(HDR, "\"nodes\":{}", A2A, ""), NULL, VSM_EINVAL, "nodes must be an array (got object)",
      NULL},
     {DOC(HDR, "\"nodes\":[" N0 ",[]]", A2A, ""), NULL, VSM_EINVAL,
@@ -407,6 +562,146 @@ static const bad_case bad_cases[] = {
     {DOC(HDR, NODES, A2A, DIST("{\"t\":1,\"node\":1,\"dP\":1e999}")), NULL, VSM_EINVAL,
      "disturbances[0].dP must be finite", NULL},
 
+    /* delay */
+    {DOC(HDR, NODES, A2A, DELAY("\"coupling\":0.0505")), NULL, VSM_EINVAL,
+     "x.json: delay.coupling must be a whole multiple of dt = 0.001 (got 0.0505)",
+     "; nearest valid values are 0.05 and 0.051"},
+    {DOC(HDR, NODES, A2A, DELAY("\"reference\":0.0004")), NULL, VSM_EINVAL,
+     "delay.reference must be a whole multiple of dt = 0.001 (got 0.0004)",
+     "nearest valid values are 0 and 0.001"},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"from\":1,\"to\":2,\"delay\":0.0105}"))), NULL,
+     VSM_EINVAL, "delay.links[0].delay must be a whole multiple of dt = 0.001 (got 0.0105)",
+     "nearest valid values are 0.01 and 0.011"},
+    {DOC(HDR, NODES, A2A, DELAY("\"coupling\":-0.01")), NULL, VSM_EINVAL,
+     "delay.coupling must be >= 0 (got -0.01)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"reference\":-1")), NULL, VSM_EINVAL,
+     "delay.reference must be >= 0 (got -1)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"from\":1,\"to\":2,\"delay\":-0.002}"))), NULL,
+     VSM_EINVAL, "delay.links[0].delay must be >= 0 (got -0.002)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"coupling\":1e999")), NULL, VSM_EINVAL,
+     "delay.coupling must be finite (got inf)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"jitter\":-1e999")), NULL, VSM_EINVAL,
+     "delay.jitter must be finite (got -inf)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"coupling\":1e300")), NULL, VSM_EINVAL,
+     "delay.coupling / dt must be at most", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"coupling\":\"0.01\"")), NULL, VSM_EINVAL,
+     "delay.coupling must be a number (got string)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"loss\":1")), NULL, VSM_EINVAL,
+     "x.json: delay.loss must be in [0, 1) (got 1)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"loss\":-0.1")), NULL, VSM_EINVAL,
+     "delay.loss must be in [0, 1) (got -0.1)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"jitter\":-0.001")), NULL, VSM_EINVAL,
+     "delay.jitter must be >= 0 (got -0.001)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"from\":9,\"to\":2,\"delay\":0}"))), NULL,
+     VSM_EINVAL, "delay.links[0].from names unknown node 9", NULL},
+    {DOC(HDR, NODES, A2A,
+         DELAY(LINKS("{\"from\":1,\"to\":2,\"delay\":0},{\"from\":1,\"to\":7,\"delay\":0}"))),
+     NULL, VSM_EINVAL, "delay.links[1].to names unknown node 7", NULL},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"from\":0,\"to\":2,\"delay\":0}"))), NULL,
+     VSM_EINVAL, "delay.links[0].from must be a positive integer (got 0)", NULL},
+    {DOC(HDR, NODES, EDGE12, DELAY(LINKS("{\"from\":1,\"to\":3,\"delay\":0}"))), NULL,
+     VSM_EINVAL, "x.json: delay.links[0] names nodes 1 and 3, which are not neighbours", NULL},
+    {DOC(HDR, NODES, EDGE12,
+         DELAY(LINKS("{\"from\":3,\"to\":2,\"delay\":0},{\"from\":3,\"to\":1,\"delay\":0}"))),
+     NULL, VSM_EINVAL, "delay.links[1] names nodes 3 and 1, which are not neighbours", NULL},
+    {DOC(HDR, NODES, A2A,
+         DELAY(LINKS("{\"from\":2,\"to\":1,\"delay\":0.01},"
+                     "{\"from\":2,\"to\":1,\"delay\":0.02}"))),
+     NULL, VSM_EINVAL, "x.json: delay.links[1] duplicates delay.links[0] (link 2 -> 1)", NULL},
+    {DOC(HDR, NODES, A2A,
+         DELAY(LINKS("{\"from\":2,\"to\":1,\"delay\":0.01},{\"from\":1,\"to\":2,\"delay\":0},"
+                     "{\"from\":1,\"to\":2,\"delay\":0.02}"))),
+     NULL, VSM_EINVAL, "delay.links[2] duplicates delay.links[1] (link 1 -> 2)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"from\":2,\"to\":2,\"delay\":0}"))), NULL,
+     VSM_EINVAL, "delay.links[0] is a self loop (from = to = 2)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"jiter\":0.001")), NULL, VSM_EINVAL,
+     "x.json: unknown key \"jiter\" in delay", "did you mean \"jitter\"?"},
+    {DOC(HDR, NODES, A2A, DELAY("\"comment\":\"x\"")), NULL, VSM_EINVAL,
+     "unknown key \"comment\" in delay", NULL},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"from\":1,\"to\":2,\"dealy\":0}"))), NULL,
+     VSM_EINVAL, "unknown key \"dealy\" in delay.links[0]", "did you mean \"delay\"?"},
+    {DOC(HDR, NODES, A2A,
+         DELAY(LINKS("{\"from\":1,\"to\":2,\"delay\":0},"
+                     "{\"from\":2,\"to\":1,\"delay\":0,\"K\":1}"))),
+     NULL, VSM_EINVAL, "unknown key \"K\" in delay.links[1]", NULL},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"from\":1,\"to\":2}"))), NULL, VSM_EINVAL,
+     "delay.links[0]: missing required key \"delay\"", NULL},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"to\":2,\"delay\":0}"))), NULL, VSM_EINVAL,
+     "delay.links[0]: missing required key \"from\"", NULL},
+    {DOC(HDR, NODES, A2A, DELAY(LINKS("5"))), NULL, VSM_EINVAL,
+     "delay.links[0] must be an object (got number)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"links\":{}")), NULL, VSM_EINVAL,
+     "delay.links must be an array (got object)", NULL},
+    {DOC(HDR, NODES, A2A, ",\"delay\":0.01"), NULL, VSM_EINVAL,
+     "delay must be an object (got number)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"seed\":-1")), NULL, VSM_EINVAL,
+     "x.json: delay.seed must be a non-negative integer (got -1)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"seed\":1.5")), NULL, VSM_EINVAL,
+     "delay.seed must be a non-negative integer (got 1.5)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"seed\":9007199254740994")), NULL, VSM_EINVAL,
+     "delay.seed must be <= 9007199254740992 (got 9007199254740994)", NULL},
+    {DOC(HDR, NODES, A2A, DELAY("\"seed\":\"42\"")), NULL, VSM_EINVAL,
+     "delay.seed must be a number (got string)", NULL},
+    /* nodes and coupling come before the delay block */
+    {DOC(HDR, NODES, "\"coupling\":{\"all_to_all\":0}", DELAY("\"coupling\":-1")), NULL,
+     VSM_EINVAL, "coupling.all_to_all must be > 0 (got 0)", NULL},
+
+    /* omega_ref schedule */
+    {DOC(REF("[{\"t\":1,\"ramp_to\":1,\"over\":0}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "x.json: omega_ref[0].over must be > 0 (got 0)", NULL},
+    {DOC(REF("{\"t\":1,\"ramp_to\":1,\"over\":-2}"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref.over must be > 0 (got -2)", NULL},
+    {DOC(REF("[{\"t\":1,\"ramp_to\":1,\"over\":1e999}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref[0].over must be finite (got inf)", NULL},
+    {DOC(REF("[{\"t\":0,\"value\":0},{\"t\":1,\"ramp_to\":1}]"), NODES, A2A, ""), NULL,
+     VSM_EINVAL, "omega_ref[1].over is required with \"ramp_to\"", NULL},
+    {DOC(REF("[{\"t\":1,\"value\":1,\"over\":2}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref[0].over is not allowed with \"value\"", NULL},
+    {DOC(REF("[{\"t\":1,\"value\":1,\"ramp_to\":2,\"over\":2}]"), NODES, A2A, ""), NULL,
+     VSM_EINVAL, "omega_ref[0] must have exactly one of \"value\" or \"ramp_to\" (got both)",
+     NULL},
+    {DOC(REF("{\"t\":1}"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref must have exactly one of \"value\" or \"ramp_to\" (got neither)", NULL},
+    {DOC(REF("[{\"t\":8,\"value\":1},{\"t\":5,\"value\":2}]"), NODES, A2A, ""), NULL,
+     VSM_EINVAL, "x.json: omega_ref[1].t must be greater than omega_ref[0].t = 8 (got 5)", NULL},
+    {DOC(REF("[{\"t\":1,\"value\":1},{\"t\":3,\"value\":1},{\"t\":3,\"value\":2}]"),
+         NODES, A2A, ""),
+     NULL, VSM_EINVAL, "omega_ref[2].t must be greater than omega_ref[1].t = 3 (got 3)", NULL},
+    {DOC(REF("[{\"t\":2,\"ramp_to\":1,\"over\":8},{\"t\":9,\"value\":0}]"), NODES, A2A,
+         ""),
+     NULL, VSM_EINVAL, "x.json: omega_ref[0] ramps until t = 10 but omega_ref[1] starts at t = 9",
+     NULL},
+    {NULL, "ref_bad_overlap.json", VSM_EINVAL,
+     "omega_ref[0] ramps until t = 10 but omega_ref[1] starts at t = 9", NULL},
+    {DOC(REF("[{\"t\":0,\"value\":1},{\"t\":1.0005,\"value\":2}]"), NODES, A2A, ""), NULL,
+     VSM_EINVAL, "omega_ref[1].t must be a whole multiple of dt = 0.001 (got 1.0005)",
+     "nearest valid values are 1 and 1.001"},
+    {DOC(REF("{\"t\":0.0025,\"value\":2}"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref.t must be a whole multiple of dt = 0.001 (got 0.0025)",
+     "nearest valid values are 0.002 and 0.003"},
+    {DOC(REF("[{\"t\":-1,\"value\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref[0].t must be >= 0 (got -1)", NULL},
+    {DOC(REF("[{\"t\":21,\"value\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref[0].t must be <= t_end = 20 (got 21)", NULL},
+    {DOC(REF("[{\"value\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref[0]: missing required key \"t\"", NULL},
+    {DOC(REF("[{\"t\":1,\"value\":1e999}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref[0].value must be finite (got inf)", NULL},
+    {DOC(REF("[{\"t\":1,\"ramp_to\":\"fast\",\"over\":1}]"), NODES, A2A, ""), NULL,
+     VSM_EINVAL, "omega_ref[0].ramp_to must be a number (got string)", NULL},
+    {DOC(REF("[{\"t\":1,\"rampto\":1,\"over\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "unknown key \"rampto\" in omega_ref[0]", "did you mean \"ramp_to\"?"},
+    {DOC(REF("{\"t\":1,\"value\":1,\"note\":\"x\"}"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "unknown key \"note\" in omega_ref", NULL},
+    {DOC(REF("[{\"t\":1,\"value\":1},2]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "omega_ref[1] must be an object (got number)", NULL},
+    {DOC(REF("[]"), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "x.json: omega_ref must have at least 1 entry (got 0)", NULL},
+    {DOC(REF("\"0.5\""), NODES, A2A, ""), NULL, VSM_EINVAL,
+     "x.json: omega_ref must be a number, an object or an array (got string)", NULL},
+    {DOC(REF("1e999"), NODES, A2A, ""), NULL, VSM_EINVAL, "omega_ref must be finite (got inf)",
+     NULL},
+
     /* balance */
     {NULL, "bad_imbalance.json", VSM_EINVAL, "sum of nodes[].P must be 0 (got 0.1)",
      "set \"allow_imbalance\": true to allow it"},
@@ -523,6 +818,7 @@ static void test_api_edges(void) {
 int main(void) {
   test_good_pi();
   test_good_edges();
+  test_good_delay();
   test_inline_good();
   test_bad_cases();
   test_api_edges();

@@ -1,0 +1,31 @@
+/* vsm_histo: log-binned histogram; see vsm_histo.h. */
+#include "vsm_histo.h"
+
+#include <math.h>
+
+#define LO 1e-7
+#define RATIO 1.02
+
+void vsm_histo_add(vsm_histo *h, double x) {
+  long b = 0;
+  if (x > LO)
+    b = (long)(log(x / LO) / log(RATIO));
+  if (b >= VSM_HISTO_BINS)
+    b = VSM_HISTO_BINS - 1;
+  h->bin[b]++;
+  h->count++;
+}
+
+double vsm_histo_quantile(const vsm_histo *h, double q) {
+  if (h->count == 0)
+    return NAN;
+  unsigned long long target = (unsigned long long)ceil(q * (double)h->count), acc = 0;
+  if (target == 0)
+    target = 1;
+  for (int b = 0; b < VSM_HISTO_BINS; b++) {
+    acc += h->bin[b];
+    if (acc >= target)
+      return LO * pow(RATIO, b + 0.5);
+  }
+  return LO * pow(RATIO, VSM_HISTO_BINS);
+}
