@@ -61,6 +61,8 @@ add_executable(vsm-reference tools/vsm_reference.c)
 target_link_libraries(vsm-reference PRIVATE vsm_core)
 add_executable(vsm-compare tools/vsm_compare.c)
 target_link_libraries(vsm-compare PRIVATE vsm_core)
+add_executable(vsm-scenario tools/vsm_scenario.c)
+target_link_libraries(vsm-scenario PRIVATE vsm_core)
 add_executable(vsm-report tools/vsm_report.c)
 target_link_libraries(vsm-report PRIVATE vsm_core)
 

@@ -147,6 +147,26 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   cJSON_AddItemToObject(j, "settling_time", num_or_null(mr.settling_time));
   cJSON_AddBoolToObject(j, "settled", mr.settled);
   cJSON_AddItemToObject(j, "max_abs_theta_rel", num_or_null(mr.max_abs_theta_rel));
+  /* stability: diverged runs are unstable; otherwise a growing oscillation is, a decaying or
+   * absent one is not (see vsm_metrics.h for the growth-rate estimate) */
+  const bool diverged = strcmp(fin->status, "unstable") == 0;
+  const bool stable = !diverged && (isnan(mr.growth_rate) || mr.growth_rate < 0.0 || mr.settled);
+  cJSON_AddItemToObject(j, "growth_rate", num_or_null(mr.growth_rate));
+  cJSON_AddBoolToObject(j, "stable", stable);
+  if (r->last_step >= 0) {
+    /* steady state: the centre-of-inertia frequency and how far it is from the reference
+     * (the washout hands the final frequency back to the power balance, so a reference step
+     * is not fully tracked) */
+    double num = 0.0, den = 0.0, wref[3];
+    for (size_t i = 0; i < pl->n; i++) {
+      num += s->nodes[i].M * r->last[i].omega;
+      den += s->nodes[i].M;
+    }
+    vsm_plan_omega_ref(pl, r->last_step, wref);
+    cJSON_AddNumberToObject(j, "omega_ref_final", wref[0]);
+    cJSON_AddItemToObject(j, "omega_steady", num_or_null(num / den));
+    cJSON_AddItemToObject(j, "tracking_error", num_or_null(num / den - wref[0]));
+  }
   cJSON *nodes = cJSON_AddArrayToObject(j, "nodes");
   for (size_t i = 0; i < pl->n && r->last_step >= 0; i++) {
     cJSON *o = cJSON_CreateObject();

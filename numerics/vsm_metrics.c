@@ -52,18 +52,21 @@ int vsm_metrics_push(vsm_metrics *m, double t, const double *omega, const double
     if (s == 0)
       continue;
     size_t nl = m->n_lobes[i];
-    /* A closed lobe already inside the band can never count (the band only grows): drop it,
-     * so noise around zero in the steady state costs no memory. */
-    if (nl > 0 && m->lobes[i][nl - 1].sign != s &&
-        m->lobes[i][nl - 1].amp <= VSM_SETTLING_BAND * m->peak)
+    /* A closed lobe below the noise floor is noise around zero in the steady state: drop it,
+     * so it costs no memory. */
+    if (nl > 0 && m->lobes[i][nl - 1].sign != s && m->lobes[i][nl - 1].amp <= VSM_LOBE_FLOOR)
       nl = --m->n_lobes[i];
     if (nl > 0 && m->lobes[i][nl - 1].sign == s) {
-      m->lobes[i][nl - 1].amp = fmax(m->lobes[i][nl - 1].amp, a);
+      if (a > m->lobes[i][nl - 1].amp) {
+        m->lobes[i][nl - 1].amp = a;
+        m->lobes[i][nl - 1].t = t;
+      }
     } else {
       if (grow((void **)&m->lobes[i], &m->cap_lobes[i], nl + 1, sizeof(vsm_metrics_lobe)))
         return VSM_ENOMEM;
       m->lobes[i][nl].sign = s;
       m->lobes[i][nl].amp = a;
+      m->lobes[i][nl].t = t;
       m->n_lobes[i] = nl + 1;
     }
   }
@@ -82,6 +85,12 @@ int vsm_metrics_push(vsm_metrics *m, double t, const double *omega, const double
 }
 
 void vsm_metrics_result_get(const vsm_metrics *m, vsm_metrics_result *r) {
+  r->growth_rate = NAN;
+  for (size_t i = 0; i < m->n; i++) {
+    double g = vsm_metrics_growth_rate(m, i);
+    if (!isnan(g) && (isnan(r->growth_rate) || g > r->growth_rate))
+      r->growth_rate = g;
+  }
   r->peak_abs_omega = m->peak;
   r->t_peak = m->t_peak;
   r->max_abs_theta_rel = m->max_theta_rel;
@@ -122,6 +131,28 @@ unsigned vsm_metrics_zero_crossings(const vsm_metrics *m, size_t i) {
 }
 
 double vsm_metrics_node_peak(const vsm_metrics *m, size_t i) { return m->node_peak[i]; }
+
+double vsm_metrics_growth_rate(const vsm_metrics *m, size_t i) {
+  const double t_from = m->t0 + 0.5 * (m->t_last - m->t0);
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  size_t k = 0;
+  /* the last lobe may still be open (its peak not reached): leave it out */
+  for (size_t l = 0; l + 1 < m->n_lobes[i]; l++) {
+    const vsm_metrics_lobe *lb = &m->lobes[i][l];
+    if (lb->t < t_from || lb->amp <= VSM_LOBE_FLOOR)
+      continue;
+    const double x = lb->t, y = log(lb->amp);
+    sx += x;
+    sy += y;
+    sxx += x * x;
+    sxy += x * y;
+    k++;
+  }
+  if (k < 4)
+    return NAN;
+  const double den = (double)k * sxx - sx * sx;
+  return den > 0 ? ((double)k * sxy - sx * sy) / den : NAN;
+}
 
 void vsm_metrics_free(vsm_metrics *m) {
   if (m->lobes)

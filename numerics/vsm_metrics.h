@@ -10,9 +10,16 @@
  *                   crossing counts only when omega swings from beyond +band to beyond -band
  *                   (or back), band = 2% of the network peak, so numerical noise around zero
  *                   in the steady state is not mistaken for ringing.
+ *   growth_rate     the exponential growth rate (1/s) of the oscillation: per node, a least-
+ *                   squares fit of ln(lobe amplitude) against the time of the lobe's peak over
+ *                   the lobes in the second half of the post-disturbance interval (at least 4),
+ *                   the largest over the nodes; NAN when no node oscillates that long. A fit
+ *                   over many periods averages out the beating of close modes, which fools a
+ *                   comparison of two windows' envelopes.
  * Settling and crossings need the final peak, so the accumulator keeps the strictly
- * decreasing suffix maxima of max_i|omega_i| and, per node, the amplitude of each lobe
- * (the part of omega between sign changes): both are small for a decaying transient. */
+ * decreasing suffix maxima of max_i|omega_i| and, per node, the amplitude and time of each
+ * lobe (the part of omega between sign changes) above a noise floor of VSM_LOBE_FLOOR: both
+ * are small for a decaying transient. */
 #ifndef VSM_METRICS_H
 #define VSM_METRICS_H
 
@@ -20,6 +27,7 @@
 #include <stddef.h>
 
 #define VSM_SETTLING_BAND 0.02
+#define VSM_LOBE_FLOOR 1e-12 /* rad/s: swings smaller than this are numerical noise */
 
 typedef struct {
   double t, v;
@@ -27,7 +35,8 @@ typedef struct {
 
 typedef struct {
   int sign;   /* +1 or -1 */
-  double amp; /* max |omega| within the lobe */
+  double amp; /* max |omega| within the lobe, rad/s */
+  double t;   /* when it was reached, s */
 } vsm_metrics_lobe;
 
 typedef struct {
@@ -45,6 +54,7 @@ typedef struct {
 typedef struct {
   double peak_abs_omega, t_peak, settling_time, max_abs_theta_rel;
   bool settled;
+  double growth_rate; /* 1/s, NAN if no sustained oscillation */
 } vsm_metrics_result;
 
 int vsm_metrics_init(vsm_metrics *m, size_t n, double t0);
@@ -53,6 +63,8 @@ int vsm_metrics_push(vsm_metrics *m, double t, const double *omega, const double
 void vsm_metrics_result_get(const vsm_metrics *m, vsm_metrics_result *r);
 /* Hysteresis zero crossings of node i (see the file comment). */
 unsigned vsm_metrics_zero_crossings(const vsm_metrics *m, size_t i);
+/* Growth rate of node i's oscillation (see the file comment), NAN if too few lobes. */
+double vsm_metrics_growth_rate(const vsm_metrics *m, size_t i);
 double vsm_metrics_node_peak(const vsm_metrics *m, size_t i);
 void vsm_metrics_free(vsm_metrics *m);
 
