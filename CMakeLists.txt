@@ -25,14 +25,14 @@ pkg_check_modules(CJSON REQUIRED IMPORTED_TARGET libcjson)
 add_library(vsm_numerics STATIC
   numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_rk4.c numerics/vsm_network.c
   numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c
-  numerics/vsm_histo.c)
+  numerics/vsm_histo.c numerics/vsm_analysis.c)
 target_include_directories(vsm_numerics PUBLIC numerics)
 target_link_libraries(vsm_numerics PUBLIC GSL::gsl m)
 
 # --- core: scenario files, outputs, logging, flags (no DDS) ----------------------------------
 add_library(vsm_core STATIC
   core/vsm_scenario.c core/vsm_recorder.c core/vsm_log.c core/vsm_cli.c core/vsm_plan.c
-  core/vsm_refsim.c)
+  core/vsm_refsim.c core/vsm_events.c)
 target_include_directories(vsm_core PUBLIC core)
 target_link_libraries(vsm_core PUBLIC vsm_numerics PkgConfig::CJSON)
 
@@ -61,6 +61,12 @@ add_executable(vsm-reference tools/vsm_reference.c)
 target_link_libraries(vsm-reference PRIVATE vsm_core)
 add_executable(vsm-compare tools/vsm_compare.c)
 target_link_libraries(vsm-compare PRIVATE vsm_core)
+add_executable(vsm-inject tools/vsm_inject.c)
+target_link_libraries(vsm-inject PRIVATE vsm_transport)
+add_executable(vsm-monitor tools/vsm_monitor.c)
+target_link_libraries(vsm-monitor PRIVATE vsm_transport)
+add_executable(vsm-analyze tools/vsm_analyze.c)
+target_link_libraries(vsm-analyze PRIVATE vsm_core)
 add_executable(vsm-scenario tools/vsm_scenario.c)
 target_link_libraries(vsm-scenario PRIVATE vsm_core)
 add_executable(vsm-report tools/vsm_report.c)

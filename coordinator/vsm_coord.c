@@ -8,9 +8,11 @@
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
+#include <limits.h>
 
 #include "vsm_bus.h"
 #include "vsm_cli.h"
+#include "vsm_events.h"
 #include "vsm_log.h"
 #include "vsm_plan.h"
 #include "vsm_recorder.h"
@@ -54,6 +56,18 @@ typedef struct {
   int lost_any;
   char lost_msg[1024];
   unsigned long long dropped_foreign, dropped_bad;
+  /* run-time control (issue: injection, pacing, open-ended runs) */
+  long long final;           /* the last step; -1 while open-ended */
+  int stop_requested;        /* a clean stop was asked for */
+  int signals_seen;          /* SIGINT/SIGTERM handled so far */
+  int finished;              /* the lockstep is over: requests are refused */
+  vsm_event_log events;      /* everything applied, for events.csv and the summary */
+  uint64_t *handled;         /* request ids answered */
+  size_t n_handled, cap_handled;
+  double t_run_start;        /* wall time the clock started */
+  double t_status, t_progress;
+  long long status_step;
+  FILE *progress;            /* NULL: no progress display */
 } coord_ctx;
 
 static vsm_bus *active_bus;
@@ -195,6 +209,227 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
   }
 }
 
+/* --- run announcement, status and progress -------------------------------------------- */
+
+static void announce(coord_ctx *c, int state) {
+  vsm_RunInfo ri;
+  memset(&ri, 0, sizeof ri);
+  ri.run = c->run;
+  ri.scenario = c->s.name;
+  ri.n_nodes = (uint32_t)c->n;
+  ri.dt = c->s.dt;
+  ri.steps = c->final;
+  ri.state = (uint8_t)state;
+  ri.pid = (int32_t)getpid();
+  int rc = vsm_bus_write(c->bus, VSM_TOPIC_RUN, &ri);
+  if (rc != VSM_OK)
+    VSM_WARN("cannot announce run %08x: %s", (unsigned)c->run, vsm_strstatus(rc));
+}
+
+static void publish_status(coord_ctx *c, int state, double now) {
+  const vsm_recorder *r = &c->rec;
+  if (r->last_step < 0)
+    return;
+  vsm_StatusRow rows[256];
+  vsm_Status st;
+  memset(&st, 0, sizeof st);
+  st.run = c->run;
+  st.step = r->last_step;
+  st.steps = c->final;
+  st.t = (double)r->last_step * c->s.dt;
+  st.rate = now > c->t_status ? (double)(r->last_step - c->status_step) / (now - c->t_status) : 0.0;
+  st.state = (uint8_t)state;
+  uint32_t n = 0;
+  for (size_t i = 0; i < c->n && n < 256; i++, n++) {
+    rows[n].id = c->s.nodes[i].id;
+    rows[n].omega = r->last[i].omega;
+    rows[n].theta_rel = r->theta_rel[i];
+    rows[n].u = r->last[i].u;
+    rows[n].p_e = r->pe[i];
+  }
+  st.rows._buffer = rows;
+  st.rows._length = st.rows._maximum = n;
+  (void)vsm_bus_write(c->bus, VSM_TOPIC_STATUS, &st); /* best effort by design */
+  c->t_status = now;
+  c->status_step = r->last_step;
+}
+
+static void show_progress(coord_ctx *c, double now, int last) {
+  if (!c->progress)
+    return;
+  const double t = (double)(c->next_rec > 0 ? c->next_rec - 1 : 0) * c->s.dt;
+  const double wall = now - c->t_run_start;
+  const double rate = wall > 0 ? (double)c->next_rec / wall : 0.0;
+  if (c->final >= 0) {
+    const double pct = 100.0 * (double)c->next_rec / (double)(c->final + 1);
+    const double eta = rate > 0 ? (double)(c->final + 1 - c->next_rec) / rate : 0.0;
+    fprintf(c->progress, "\r%s: t = %9.3f s of %.3f s  %5.1f%%  %8.0f steps/s  ETA %6.1f s ",
+            vsm_log_name(), t, (double)c->final * c->s.dt, pct, rate, eta);
+  } else {
+    fprintf(c->progress, "\r%s: t = %9.3f s (open-ended)  %8.0f steps/s ", vsm_log_name(), t, rate);
+  }
+  if (last)
+    fputc('\n', c->progress);
+  fflush(c->progress);
+  c->t_progress = now;
+}
+
+/* --- run-time requests --------------------------------------------------------------------- */
+
+static int handled_before(coord_ctx *c, uint64_t id) {
+  for (size_t k = 0; k < c->n_handled; k++)
+    if (c->handled[k] == id)
+      return 1;
+  if (c->n_handled == c->cap_handled) {
+    size_t nc = c->cap_handled ? 2 * c->cap_handled : 16;
+    uint64_t *q = realloc(c->handled, nc * sizeof *q);
+    if (!q)
+      return 0;
+    c->handled = q;
+    c->cap_handled = nc;
+  }
+  c->handled[c->n_handled++] = id;
+  return 0;
+}
+
+static void reply(coord_ctx *c, const vsm_Request *q, int status, const char *text, long long step,
+                  const double *delta) {
+  vsm_Reply r;
+  memset(&r, 0, sizeof r);
+  r.id = q->id;
+  r.run = c->run;
+  r.status = (uint8_t)status;
+  r.text = (char *)(text ? text : "");
+  r.step = step;
+  r.t = (double)step * c->s.dt;
+  vsm_Event ev[256];
+  uint32_t ne = 0;
+  for (size_t i = 0; delta && i < c->n && ne < 256; i++) {
+    if (delta[i] == 0.0)
+      continue;
+    ev[ne].step = step;
+    ev[ne].node = c->s.nodes[i].id;
+    ev[ne].dP = delta[i];
+    ne++;
+  }
+  r.deltas._buffer = ev;
+  r.deltas._length = r.deltas._maximum = ne;
+  int rc = vsm_bus_write(c->bus, VSM_TOPIC_REPLY, &r);
+  if (rc != VSM_OK)
+    VSM_WARN("cannot answer request %016llx: %s", (unsigned long long)q->id, vsm_strstatus(rc));
+}
+
+/* The first step a request can still change: nothing at or after it has been granted. */
+static long long earliest_step(const coord_ctx *c) { return c->next_tick < 0 ? 0 : c->next_tick; }
+
+static long long last_step_limit(const coord_ctx *c) { return c->final >= 0 ? c->final : LLONG_MAX / 4; }
+
+static void request_stop(coord_ctx *c, long long step, const char *source) {
+  if (step < earliest_step(c))
+    step = earliest_step(c);
+  if (c->final >= 0 && c->final <= step)
+    return; /* ends sooner anyway */
+  c->final = step;
+  c->stop_requested = 1;
+  vsm_recorder_set_final(&c->rec, (long)step);
+  vsm_events_add(&c->events, (long)step, VSM_EV_STOP, 0, 0.0, false, source);
+  VSM_INFO("run %08x stops at t = %.3f s (step %lld) (%s)", (unsigned)c->run,
+           (double)step * c->s.dt, step, source);
+  announce(c, c->next_tick < 0 ? 0 : 1);
+}
+
+static void on_request(void *ctx, const void *sample, int alive, double latency) {
+  coord_ctx *c = ctx;
+  const vsm_Request *q = sample;
+  (void)latency;
+  if (!alive || q->run != c->run || handled_before(c, q->id))
+    return;
+  char why[320];
+  const char *src = q->source && q->source[0] ? q->source : "request";
+  if (c->finished) {
+    reply(c, q, 1, "the run has finished", -1, NULL);
+    return;
+  }
+  const long long lim = last_step_limit(c), early = earliest_step(c);
+  long long step = early;
+  if (!isfinite(q->value) || !isfinite(q->at) || !isfinite(q->in) || !isfinite(q->duration) ||
+      q->duration < 0) {
+    reply(c, q, 1, "value, at, in and duration must be finite (duration >= 0)", -1, NULL);
+    return;
+  }
+  if (q->at >= 0) {
+    step = llround(q->at / c->s.dt);
+    if (step < early) {
+      snprintf(why, sizeof why,
+               "t = %.3f s (step %lld) has already passed: the earliest step that can still change "
+               "is %lld (t = %.3f s)",
+               q->at, step, early, (double)early * c->s.dt);
+      reply(c, q, 1, why, -1, NULL);
+      return;
+    }
+  } else if (q->in >= 0) {
+    step = c->next_rec + llround(q->in / c->s.dt);
+    if (step < early)
+      step = early;
+  }
+  if (step > lim) {
+    snprintf(why, sizeof why, "t = %.3f s is after the end of the run (t = %.3f s)",
+             (double)step * c->s.dt, (double)lim * c->s.dt);
+    reply(c, q, 1, why, -1, NULL);
+    return;
+  }
+  if (q->kind == 0) {
+    long idx = index_of(c, q->node);
+    if (idx < 0) {
+      size_t used = 0;
+      char ids[128] = "";
+      for (size_t i = 0; i < c->n && used + 12 < sizeof ids; i++)
+        used += (size_t)snprintf(ids + used, sizeof ids - used, "%s%u", i ? ", " : "", c->s.nodes[i].id);
+      snprintf(why, sizeof why, "node %u is not in the run (nodes %s)", (unsigned)q->node, ids);
+      reply(c, q, 1, why, -1, NULL);
+      return;
+    }
+    double *delta = calloc(c->n, sizeof *delta), *undo = calloc(c->n, sizeof *undo);
+    int rc = delta && undo ? vsm_plan_add_disturbance(&c->plan, (long)step, (size_t)idx, q->value,
+                                                      q->balanced, delta)
+                           : VSM_ENOMEM;
+    if (rc == VSM_OK)
+      rc = vsm_events_add(&c->events, (long)step, VSM_EV_DP, q->node, q->value, q->balanced, src);
+    long long end = step + llround(q->duration / c->s.dt);
+    if (rc == VSM_OK && q->duration > 0 && end <= lim) {
+      char s2[96];
+      snprintf(s2, sizeof s2, "%s (pulse end)", src);
+      rc = vsm_plan_add_disturbance(&c->plan, (long)end, (size_t)idx, -q->value, q->balanced, undo);
+      if (rc == VSM_OK)
+        rc = vsm_events_add(&c->events, (long)end, VSM_EV_DP, q->node, -q->value, q->balanced, s2);
+    }
+    if (rc != VSM_OK) {
+      reply(c, q, 1, "out of memory", -1, NULL);
+    } else {
+      if (c->s.n_dist == 0 && c->events.n > 0 && c->rec.m.t0 == 0.0)
+        c->rec.m.t0 = (double)step * c->s.dt; /* the first disturbance of the run */
+      VSM_INFO("applied at step %lld: node %u dP = %+g%s (%s)", step, (unsigned)q->node, q->value,
+               q->balanced ? ", balanced" : "", src);
+      reply(c, q, 0, NULL, step, delta);
+    }
+    free(delta);
+    free(undo);
+  } else if (q->kind == 1) {
+    if (vsm_plan_add_ref_override(&c->plan, (long)step, q->value) != VSM_OK ||
+        vsm_events_add(&c->events, (long)step, VSM_EV_OMEGA_REF, 0, q->value, false, src) != VSM_OK) {
+      reply(c, q, 1, "out of memory", -1, NULL);
+      return;
+    }
+    VSM_INFO("applied at step %lld: omega_ref = %g (%s)", step, q->value, src);
+    reply(c, q, 0, NULL, step, NULL);
+  } else if (q->kind == 2) {
+    request_stop(c, step, src);
+    reply(c, q, 0, NULL, c->final, NULL);
+  } else {
+    reply(c, q, 1, "unknown request kind", -1, NULL);
+  }
+}
+
 /* --- collection --------------------------------------------------------------------------- */
 
 static int row_finite(const vsm_Row *r) {
@@ -216,7 +451,8 @@ static void on_report(void *ctx, const void *sample, int alive, double latency) 
   for (uint32_t k = 0; k < m->rows._length; k++) {
     const long long step = m->step + k;
     const vsm_Row *x = &m->rows._buffer[k];
-    if (step < c->next_rec || step >= c->next_rec + ROW_RING || step > c->s.steps || !row_finite(x)) {
+    if (step < c->next_rec || step >= c->next_rec + ROW_RING || step > last_step_limit(c) ||
+        !row_finite(x)) {
       c->dropped_bad++;
       continue;
     }
@@ -250,7 +486,13 @@ static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, 
   t.count = count;
   t.kind = (uint8_t)kind;
   t.reason = (char *)(reason ? reason : "");
-  size_t ne = 0;
+  size_t ne = 0, cap = 0;
+  for (size_t e = c->ev_next; e < c->plan.n_ev && c->plan.ev[e].step < step + count; e++)
+    cap++;
+  free(c->evbuf);
+  c->evbuf = calloc(cap + 1, sizeof *c->evbuf);
+  if (!c->evbuf)
+    return VSM_ENOMEM;
   for (uint32_t k = 0; k < count; k++) {
     vsm_plan_omega_ref(&c->plan, (long)(step + k), &c->refbuf[3 * k]);
     while (c->ev_next < c->plan.n_ev && c->plan.ev[c->ev_next].step == step + k) {
@@ -265,11 +507,13 @@ static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, 
   t.omega_ref._length = t.omega_ref._maximum = 3 * count;
   t.events._buffer = c->evbuf;
   t.events._length = t.events._maximum = (uint32_t)ne;
+  t.final_step = c->final;
   return vsm_bus_write(c->bus, VSM_TOPIC_TICK, &t);
 }
 
 static int drain(coord_ctx *c) {
-  if (vsm_bus_take(c->bus, VSM_TOPIC_JOIN, on_join, c) < 0)
+  if (vsm_bus_take(c->bus, VSM_TOPIC_JOIN, on_join, c) < 0 ||
+      vsm_bus_take(c->bus, VSM_TOPIC_REQUEST, on_request, c) < 0)
     return VSM_EDDS;
   if (c->next_tick >= 0 && vsm_bus_take(c->bus, VSM_TOPIC_REPORT, on_report, c) < 0)
     return VSM_EDDS;
@@ -323,6 +567,7 @@ static int lockstep(coord_ctx *c) {
     if (c->lost_any)
       return VSM_ELOST;
     if (*c->o->stop) {
+      c->signals_seen = (int)*c->o->stop;
       snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes");
       return VSM_EINTR;
     }
@@ -352,12 +597,24 @@ static int lockstep(coord_ctx *c) {
   /* 2. the clock */
   c->next_tick = 0;
   c->next_rec = 0;
-  double last_progress = vsm_cli_now();
-  while (c->next_rec <= c->s.steps) {
-    while (c->next_tick <= c->s.steps) {
-      long long count = c->s.steps + 1 - c->next_tick;
+  announce(c, 1);
+  const double t0 = vsm_cli_now();
+  c->t_run_start = c->t_status = c->t_progress = t0;
+  double last_progress = t0;
+  for (;;) {
+    const long long lim = last_step_limit(c);
+    double now = vsm_cli_now();
+    /* grant: within the window, not past the last step, and (paced) not ahead of the wall
+     * clock: step n may start once realtime * wall >= n dt */
+    long long pace = LLONG_MAX;
+    if (c->o->realtime > 0)
+      pace = (long long)floor(c->o->realtime * (now - t0) / c->s.dt);
+    while (c->next_tick <= lim && c->next_tick <= pace) {
+      long long count = lim + 1 - c->next_tick;
       if (count > VSM_TICK_BATCH)
         count = VSM_TICK_BATCH;
+      if (pace != LLONG_MAX && c->next_tick + count - 1 > pace)
+        count = pace - c->next_tick + 1;
       if (c->next_tick + count > c->next_rec + VSM_TICK_WINDOW)
         break;
       int rc = publish_tick(c, c->next_tick, (uint32_t)count, 0, NULL);
@@ -371,7 +628,7 @@ static int lockstep(coord_ctx *c) {
     if (drain(c) != VSM_OK)
       return VSM_EDDS;
     int progressed = 0;
-    for (;;) {
+    while (c->next_rec <= last_step_limit(c)) {
       row_slot *r = &c->rows[c->next_rec % ROW_RING];
       if (r->step != c->next_rec || r->have != c->n)
         break;
@@ -379,6 +636,7 @@ static int lockstep(coord_ctx *c) {
       if (rc == VSM_EUNSTABLE) {
         snprintf(c->lost_msg, sizeof c->lost_msg, "diverged at t = %.6g s: stopped early",
                  (double)c->next_rec * c->s.dt);
+        c->final = c->next_rec; /* the END tick tells the nodes */
         return rc;
       }
       if (rc != VSM_OK) {
@@ -389,22 +647,34 @@ static int lockstep(coord_ctx *c) {
       r->step = -1;
       c->next_rec++;
       progressed = 1;
-      if (c->next_rec > c->s.steps)
-        break;
     }
-    if (c->next_rec > c->s.steps)
-      break;
+    if (c->final >= 0 && c->next_rec > c->final)
+      return VSM_OK;
     if (c->lost_any)
       return VSM_ELOST;
-    if (*c->o->stop) {
-      snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted at step %lld", c->next_rec);
-      return VSM_EINTR;
+    if (*c->o->stop > c->signals_seen) {
+      c->signals_seen = (int)*c->o->stop;
+      if (c->final < 0 && c->signals_seen == 1) {
+        request_stop(c, earliest_step(c), "signal"); /* open-ended: a signal ends it cleanly */
+      } else {
+        snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted at step %lld", c->next_rec);
+        return VSM_EINTR;
+      }
     }
-    double now = vsm_cli_now();
+    now = vsm_cli_now();
+    if (now - c->t_status >= 0.2)
+      publish_status(c, 1, now);
+    if (now - c->t_progress >= 0.2)
+      show_progress(c, now, 0);
     if (progressed) {
       last_progress = now;
       continue;
     }
+    /* paced: a step not yet due is not a stall */
+    const int waiting_for_clock = c->next_tick <= last_step_limit(c) && c->next_tick > pace &&
+                                  c->next_rec == c->next_tick;
+    if (waiting_for_clock)
+      last_progress = now;
     if (now - last_progress > c->o->step_timeout) {
       missing_nodes(c, 3, miss, sizeof miss);
       snprintf(c->lost_msg, sizeof c->lost_msg,
@@ -412,10 +682,15 @@ static int lockstep(coord_ctx *c) {
                c->next_rec, c->o->step_timeout, miss);
       return VSM_ETIMEOUT;
     }
-    if (vsm_bus_wait(c->bus, 0.25) < 0)
+    double wait = 0.1;
+    if (c->o->realtime > 0) {
+      const double due = t0 + (double)(c->next_tick) * c->s.dt / c->o->realtime - now;
+      if (due < wait)
+        wait = due > 0.0005 ? due : 0.0005;
+    }
+    if (vsm_bus_wait(c->bus, wait) < 0)
       return VSM_EDDS;
   }
-  return VSM_OK;
 }
 
 static int setup(coord_ctx *c, char *err, size_t errlen) {
@@ -470,8 +745,53 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_ERROR("%s", err);
     return 2;
   }
+  if (!isnan(o->t_end)) { /* --t-end: a different end, or an open-ended run */
+    if (isinf(o->t_end)) {
+      c.s.t_end = INFINITY;
+      c.s.steps = LONG_MAX / 4;
+    } else {
+      c.s.t_end = o->t_end;
+      c.s.steps = lround(o->t_end / c.s.dt);
+    }
+  }
   if (vsm_plan_build(&c.s, &c.plan, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
+    vsm_scenario_free(&c.s);
+    return 2;
+  }
+  c.final = isinf(c.s.t_end) ? -1 : c.s.steps;
+  if (o->replay) {
+    /* the recorded events replace the scenario's disturbances; a recorded stop ends the run
+     * where it ended */
+    vsm_event_log rlog = {0};
+    long stop = -1;
+    int rrc = vsm_events_read_csv(o->replay, &rlog, err, sizeof err);
+    for (size_t k = 0; rrc == VSM_OK && k < rlog.n; k++)
+      if (rlog.v[k].kind == VSM_EV_STOP && (stop < 0 || rlog.v[k].step < stop))
+        stop = rlog.v[k].step;
+    if (rrc == VSM_OK && stop >= 0) {
+      c.s.steps = stop;
+      c.s.t_end = (double)stop * c.s.dt;
+      c.final = stop;
+    }
+    if (rrc == VSM_OK)
+      rrc = vsm_events_apply(&rlog, o->replay, &c.plan, &stop, err, sizeof err);
+    if (rrc == VSM_OK && c.final < 0) {
+      snprintf(err, sizeof err, "%s: an open-ended run can only be replayed from a file with a stop event",
+               o->replay);
+      rrc = VSM_EINVAL;
+    }
+    if (rrc != VSM_OK) {
+      VSM_ERROR("%s", err);
+      vsm_events_free(&rlog);
+      vsm_plan_free(&c.plan);
+      vsm_scenario_free(&c.s);
+      return 2;
+    }
+    c.events = rlog;
+  } else if (vsm_events_add_scenario(&c.events, &c.s) != VSM_OK) {
+    VSM_ERROR("out of memory");
+    vsm_plan_free(&c.plan);
     vsm_scenario_free(&c.s);
     return 2;
   }
@@ -491,21 +811,34 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     goto done;
   }
   have_rec = 1;
+  vsm_recorder_set_final(&c.rec, c.final >= 0 ? (long)c.final : c.s.steps);
+  if (!o->quiet && (isatty(2) || o->progress))
+    c.progress = isatty(2) ? stderr : fopen("/dev/tty", "w");
   c.run = o->run ? o->run : random_run_id();
-  int rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_JOIN), VSM_BIT(VSM_TOPIC_CONFIG));
+  int rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_JOIN) | VSM_BIT(VSM_TOPIC_REQUEST),
+                        VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY));
   if (rc == VSM_OK)
-    rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT), VSM_BIT(VSM_TOPIC_TICK));
+    rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT),
+                          VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATUS));
   if (rc != VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain, vsm_strstatus(rc));
     goto done;
   }
   active_bus = c.bus;
-  VSM_INFO("run %08x: scenario %s, %zu nodes, %ld steps, domain %u; waiting for nodes", (unsigned)c.run,
-           c.s.name, c.n, c.s.steps, (unsigned)o->domain);
+  announce(&c, 0);
+  if (c.final >= 0)
+    VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",
+             (unsigned)c.run, c.s.name, c.n, c.final, (unsigned)o->domain);
+  else
+    VSM_INFO("run %08x: scenario %s, %zu nodes, open-ended (stop with SIGINT or vsm-inject --stop), "
+             "domain %u; waiting for nodes",
+             (unsigned)c.run, c.s.name, c.n, (unsigned)o->domain);
   const double t0 = vsm_cli_now();
   rc = lockstep(&c);
+  c.finished = 1;
   const double wall = vsm_cli_now() - t0;
-  vsm_recorder_final fin = {"dds", "ok", NULL, wall, c.run, 0, NULL, 0, 0};
+  show_progress(&c, vsm_cli_now(), 1);
+  vsm_recorder_final fin = {.mode = "dds", .status = "ok", .wall_seconds = wall, .run_id = c.run};
   const int ended = rc == VSM_OK || rc == VSM_EUNSTABLE;
   if (ended) {
     /* END: the nodes exit 0; a diverged run is a result, not a failure */
@@ -513,7 +846,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     if (wrc != VSM_OK)
       VSM_WARN("could not publish the end of the run: %s", vsm_strstatus(wrc));
     if (rc == VSM_OK) {
-      VSM_INFO("run %08x: %ld steps done in %.3f s", (unsigned)c.run, c.s.steps, wall);
+      VSM_INFO("run %08x: %lld steps done in %.3f s", (unsigned)c.run, c.final, wall);
     } else {
       VSM_WARN("run %08x %s", (unsigned)c.run, c.lost_msg);
       fin.status = "unstable";
@@ -521,7 +854,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     }
     /* let the nodes see the end before our writers go away; they report latencies */
     const double deadline = vsm_cli_now() + 5.0;
-    while (!all_left(&c) && vsm_cli_now() < deadline && !*o->stop) {
+    while (!all_left(&c) && vsm_cli_now() < deadline && *o->stop <= c.signals_seen) {
       if (drain(&c) != VSM_OK)
         break;
       if (!all_left(&c))
@@ -549,19 +882,25 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     c.dropped_bad += c.nodes[i].dropped;
   }
   fin.latency = lat;
+  fin.events = &c.events;
   fin.dropped_foreign = c.dropped_foreign;
   fin.dropped_invalid = c.dropped_bad;
   if (c.dropped_foreign || c.dropped_bad)
     VSM_INFO("dropped %llu samples of other runs/unknown nodes and %llu out-of-window or invalid",
              c.dropped_foreign, c.dropped_bad);
-  if (vsm_recorder_finish(&c.rec, &fin, err, sizeof err) != VSM_OK) {
+  vsm_plan_update_final_eq(&c.plan);
+  char evpath[4200];
+  snprintf(evpath, sizeof evpath, "%s/events.csv", out);
+  if (vsm_events_write_csv(&c.events, c.s.dt, evpath, err, sizeof err) != VSM_OK ||
+      vsm_recorder_finish(&c.rec, &fin, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     rc = VSM_EIO;
   }
   free(lat);
+  publish_status(&c, 2, vsm_cli_now());
+  announce(&c, 2);
   if (ended && rc != VSM_EIO) {
-    if (!o->quiet)
-      vsm_recorder_print_table(&c.rec, stdout);
+    vsm_recorder_print_table(&c.rec, stdout);
     status = 0;
   }
 done:
@@ -570,6 +909,10 @@ done:
   if (have_rec)
     vsm_recorder_free(&c.rec);
   teardown(&c);
+  vsm_events_free(&c.events);
+  free(c.handled);
+  if (c.progress && c.progress != stderr)
+    fclose(c.progress);
   vsm_plan_free(&c.plan);
   vsm_scenario_free(&c.s);
   return status;

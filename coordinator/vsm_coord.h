@@ -23,11 +23,17 @@ typedef struct {
   uint32_t run;          /* 0 = pick a random run id */
   double start_timeout;  /* s to wait for all nodes */
   double step_timeout;   /* s for one step to complete */
-  int quiet;             /* no table */
-  volatile sig_atomic_t *stop;
+  int quiet;             /* no progress display */
+  int progress;          /* progress on the terminal even when stderr is not one */
+  double realtime;       /* pace: simulated time = realtime x wall time; 0 = as fast as possible */
+  double t_end;          /* override of the scenario's t_end: NAN none, INFINITY open-ended */
+  const char *replay;    /* events.csv to replay instead of the scenario's disturbances */
+  volatile sig_atomic_t *stop; /* count of SIGINT/SIGTERM received */
 } vsm_coord_opts;
 
-/* Exit status: 0 ok, 1 run failed or aborted, 2 invalid scenario. */
+/* Exit status: 0 ok (also a run that diverged and was stopped early: status "unstable"),
+ * 1 run failed or aborted, 2 invalid scenario or replay file. An open-ended run (t_end inf)
+ * ends cleanly on the first SIGINT/SIGTERM or a stop request; a second signal aborts. */
 int vsm_coord_run(const vsm_coord_opts *opts);
 void vsm_coord_wake(void);
 

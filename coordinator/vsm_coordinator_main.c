@@ -1,5 +1,6 @@
 /* vsm-coordinator: the run's coordinator process. Parses flags and runs vsm_coord_run(). */
 #include <getopt.h>
+#include <math.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,7 +17,7 @@ static volatile sig_atomic_t stop_flag;
 
 static void on_signal(int sig) {
   (void)sig;
-  stop_flag = 1;
+  stop_flag++;
   vsm_coord_wake();
 }
 
@@ -41,9 +42,31 @@ static int check_scenario(const char *path) {
   return 0;
 }
 
+/* --t-end T must be a whole number of the scenario's steps. */
+static int check_t_end(const char *path, double t_end) {
+  char err[1024];
+  vsm_scenario s = {0};
+  if (vsm_scenario_load(path, &s, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  const double q = t_end / s.dt;
+  const double k = floor(q + 0.5);
+  int rc = 0;
+  if (k < 1 || fabs(q - k) > 1e-9 * fmax(1.0, k)) {
+    VSM_ERROR("--t-end must be a whole number of steps of dt = %g (got %g); nearest valid values are "
+              "%.15g and %.15g",
+              s.dt, t_end, fmax(1.0, floor(q)) * s.dt, fmax(1.0, ceil(q)) * s.dt);
+    rc = 2;
+  }
+  vsm_scenario_free(&s);
+  return rc;
+}
+
 static void usage(FILE *f) {
   fprintf(f,
           "usage: vsm-coordinator SCENARIO.json [--out DIR] [--run RUN_ID] [--domain D]\n"
+          "                       [--realtime F] [--t-end T|inf] [--replay EVENTS.csv]\n"
           "                       [--start-timeout S] [--step-timeout S] [--quiet] [--verbose]\n"
           "Coordinate one distributed run: start the nodes separately (vsm-node --id I), or use\n"
           "launch_scripts/run_scenario.sh which starts everything.\n"
@@ -52,7 +75,15 @@ static void usage(FILE *f) {
           "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
           "  -s, --start-timeout S  seconds to wait for all nodes to join (default 30)\n"
           "  -T, --step-timeout S   seconds one step may take before the run is aborted (default 10)\n"
-          "  -q, --quiet            do not print the power-sharing table\n"
+          "  -R, --realtime F       pace the run: simulated time = F x wall time (1 = real time,\n"
+          "                         0.1 = slow motion); default: as fast as possible\n"
+          "  -e, --t-end T|inf      end at T s instead of the scenario's t_end; inf runs until\n"
+          "                         SIGINT/SIGTERM or vsm-inject --stop, then writes all outputs\n"
+          "  -p, --replay FILE      apply the events of a run's events.csv instead of the\n"
+          "                         scenario's disturbances (bit-identical reproduction)\n"
+          "  -P, --progress         show progress on the terminal even if stderr is not one\n"
+          "  -q, --quiet            no progress display (the power-sharing table still goes to\n"
+          "                         stdout)\n"
           "  -c, --check            validate the scenario (and its initial equilibrium), print\n"
           "                         the node ids one per line, and exit (0 valid, 2 invalid)\n"
           "  -v, --verbose          debug logging\n"
@@ -69,10 +100,14 @@ int main(int argc, char **argv) {
                                        {"step-timeout", required_argument, NULL, 'T'},
                                        {"quiet", no_argument, NULL, 'q'},
                                        {"check", no_argument, NULL, 'c'},
+                                       {"realtime", required_argument, NULL, 'R'},
+                                       {"t-end", required_argument, NULL, 'e'},
+                                       {"replay", required_argument, NULL, 'p'},
+                                       {"progress", no_argument, NULL, 'P'},
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  vsm_coord_opts o = {NULL, NULL, 0, 0, 30.0, 10.0, 0, &stop_flag};
+  vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 10.0, .t_end = NAN, .stop = &stop_flag};
   long v;
   const char *env_domain = getenv("VSM_DOMAIN");
   if (env_domain && *env_domain) {
@@ -84,7 +119,7 @@ int main(int argc, char **argv) {
   }
   int c, check = 0;
   opterr = 0;
-  while ((c = getopt_long(argc, argv, ":o:r:d:s:T:qcvh", opts, NULL)) != -1) {
+  while ((c = getopt_long(argc, argv, ":o:r:d:s:T:qcR:e:p:Pvh", opts, NULL)) != -1) {
     switch (c) {
     case 'o': o.out = optarg; break;
     case 'r':
@@ -114,6 +149,22 @@ int main(int argc, char **argv) {
       break;
     case 'q': o.quiet = 1; break;
     case 'c': check = 1; break;
+    case 'R':
+      if (vsm_cli_double(optarg, 1e-6, 1e6, &o.realtime) != 0) {
+        VSM_ERROR("--realtime must be a factor in [1e-6, 1e6] (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'e':
+      if (!strcmp(optarg, "inf")) {
+        o.t_end = INFINITY;
+      } else if (vsm_cli_double(optarg, 1e-9, 1e12, &o.t_end) != 0) {
+        VSM_ERROR("--t-end must be a positive number of seconds or inf (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'p': o.replay = optarg; break;
+    case 'P': o.progress = 1; break;
     case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
     case 'h': usage(stdout); return 0;
     case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
@@ -127,10 +178,15 @@ int main(int argc, char **argv) {
   o.scenario = argv[optind];
   if (check)
     return check_scenario(o.scenario);
-  struct sigaction sa;
+  if (isfinite(o.t_end) && check_t_end(o.scenario, o.t_end) != 0)
+    return 2;
+  struct sigaction sa, old;
   memset(&sa, 0, sizeof sa);
   sa.sa_handler = on_signal;
-  sigaction(SIGINT, &sa, NULL);
+  /* keep an inherited SIG_IGN for SIGINT (started in the background by a script, which
+   * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script */
+  if (sigaction(SIGINT, NULL, &old) == 0 && old.sa_handler != SIG_IGN)
+    sigaction(SIGINT, &sa, NULL);
   sigaction(SIGTERM, &sa, NULL);
   return vsm_coord_run(&o);
 }

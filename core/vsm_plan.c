@@ -32,6 +32,97 @@ static double ref_at(const vsm_scenario *s, long q) {
 void vsm_plan_omega_ref(const vsm_plan *plan, long step, double out[3]) {
   for (int k = 0; k < 3; k++)
     out[k] = ref_at(plan->s, 2 * step + k);
+  /* a run-time change holds from its step on (all stage times of that step and later) */
+  for (size_t o = plan->n_ovr; o-- > 0;)
+    if (plan->ovr[o].step <= step) {
+      out[0] = out[1] = out[2] = plan->ovr[o].value;
+      break;
+    }
+}
+
+int vsm_plan_add_disturbance(vsm_plan *plan, long step, size_t k, double dP, int balanced,
+                             double *delta_out) {
+  const size_t n = plan->n;
+  double *delta = delta_out ? delta_out : malloc(n * sizeof *delta);
+  if (!delta)
+    return VSM_ENOMEM;
+  vsm_disturbance_delta(n, k, dP, balanced, delta);
+  if (plan->n_ev + n > plan->cap_ev) {
+    size_t nc = plan->cap_ev ? plan->cap_ev : 16;
+    while (nc < plan->n_ev + n)
+      nc *= 2;
+    vsm_plan_event *q = realloc(plan->ev, nc * sizeof *q);
+    if (!q) {
+      if (!delta_out)
+        free(delta);
+      return VSM_ENOMEM;
+    }
+    plan->ev = q;
+    plan->cap_ev = nc;
+  }
+  /* insert after every event at or before `step` (events stay sorted, insertion order kept) */
+  size_t at = plan->n_ev;
+  while (at > 0 && plan->ev[at - 1].step > step)
+    at--;
+  size_t add = 0;
+  for (size_t i = 0; i < n; i++)
+    add += delta[i] != 0.0;
+  memmove(&plan->ev[at + add], &plan->ev[at], (plan->n_ev - at) * sizeof *plan->ev);
+  for (size_t i = 0, w = at; i < n; i++) {
+    if (delta[i] == 0.0)
+      continue;
+    plan->ev[w].step = step;
+    plan->ev[w].node = i;
+    plan->ev[w].dP = delta[i];
+    plan->ev[w].src = plan->n_dist;
+    w++;
+  }
+  plan->n_ev += add;
+  if (plan->n_dist == 0 || (double)step * plan->s->dt < plan->t_first)
+    plan->t_first = (double)step * plan->s->dt;
+  plan->n_dist++;
+  if (!delta_out)
+    free(delta);
+  return VSM_OK;
+}
+
+void vsm_plan_clear_disturbances(vsm_plan *plan) {
+  plan->n_ev = 0;
+  plan->n_dist = 0;
+  plan->t_first = 0.0;
+}
+
+int vsm_plan_add_ref_override(vsm_plan *plan, long step, double value) {
+  if (plan->n_ovr == plan->cap_ovr) {
+    size_t nc = plan->cap_ovr ? 2 * plan->cap_ovr : 8;
+    void *q = realloc(plan->ovr, nc * sizeof *plan->ovr);
+    if (!q)
+      return VSM_ENOMEM;
+    plan->ovr = q;
+    plan->cap_ovr = nc;
+  }
+  size_t at = plan->n_ovr;
+  while (at > 0 && plan->ovr[at - 1].step > step)
+    at--;
+  memmove(&plan->ovr[at + 1], &plan->ovr[at], (plan->n_ovr - at) * sizeof *plan->ovr);
+  plan->ovr[at].step = step;
+  plan->ovr[at].value = value;
+  plan->n_ovr++;
+  return VSM_OK;
+}
+
+void vsm_plan_update_final_eq(vsm_plan *plan) {
+  double *Pf = malloc(plan->n * sizeof *Pf);
+  if (!Pf) {
+    plan->have_final_eq = false;
+    return;
+  }
+  memcpy(Pf, plan->P0, plan->n * sizeof *Pf);
+  for (size_t e = 0; e < plan->n_ev; e++)
+    Pf[plan->ev[e].node] += plan->ev[e].dP;
+  vsm_equilibrium_info info;
+  plan->have_final_eq = vsm_plan_equilibrium(plan, Pf, plan->theta_final_eq, &info) == VSM_OK;
+  free(Pf);
 }
 
 long vsm_plan_ref_source(const vsm_plan *plan, long step) { return step - plan->ref_delay; }
@@ -107,11 +198,10 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   plan->theta0 = calloc(n, sizeof *plan->theta0);
   plan->P0 = calloc(n, sizeof *plan->P0);
   plan->theta_final_eq = calloc(n, sizeof *plan->theta_final_eq);
-  plan->ev = calloc(s->n_dist * n + 1, sizeof *plan->ev);
   double *delta = calloc(n, sizeof *delta), *Pf = calloc(n, sizeof *Pf);
   int rc = VSM_ENOMEM;
   if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->nb_delay || !plan->theta0 ||
-      !plan->P0 || !plan->theta_final_eq || !plan->ev || !delta || !Pf) {
+      !plan->P0 || !plan->theta_final_eq || !delta || !Pf) {
     snprintf(err, errlen, "%s: out of memory", s->path);
     goto fail;
   }
@@ -141,24 +231,15 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
     goto fail;
   }
 
-  memcpy(Pf, plan->P0, n * sizeof *Pf);
   for (size_t d = 0; d < s->n_dist; d++) {
     const vsm_scn_disturbance *ds = &s->dist[d];
-    vsm_disturbance_delta(n, ds->node, ds->dP, ds->balanced, delta);
-    for (size_t i = 0; i < n; i++) {
-      if (delta[i] == 0.0)
-        continue;
-      vsm_plan_event *ev = &plan->ev[plan->n_ev++];
-      ev->step = ds->step;
-      ev->node = i;
-      ev->dP = delta[i];
-      ev->src = d;
-      Pf[i] += delta[i];
+    if ((rc = vsm_plan_add_disturbance(plan, ds->step, ds->node, ds->dP, ds->balanced, delta)) !=
+        VSM_OK) {
+      snprintf(err, errlen, "%s: out of memory", s->path);
+      goto fail;
     }
   }
-  plan->t_first = s->n_dist ? s->dist[0].t : 0.0;
-  vsm_equilibrium_info info;
-  plan->have_final_eq = vsm_plan_equilibrium(plan, Pf, plan->theta_final_eq, &info) == VSM_OK;
+  vsm_plan_update_final_eq(plan);
   free(delta);
   free(Pf);
   return VSM_OK;
@@ -179,5 +260,6 @@ void vsm_plan_free(vsm_plan *plan) {
   free(plan->P0);
   free(plan->theta_final_eq);
   free(plan->ev);
+  free(plan->ovr);
   memset(plan, 0, sizeof *plan);
 }

@@ -41,9 +41,15 @@ typedef struct {
   vsm_equilibrium_info eq0;
   bool have_final_eq;     /* a post-disturbance equilibrium exists */
   double *theta_final_eq; /* [n] its COI-relative angles, rad */
-  size_t n_ev;
-  vsm_plan_event *ev; /* flattened, by step, then disturbance order, then node index */
+  size_t n_ev, cap_ev;
+  vsm_plan_event *ev; /* flattened, by step, then insertion order, then node index */
   double t_first;     /* time of the first disturbance, s (0 if none) */
+  size_t n_ovr, cap_ovr;
+  struct {
+    long step;    /* from this step on */
+    double value; /* rad/s */
+  } *ovr;         /* run-time omega_ref overrides, by step: they replace the schedule */
+  size_t n_dist;  /* disturbances added (scenario and run time) */
 } vsm_plan;
 
 /* Build the plan. On error (no synchronous start) returns VSM_ENOSYNC/VSM_ENOMEM with one line
@@ -62,6 +68,18 @@ long vsm_plan_ref_source(const vsm_plan *plan, long step);
 
 /* The delayed links, one per CSR edge (receiver i, sender nb_idx[e]): out[nb_off[n]]. */
 void vsm_plan_links(const vsm_plan *plan, vsm_link *out);
+
+/* Add a power step of dP on node index k from `step` on (balanced: mean removed), after the
+ * events already at that step. delta[n] (may be NULL) receives the per-node increments.
+ * Returns VSM_OK or VSM_ENOMEM. */
+int vsm_plan_add_disturbance(vsm_plan *plan, long step, size_t k, double dP, int balanced,
+                             double *delta);
+/* Drop every disturbance (a replay brings its own). */
+void vsm_plan_clear_disturbances(vsm_plan *plan);
+/* From `step` on the broadcast reference is `value` (a run-time change). */
+int vsm_plan_add_ref_override(vsm_plan *plan, long step, double value);
+/* Recompute the post-disturbance equilibrium after disturbances were added. */
+void vsm_plan_update_final_eq(vsm_plan *plan);
 
 /* Solve the equilibrium for powers P[n] (drift-corrected if they do not sum to zero). */
 int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta,

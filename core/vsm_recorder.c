@@ -8,6 +8,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "vsm_events.h"
 #include "vsm_model.h"
 #include "vsm_status.h"
 
@@ -40,6 +41,7 @@ int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, ch
   memset(r, 0, sizeof *r);
   r->plan = plan;
   r->last_step = -1;
+  r->final_step = plan->s->steps;
   const size_t n = plan->n;
   if (vsm_mkdir_p(dir) != 0) {
     snprintf(err, errlen, "%s: cannot create output directory: %s", dir, strerror(errno));
@@ -96,7 +98,7 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
     if (!isfinite(rows[i].theta) || !isfinite(rows[i].omega) || !isfinite(rows[i].z) ||
         !(fabs(r->theta_rel[i]) <= VSM_DIVERGED_THETA_REL))
       diverged = 1;
-  if (step % s->output_every == 0 || step == s->steps || diverged) {
+  if (step % s->output_every == 0 || step == r->final_step || diverged) {
     for (size_t i = 0; i < n; i++)
       fprintf(r->csv, "%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, s->nodes[i].id,
               rows[i].theta, rows[i].omega, r->theta_rel[i], rows[i].z, rows[i].u, rows[i].p_m,
@@ -108,6 +110,8 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
 }
 
 static cJSON *num_or_null(double v) { return isfinite(v) ? cJSON_CreateNumber(v) : cJSON_CreateNull(); }
+
+void vsm_recorder_set_final(vsm_recorder *r, long step) { r->final_step = step; }
 
 int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *err, size_t errlen) {
   const vsm_plan *pl = r->plan;
@@ -137,7 +141,8 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   }
   cJSON_AddNumberToObject(j, "n_nodes", (double)pl->n);
   cJSON_AddNumberToObject(j, "dt", s->dt);
-  cJSON_AddNumberToObject(j, "t_end", s->t_end);
+  cJSON_AddItemToObject(j, "t_end", isfinite(s->t_end) ? cJSON_CreateNumber(s->t_end)
+                                                       : cJSON_CreateString("inf"));
   cJSON_AddNumberToObject(j, "steps", (double)(r->last_step < 0 ? 0 : r->last_step));
   cJSON_AddNumberToObject(j, "t_final", r->last_step < 0 ? 0.0 : (double)r->last_step * s->dt);
   cJSON_AddNumberToObject(j, "wall_seconds", fin->wall_seconds);
@@ -220,6 +225,24 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
     cJSON *dr = cJSON_AddObjectToObject(j, "dropped");
     cJSON_AddNumberToObject(dr, "foreign", (double)fin->dropped_foreign);
     cJSON_AddNumberToObject(dr, "invalid", (double)fin->dropped_invalid);
+  }
+  if (fin->events) {
+    cJSON *ev = cJSON_AddArrayToObject(j, "events");
+    for (size_t k = 0; k < fin->events->n; k++) {
+      const vsm_event_rec *e = &fin->events->v[k];
+      cJSON *o = cJSON_CreateObject();
+      cJSON_AddNumberToObject(o, "step", (double)e->step);
+      cJSON_AddNumberToObject(o, "t", (double)e->step * s->dt);
+      cJSON_AddStringToObject(o, "kind", vsm_event_kind_name(e->kind));
+      if (e->kind == VSM_EV_DP) {
+        cJSON_AddNumberToObject(o, "node", e->node);
+        cJSON_AddBoolToObject(o, "balanced", e->balanced);
+      }
+      if (e->kind != VSM_EV_STOP)
+        cJSON_AddNumberToObject(o, "value", e->value);
+      cJSON_AddStringToObject(o, "source", e->source);
+      cJSON_AddItemToArray(ev, o);
+    }
   }
   cJSON *eq = cJSON_AddArrayToObject(j, "equilibrium");
   cJSON *eq0 = cJSON_AddArrayToObject(j, "equilibrium_initial");

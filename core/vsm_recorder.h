@@ -30,6 +30,7 @@ typedef struct {
   double *theta_rel, *omega, *pe, *nbuf; /* [n] scratch (nbuf: max degree) */
   vsm_sample *last;                      /* [n] last pushed sample */
   long last_step;                        /* -1 before the first push */
+  long final_step;                       /* the run's last step (always written) */
 } vsm_recorder;
 
 /* Divergence: the run is stopped once an angle is this far from the centre of inertia. */
@@ -50,6 +51,7 @@ typedef struct {
   size_t n_latency;
   const vsm_link_latency *latency; /* observed real message latency per link (DDS runs) */
   unsigned long long dropped_foreign, dropped_invalid; /* samples dropped and not used */
+  const struct vsm_event_log_s *events; /* applied events (NULL: none listed) */
 } vsm_recorder_final;
 
 /* Create DIR (and parents) and open trajectory.csv. One line in err on failure. */
@@ -58,6 +60,8 @@ int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, ch
 /* All nodes' samples at step (consecutive from 0). Returns VSM_EUNSTABLE (after recording the
  * step) when the run has diverged: a non-finite state or |theta_rel| > VSM_DIVERGED_THETA_REL. */
 int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows);
+/* The run ends at `step` instead of the scenario's t_end (a stop, or an open-ended run). */
+void vsm_recorder_set_final(vsm_recorder *r, long step);
 /* Write summary.json and close the CSV. */
 int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *err, size_t errlen);
 /* The steady-state power-sharing table at the last pushed step (paper Tables II/III). */

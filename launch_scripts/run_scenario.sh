@@ -26,12 +26,17 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --build DIR          where the binaries are (default \$VSM_BUILD_DIR or repo/build; now $BUILD_DIR)
   --start-timeout S    coordinator/node start deadline in seconds (default 30)
   --step-timeout S     coordinator step timeout in seconds (default 10)
+  --realtime F         pace the run at F x wall time (1 = real time; default: as fast as possible)
+  --t-end T|inf        end at T s instead of the scenario's t_end; inf runs until Ctrl-C (or
+                       SIGTERM, or vsm-inject --stop) and then writes all outputs
+  --replay EVENTS.csv  apply a recorded run's events instead of the scenario's disturbances
   --nodes-first        start the nodes before the coordinator (default: coordinator first)
   --stagger S          sleep S seconds between process starts (default 0)
   --quiet              do not print the power-sharing table
   -h, --help           this text
-Outputs: DIR/trajectory.csv, DIR/summary.json, DIR/power_sharing.txt, DIR/logs/*.log,
-DIR/pids (the PIDs this script started). Settings: VSM_BUILD_DIR, VSM_DOMAIN, VSM_GRACE
+Outputs: DIR/trajectory.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
+DIR/logs/*.log, DIR/pids (the PIDs this script started). The first Ctrl-C asks the coordinator
+to stop (cleanly for an open-ended run, an abort otherwise); a second one stops everything. Settings: VSM_BUILD_DIR, VSM_DOMAIN, VSM_GRACE
 (seconds to let the others finish after a failure before they are stopped; now $GRACE).
 Exit status: 0 every process succeeded, 1 some process failed, 2 usage error or invalid scenario.
 EOF
@@ -55,6 +60,9 @@ while [[ $# -gt 0 ]]; do
     --build) need_value "$@"; BUILD_DIR=$2; shift 2 ;;
     --start-timeout) need_value "$@"; coord_flags+=(--start-timeout "$2"); start_timeout=$2; shift 2 ;;
     --step-timeout) need_value "$@"; coord_flags+=(--step-timeout "$2"); shift 2 ;;
+    --realtime) need_value "$@"; coord_flags+=(--realtime "$2"); shift 2 ;;
+    --t-end) need_value "$@"; coord_flags+=(--t-end "$2"); shift 2 ;;
+    --replay) need_value "$@"; coord_flags+=(--replay "$2"); shift 2 ;;
     --nodes-first) nodes_first=1; shift ;;
     --stagger) need_value "$@"; stagger=$2; shift 2 ;;
     --quiet) quiet=1; shift ;;
@@ -73,6 +81,7 @@ for b in vsm-coordinator vsm-node; do
   [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake -S . -B build && cmake --build build)" >&2; exit 2; }
 done
 [[ -r $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
+if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then coord_flags+=(--progress); fi
 
 # Validate before anything starts; the coordinator prints the node ids.
 ids=$("$BUILD_DIR/vsm-coordinator" --check "$scenario") || exit 2
@@ -82,7 +91,7 @@ if [[ -z $run ]]; then
 fi
 [[ -n $out ]] || out=out/$(basename "$scenario" .json)
 mkdir -p "$out/logs"
-rm -f "$out/trajectory.csv" "$out/summary.json" "$out/power_sharing.txt" "$out"/logs/*.log
+rm -f "$out/trajectory.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log
 
 pids=() names=()
 # shellcheck disable=SC2317  # invoked through the EXIT trap
@@ -104,12 +113,25 @@ cleanup() {
   wait 2>/dev/null || true
 }
 trap cleanup EXIT
-trap 'echo "$prog: interrupted; stopping run $run" >&2; exit 130' INT TERM
+interrupts=0 coord_pid=""
+# shellcheck disable=SC2317  # invoked through the INT/TERM trap
+on_interrupt() {
+  interrupts=$((interrupts + 1))
+  if ((interrupts == 1)) && [[ -n $coord_pid ]]; then
+    echo "$prog: interrupted: asking the coordinator of run $run to stop (again to stop everything)" >&2
+    kill -TERM "$coord_pid" 2>/dev/null || true
+  else
+    echo "$prog: interrupted; stopping run $run" >&2
+    exit 130
+  fi
+}
+trap on_interrupt INT TERM
 
 start_coordinator() {
   "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" --domain "$DOMAIN" \
     "${coord_flags[@]}" >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" &
-  pids+=($!) names+=(coordinator)
+  coord_pid=$!
+  pids+=("$coord_pid") names+=(coordinator)
 }
 start_nodes() {
   local id first=1
@@ -136,7 +158,10 @@ for i in "${!pids[@]}"; do left[${pids[$i]}]=$i; done
 while ((${#left[@]})); do
   done_pid="" rc=0
   wait -n -p done_pid "${!left[@]}" ${timer:+"$timer"} || rc=$?
-  [[ -n $done_pid ]] || break
+  if [[ -z ${done_pid:-} ]]; then
+    ((interrupts > 0)) && continue # a trapped signal interrupted the wait
+    break
+  fi
   if [[ $done_pid == "$timer" ]]; then
     echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
     timer=""

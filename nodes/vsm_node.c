@@ -42,6 +42,8 @@ typedef struct {
   int lost;
   vsm_link link; /* which of its samples we use at each step */
   long src;      /* sample in use this step (-1: the pre-t=0 history) */
+  long held_step; /* which older sample held[] holds (-2: none) */
+  double held[4]; /* its four stage angles: after a run of losses it may be older than the ring */
   nb_slot *ring; /* [nb_ring] */
   vsm_histo lat; /* observed real latency of its samples */
 } nb_t;
@@ -158,6 +160,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
     c->Kbuf[j] = nb->K;
     vsm_link_init(&c->nb[j].link, cfg->seed, nb->id, c->o->id, (long)nb->delay, cfg->jitter, cfg->dt,
                   cfg->loss);
+    c->nb[j].held_step = -2;
     if (c->nb[j].link.dmax > c->dmax_in)
       c->dmax_in = c->nb[j].link.dmax;
   }
@@ -204,6 +207,8 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
     snprintf(c->abort_reason, sizeof c->abort_reason, "%s", t->reason ? t->reason : "");
     return;
   }
+  if (t->final_step >= 0 && t->final_step < c->steps && t->final_step >= c->cur)
+    c->steps = t->final_step; /* the run ends earlier (a stop, or an open-ended run) */
   if (t->count == 0 || t->omega_ref._length != 3 * t->count || t->step < c->cur ||
       t->step + (long long)t->count > c->cur + c->tick_ring - c->ref_delay - 1 ||
       t->step + (long long)t->count > c->steps + 1) {
@@ -341,9 +346,27 @@ static const nb_slot *src_slot(const node_ctx *c, size_t j) {
   return nb->src < 0 ? NULL : &nb->ring[nb->src & (c->nb_ring - 1)];
 }
 
-static int have(const node_ctx *c, size_t j, int stage) {
+/* Whether the sample neighbour j's link selected is here. An older sample (not this step's)
+ * is copied out of the ring the first time it is complete, and held from then on. */
+static int have(node_ctx *c, size_t j, int stage) {
+  nb_t *nb = &c->nb[j];
+  if (nb->src < 0 || (nb->src != c->cur && nb->held_step == nb->src))
+    return 1;
   const nb_slot *s = src_slot(c, j);
-  return !s || (s->step == c->nb[j].src && (stage ? s->have_stage : s->have_state));
+  if (s->step != nb->src)
+    return 0;
+  if (nb->src == c->cur)
+    return stage ? s->have_stage : s->have_state;
+  if (!s->have_state || !s->have_stage)
+    return 0;
+  vsm_stage_angles a;
+  vsm_rk4_angles12(s->theta, s->omega, c->dt, &a);
+  nb->held[0] = a.a[0];
+  nb->held[1] = a.a[1];
+  nb->held[2] = s->a3;
+  nb->held[3] = s->a4;
+  nb->held_step = nb->src;
+  return 1;
 }
 
 static int states_ready(node_ctx *c) {
@@ -458,6 +481,10 @@ static double coupling(node_ctx *c, double theta_i, int stage) {
     const nb_slot *s = src_slot(c, j);
     if (!s) {
       c->abuf[j] = c->nb[j].theta0;
+      continue;
+    }
+    if (c->nb[j].src != c->cur) {
+      c->abuf[j] = c->nb[j].held[stage];
       continue;
     }
     switch (stage) {

@@ -97,10 +97,13 @@ int main(int argc, char **argv) {
   char name[32];
   snprintf(name, sizeof name, "node-%u", (unsigned)o.id);
   vsm_log_init(name, vsm_log_get_level());
-  struct sigaction sa;
+  struct sigaction sa, old;
   memset(&sa, 0, sizeof sa);
   sa.sa_handler = on_signal;
-  sigaction(SIGINT, &sa, NULL);
+  /* keep an inherited SIG_IGN for SIGINT: nodes started in the background by a script end
+   * through the protocol (END/ABORT), not by a terminal's Ctrl-C */
+  if (sigaction(SIGINT, NULL, &old) == 0 && old.sa_handler != SIG_IGN)
+    sigaction(SIGINT, &sa, NULL);
   sigaction(SIGTERM, &sa, NULL);
   return vsm_node_run(&o);
 }

@@ -7,6 +7,7 @@
 #include <gsl/gsl_eigen.h>
 #include <gsl/gsl_linalg.h>
 #include <gsl/gsl_matrix.h>
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -381,55 +382,22 @@ static void cheb_matrix(int N, double *Dm) {
   }
 }
 
-int vsm_dde_roots(size_t dim, const double *A0, const double *A1, double tau, int cheb,
-                  int polish, vsm_dde_root *roots, size_t max_roots, size_t *count,
-                  double *alpha) {
-  if (cheb == 0)
-    cheb = VSM_DDE_CHEB_DEFAULT;
-  if (dim == 0 || !A0 || !A1 || !count || !isfinite(tau) || tau < 0.0 || cheb < 4 ||
-      cheb > 200 || (max_roots > 0 && !roots))
-    return VSM_EINVAL;
-  for (size_t k = 0; k < dim * dim; k++)
-    if (!isfinite(A0[k]) || !isfinite(A1[k]))
-      return VSM_EINVAL;
-  *count = 0;
-  if (alpha)
-    *alpha = -INFINITY;
-
-  /* The zero root: Delta(0) = -(A0 + A1) does not depend on tau. */
-  size_t *del = malloc(dim * sizeof *del);
-  double *S = malloc(dim * dim * sizeof *S);
-  double *sre = malloc(2 * dim * sizeof *sre);
-  gsl_matrix *G = NULL;
-  eig_item *items = NULL;
-  vsm_dde_root *cand = NULL;
+/* One collocation solve with degree N (0: tau = 0, the eigenvalues of S = A0 + A1). Fills
+ * cand[] (room for dim + N q) with the roots in the upper half plane, zero root removed,
+ * sorted; the first np are Newton-polished when polish. *nc receives the count, *unresolved
+ * whether the rightmost root could not be polished although it is under-resolved
+ * (|s| tau > N / 4), so that a higher degree would help. */
+static int roots_once(size_t dim, const double *A0, const double *A1, const double *S,
+                      double tau, size_t N, const size_t *del, size_t q, int has_zero,
+                      int polish, size_t np, vsm_dde_root *cand, size_t *nc, int *unresolved) {
+  size_t m = dim + N * q;
+  gsl_matrix *G = gsl_matrix_calloc(m, m);
+  eig_item *items = malloc(m * sizeof *items);
   double *Dm = NULL;
   int rc = VSM_ENOMEM;
-  if (!del || !S || !sre)
-    goto out;
-  for (size_t k = 0; k < dim * dim; k++)
-    S[k] = A0[k] + A1[k];
-  rc = vsm_analysis_eig(dim, S, sre, sre + dim, NULL, NULL);
-  if (rc != VSM_OK)
-    goto out;
-  int has_zero = zero_index(dim, sre, sre + dim, norm_inf(dim, S)) >= 0;
-
-  /* Delayed components: the non-zero columns of A1. */
-  size_t q = 0;
-  for (size_t j = 0; j < dim; j++) {
-    int nz = 0;
-    for (size_t i = 0; i < dim; i++)
-      nz |= A1[i * dim + j] != 0.0;
-    if (nz)
-      del[q++] = j;
-  }
-  size_t N = tau > 0.0 ? (size_t)cheb : 0;
-  size_t m = dim + N * q;
-  rc = VSM_ENOMEM;
-  G = gsl_matrix_calloc(m, m);
-  items = malloc(m * sizeof *items);
-  cand = malloc(m * sizeof *cand);
-  if (!G || !items || !cand)
+  *nc = 0;
+  *unresolved = 0;
+  if (!G || !items)
     goto out;
   if (N == 0) {
     for (size_t i = 0; i < dim; i++)
@@ -442,7 +410,7 @@ int vsm_dde_roots(size_t dim, const double *A0, const double *A1, double tau, in
       goto out;
     cheb_matrix((int)N, Dm);
     double sc = 2.0 / tau; /* theta = tau (x - 1) / 2 */
-    /* x(0)' = A0 x(0) + A1 x(-tau), x(-tau) delayed part = history node N */
+    /* x(0)' = A0 x(0) + A1 x(-tau); the delayed part of x(-tau) is history node N */
     for (size_t i = 0; i < dim; i++) {
       for (size_t j = 0; j < dim; j++)
         gsl_matrix_set(G, i, j, A0[i * dim + j]);
@@ -458,10 +426,20 @@ int vsm_dde_roots(size_t dim, const double *A0, const double *A1, double tau, in
           gsl_matrix_set(G, row, dim + (j - 1) * q + c, sc * Dm[k * n1 + j]);
       }
   }
+  /* Newton may move a root by the collocation's rounding error, ~eps ||G|| amplified by the
+   * non-normality of the differentiation block (large for a tiny tau). */
+  double gnorm = 0.0;
+  for (size_t i = 0; i < m; i++) {
+    double rs = 0.0;
+    for (size_t j = 0; j < m; j++)
+      rs += fabs(gsl_matrix_get(G, i, j));
+    gnorm = fmax(gnorm, rs);
+  }
+  double accept_abs = 1e3 * DBL_EPSILON * gnorm;
   rc = eig_values(G, items);
   if (rc != VSM_OK)
     goto out;
-  long zk = -1;
+  long zk = -1; /* the rotational zero root: exactly one, the eigenvalue closest to 0 */
   if (has_zero) {
     double bmag = INFINITY;
     for (size_t k = 0; k < m; k++) {
@@ -472,52 +450,112 @@ int vsm_dde_roots(size_t dim, const double *A0, const double *A1, double tau, in
       }
     }
   }
-  size_t nc = 0;
+  size_t c = 0;
   for (size_t k = 0; k < m; k++) {
     if ((long)k == zk || items[k].im < 0.0)
       continue;
-    cand[nc].mode = vsm_mode_of(items[k].re, items[k].im);
-    cand[nc].coll_re = items[k].re;
-    cand[nc].coll_im = items[k].im;
-    cand[nc].polished = 0;
-    nc++;
+    cand[c].mode = vsm_mode_of(items[k].re, items[k].im);
+    cand[c].coll_re = items[k].re;
+    cand[c].coll_im = items[k].im;
+    cand[c].polished = 0;
+    c++;
   }
+  *nc = c;
   if (polish && N > 0) {
-    size_t np = max_roots > 2 ? max_roots : 2;
-    if (np > nc)
-      np = nc;
+    if (np > c)
+      np = c;
     for (size_t k = 0; k < np; k++) {
       double re = cand[k].coll_re, im = cand[k].coll_im;
-      double mag = hypot(re, im);
       int r = vsm_dde_newton(dim, A0, A1, tau, &re, &im, NULL);
       if (r == VSM_ENOMEM) {
         rc = r;
         goto out;
       }
+      double mag = hypot(cand[k].coll_re, cand[k].coll_im);
       if (r == VSM_OK && hypot(re - cand[k].coll_re, im - cand[k].coll_im) <=
-                             NEWTON_ACCEPT * (1.0 + mag)) {
+                             fmax(NEWTON_ACCEPT * (1.0 + mag), accept_abs)) {
         if (cand[k].coll_im == 0.0)
           im = 0.0;
         else if (im < 0.0)
           im = -im;
         cand[k].mode = vsm_mode_of(re, im);
         cand[k].polished = 1;
+      } else if (k == 0 && tau * mag > 0.25 * (double)N) {
+        *unresolved = 1; /* under-resolved (not rounding-limited): more nodes will help */
       }
     }
-    qsort(cand, nc, sizeof *cand, root_cmp);
+    qsort(cand, c, sizeof *cand, root_cmp);
+  }
+out:
+  free(Dm);
+  free(items);
+  if (G)
+    gsl_matrix_free(G);
+  return rc;
+}
+
+int vsm_dde_roots(size_t dim, const double *A0, const double *A1, double tau, int cheb,
+                  int polish, vsm_dde_root *roots, size_t max_roots, size_t *count,
+                  double *alpha) {
+  if (cheb == 0)
+    cheb = VSM_DDE_CHEB_DEFAULT;
+  if (dim == 0 || !A0 || !A1 || !count || !isfinite(tau) || tau < 0.0 || cheb < 4 ||
+      cheb > VSM_DDE_CHEB_MAX || (max_roots > 0 && !roots))
+    return VSM_EINVAL;
+  for (size_t k = 0; k < dim * dim; k++)
+    if (!isfinite(A0[k]) || !isfinite(A1[k]))
+      return VSM_EINVAL;
+  *count = 0;
+  if (alpha)
+    *alpha = -INFINITY;
+  size_t *del = malloc(dim * sizeof *del);
+  double *S = malloc(dim * dim * sizeof *S);
+  double *sre = malloc(2 * dim * sizeof *sre);
+  vsm_dde_root *cand = NULL;
+  int rc = VSM_ENOMEM;
+  if (!del || !S || !sre)
+    goto out;
+  /* The zero root: Delta(0) = -(A0 + A1) does not depend on tau. */
+  for (size_t k = 0; k < dim * dim; k++)
+    S[k] = A0[k] + A1[k];
+  rc = vsm_analysis_eig(dim, S, sre, sre + dim, NULL, NULL);
+  if (rc != VSM_OK)
+    goto out;
+  int has_zero = zero_index(dim, sre, sre + dim, norm_inf(dim, S)) >= 0;
+  /* Delayed components: the non-zero columns of A1. */
+  size_t q = 0;
+  for (size_t j = 0; j < dim; j++) {
+    int nz = 0;
+    for (size_t i = 0; i < dim; i++)
+      nz |= A1[i * dim + j] != 0.0;
+    if (nz)
+      del[q++] = j;
+  }
+  size_t np = max_roots > 2 ? max_roots : 2, nc = 0;
+  size_t N = tau > 0.0 && q > 0 ? (size_t)cheb : 0;
+  for (;;) {
+    int unresolved;
+    rc = VSM_ENOMEM;
+    free(cand);
+    cand = malloc((dim + N * q) * sizeof *cand);
+    if (!cand)
+      goto out;
+    rc = roots_once(dim, A0, A1, S, tau, N, del, q, has_zero, polish, np, cand, &nc,
+                    &unresolved);
+    if (rc != VSM_OK)
+      goto out;
+    /* a rightmost root Newton could not confirm: refine the collocation */
+    if (!unresolved || N == 0 || N >= VSM_DDE_CHEB_MAX)
+      break;
+    N = 2 * N < VSM_DDE_CHEB_MAX ? 2 * N : VSM_DDE_CHEB_MAX;
   }
   if (alpha && nc > 0)
     *alpha = cand[0].mode.re;
   for (size_t k = 0; k < nc && k < max_roots; k++)
     roots[k] = cand[k];
   *count = nc < max_roots ? nc : max_roots;
-  rc = VSM_OK;
 out:
-  free(Dm);
   free(cand);
-  free(items);
-  if (G)
-    gsl_matrix_free(G);
   free(sre);
   free(S);
   free(del);

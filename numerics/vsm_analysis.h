@@ -11,7 +11,7 @@
  * so dim = 2n (controller none; Kp, Ki, tau are ignored) or 3n (pi_washout, every node).
  * Without delay the system matrix is A = A0 + A1. A uniform angle shift is an equilibrium, so
  * A (and the delayed characteristic equation, for every tau) has one rotational zero root;
- * it carries no dynamics and is left out of every list and of the spectral abscissa.
+ * it carries no dynamics and is left out of the modes, the roots and the spectral abscissa.
  *
  * Delayed roots: the characteristic equation det(Delta(s)) = 0, Delta(s) = sI - A0 - A1 e^{-s tau},
  * has infinitely many roots; the rightmost ones are the eigenvalues of the infinitesimal
@@ -21,9 +21,15 @@
  * are actually delayed (the non-zero columns of A1: the angles) carry a history, so the
  * discretised generator has size dim + cheb * (number of delayed components); it is solved
  * with GSL's nonsymmetric eigensolver (balanced). cheb = 32 (VSM_DDE_CHEB_DEFAULT) resolves
- * roots with |s| tau up to ~cheb to near machine precision; the rightmost roots are then
- * polished by Newton's method on det(Delta(s)) (step 1 / tr(Delta^{-1} Delta'), complex LU)
- * to ~1e-13. Roots are reported one per conjugate pair (im >= 0).
+ * roots with |s| tau up to ~40 to near machine precision (the paper network, tau <= 10 s: the
+ * collocation and the polished roots agree to ~1e-13). The rightmost roots are then polished
+ * by Newton's method on det(Delta(s)) (step -1 / tr(Delta^{-1} Delta'), complex LU); a polished
+ * root is accepted only within max(1e-6 (1 + |s|), 1e3 eps ||G||) of its collocation value
+ * (G the discretised generator: its rounding error dominates for a tiny tau), and if the
+ * rightmost root cannot be confirmed that way while it is under-resolved (|s| tau > cheb / 4)
+ * the degree is doubled (up to VSM_DDE_CHEB_MAX) and the solve repeated, so a long delay gets
+ * the resolution it needs. Roots are reported one per conjugate pair (im >= 0); roots past the
+ * polished ones (or that Newton could not confirm) keep their collocation values, polished 0.
  *
  * Status codes are from vsm_status.h. GSL's error handler is not changed here: singular LU
  * pivots are tested before any solve; callers that want a status code instead of an abort for
@@ -36,6 +42,7 @@
 #include "vsm_model.h"
 
 #define VSM_DDE_CHEB_DEFAULT 32 /* Chebyshev collocation degree (nodes - 1) */
+#define VSM_DDE_CHEB_MAX 256     /* upper limit of the automatic refinement */
 #define VSM_DDE_SCAN_DEFAULT 400 /* tau grid intervals of the critical-delay scan */
 #define VSM_DDE_TAU_TOL 1e-7     /* bisection bracket on the critical delay, s */
 
@@ -93,8 +100,9 @@ size_t vsm_least_damped(const vsm_mode *modes, size_t count);
  * tau >= 0, one per conjugate pair (im >= 0), real part descending (ties: im descending); the
  * zero root is left out when A0 + A1 is singular (the rotational mode). Up to max_roots are
  * written to roots (may be NULL when max_roots = 0), *count receives the number written.
- * cheb: collocation degree, 0 for VSM_DDE_CHEB_DEFAULT (4..200); polish: Newton on the
- * returned roots. tau = 0 gives the eigenvalues of A0 + A1 (polished = 0). alpha (may be NULL)
+ * cheb: collocation degree, 0 for VSM_DDE_CHEB_DEFAULT (4..VSM_DDE_CHEB_MAX; the starting
+ * degree when polish refines it); polish: Newton on the max(max_roots, 2) rightmost roots.
+ * tau = 0 (or A1 = 0) gives the eigenvalues of A0 + A1 (polished = 0). alpha (may be NULL)
  * receives the spectral abscissa (max real part over all roots but the zero root; -inf if
  * there is none). */
 int vsm_dde_roots(size_t dim, const double *A0, const double *A1, double tau, int cheb,

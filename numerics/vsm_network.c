@@ -55,8 +55,12 @@ int vsm_network_set_links(vsm_network *net, const vsm_link *links) {
   net->links = malloc((ne ? ne : 1) * sizeof *net->links);
   net->src = malloc((ne ? ne : 1) * sizeof *net->src);
   net->hist = malloc(net->n * (size_t)R * 4 * sizeof *net->hist);
-  if (!net->links || !net->src || !net->hist)
+  net->held_step = malloc((ne ? ne : 1) * sizeof *net->held_step);
+  net->held = malloc((ne ? ne : 1) * 4 * sizeof *net->held);
+  if (!net->links || !net->src || !net->hist || !net->held_step || !net->held)
     return VSM_ENOMEM;
+  for (size_t e = 0; e < ne; e++)
+    net->held_step[e] = -2;
   memcpy(net->links, links, ne * sizeof *links);
   net->R = R;
   return VSM_OK;
@@ -70,7 +74,21 @@ static double edge_angle(const vsm_network *net, size_t e, int s) {
     return net->ang[j].a[s];
   if (m < 0)
     return net->theta0[j];
-  return net->hist[((size_t)j * (size_t)net->R + (size_t)(m & (net->R - 1))) * 4 + (size_t)s];
+  return net->held[e * 4 + (size_t)s];
+}
+
+/* When a link selects an older sample than last step's, copy it out of the ring while it is
+ * certainly there (a new selection is never older than dmax); it may be held for longer. */
+static void hold_samples(vsm_network *net) {
+  for (size_t e = 0; e < net->nb_off[net->n]; e++) {
+    const long m = net->src[e];
+    if (m < 0 || m == net->step || m == net->held_step[e])
+      continue;
+    const size_t j = net->nb_idx[e];
+    memcpy(&net->held[e * 4], &net->hist[((size_t)j * (size_t)net->R + (size_t)(m & (net->R - 1))) * 4],
+           4 * sizeof(double));
+    net->held_step[e] = m;
+  }
 }
 
 /* Coupling sum of node i at stage s from the stage angles of its neighbours. */
@@ -86,9 +104,11 @@ void vsm_network_step(vsm_network *net, const double omega_ref[3]) {
   const double h = net->h;
   for (size_t i = 0; i < n; i++)
     vsm_rk4_angles12(net->y[i].theta, net->y[i].omega, h, &net->ang[i]);
-  if (net->links)
+  if (net->links) {
     for (size_t e = 0; e < net->nb_off[n]; e++)
       net->src[e] = vsm_link_advance(&net->links[e], net->step);
+    hold_samples(net);
+  }
   for (size_t i = 0; i < n; i++) {
     double S1 = stage_sum(net, i, 0, net->ang[i].a[0]);
     double S2 = stage_sum(net, i, 1, net->ang[i].a[1]);
@@ -127,6 +147,8 @@ void vsm_network_free(vsm_network *net) {
   free(net->src);
   free(net->theta0);
   free(net->hist);
+  free(net->held_step);
+  free(net->held);
   memset(net, 0, sizeof *net);
 }
 

@@ -29,6 +29,9 @@ typedef struct {
   double *nbuf;              /* [max degree] scratch */
   vsm_link *links;           /* [nb_off[n]] or NULL: exact coupling (no delay) */
   long *src;                 /* [nb_off[n]] sample in use per edge this step */
+  long *held_step;           /* [nb_off[n]] which sample held[] holds (-2: none) */
+  double *held;              /* [nb_off[n] * 4] stage angles of an older held sample: after a
+                                run of losses it may be older than the ring */
   double *theta0;            /* [n] pre-t=0 history */
   double *hist;              /* [n * R * 4] stage angles by node and step */
   long R;                    /* history length (power of two) */

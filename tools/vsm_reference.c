@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "vsm_cli.h"
+#include "vsm_events.h"
 #include "vsm_log.h"
 #include "vsm_plan.h"
 #include "vsm_recorder.h"
@@ -15,10 +16,11 @@
 
 static void usage(FILE *f) {
   fprintf(f,
-          "usage: vsm-reference SCENARIO.json [--out DIR] [--quiet]\n"
+          "usage: vsm-reference SCENARIO.json [--out DIR] [--replay EVENTS.csv] [--quiet]\n"
           "Solve the scenario in one process (no DDS) and write DIR/trajectory.csv and\n"
           "DIR/summary.json, as vsm-coordinator does for the distributed run.\n"
           "  -o, --out DIR   output directory (default: out/<scenario name>-reference)\n"
+          "  -p, --replay FILE  apply a run's events.csv instead of the scenario's disturbances\n"
           "  -q, --quiet     do not print the power-sharing table\n"
           "  -h, --help      this text\n");
 }
@@ -26,15 +28,17 @@ static void usage(FILE *f) {
 int main(int argc, char **argv) {
   vsm_log_init("vsm-reference", VSM_LOG_INFO);
   static const struct option opts[] = {{"out", required_argument, NULL, 'o'},
+                                       {"replay", required_argument, NULL, 'p'},
                                        {"quiet", no_argument, NULL, 'q'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  const char *out = NULL;
+  const char *out = NULL, *replay = NULL;
   int quiet = 0, c;
   opterr = 0;
-  while ((c = getopt_long(argc, argv, ":o:qh", opts, NULL)) != -1) {
+  while ((c = getopt_long(argc, argv, ":o:p:qh", opts, NULL)) != -1) {
     switch (c) {
     case 'o': out = optarg; break;
+    case 'p': replay = optarg; break;
     case 'q': quiet = 1; break;
     case 'h': usage(stdout); return 0;
     case ':':
@@ -63,6 +67,31 @@ int main(int argc, char **argv) {
     vsm_scenario_free(&s);
     return 2;
   }
+  vsm_event_log events = {0};
+  if (replay) {
+    long stop = -1;
+    rc = vsm_events_read_csv(replay, &events, err, sizeof err);
+    for (size_t k = 0; rc == VSM_OK && k < events.n; k++)
+      if (events.v[k].kind == VSM_EV_STOP && (stop < 0 || events.v[k].step < stop))
+        stop = events.v[k].step;
+    if (rc == VSM_OK && stop >= 0) {
+      s.steps = stop;
+      s.t_end = (double)stop * s.dt;
+    }
+    if (rc == VSM_OK)
+      rc = vsm_events_apply(&events, replay, &plan, &stop, err, sizeof err);
+  } else {
+    rc = vsm_events_add_scenario(&events, &s);
+    if (rc != VSM_OK)
+      snprintf(err, sizeof err, "out of memory");
+  }
+  if (rc != VSM_OK) {
+    VSM_ERROR("%s", err);
+    vsm_events_free(&events);
+    vsm_plan_free(&plan);
+    vsm_scenario_free(&s);
+    return 2;
+  }
   char defdir[512];
   if (!out) {
     snprintf(defdir, sizeof defdir, "out/%s-reference", s.name);
@@ -84,8 +113,17 @@ int main(int argc, char **argv) {
     snprintf(why, sizeof why, "diverged at t = %.6g s: stopped early", (double)rec.last_step * s.dt);
     VSM_WARN("run %s", why);
   }
-  vsm_recorder_final fin = {"reference", rc == VSM_OK ? "ok" : "unstable", why[0] ? why : NULL,
-                            vsm_cli_now() - t0, 0, 0, NULL, 0, 0};
+  vsm_recorder_final fin = {.mode = "reference",
+                            .status = rc == VSM_OK ? "ok" : "unstable",
+                            .reason = why[0] ? why : NULL,
+                            .wall_seconds = vsm_cli_now() - t0,
+                            .events = &events};
+  char evpath[4200];
+  snprintf(evpath, sizeof evpath, "%s/events.csv", out);
+  if (vsm_events_write_csv(&events, s.dt, evpath, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    goto done_rec;
+  }
   if (vsm_recorder_finish(&rec, &fin, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     goto done_rec;
@@ -96,6 +134,7 @@ int main(int argc, char **argv) {
 done_rec:
   vsm_recorder_free(&rec);
 done_plan:
+  vsm_events_free(&events);
   vsm_plan_free(&plan);
   vsm_scenario_free(&s);
   return status;

@@ -23,10 +23,25 @@ struct vsm_bus {
 };
 
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
-    &vsm_Join_desc, &vsm_Config_desc, &vsm_Tick_desc, &vsm_State_desc, &vsm_Stage_desc,
-    &vsm_Report_desc};
-static const char *const names[VSM_TOPIC_COUNT] = {"vsm_join",  "vsm_config", "vsm_tick",
-                                                   "vsm_state", "vsm_stage",  "vsm_report"};
+    &vsm_Join_desc,   &vsm_Config_desc,  &vsm_Tick_desc,  &vsm_State_desc, &vsm_Stage_desc,
+    &vsm_Report_desc, &vsm_RunInfo_desc, &vsm_Request_desc, &vsm_Reply_desc, &vsm_Status_desc};
+static const char *const names[VSM_TOPIC_COUNT] = {
+    "vsm_join",   "vsm_config", "vsm_tick",    "vsm_state", "vsm_stage",
+    "vsm_report", "vsm_run",    "vsm_request", "vsm_reply", "vsm_status"};
+
+static int is_handshake(int t) {
+  return t == VSM_TOPIC_JOIN || t == VSM_TOPIC_CONFIG || t == VSM_TOPIC_RUN ||
+         t == VSM_TOPIC_REQUEST || t == VSM_TOPIC_REPLY;
+}
+
+/* Status: best effort, keep-last 1, so a slow or stopped monitor cannot hold the run back. */
+static dds_qos_t *qos_status(void) {
+  dds_qos_t *q = dds_create_qos();
+  dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+  dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
+  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+  return q;
+}
 
 const char *vsm_bus_strerror(int rc) { return dds_strretcode(rc < 0 ? -rc : rc); }
 
@@ -90,7 +105,9 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned wr
   if (bus->pub0 < 0 || bus->sub0 < 0)
     return fail(bus, bus->pub0 < 0 ? bus->pub0 : bus->sub0);
   dds_qos_t *q = qos_handshake();
-  for (int t = VSM_TOPIC_JOIN; t <= VSM_TOPIC_CONFIG; t++) {
+  for (int t = 0; t < VSM_TOPIC_COUNT; t++) {
+    if (!is_handshake(t))
+      continue;
     if (read_mask & VSM_BIT(t)) {
       bus->reader[t] = dds_create_reader(bus->sub0, bus->topic[t], q, NULL);
       if (bus->reader[t] < 0) {
@@ -107,8 +124,8 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned wr
     }
   }
   dds_delete_qos(q);
-  for (int t = VSM_TOPIC_JOIN; t <= VSM_TOPIC_CONFIG; t++) {
-    if (!bus->reader[t])
+  for (int t = 0; t < VSM_TOPIC_COUNT; t++) {
+    if (!is_handshake(t) || !bus->reader[t])
       continue;
     bus->rcond[t] = dds_create_readcondition(bus->reader[t], DDS_ANY_STATE);
     if (bus->rcond[t] < 0 || (rc = dds_waitset_attach(bus->ws, bus->rcond[t], t + 1)) < 0)
@@ -128,9 +145,12 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
   dds_delete_qos(pq);
   if (bus->pubr < 0 || bus->subr < 0)
     return fail(bus, bus->pubr < 0 ? bus->pubr : bus->subr);
-  dds_qos_t *q = qos_lockstep();
+  dds_qos_t *ql = qos_lockstep(), *qs = qos_status();
   int rc = VSM_OK;
-  for (int t = VSM_TOPIC_TICK; t <= VSM_TOPIC_REPORT && rc == VSM_OK; t++) {
+  for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++) {
+    if (is_handshake(t))
+      continue;
+    dds_qos_t *q = t == VSM_TOPIC_STATUS ? qs : ql;
     if (read_mask & VSM_BIT(t)) {
       bus->reader[t] = dds_create_reader(bus->subr, bus->topic[t], q, NULL);
       if (bus->reader[t] < 0) {
@@ -148,7 +168,8 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
         rc = fail(bus, bus->writer[t]);
     }
   }
-  dds_delete_qos(q);
+  dds_delete_qos(ql);
+  dds_delete_qos(qs);
   return rc;
 }
 

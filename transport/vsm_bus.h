@@ -23,6 +23,10 @@ typedef enum {
   VSM_TOPIC_STATE,
   VSM_TOPIC_STAGE,
   VSM_TOPIC_REPORT,
+  VSM_TOPIC_RUN,     /* "vsm" partition: run announcements */
+  VSM_TOPIC_REQUEST, /* "vsm" partition: run-time changes asked of a coordinator */
+  VSM_TOPIC_REPLY,   /* "vsm" partition: the answers */
+  VSM_TOPIC_STATUS,  /* run partition: best-effort progress for monitors */
   VSM_TOPIC_COUNT
 } vsm_topic;
 
@@ -36,10 +40,11 @@ typedef enum {
 typedef struct vsm_bus vsm_bus;
 
 /* Open a participant on `domain`, with readers for the topics in read_mask and writers for
- * write_mask among JOIN and CONFIG (the "vsm" partition). */
+ * write_mask among the "vsm" partition's topics (JOIN, CONFIG, RUN, REQUEST, REPLY). */
 int vsm_bus_open(vsm_bus **bus, uint32_t domain, unsigned read_mask, unsigned write_mask);
 
-/* Create the run partition's readers/writers (TICK, STATE, STAGE, REPORT) for run `run`. */
+/* Create the run partition's readers/writers (TICK, STATE, STAGE, REPORT, STATUS) for run
+ * `run`. */
 int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned write_mask);
 
 /* Publish one sample of the topic's IDL type. */

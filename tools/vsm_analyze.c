@@ -1,0 +1,285 @@
+/* vsm-analyze: small-signal analysis of a scenario's network at its post-disturbance
+ * equilibrium: the modes (eigenvalues, damping ratios, frequencies), the least damped mode,
+ * the rightmost characteristic roots with the scenario's coupling delay and the critical
+ * uniform coupling delay. No DDS, no run: the numbers come from vsm_analysis. */
+#include <cjson/cJSON.h>
+#include <getopt.h>
+#include <gsl/gsl_errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsm_analysis.h"
+#include "vsm_cli.h"
+#include "vsm_log.h"
+#include "vsm_plan.h"
+#include "vsm_scenario.h"
+#include "vsm_status.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#define MAX_DELAY_LIMIT 20.0 /* s: the collocation stays cheap and resolved below this */
+#define N_DELAYED_ROOTS 6    /* delayed roots shown, one per conjugate pair */
+
+static void usage(FILE *f) {
+  fprintf(f,
+          "usage: vsm-analyze SCENARIO.json [--json] [--max-delay S]\n"
+          "Small-signal analysis at the post-disturbance equilibrium (the state the network\n"
+          "settles to after all disturbances): the modes of the linearised network with their\n"
+          "damping ratios and frequencies, the least damped mode, the rightmost characteristic\n"
+          "roots with the scenario's coupling delay (delay.coupling, when > 0) and the critical\n"
+          "coupling delay: the smallest delay, uniform on every link, at which a mode becomes\n"
+          "unstable, with its crossing frequency.\n"
+          "  -j, --json          print one JSON object instead of the tables\n"
+          "  -d, --max-delay S   search the critical delay up to S seconds (default 2.0,\n"
+          "                      0 < S <= %g)\n"
+          "  -h, --help          this text\n"
+          "Notes: the rotational zero mode (a common angle shift) is left out. The linear\n"
+          "analysis treats omega_ref as constant (its schedule does not enter) and models one\n"
+          "uniform delay on every coupling link (theta_j(t - tau) seen by node i); per-link\n"
+          "delay overrides (delay.links), jitter, loss and the reference delay (delay.reference)\n"
+          "are not part of it. With allow_imbalance the network drifts at a common frequency;\n"
+          "the angles are then the drift-corrected equilibrium, which is exact without delay.\n"
+          "Exit status: 0 success, 1 analysis failure, 2 usage error, invalid scenario or no\n"
+          "post-disturbance equilibrium.\n",
+          MAX_DELAY_LIMIT);
+}
+
+static cJSON *mode_json(const vsm_mode *m) {
+  cJSON *o = cJSON_CreateObject();
+  cJSON_AddNumberToObject(o, "re", m->re);
+  cJSON_AddNumberToObject(o, "im", m->im);
+  if (isfinite(m->damping))
+    cJSON_AddNumberToObject(o, "damping", m->damping);
+  else
+    cJSON_AddNullToObject(o, "damping");
+  cJSON_AddNumberToObject(o, "freq_hz", m->freq_hz);
+  return o;
+}
+
+static void print_mode_row(size_t k, const vsm_mode *m, const char *mark) {
+  printf("  %3zu  %14.9f  %+14.9f  %9.5f  %10.5f%s\n", k + 1, m->re, m->im, m->damping,
+         m->freq_hz, mark);
+}
+
+typedef struct {
+  const vsm_scenario *s;
+  const vsm_plan *plan;
+  size_t dim;
+  const vsm_mode *modes;
+  size_t n_modes, least;
+  double coupling; /* the scenario's coupling delay, s (0: none) */
+  const vsm_dde_root *roots;
+  size_t n_roots;
+  double alpha_delay;
+  double max_delay;
+  const vsm_critical_delay *cd;
+} report;
+
+static int print_json(const report *r) {
+  cJSON *o = cJSON_CreateObject();
+  if (!o)
+    return VSM_ENOMEM;
+  cJSON_AddStringToObject(o, "scenario", r->s->name);
+  cJSON_AddStringToObject(o, "controller",
+                          r->s->controller == VSM_CTRL_PI_WASHOUT ? "pi_washout" : "none");
+  cJSON_AddNumberToObject(o, "states", (double)r->dim);
+  cJSON *eq = cJSON_AddArrayToObject(o, "equilibrium");
+  for (size_t i = 0; i < r->s->n; i++)
+    cJSON_AddItemToArray(eq, cJSON_CreateNumber(r->plan->theta_final_eq[i]));
+  cJSON *ma = cJSON_AddArrayToObject(o, "modes");
+  for (size_t k = 0; k < r->n_modes; k++)
+    cJSON_AddItemToArray(ma, mode_json(&r->modes[k]));
+  cJSON_AddItemToObject(o, "least_damped", mode_json(&r->modes[r->least]));
+  cJSON_AddNumberToObject(o, "coupling_delay", r->coupling);
+  if (r->coupling > 0.0) {
+    cJSON *da = cJSON_AddArrayToObject(o, "delayed_roots");
+    for (size_t k = 0; k < r->n_roots; k++) {
+      cJSON *m = mode_json(&r->roots[k].mode);
+      cJSON_AddBoolToObject(m, "polished", r->roots[k].polished);
+      cJSON_AddItemToArray(da, m);
+    }
+    cJSON_AddNumberToObject(o, "delayed_abscissa", r->alpha_delay);
+  }
+  cJSON_AddNumberToObject(o, "max_delay", r->max_delay);
+  cJSON *cd = cJSON_AddObjectToObject(o, "critical_delay");
+  if (r->cd->found) {
+    cJSON_AddNumberToObject(cd, "coupling", r->cd->tau);
+    cJSON_AddNumberToObject(cd, "omega", r->cd->omega);
+  } else {
+    cJSON_AddNullToObject(cd, "coupling");
+    cJSON_AddNullToObject(cd, "omega");
+  }
+  char *txt = cJSON_Print(o);
+  cJSON_Delete(o);
+  if (!txt)
+    return VSM_ENOMEM;
+  printf("%s\n", txt);
+  cJSON_free(txt);
+  return VSM_OK;
+}
+
+static void print_text(const report *r) {
+  const vsm_scenario *s = r->s;
+  printf("%s: controller %s, %zu nodes, %zu states\n", s->name,
+         s->controller == VSM_CTRL_PI_WASHOUT ? "pi_washout" : "none", s->n, r->dim);
+  printf("post-disturbance equilibrium (rad, centre-of-inertia gauge):");
+  for (size_t i = 0; i < s->n; i++)
+    printf(" node %u %.6f%s", s->nodes[i].id, r->plan->theta_final_eq[i],
+           i + 1 < s->n ? "," : "\n");
+  printf("\nmodes without delay (rotational zero mode left out):\n");
+  printf("  %3s  %14s  %14s  %9s  %10s\n", "#", "re (1/s)", "im (rad/s)", "damping",
+         "freq (Hz)");
+  for (size_t k = 0; k < r->n_modes; k++)
+    print_mode_row(k, &r->modes[k], k == r->least ? "  <- least damped" : "");
+  const vsm_mode *l = &r->modes[r->least];
+  printf("least damped mode: %.6f %s %.6fj 1/s, damping ratio %.4f, %.4f Hz\n", l->re,
+         l->im != 0.0 ? "+-" : "+", fabs(l->im), l->damping, l->freq_hz);
+  if (r->coupling > 0.0) {
+    printf("\nrightmost characteristic roots with the coupling delay %g s (one per conjugate "
+           "pair):\n",
+           r->coupling);
+    printf("  %3s  %14s  %14s  %9s  %10s\n", "#", "re (1/s)", "im (rad/s)", "damping",
+           "freq (Hz)");
+    for (size_t k = 0; k < r->n_roots; k++)
+      print_mode_row(k, &r->roots[k].mode, r->roots[k].polished ? "" : "  (not polished)");
+    printf("spectral abscissa with the delay: %.6g 1/s (%s)\n", r->alpha_delay,
+           r->alpha_delay < 0.0 ? "stable" : "unstable");
+  }
+  printf("\ncritical coupling delay (uniform on every link): ");
+  if (!r->cd->found)
+    printf("none up to %g s (spectral abscissa at %g s: %.6g 1/s)\n", r->max_delay,
+           r->max_delay, r->cd->alpha_end);
+  else if (r->cd->tau == 0.0)
+    printf("0 s: unstable without delay (spectral abscissa %.6g 1/s)\n", r->cd->alpha0);
+  else
+    printf("%.7f s, crossing at %.6f rad/s (%.4f Hz)\n", r->cd->tau, r->cd->omega,
+           r->cd->omega / (2.0 * M_PI));
+}
+
+int main(int argc, char **argv) {
+  vsm_log_init("vsm-analyze", VSM_LOG_INFO);
+  static const struct option opts[] = {{"json", no_argument, NULL, 'j'},
+                                       {"max-delay", required_argument, NULL, 'd'},
+                                       {"help", no_argument, NULL, 'h'},
+                                       {NULL, 0, NULL, 0}};
+  int json = 0, c;
+  double max_delay = 2.0;
+  opterr = 0;
+  while ((c = getopt_long(argc, argv, ":jd:h", opts, NULL)) != -1) {
+    switch (c) {
+    case 'j': json = 1; break;
+    case 'd':
+      if (vsm_cli_double(optarg, 0.0, MAX_DELAY_LIMIT, &max_delay) != 0 || !(max_delay > 0.0)) {
+        VSM_ERROR("--max-delay needs a number of seconds in (0, %g] (got '%s')",
+                  MAX_DELAY_LIMIT, optarg);
+        return 2;
+      }
+      break;
+    case 'h': usage(stdout); return 0;
+    case ':':
+      VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]);
+      return 2;
+    default:
+      VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]);
+      return 2;
+    }
+  }
+  if (optind != argc - 1) {
+    VSM_ERROR("expected exactly one SCENARIO.json argument (see --help)");
+    return 2;
+  }
+  gsl_set_error_handler_off(); /* GSL failures come back as status codes */
+  char err[1024];
+  vsm_scenario s = {0};
+  vsm_plan plan;
+  int rc = vsm_scenario_load(argv[optind], &s, err, sizeof err);
+  if (rc != VSM_OK) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  if (vsm_plan_build(&s, &plan, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    vsm_scenario_free(&s);
+    return 2;
+  }
+  int status = 1;
+  double *A0 = NULL, *A1 = NULL, *A = NULL;
+  vsm_mode *modes = NULL;
+  if (!plan.have_final_eq) {
+    VSM_ERROR("%s: no post-disturbance equilibrium exists (the powers after the disturbances "
+              "exceed what the coupling can carry), so there is nothing to linearise",
+              s.path);
+    status = 2;
+    goto done;
+  }
+  size_t dim = vsm_analysis_dim(s.n, plan.params);
+  if (dim == 0) {
+    VSM_ERROR("%s: cannot linearise (inconsistent controllers)", s.path);
+    goto done;
+  }
+  A0 = malloc(dim * dim * sizeof *A0);
+  A1 = malloc(dim * dim * sizeof *A1);
+  A = malloc(dim * dim * sizeof *A);
+  modes = malloc(dim * sizeof *modes);
+  if (!A0 || !A1 || !A || !modes) {
+    VSM_ERROR("out of memory");
+    goto done;
+  }
+  rc = vsm_analysis_linearise(s.n, plan.params, s.K, plan.theta_final_eq, A0, A1);
+  if (rc != VSM_OK) {
+    VSM_ERROR("%s: linearisation failed: %s", s.path, vsm_strstatus(rc));
+    goto done;
+  }
+  for (size_t k = 0; k < dim * dim; k++)
+    A[k] = A0[k] + A1[k];
+  report r = {&s, &plan, dim, modes, 0, 0, s.delay.coupling, NULL, 0, -INFINITY, max_delay,
+              NULL};
+  rc = vsm_analysis_modes(dim, A, modes, &r.n_modes, &r.least);
+  if (rc != VSM_OK || r.n_modes == 0) {
+    VSM_ERROR("%s: eigenvalue computation failed: %s", s.path, vsm_strstatus(rc));
+    goto done;
+  }
+  if (s.delay.n_links > 0 || s.delay.jitter > 0.0 || s.delay.loss > 0.0 ||
+      s.delay.reference > 0.0)
+    VSM_WARN("%s: per-link delay overrides, jitter, loss and the reference delay are not part "
+             "of the linear analysis (it uses the uniform coupling delay only)",
+             s.path);
+  vsm_dde_root roots[N_DELAYED_ROOTS];
+  if (r.coupling > 0.0) {
+    rc = vsm_dde_roots(dim, A0, A1, r.coupling, 0, 1, roots, N_DELAYED_ROOTS, &r.n_roots,
+                       &r.alpha_delay);
+    if (rc != VSM_OK) {
+      VSM_ERROR("%s: delayed roots failed: %s", s.path, vsm_strstatus(rc));
+      goto done;
+    }
+    r.roots = roots;
+  }
+  vsm_critical_delay cd;
+  rc = vsm_dde_critical_delay(dim, A0, A1, max_delay, 0, 0, &cd);
+  if (rc != VSM_OK) {
+    VSM_ERROR("%s: critical delay search failed: %s", s.path, vsm_strstatus(rc));
+    goto done;
+  }
+  r.cd = &cd;
+  if (json) {
+    if (print_json(&r) != VSM_OK) {
+      VSM_ERROR("out of memory");
+      goto done;
+    }
+  } else {
+    print_text(&r);
+  }
+  status = 0;
+done:
+  free(modes);
+  free(A);
+  free(A1);
+  free(A0);
+  vsm_plan_free(&plan);
+  vsm_scenario_free(&s);
+  return status;
+}

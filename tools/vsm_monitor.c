@@ -1,0 +1,516 @@
+/* vsm-monitor: watch a running co-simulation. It finds the run from the coordinators' RunInfo
+ * announcements and subscribes to the run's best-effort Status (a few samples a second), so it
+ * can never slow the run down: it has no writers and no reliable reader in the run partition.
+ * On a terminal the table is redrawn in place; otherwise it is appended at each refresh, or
+ * with --csv one row per node per Status is streamed.
+ * Exit 0 when the run ends or on SIGINT/SIGTERM, 1 no run / no status, 2 usage error. */
+#include <errno.h>
+#include <getopt.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "vsm_bus.h"
+#include "vsm_cli.h"
+#include "vsm_log.h"
+#include "vsm_status.h"
+
+/* After the first run is seen, listen this long for others before picking it. */
+#define DISCOVERY_GRACE 0.3
+/* A run that is announced as running but sends no Status for this long is reported. */
+#define STALL_TIMEOUT 10.0
+/* After the RunInfo says "ended", this long for the last Status. */
+#define END_GRACE 0.3
+/* Longest single wait, so a signal or a deadline is noticed promptly. */
+#define WAIT_SLICE 0.25
+
+static volatile sig_atomic_t stop_flag;
+static vsm_bus *active_bus;
+
+static void on_signal(int sig) {
+  (void)sig;
+  stop_flag = 1;
+  vsm_bus_wake(active_bus);
+}
+
+/* --- the runs announced on the domain ------------------------------------------------------ */
+
+typedef struct {
+  uint32_t run;
+  char scenario[128];
+  uint32_t n_nodes;
+  long long steps;
+  int state; /* 0 waiting for nodes, 1 running, 2 ended */
+  long pid;
+  int alive;
+} run_ent;
+
+typedef struct {
+  run_ent *v;
+  size_t n, cap;
+  int oom;
+} run_table;
+
+static run_ent *run_find(run_table *rt, uint32_t run) {
+  for (size_t i = 0; i < rt->n; i++)
+    if (rt->v[i].run == run)
+      return &rt->v[i];
+  return NULL;
+}
+
+static void on_run(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  run_table *rt = ctx;
+  const vsm_RunInfo *ri = sample;
+  run_ent *e = run_find(rt, ri->run);
+  if (!e) {
+    if (!alive)
+      return;
+    if (rt->n == rt->cap) {
+      size_t cap = rt->cap ? 2 * rt->cap : 8;
+      run_ent *v = realloc(rt->v, cap * sizeof *v);
+      if (!v) {
+        rt->oom = 1;
+        return;
+      }
+      rt->v = v;
+      rt->cap = cap;
+    }
+    e = &rt->v[rt->n++];
+    memset(e, 0, sizeof *e);
+    e->run = ri->run;
+  }
+  e->alive = alive;
+  if (!alive)
+    return;
+  snprintf(e->scenario, sizeof e->scenario, "%s", ri->scenario ? ri->scenario : "?");
+  e->n_nodes = ri->n_nodes;
+  e->steps = (long long)ri->steps;
+  e->state = ri->state;
+  e->pid = (long)ri->pid;
+}
+
+static int is_candidate(const run_ent *e) { return e->alive && e->state != 2; }
+
+static const char *state_name(int s) {
+  return s == 0 ? "waiting for nodes" : s == 1 ? "running" : s == 2 ? "ended" : "unknown state";
+}
+
+static int cmp_run(const void *a, const void *b) {
+  const run_ent *x = *(run_ent *const *)a, *y = *(run_ent *const *)b;
+  return x->run < y->run ? -1 : x->run > y->run;
+}
+
+/* Wait for a run to watch. 0: *out set (its run id); 1: failed (message printed); 3:
+ * interrupted. */
+static int find_run(vsm_bus *bus, run_table *rt, uint32_t want, uint32_t domain, double timeout,
+                    uint32_t *out) {
+  const double deadline = vsm_cli_now() + timeout;
+  double settle = -1; /* end of the grace window after the first run was seen */
+  for (;;) {
+    int rc = vsm_bus_take(bus, VSM_TOPIC_RUN, on_run, rt);
+    if (rc < 0 || rt->oom) {
+      VSM_ERROR("DDS read failed while looking for a run: %s",
+                vsm_strstatus(rc < 0 ? rc : VSM_ENOMEM));
+      return 1;
+    }
+    const double now = vsm_cli_now();
+    if (want) {
+      run_ent *e = run_find(rt, want);
+      if (e && e->alive && e->state == 2) {
+        VSM_ERROR("run %08x has already ended (coordinator pid %ld)", (unsigned)want, e->pid);
+        return 1;
+      }
+      if (e && is_candidate(e)) {
+        *out = want;
+        return 0;
+      }
+    } else {
+      size_t nc = 0;
+      for (size_t i = 0; i < rt->n; i++)
+        nc += (size_t)is_candidate(&rt->v[i]);
+      if (nc == 0) {
+        settle = -1;
+      } else if (settle < 0) {
+        settle = now + DISCOVERY_GRACE;
+      } else if (now >= settle) {
+        if (nc == 1) {
+          for (size_t i = 0; i < rt->n; i++)
+            if (is_candidate(&rt->v[i]))
+              *out = rt->v[i].run;
+          return 0;
+        }
+        run_ent **list = malloc(nc * sizeof *list);
+        if (!list) {
+          VSM_ERROR("out of memory");
+          return 1;
+        }
+        size_t k = 0;
+        for (size_t i = 0; i < rt->n; i++)
+          if (is_candidate(&rt->v[i]))
+            list[k++] = &rt->v[i];
+        qsort(list, nc, sizeof *list, cmp_run);
+        VSM_ERROR("several runs on domain %u: pick one with --run", (unsigned)domain);
+        for (size_t i = 0; i < nc; i++)
+          fprintf(stderr, "run %08x: scenario %s, %u nodes, %s, pid %ld\n", (unsigned)list[i]->run,
+                  list[i]->scenario, (unsigned)list[i]->n_nodes, state_name(list[i]->state),
+                  list[i]->pid);
+        free(list);
+        return 1;
+      }
+    }
+    if (stop_flag)
+      return 3;
+    double rem = deadline - now;
+    if (settle >= 0)
+      rem = settle - now; /* a run was seen: finish the grace window, even past the deadline */
+    else if (rem <= 0) {
+      if (want)
+        VSM_ERROR("no running coordinator of run %08x on domain %u within %g s", (unsigned)want,
+                  (unsigned)domain, timeout);
+      else
+        VSM_ERROR("no running coordinator on domain %u within %g s", (unsigned)domain, timeout);
+      return 1;
+    }
+    rc = vsm_bus_wait(bus, rem < WAIT_SLICE ? rem : WAIT_SLICE);
+    if (rc < 0) {
+      VSM_ERROR("DDS wait failed while looking for a run: %s", vsm_strstatus(rc));
+      return 1;
+    }
+  }
+}
+
+/* --- the run's status ---------------------------------------------------------------------- */
+
+enum { MODE_TTY, MODE_TEXT, MODE_CSV };
+
+typedef struct {
+  uint32_t run;
+  int mode;
+  /* the latest Status */
+  int have;
+  long long step, steps;
+  double t, rate;
+  int state;
+  vsm_StatusRow *rows;
+  size_t n_rows, cap_rows;
+  int fresh;           /* a Status with a new step (or state) arrived since the last refresh */
+  long long last_step; /* step of the latest Status taken (duplicates are skipped) */
+  double t_last;       /* monotonic time of the last Status */
+  int oom, out_err;
+} status_ctx;
+
+/* States as trajectory.csv has them (17 significant digits); "+ 0.0" turns -0 into 0. */
+static void csv_rows(status_ctx *s) {
+  for (size_t i = 0; i < s->n_rows; i++) {
+    const vsm_StatusRow *r = &s->rows[i];
+    if (printf("%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.1f\n", s->t, (unsigned)r->id, r->omega + 0.0,
+               r->theta_rel + 0.0, r->u + 0.0, r->p_e + 0.0, s->rate) < 0)
+      s->out_err = 1;
+  }
+}
+
+static void on_status(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  status_ctx *s = ctx;
+  const vsm_Status *st = sample;
+  if (!alive || st->run != s->run)
+    return;
+  s->t_last = vsm_cli_now();
+  const int dup = s->have && (long long)st->step == s->last_step;
+  if (dup && st->state == s->state)
+    return;
+  if (st->rows._length > s->cap_rows) {
+    vsm_StatusRow *r = realloc(s->rows, st->rows._length * sizeof *r);
+    if (!r) {
+      s->oom = 1;
+      return;
+    }
+    s->rows = r;
+    s->cap_rows = st->rows._length;
+  }
+  if (st->rows._length)
+    memcpy(s->rows, st->rows._buffer, st->rows._length * sizeof *s->rows);
+  s->n_rows = st->rows._length;
+  s->have = 1;
+  s->step = (long long)st->step;
+  s->steps = (long long)st->steps;
+  s->t = st->t;
+  s->rate = st->rate;
+  s->state = st->state;
+  s->last_step = s->step;
+  s->fresh = 1;
+  if (s->mode == MODE_CSV && !dup)
+    csv_rows(s); /* every Status, not only one per refresh */
+}
+
+static void print_table(const status_ctx *s, const run_ent *e, const char *scenario) {
+  printf("run %08x %s", (unsigned)s->run, scenario);
+  if (!s->have) {
+    printf("  %s\n", e && e->alive && e->state == 0 ? "waiting for nodes" : "no status yet");
+    return;
+  }
+  printf("  t = %.3f s", s->t);
+  if (s->steps >= 0)
+    printf("  (%.1f%%)", s->steps > 0 ? 100.0 * (double)s->step / (double)s->steps : 100.0);
+  printf("  %.0f steps/s\n", s->rate);
+  printf("%6s %10s %13s %13s %13s %13s\n", "node", "t", "omega", "theta_rel", "u", "p_e");
+  for (size_t i = 0; i < s->n_rows; i++)
+    printf("%6u %10.3f %13.6f %13.6f %13.6f %13.6f\n", (unsigned)s->rows[i].id, s->t,
+           s->rows[i].omega + 0.0, s->rows[i].theta_rel + 0.0, s->rows[i].u + 0.0,
+           s->rows[i].p_e + 0.0);
+}
+
+/* Refresh the view with the latest Status. */
+static void refresh(status_ctx *s, const run_ent *e, const char *scenario, int force) {
+  if (s->mode == MODE_CSV || (!s->fresh && !force))
+    return;
+  if (s->mode == MODE_TTY) {
+    fputs("\033[H\033[2J", stdout);
+    print_table(s, e, scenario);
+  } else if (s->have) {
+    print_table(s, e, scenario);
+    putchar('\n');
+  }
+  s->fresh = 0;
+}
+
+/* 0 ok; 1 the reader of a pipe went away (| head: stop quietly); 2 writing failed (message
+ * printed). */
+static int flush_out(status_ctx *s) {
+  errno = 0;
+  if (fflush(stdout) == 0 && !s->out_err && !ferror(stdout))
+    return 0;
+  if (errno == EPIPE)
+    return 1;
+  VSM_ERROR("cannot write to stdout: %s", errno ? strerror(errno) : "write error");
+  return 2;
+}
+
+/* Find the run and watch it until it ends. Exit status. */
+static int monitor(vsm_bus *bus, status_ctx *s, run_table *rt, uint32_t want, uint32_t domain,
+                   double timeout, double interval) {
+  char scenario[128] = "";
+  int rc = find_run(bus, rt, want, domain, timeout, &s->run);
+  if (rc != 0)
+    return rc == 3 ? 0 : 1; /* interrupted: detach quietly */
+  snprintf(scenario, sizeof scenario, "%s", run_find(rt, s->run)->scenario);
+  const long pid = run_find(rt, s->run)->pid;
+  rc = vsm_bus_join_run(bus, s->run, VSM_BIT(VSM_TOPIC_STATUS), 0);
+  if (rc != VSM_OK) {
+    VSM_ERROR("cannot subscribe to the status of run %08x: %s", (unsigned)s->run,
+              vsm_strstatus(rc));
+    return 1;
+  }
+  if (s->mode == MODE_CSV)
+    printf("t,node,omega,theta_rel,u,p_e,rate\n");
+  else if (s->mode == MODE_TTY)
+    refresh(s, run_find(rt, s->run), scenario, 1);
+  if ((rc = flush_out(s)) != 0)
+    return rc == 1 ? 0 : 1;
+
+  double now = vsm_cli_now();
+  double next_draw = now + interval;
+  double stall_from = now; /* the no-status clock runs only while the run is announced running */
+  double end_at = -1;      /* RunInfo said "ended": the last Status may still come until then */
+  const char *why = NULL;  /* how the run ended */
+  for (;;) {
+    rc = vsm_bus_take(bus, VSM_TOPIC_STATUS, on_status, s);
+    if (rc >= 0)
+      rc = vsm_bus_take(bus, VSM_TOPIC_RUN, on_run, rt);
+    if (rc < 0 || rt->oom || s->oom) {
+      VSM_ERROR("DDS read failed while watching run %08x: %s", (unsigned)s->run,
+                vsm_strstatus(rc < 0 ? rc : VSM_ENOMEM));
+      return 1;
+    }
+    if (s->out_err && (rc = flush_out(s)) != 0)
+      return rc == 1 ? 0 : 1;
+    now = vsm_cli_now();
+    const run_ent *e = run_find(rt, s->run);
+    if (s->have && s->state == 2) {
+      why = "";
+      break;
+    }
+    if (!e || !e->alive) {
+      why = " (its coordinator went away)";
+      break;
+    }
+    if (e->state == 2) {
+      if (end_at < 0)
+        end_at = now + END_GRACE;
+      else if (now >= end_at) {
+        why = "";
+        break;
+      }
+    }
+    if (stop_flag) {
+      refresh(s, e, scenario, 0);
+      flush_out(s);
+      VSM_INFO("detached from run %08x", (unsigned)s->run);
+      return 0;
+    }
+    if (s->have && s->t_last > stall_from)
+      stall_from = s->t_last;
+    if (e->state != 1 && end_at < 0)
+      stall_from = now; /* waiting for nodes: the coordinator bounds that wait itself */
+    if (now - stall_from >= STALL_TIMEOUT) {
+      refresh(s, e, scenario, 0);
+      flush_out(s);
+      VSM_ERROR("no status from run %08x for %g s, although its coordinator (pid %ld) still "
+                "announces it as running",
+                (unsigned)s->run, STALL_TIMEOUT, pid);
+      return 1;
+    }
+    if (now >= next_draw) {
+      refresh(s, e, scenario, s->mode == MODE_TTY && !s->have);
+      if ((rc = flush_out(s)) != 0)
+        return rc == 1 ? 0 : 1;
+      next_draw += interval;
+      if (next_draw < now)
+        next_draw = now + interval;
+    }
+    double rem = next_draw - now;
+    if (stall_from + STALL_TIMEOUT - now < rem)
+      rem = stall_from + STALL_TIMEOUT - now;
+    if (end_at >= 0 && end_at - now < rem)
+      rem = end_at - now;
+    rc = vsm_bus_wait(bus, rem < WAIT_SLICE ? rem : WAIT_SLICE);
+    if (rc < 0) {
+      VSM_ERROR("DDS wait failed while watching run %08x: %s", (unsigned)s->run, vsm_strstatus(rc));
+      return 1;
+    }
+  }
+
+  /* The run ended: the last view, then one line saying so (on stderr with --csv, so the
+   * stream stays pure CSV). */
+  refresh(s, run_find(rt, s->run), scenario, 0);
+  if ((rc = flush_out(s)) != 0)
+    return rc == 1 ? 0 : 1;
+  char line[256];
+  if (s->have)
+    snprintf(line, sizeof line, "run %08x ended at t = %.3f s%s", (unsigned)s->run, s->t, why);
+  else
+    snprintf(line, sizeof line, "run %08x ended before any status arrived%s", (unsigned)s->run,
+             why);
+  if (s->mode == MODE_CSV) {
+    VSM_INFO("%s", line);
+  } else {
+    printf("%s\n", line);
+    if ((rc = flush_out(s)) != 0)
+      return rc == 1 ? 0 : 1;
+  }
+  return 0;
+}
+
+/* --- main ---------------------------------------------------------------------------------- */
+
+static void usage(FILE *f) {
+  fprintf(f,
+          "usage: vsm-monitor [--run RUN_ID] [--domain D] [--csv] [--interval S] [--timeout S]\n"
+          "Show the progress and the node states of a running co-simulation, read from the\n"
+          "coordinator's best-effort status samples (a monitor cannot slow the run down).\n"
+          "  -r, --run RUN_ID   the run (hex, as the coordinator prints); default: the only one\n"
+          "                     running on the domain (several: they are listed, exit 1)\n"
+          "  -d, --domain D     DDS domain id (default $VSM_DOMAIN or 0)\n"
+          "  -c, --csv          stream t,node,omega,theta_rel,u,p_e,rate: one row per node per\n"
+          "                     status sample (default: a table, redrawn in place on a terminal,\n"
+          "                     appended at each refresh otherwise)\n"
+          "  -i, --interval S   seconds between table refreshes, in [0.01, 60] (default 0.25)\n"
+          "  -t, --timeout S    seconds to wait for a run to appear, in [0.1, 3600] (default 10)\n"
+          "  -h, --help         this text\n"
+          "It stops when the run ends, when interrupted (SIGINT, SIGTERM), or when a run that is\n"
+          "announced as running sends no status for %g s.\n"
+          "Exit status: 0 run ended or interrupted, 1 no run or no status, 2 usage error.\n",
+          STALL_TIMEOUT);
+}
+
+int main(int argc, char **argv) {
+  vsm_log_init("vsm-monitor", VSM_LOG_INFO);
+  static const struct option opts[] = {{"run", required_argument, NULL, 'r'},
+                                       {"domain", required_argument, NULL, 'd'},
+                                       {"csv", no_argument, NULL, 'c'},
+                                       {"interval", required_argument, NULL, 'i'},
+                                       {"timeout", required_argument, NULL, 't'},
+                                       {"help", no_argument, NULL, 'h'},
+                                       {NULL, 0, NULL, 0}};
+  uint32_t domain = 0, want = 0;
+  double interval = 0.25, timeout = 10.0;
+  int csv = 0;
+  long v;
+  const char *env_domain = getenv("VSM_DOMAIN");
+  if (env_domain && *env_domain) {
+    if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {
+      VSM_ERROR("VSM_DOMAIN must be an integer in [0, 229] (got '%s')", env_domain);
+      return 2;
+    }
+    domain = (uint32_t)v;
+  }
+  int c;
+  opterr = 0;
+  while ((c = getopt_long(argc, argv, ":r:d:ci:t:h", opts, NULL)) != -1) {
+    switch (c) {
+    case 'r':
+      if (vsm_cli_run_id(optarg, &want) != 0) {
+        VSM_ERROR("--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'd':
+      if (vsm_cli_long(optarg, 0, 229, &v) != 0) {
+        VSM_ERROR("--domain must be an integer in [0, 229] (got '%s')", optarg);
+        return 2;
+      }
+      domain = (uint32_t)v;
+      break;
+    case 'c': csv = 1; break;
+    case 'i':
+      if (vsm_cli_double(optarg, 0.01, 60.0, &interval) != 0) {
+        VSM_ERROR("--interval must be a number of seconds in [0.01, 60] (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 't':
+      if (vsm_cli_double(optarg, 0.1, 3600.0, &timeout) != 0) {
+        VSM_ERROR("--timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
+        return 2;
+      }
+      break;
+    case 'h': usage(stdout); return 0;
+    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    }
+  }
+  if (optind != argc) {
+    VSM_ERROR("unexpected argument '%s' (see --help)", argv[optind]);
+    return 2;
+  }
+
+  struct sigaction sa;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, NULL);
+  sigaction(SIGTERM, &sa, NULL);
+  signal(SIGPIPE, SIG_IGN); /* a closed pipe (| head) shows up as EPIPE: stop quietly */
+
+  vsm_bus *bus = NULL;
+  int rc = vsm_bus_open(&bus, domain, VSM_BIT(VSM_TOPIC_RUN), 0);
+  if (rc != VSM_OK) {
+    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)domain, vsm_strstatus(rc));
+    vsm_bus_close(bus);
+    return 1;
+  }
+  active_bus = bus;
+  run_table rt = {0};
+  status_ctx s;
+  memset(&s, 0, sizeof s);
+  s.mode = csv ? MODE_CSV : isatty(STDOUT_FILENO) ? MODE_TTY : MODE_TEXT;
+  s.last_step = -1;
+  const int status = monitor(bus, &s, &rt, want, domain, timeout, interval);
+  active_bus = NULL;
+  vsm_bus_close(bus);
+  free(rt.v);
+  free(s.rows);
+  return status;
+}
