@@ -1,3 +1,4 @@
+# shellcheck shell=bash disable=SC2034  # sourced: SRC, BIN, ... are used by the tests
 # lib.sh: shared helpers for the integration tests (sourced). Each test runs the real launch
 # scripts against the built binaries on its own DDS domain (VSM_DOMAIN, set per test by ctest),
 # in its own temporary directory, and leaves no process behind.
@@ -46,9 +47,9 @@ abs_lt() { _num "$1" "$2" && awk -v a="$1" -v b="$2" 'BEGIN { if (a < 0) a = -a;
 # no process from a run's pid file is still alive
 none_alive() {
   local p
-  for p in $(cat "$1"); do
+  while read -r p; do
     if kill -0 "$p" 2>/dev/null; then echo "  pid $p still alive"; return 1; fi
-  done
+  done <"$1"
   return 0
 }
 # output contains a fixed string

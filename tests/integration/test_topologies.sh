@@ -11,6 +11,6 @@ for scn in ring6_pi good_edges; do
     "$BIN/vsm-compare" "$TMP/$scn/trajectory.csv" "$TMP/ref-$scn/trajectory.csv" --tol 0
   check "$scn: no process left behind" none_alive "$TMP/$scn/pids"
 done
-n=$(ls "$TMP/ring6_pi/logs"/node-*.log | wc -l)
+n=$(find "$TMP/ring6_pi/logs" -name 'node-*.log' | wc -l)
 check "ring6_pi: six node processes ran (got $n)" test "$n" = 6
 finish
