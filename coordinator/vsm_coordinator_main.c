@@ -74,7 +74,8 @@ static void usage(FILE *f) {
           "  -r, --run RUN_ID       run id, 1-8 hex digits (default random)\n"
           "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
           "  -s, --start-timeout S  seconds to wait for all nodes to join (default 30)\n"
-          "  -T, --step-timeout S   seconds one step may take before the run is aborted (default 10)\n"
+          "  -T, --step-timeout S   seconds one step may take before the run is aborted (default 5;\n"
+          "                         both defaults are multiplied by $VSM_TIMEOUT_SCALE if set)\n"
           "  -R, --realtime F       pace the run: simulated time = F x wall time (1 = real time,\n"
           "                         0.1 = slow motion); default: as fast as possible\n"
           "  -e, --t-end T|inf      end at T s instead of the scenario's t_end; inf runs until\n"
@@ -107,8 +108,19 @@ int main(int argc, char **argv) {
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 10.0, .t_end = NAN, .stop = &stop_flag};
+  vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 5.0, .t_end = NAN, .stop = &stop_flag};
   long v;
+  /* slow machines (sanitizers, loaded CI) scale every default deadline */
+  const char *env_scale = getenv("VSM_TIMEOUT_SCALE");
+  if (env_scale && *env_scale) {
+    double scale;
+    if (vsm_cli_double(env_scale, 0.1, 100.0, &scale) != 0) {
+      VSM_ERROR("VSM_TIMEOUT_SCALE must be a number in [0.1, 100] (got '%s')", env_scale);
+      return 2;
+    }
+    o.start_timeout *= scale;
+    o.step_timeout *= scale;
+  }
   const char *env_domain = getenv("VSM_DOMAIN");
   if (env_domain && *env_domain) {
     if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {

@@ -13,7 +13,7 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(dirname "$here")
 BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 DOMAIN=${VSM_DOMAIN:-0}
-GRACE=${VSM_GRACE:-10}
+GRACE=${VSM_GRACE:-5}
 prog=run_scenario.sh
 
 usage() {
@@ -25,7 +25,7 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --run ID             run id, 1-8 hex digits (default random)
   --build DIR          where the binaries are (default \$VSM_BUILD_DIR or repo/build; now $BUILD_DIR)
   --start-timeout S    coordinator/node start deadline in seconds (default 30)
-  --step-timeout S     coordinator step timeout in seconds (default 10)
+  --step-timeout S     coordinator step timeout in seconds (default 5 x \$VSM_TIMEOUT_SCALE)
   --realtime F         pace the run at F x wall time (1 = real time; default: as fast as possible)
   --t-end T|inf        end at T s instead of the scenario's t_end; inf runs until Ctrl-C (or
                        SIGTERM, or vsm-inject --stop) and then writes all outputs
@@ -98,7 +98,11 @@ pids=() names=()
 cleanup() {
   local p alive=()
   for p in "${pids[@]}"; do
-    if kill -0 "$p" 2>/dev/null; then alive+=("$p"); kill -TERM "$p" 2>/dev/null || true; fi
+    if kill -0 "$p" 2>/dev/null; then
+      alive+=("$p")
+      kill -TERM "$p" 2>/dev/null || true
+      kill -CONT "$p" 2>/dev/null || true # a stopped process must be able to act on it
+    fi
   done
   if ((${#alive[@]})); then
     for _ in $(seq 30); do

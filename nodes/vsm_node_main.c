@@ -24,7 +24,8 @@ static void usage(FILE *f) {
           "  -i, --id ID            node id (positive integer, as in the scenario)\n"
           "  -r, --run RUN_ID       join only this run (hex, as the coordinator prints); default any\n"
           "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
-          "  -t, --start-timeout S  seconds to wait for the coordinator (default 30)\n"
+          "  -t, --start-timeout S  seconds to wait for the coordinator (default 30, times\n"
+          "                         $VSM_TIMEOUT_SCALE if set)\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"
           "Exit status: 0 run completed, 1 run failed, 2 usage error or id refused.\n");
@@ -41,6 +42,15 @@ int main(int argc, char **argv) {
                                        {NULL, 0, NULL, 0}};
   vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag};
   long v;
+  const char *env_scale = getenv("VSM_TIMEOUT_SCALE");
+  if (env_scale && *env_scale) {
+    double scale;
+    if (vsm_cli_double(env_scale, 0.1, 100.0, &scale) != 0) {
+      VSM_ERROR("VSM_TIMEOUT_SCALE must be a number in [0.1, 100] (got '%s')", env_scale);
+      return 2;
+    }
+    o.start_timeout *= scale;
+  }
   const char *env_domain = getenv("VSM_DOMAIN");
   if (env_domain && *env_domain) {
     if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {

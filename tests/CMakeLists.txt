@@ -18,6 +18,10 @@ add_executable(json_get integration/json_get.c)
 target_link_libraries(json_get PRIVATE PkgConfig::CJSON)
 set_target_properties(json_get PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+add_executable(rogue integration/rogue.c)
+target_link_libraries(rogue PRIVATE vsm_transport)
+set_target_properties(rogue PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
 # Integration tests: every tests/integration/test_*.sh runs the real launch scripts against
 # the built binaries (label integration). Each gets its own DDS domain, so ctest -j2 is safe.
 file(GLOB VSM_INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_*.sh)

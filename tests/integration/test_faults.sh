@@ -1,0 +1,108 @@
+#!/usr/bin/env bash
+# Faults never hang a run, never mix it, and are named: a node killed with -9, the coordinator
+# killed, a node stalled with SIGSTOP, a rogue publisher on the same domain, and a busy
+# machine (the result must stay bit-identical under load).
+source "$(dirname "$0")/lib.sh"
+RS=$SRC/launch_scripts/run_scenario.sh
+scn=$SRC/tests/data/scenarios/short_pi.json
+"$BIN/vsm-reference" "$scn" --out "$TMP/ref" --quiet
+
+pid_of() { # pid_of DIR NAME-INDEX: the PID run_scenario.sh started (line 1 coordinator, then nodes)
+  sed -n "$2p" "$1/pids"
+}
+wait_for_file() { # wait_for_file FILE SECONDS
+  local i
+  for ((i = 0; i < $2 * 10; i++)); do [[ -s $1 ]] && return 0; sleep 0.1; done
+  return 1
+}
+# elapsed DIR: wait for the launch script (PID $1), return its status in $rc and the time in $el
+wait_run() {
+  local t0=$SECONDS
+  rc=0
+  wait "$1" || rc=$?
+  el=$((SECONDS - t0))
+}
+
+# 1. a node killed with -9 mid-run
+"$RS" "$scn" --out "$TMP/k9" --run 9a --realtime 1 --quiet >"$TMP/k9.out" 2>&1 &
+p=$!
+BG_PIDS+=("$p")
+wait_for_file "$TMP/k9/pids" 10
+sleep 1.5
+victim=$(pid_of "$TMP/k9" 3) # node 2
+kill -KILL "$victim"
+t_kill=$(date +%s.%N)
+wait_run "$p"
+check "node killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
+check "node killed: everything ended within a few seconds ($el s)" test "$el" -le 8
+log=$TMP/k9/logs/coordinator.log
+check "the coordinator names the lost node and step: $(grep -o 'node 2 (pid [0-9]*) was lost at step [0-9]*' "$log")" \
+  grep -q "node 2 (pid $victim) was lost at step" "$log"
+t_abort=$(stat -c %Y.%y "$TMP/k9/summary.json" >/dev/null 2>&1; date -r "$TMP/k9/summary.json" +%s.%N)
+check "it noticed within 2 s (summary written $(awk -v a="$t_abort" -v b="$t_kill" 'BEGIN{printf "%.2f", a-b}') s after the kill)" \
+  awk -v a="$t_abort" -v b="$t_kill" 'BEGIN { exit !(a - b < 2.5) }'
+check "summary status aborted" test "$(jget "$TMP/k9/summary.json" status)" = aborted
+check "summary gives the reason" contains "$(jget "$TMP/k9/summary.json" reason)" "node 2"
+last=$(jget "$TMP/k9/summary.json" steps)
+check "trajectory written up to the last complete step ($last)" test "$(tail -1 "$TMP/k9/trajectory.csv" | cut -d, -f1)" != t
+head -n "$(grep -c . "$TMP/k9/trajectory.csv")" "$TMP/ref/trajectory.csv" >"$TMP/ref-prefix.csv"
+check "what was written matches the reference up to there" "$BIN/vsm-compare" "$TMP/k9/trajectory.csv" "$TMP/ref-prefix.csv" --tol 0
+check "the other nodes exit non-zero" grep -q "exited with status 1" "$TMP/k9.out"
+check "no process left behind" none_alive "$TMP/k9/pids"
+
+# 2. the coordinator killed with -9: every node notices and exits non-zero
+"$RS" "$scn" --out "$TMP/kc" --run 9b --realtime 1 --quiet >"$TMP/kc.out" 2>&1 &
+p=$!
+BG_PIDS+=("$p")
+wait_for_file "$TMP/kc/pids" 10
+sleep 1.5
+kill -KILL "$(pid_of "$TMP/kc" 1)"
+wait_run "$p"
+check "coordinator killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
+check "coordinator killed: nodes gave up within a few seconds ($el s)" test "$el" -le 8
+for i in 1 2 3; do
+  check "node $i says it lost the coordinator" grep -q "lost the coordinator" "$TMP/kc/logs/node-$i.log"
+done
+check "no process left behind" none_alive "$TMP/kc/pids"
+
+# 3. a node stalled with SIGSTOP: named, nothing waits forever
+"$RS" "$scn" --out "$TMP/st" --run 9c --realtime 1 --step-timeout 2 --quiet >"$TMP/st.out" 2>&1 &
+p=$!
+BG_PIDS+=("$p")
+wait_for_file "$TMP/st/pids" 10
+sleep 1.5
+stalled=$(pid_of "$TMP/st" 4) # node 3
+kill -STOP "$stalled"
+wait_run "$p"
+kill -CONT "$stalled" 2>/dev/null || true
+check "stalled node: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
+check "stalled node: the run ended within a few seconds ($el s)" test "$el" -le 10
+reason=$(jget "$TMP/st/summary.json" reason)
+check "the reason names node 3: $reason" contains "$reason" "3"
+check "summary status aborted" test "$(jget "$TMP/st/summary.json" status)" = aborted
+check "no process left behind" none_alive "$TMP/st/pids"
+
+# 4. a rogue publisher in the run's partition: dropped, counted, never used
+"$RS" "$scn" --out "$TMP/rg" --run 9d --realtime 2 --quiet >"$TMP/rg.out" 2>&1 &
+p=$!
+BG_PIDS+=("$p")
+sleep 0.8
+"$BIN/rogue" -r 9d -d "$VSM_DOMAIN" -t 1.2 -n 2 >"$TMP/rogue.out" 2>&1 &
+BG_PIDS+=($!)
+wait_run "$p"
+check "run with a rogue beside it exits 0 (got $rc)" test "$rc" = 0
+check "and is unharmed: identical to the reference" "$BIN/vsm-compare" "$TMP/rg/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
+check "the coordinator counted foreign samples ($(jget "$TMP/rg/summary.json" dropped.foreign))" lt 0 "$(jget "$TMP/rg/summary.json" dropped.foreign)"
+check "and invalid ones ($(jget "$TMP/rg/summary.json" dropped.invalid))" lt 0 "$(jget "$TMP/rg/summary.json" dropped.invalid)"
+
+# 5. determinism under load: a CPU hog on both cores, same bits
+hogs=()
+for _ in 1 2; do
+  (while :; do :; done) &
+  hogs+=($!)
+  BG_PIDS+=($!)
+done
+check "run under load exits 0" "$RS" "$scn" --out "$TMP/load" --quiet
+kill "${hogs[@]}" 2>/dev/null || true
+check "run under load is bit-identical to the reference" cmp "$TMP/load/trajectory.csv" "$TMP/ref/trajectory.csv"
+finish
