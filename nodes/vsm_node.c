@@ -394,8 +394,24 @@ static void missing_list(node_ctx *c, int stage, char *buf, size_t len) {
       used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", (unsigned)c->nb[j].id);
 }
 
+/* Send the states gathered so far to the coordinator (a full block, the last step, or a wait
+ * that is taking long: then the coordinator sees exactly which node is behind). */
+static int flush_report(node_ctx *c) {
+  if (c->n_report == 0)
+    return VSM_OK;
+  vsm_Report rep = {c->run, c->o->id, c->cur + 1 - c->n_report,
+                    {c->n_report, c->n_report, c->report, false}};
+  int rc = vsm_bus_write(c->bus, VSM_TOPIC_REPORT, &rep);
+  if (rc != VSM_OK)
+    VSM_ERROR("publishing the report up to step %lld failed: %s", c->cur, vsm_strstatus(rc));
+  else
+    c->n_report = 0;
+  return rc;
+}
+
 static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *what) {
-  const double deadline = vsm_cli_now() + timeout;
+  const double start = vsm_cli_now(), deadline = start + timeout;
+  int flushed = 0;
   for (;;) {
     if (drain(c) != VSM_OK) {
       VSM_ERROR("DDS read failed while waiting for %s", what);
@@ -426,7 +442,13 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
       VSM_ERROR("interrupted while waiting for %s", what);
       return VSM_EINTR;
     }
-    double rem = deadline - vsm_cli_now();
+    const double now = vsm_cli_now();
+    if (!flushed && c->joined && now - start > 0.25) {
+      flushed = 1;
+      if (flush_report(c) != VSM_OK)
+        return VSM_EDDS;
+    }
+    double rem = deadline - now;
     if (rem <= 0) {
       char miss[256] = "";
       if (ready == states_ready || ready == stages_ready)
@@ -530,14 +552,14 @@ static int integrate(node_ctx *c) {
     row->z = y.z;
     row->u = vsm_model_u(&c->p, &y, wref[0]);
     row->p_m = c->P;
-    if (c->n_report == REPORT_BLOCK || c->cur == c->steps) {
-      vsm_Report rep = {c->run, c->o->id, c->cur + 1 - c->n_report,
-                        {c->n_report, c->n_report, c->report, false}};
-      if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_REPORT, &rep)) != VSM_OK) {
-        VSM_ERROR("publishing the report up to step %lld failed: %s", c->cur, vsm_strstatus(rc));
-        return rc;
+    if ((c->n_report == REPORT_BLOCK || c->cur == c->steps) && (rc = flush_report(c)) != VSM_OK)
+      return rc;
+    if (c->cur == c->o->stall_at) { /* fault injection for the tests: alive but stuck */
+      VSM_WARN("stalling at step %lld (VSM_NODE_STALL_AT)", c->cur);
+      while (!*c->o->stop) {
+        struct timespec ts = {0, 100 * 1000 * 1000};
+        nanosleep(&ts, NULL);
       }
-      c->n_report = 0;
     }
     if (c->cur == c->steps)
       return VSM_OK;

@@ -20,6 +20,7 @@ typedef struct {
   uint32_t run;          /* run id to join, 0 = whichever coordinator answers */
   double start_timeout;  /* s to wait for the coordinator's Config and for wiring up */
   volatile sig_atomic_t *stop; /* set by the signal handler */
+  long long stall_at;    /* fault injection (tests): stop computing at this step, stay alive */
 } vsm_node_opts;
 
 /* Exit status: 0 run completed, 1 failed at run time, 2 refused (unknown or duplicate id). */

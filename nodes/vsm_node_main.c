@@ -40,8 +40,12 @@ int main(int argc, char **argv) {
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag};
   long v;
+  vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag, -1};
+  /* test-only fault injection: a node that is alive (its DDS lease renewed) but stuck */
+  const char *env_stall = getenv("VSM_NODE_STALL_AT");
+  if (env_stall && *env_stall && vsm_cli_long(env_stall, 0, 1L << 40, &v) == 0)
+    o.stall_at = v;
   const char *env_scale = getenv("VSM_TIMEOUT_SCALE");
   if (env_scale && *env_scale) {
     double scale;

@@ -82,6 +82,32 @@ check "the reason names node 3: $reason" contains "$reason" "3"
 check "summary status aborted" test "$(jget "$TMP/st/summary.json" status)" = aborted
 check "no process left behind" none_alive "$TMP/st/pids"
 
+# 3b. a node alive but stuck (its DDS lease still renewed): the step timeout names it alone
+"$BIN/vsm-coordinator" "$scn" --out "$TMP/stuck" --run 9e --step-timeout 1.5 --quiet >/dev/null 2>"$TMP/stuck.log" &
+cp=$!
+BG_PIDS+=("$cp")
+np=()
+for i in 1 2 3; do
+  if ((i == 2)); then
+    VSM_NODE_STALL_AT=500 "$BIN/vsm-node" --id "$i" --run 9e 2>"$TMP/stuck-$i.log" &
+  else
+    "$BIN/vsm-node" --id "$i" --run 9e 2>"$TMP/stuck-$i.log" &
+  fi
+  np+=($!)
+  BG_PIDS+=($!)
+done
+rc=0; wait "$cp" || rc=$?
+check "stuck node: the coordinator aborts with exit 1 (got $rc)" test "$rc" = 1
+reason=$(jget "$TMP/stuck/summary.json" reason)
+check "the step timeout names node 2 and only node 2: $reason" contains "$reason" "within the step timeout (1.5 s): no state from node(s) 2"
+for i in 0 2; do
+  rc=0; wait "${np[$i]}" || rc=$?
+  check "node $((i + 1)) exits 1 on the abort (got $rc)" test "$rc" = 1
+done
+kill -TERM "${np[1]}" 2>/dev/null || true
+rc=0; wait "${np[1]}" || rc=$?
+check "the stuck node exits when told to (got $rc)" test "$rc" != 0
+
 # 4. a rogue publisher in the run's partition: dropped, counted, never used
 "$RS" "$scn" --out "$TMP/rg" --run 9d --realtime 2 --quiet >"$TMP/rg.out" 2>&1 &
 p=$!
