@@ -47,6 +47,15 @@ flagcases=(
   "vsm-coordinator" "vsm-coordinator $base --bogus" "vsm-coordinator $base --step-timeout 0"
   "vsm-coordinator $base --run 0" "vsm-coordinator $base --domain -3" "vsm-coordinator $base --out"
   "vsm-reference" "vsm-reference $base --what" "vsm-compare a" "vsm-compare a b --tol -1"
+  "vsm-coordinator $base --realtime 0" "vsm-coordinator $base --realtime fast" "vsm-coordinator $base --t-end -1"
+  "vsm-coordinator $base --t-end 1.0005" "vsm-reference $base --replay"
+  "vsm-inject" "vsm-inject --node 1" "vsm-inject --dp 1" "vsm-inject --node 0 --dp 1" "vsm-inject --node 1 --dp nan"
+  "vsm-inject --node 1 --dp 1 --at 1 --in 1" "vsm-inject --node 1 --dp 1 --duration 0" "vsm-inject --stop --omega-ref 1"
+  "vsm-inject --stop --timeout 0" "vsm-inject --stop --run 0" "vsm-inject --stop --bogus"
+  "vsm-monitor --bogus" "vsm-monitor --interval 0" "vsm-monitor --run zz"
+  "vsm-analyze" "vsm-analyze $base --max-delay -1" "vsm-analyze $base --bogus"
+  "vsm-scenario" "vsm-scenario $base --set" "vsm-scenario $base --set dt" "vsm-scenario $base --set dt=-1"
+  "vsm-report onlyone"
 )
 for fc in "${flagcases[@]}"; do
   read -r -a argv <<<"$fc"
@@ -54,12 +63,13 @@ for fc in "${flagcases[@]}"; do
   check "'$fc' exits 2 (got $rc: $msg)" test "$rc" = 2
   check "'$fc' says what is wrong" test -n "$msg"
 done
-for s in run_scenario.sh paper.sh plot_figures.sh; do
+for s in run_scenario.sh paper.sh plot_figures.sh delay_sweep.sh make_credentials.sh; do
+  [[ -e $SRC/launch_scripts/$s ]] || continue
   rc=0; "$SRC/launch_scripts/$s" --bogus >/dev/null 2>&1 || rc=$?
   check "$s --bogus exits 2" test "$rc" = 2
   check "$s --help exits 0" "$SRC/launch_scripts/$s" --help
 done
-for b in vsm-node vsm-coordinator vsm-reference vsm-compare; do
+for b in vsm-node vsm-coordinator vsm-reference vsm-compare vsm-inject vsm-monitor vsm-analyze vsm-scenario vsm-report; do
   check "$b --help exits 0" "$BIN/$b" --help
 done
 finish
