@@ -21,7 +21,8 @@ Run the paper's natural and PI cases over DDS, compare with the in-process refer
   -h, --help  this text
 Settings: VSM_BUILD_DIR (now $BUILD_DIR), VSM_DOMAIN (DDS domain, default 0).
 Results: DIR/natural, DIR/pi (trajectory.csv, summary.json, power_sharing.txt, logs/),
-DIR/reference/{natural,pi}, DIR/figures/*.png, DIR/report.txt.
+DIR/reference/{natural,pi}, DIR/figures/*.png, DIR/report.txt (tables, DDS-vs-reference check,
+the paper's claims next to ours, least-damped mode and critical coupling delay).
 EOF
 }
 while [[ $# -gt 0 ]]; do
@@ -62,6 +63,11 @@ done
   done
   echo
   "$BUILD_DIR/vsm-report" "$OUT/natural" "$OUT/pi"
+  echo
+  for case in natural pi; do
+    echo "Small-signal analysis at the post-disturbance equilibrium ($case):"
+    "$BUILD_DIR/vsm-analyze" "$repo/scenarios/paper_$case.json" --max-delay 2 | grep -E "^(least damped|critical)" || true
+  done
 } | tee "$OUT/report.txt"
 if grep -q FAIL "$OUT/report.txt"; then status=1; fi
 
