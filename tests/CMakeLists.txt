@@ -18,6 +18,13 @@ add_executable(json_get integration/json_get.c)
 target_link_libraries(json_get PRIVATE PkgConfig::CJSON)
 set_target_properties(json_get PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+# security_probe: DDS reader and loopback capture for test_security.sh (docs/security.md).
+add_executable(security_probe integration/security_probe.c)
+target_include_directories(security_probe PRIVATE ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(security_probe PRIVATE vsm_idl CycloneDDS::ddsc)
+add_dependencies(security_probe vsm_transport) # generates vsm_loopback_xml.h
+set_target_properties(security_probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
 add_executable(rogue integration/rogue.c)
 target_link_libraries(rogue PRIVATE vsm_transport)
 set_target_properties(rogue PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
@@ -31,5 +38,6 @@ foreach(src ${VSM_INTEGRATION_TESTS})
   math(EXPR domain "${domain} + 1")
   add_test(NAME integration.${name} COMMAND bash ${src})
   set_tests_properties(integration.${name} PROPERTIES LABELS integration TIMEOUT 240
+    SKIP_RETURN_CODE 77
     ENVIRONMENT "VSM_SOURCE_DIR=${CMAKE_SOURCE_DIR};VSM_BUILD_DIR=${CMAKE_BINARY_DIR};VSM_DOMAIN=${domain}")
 endforeach()
