@@ -128,6 +128,7 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
     cfg.loss = c->s.delay.loss;
     cfg.seed = c->s.delay.seed;
     cfg.ref_delay = p->ref_delay;
+    cfg.zoh = c->s.zoh ? 1 : 0;
     cfg.n_nodes = (uint32_t)c->n;
     cfg.dt = c->s.dt;
     cfg.steps = c->s.steps;

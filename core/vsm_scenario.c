@@ -342,7 +342,7 @@ static long lookup_id(const vsm_scn_id_entry *tab, size_t n, unsigned id) {
 
 static const char *const top_keys[] = {"name", "dt", "t_end", "output_interval", "controller",
                                        "omega_ref", "nodes", "coupling", "disturbances",
-                                       "allow_imbalance", "delay", NULL};
+                                       "allow_imbalance", "delay", "coupling_mode", NULL};
 static const char *const node_keys[] = {"id", "M", "D", "P", "Kp", "Ki", "tau", NULL};
 static const char *const coupling_keys[] = {"all_to_all", "edges", NULL};
 static const char *const edge_keys[] = {"i", "j", "K", NULL};
@@ -836,6 +836,10 @@ static int parse_delay(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s,
     return rc;
   if (!(d->jitter >= 0.0))
     return scn_fail(c, "delay.jitter must be >= 0 (got %s)", fmt_num(g, d->jitter));
+  const double max_steps = VSM_SCN_MAX_STEPS;
+  if (!(d->jitter / s->dt <= max_steps))
+    return scn_fail(c, "delay.jitter / dt must be at most %g steps (got %g)", max_steps,
+                    d->jitter / s->dt);
   if ((rc = get_number(c, o, "delay", "loss", &d->loss, &present)))
     return rc;
   if (!(d->loss >= 0.0 && d->loss < 1.0))
@@ -911,6 +915,18 @@ static int parse_header(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
   else
     return scn_fail(c, "controller must be \"none\" or \"pi_washout\" (got %s)",
                     fmt_str(q, ctrl->valuestring));
+
+  const cJSON *mode = cJSON_GetObjectItemCaseSensitive(root, "coupling_mode");
+  s->zoh = false;
+  if (mode) {
+    if (!cJSON_IsString(mode) || !mode->valuestring)
+      return scn_fail(c, "coupling_mode must be a string (got %s)", type_name(mode));
+    if (strcmp(mode->valuestring, "zoh") == 0)
+      s->zoh = true;
+    else if (strcmp(mode->valuestring, "exact") != 0)
+      return scn_fail(c, "coupling_mode must be \"exact\" or \"zoh\" (got %s)",
+                      fmt_str(q, mode->valuestring));
+  }
 
   if ((rc = parse_omega_ref(c, root, s)))
     return rc;

@@ -13,6 +13,8 @@
  *   disturbances: [{t (on the step grid, 0 <= t <= t_end), node (an id), dP, balanced (bool,
  *     default true)}];
  *   allow_imbalance (bool, default false): otherwise sum of P must be 0 (|sum| <= 1e-9).
+ *   coupling_mode ("exact" default | "zoh"): zoh holds the neighbours' angles of the step start
+ *     over the whole step (one exchange per step, first-order accurate; see vsm_rk4.h).
  *   omega_ref may also be a schedule: one object or a list of objects in increasing t, each
  *     {t, value} (a step to value at t) or {t, ramp_to, over} (linear from the value at t to
  *     ramp_to over `over` > 0 seconds; it must end by the next item's t); t on the step grid,
@@ -85,6 +87,7 @@ typedef struct {
   double omega_ref;       /* rad/s when a number; 0 when omega_ref is a schedule */
   vsm_controller controller;
   bool allow_imbalance;
+  bool zoh;            /* coupling_mode "zoh": neighbours' angles held over each step */
   size_t n;            /* number of nodes, >= 2 */
   vsm_scn_node *nodes; /* [n], in file order */
   double *K;           /* [n*n] symmetric coupling, row-major by node index, zero diagonal */

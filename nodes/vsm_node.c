@@ -63,6 +63,7 @@ typedef struct {
   /* configuration from the coordinator */
   int have_cfg, cfg_rejected;
   int joined; /* run partition readers exist */
+  int zoh;    /* coupling_mode zoh: neighbours' step-start angles at every stage, no Stage */
   char reason[256];
   uint32_t n_nodes;
   double dt, step_timeout;
@@ -144,6 +145,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   c->theta0 = cfg->theta0;
   c->k = cfg->neighbors._length;
   c->ref_delay = (long)cfg->ref_delay;
+  c->zoh = cfg->zoh != 0;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
@@ -356,15 +358,15 @@ static int have(node_ctx *c, size_t j, int stage) {
   if (s->step != nb->src)
     return 0;
   if (nb->src == c->cur)
-    return stage ? s->have_stage : s->have_state;
-  if (!s->have_state || !s->have_stage)
+    return (stage && !c->zoh) ? s->have_stage : s->have_state;
+  if (!s->have_state || (!c->zoh && !s->have_stage))
     return 0;
   vsm_stage_angles a;
   vsm_rk4_angles12(s->theta, s->omega, c->dt, &a);
   nb->held[0] = a.a[0];
-  nb->held[1] = a.a[1];
-  nb->held[2] = s->a3;
-  nb->held[3] = s->a4;
+  nb->held[1] = c->zoh ? a.a[0] : a.a[1];
+  nb->held[2] = c->zoh ? a.a[0] : s->a3;
+  nb->held[3] = c->zoh ? a.a[0] : s->a4;
   nb->held_step = nb->src;
   return 1;
 }
@@ -499,6 +501,8 @@ static int publish_join(node_ctx *c, int phase) {
 }
 
 static double coupling(node_ctx *c, double theta_i, int stage) {
+  if (c->zoh)
+    stage = 0;
   for (size_t j = 0; j < c->k; j++) {
     const nb_slot *s = src_slot(c, j);
     if (!s) {
@@ -577,15 +581,16 @@ static int integrate(node_ctx *c) {
     double S1 = coupling(c, mine.a[0], 0), S2 = coupling(c, mine.a[1], 1);
     vsm_rk4_work w;
     vsm_rk4_round_a(&c->p, &y, c->P, S1, S2, wref, c->dt, &w, &mine);
-    vsm_Stage sg = {c->run, c->o->id, c->cur, mine.a[2], mine.a[3]};
-    if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_STAGE, &sg)) != VSM_OK) {
-      VSM_ERROR("publishing stage angles of step %lld failed: %s", c->cur, vsm_strstatus(rc));
-      return rc;
+    if (!c->zoh) {
+      vsm_Stage sg = {c->run, c->o->id, c->cur, mine.a[2], mine.a[3]};
+      if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_STAGE, &sg)) != VSM_OK) {
+        VSM_ERROR("publishing stage angles of step %lld failed: %s", c->cur, vsm_strstatus(rc));
+        return rc;
+      }
+      snprintf(what, sizeof what, "neighbour stage angles of step %lld", c->cur);
+      if ((rc = wait_for(c, stages_ready, step_wait, what)) != VSM_OK)
+        return rc;
     }
-
-    snprintf(what, sizeof what, "neighbour stage angles of step %lld", c->cur);
-    if ((rc = wait_for(c, stages_ready, step_wait, what)) != VSM_OK)
-      return rc;
     double S3 = coupling(c, mine.a[2], 2), S4 = coupling(c, mine.a[3], 3);
     vsm_rk4_round_b(&c->p, &y, c->P, S3, S4, wref, c->dt, &w, &y);
   }

@@ -109,12 +109,12 @@ int vsm_equilibrium_solve(size_t n, const double *M, const double *P, const doub
   if (n < 2 || !M || !P || !K || !theta || !(tol > 0.0))
     return VSM_EINVAL;
 
-  /* Capacity test: |P_i| can never exceed sum_j |K_ij|. */
+  /* Capacity test: |P_i| can never exceed sum_j |K_ij| (a NaN power fails it too). */
   for (size_t i = 0; i < n; i++) {
     double cap = 0.0;
     for (size_t j = 0; j < n; j++)
       cap += fabs(K[i * n + j]);
-    if (fabs(P[i]) > cap) {
+    if (!(fabs(P[i]) <= cap)) {
       info->node = (int)i;
       return VSM_ENOSYNC;
     }
@@ -139,7 +139,8 @@ int vsm_equilibrium_solve(size_t n, const double *M, const double *P, const doub
     power_residual(n, P, K, theta, Ft);
     double worst = 0.0;
     for (size_t i = 0; i < n; i++)
-      worst = fmax(worst, fabs(Ft[i]));
+      if (!(fabs(Ft[i]) <= worst))
+        worst = fabs(Ft[i]); /* NaN-propagating: a NaN residual is never converged */
     info->iterations = it;
     info->residual = worst;
     if (worst <= tol && fabs(F[n - 1]) <= tol) {

@@ -69,6 +69,8 @@ int vsm_network_set_links(vsm_network *net, const vsm_link *links) {
 /* Stage-s angle of the neighbour on edge e, as the receiver sees it this step. */
 static double edge_angle(const vsm_network *net, size_t e, int s) {
   const size_t j = net->nb_idx[e];
+  if (net->zoh)
+    s = 0;
   const long m = net->links ? net->src[e] : net->step;
   if (m == net->step)
     return net->ang[j].a[s];

@@ -36,6 +36,7 @@ typedef struct {
   double *hist;              /* [n * R * 4] stage angles by node and step */
   long R;                    /* history length (power of two) */
   long step;                 /* steps taken */
+  int zoh;                   /* hold neighbours' step-start angles over the step (see vsm_rk4.h) */
 } vsm_network;
 
 /* Set up with initial states y0[n] and powers P0[n]. Pointers p, nb_* must outlive net. */

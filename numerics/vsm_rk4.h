@@ -8,7 +8,14 @@
  * With S at stages 1 and 2 a node computes k1, k2, hence omega^(2), omega^(3) and a3, a4.
  * Round B: every node publishes (a3, a4); with S at stages 3 and 4 it finishes the step.
  * Two rounds per step reproduce central RK4 exactly; the central reference solver calls these
- * same functions, so both round identically. No allocation, no I/O. */
+ * same functions, so both round identically. No allocation, no I/O.
+ *
+ * Zero-order hold (coupling_mode "zoh", optional): the neighbours' angles of the step start
+ * are used at all four stages, so round B is not needed: one exchange per step, as classic
+ * co-simulation does. The coupling then lags by up to one step, which makes the scheme first
+ * order in dt (the tests measure the order; at dt = 1 ms the paper case deviates from the
+ * exact scheme by about 1e-4 rad/s). Round A is unchanged: the node passes the same S to both
+ * of its stages. */
 #ifndef VSM_RK4_H
 #define VSM_RK4_H
 

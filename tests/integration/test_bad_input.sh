@@ -20,6 +20,7 @@ cases=(
   "missing Kp with PI|s/\"Kp\": 4.0, //|nodes[1].Kp is required when controller is \"pi_washout\""
   "imbalance|s/\"P\": 0.6/\"P\": 0.7/|sum of nodes[].P must be 0"
   "no synchronous start|s/\"all_to_all\": 8.0/\"all_to_all\": 0.2/|no synchronous equilibrium"
+  "coupling mode|s/\"omega_ref\": 0.0,/\"coupling_mode\": \"fast\",/|coupling_mode must be \"exact\" or \"zoh\" (got \"fast\")"
 )
 for c in "${cases[@]}"; do
   IFS='|' read -r what expr expect <<<"$c"

@@ -16,8 +16,10 @@ mk ramp --set delay.coupling=0.01 --set 'omega_ref={"t":1.5,"ramp_to":-0.03,"ove
 mk jitter7 --set 'delay={"coupling":0.03,"jitter":0.02,"loss":0.1,"seed":7}'
 mk jitter8 --set 'delay={"coupling":0.03,"jitter":0.02,"loss":0.1,"seed":8}'
 mk zero --set 'delay={"coupling":0,"jitter":0.004,"seed":3}'
+mk zoh --set coupling_mode=zoh
+mk zohdelay --set coupling_mode=zoh --set 'delay={"coupling":0.02,"jitter":0.01,"loss":0.2,"seed":5}'
 
-for c in coupling links reference ramp jitter7 jitter8 zero; do
+for c in coupling links reference ramp jitter7 jitter8 zero zoh zohdelay; do
   check "$c: DDS run exits 0" "$RS" "$TMP/$c.json" --out "$TMP/$c" --quiet
   check "$c: reference exits 0" "$BIN/vsm-reference" "$TMP/$c.json" --out "$TMP/ref-$c" --quiet
   check "$c: DDS matches the in-process delayed solver exactly" \
@@ -26,6 +28,8 @@ for c in coupling links reference ramp jitter7 jitter8 zero; do
 done
 "$BIN/vsm-reference" "$base" --out "$TMP/ref-none" --quiet
 check "a coupling delay changes the trajectory" bash -c "! '$BIN/vsm-compare' '$TMP/ref-none/trajectory.csv' '$TMP/ref-coupling/trajectory.csv' >/dev/null"
+check "zero-order hold differs from the exact coupling" bash -c "! '$BIN/vsm-compare' '$TMP/ref-none/trajectory.csv' '$TMP/ref-zoh/trajectory.csv' >/dev/null"
+check "zero-order hold is close to it at dt = 1 ms (1e-3)" "$BIN/vsm-compare" "$TMP/ref-none/trajectory.csv" "$TMP/ref-zoh/trajectory.csv" --tol 1e-3
 check "different seeds give different runs" bash -c "! '$BIN/vsm-compare' '$TMP/jitter7/trajectory.csv' '$TMP/jitter8/trajectory.csv' >/dev/null"
 check "same seed again: bit-identical run" "$RS" "$TMP/jitter7.json" --out "$TMP/jitter7b" --quiet
 check "same seed again: bit-identical run (compare)" cmp "$TMP/jitter7/trajectory.csv" "$TMP/jitter7b/trajectory.csv"
