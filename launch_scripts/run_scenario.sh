@@ -32,6 +32,8 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --replay EVENTS.csv  apply a recorded run's events instead of the scenario's disturbances
   --nodes-first        start the nodes before the coordinator (default: coordinator first)
   --stagger S          sleep S seconds between process starts (default 0)
+  --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
+                       make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
   --quiet              do not print the power-sharing table
   -h, --help           this text
 Outputs: DIR/trajectory.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
@@ -50,7 +52,7 @@ die_usage() {
 
 need_value() { [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "option $1 needs a value"; }
 
-scenario="" out="" run="" quiet=0 nodes_first=0 stagger=0
+scenario="" out="" run="" quiet=0 nodes_first=0 stagger=0 secure=""
 coord_flags=()
 while [[ $# -gt 0 ]]; do
   case $1 in
@@ -65,6 +67,7 @@ while [[ $# -gt 0 ]]; do
     --replay) need_value "$@"; coord_flags+=(--replay "$2"); shift 2 ;;
     --nodes-first) nodes_first=1; shift ;;
     --stagger) need_value "$@"; stagger=$2; shift 2 ;;
+    --secure) need_value "$@"; secure=$2; shift 2 ;;
     --quiet) quiet=1; shift ;;
     -h | --help) usage; exit 0 ;;
     -*) die_usage "unknown option $1" ;;
@@ -85,6 +88,18 @@ if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then coord_flags+=(-
 
 # Validate before anything starts; the coordinator prints the node ids.
 ids=$("$BUILD_DIR/vsm-coordinator" --check "$scenario") || exit 2
+# --secure DIR: every process gets its identity's config; env execs the binary (same PID).
+senv=()
+if [[ -n $secure ]]; then
+  [[ -d $secure ]] || die_usage "--secure: no directory $secure"
+  secure=$(cd "$secure" && pwd)
+  for name in coordinator $ids; do
+    [[ $name == coordinator ]] || name=node-$name
+    [[ -r $secure/$name/cyclonedds.xml ]] ||
+      { echo "$prog: error: $secure/$name/cyclonedds.xml missing: run make_credentials.sh $secure --scenario $scenario" >&2; exit 2; }
+  done
+fi
+identity() { if [[ -n $secure ]]; then senv=(env "CYCLONEDDS_URI=file://$secure/$1/cyclonedds.xml"); fi; }
 if [[ -z $run ]]; then
   run=$(od -An -N4 -tx4 /dev/urandom | tr -d ' \n')
   [[ $run != 00000000 ]] || run=1
@@ -132,7 +147,8 @@ on_interrupt() {
 trap on_interrupt INT TERM
 
 start_coordinator() {
-  "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" --domain "$DOMAIN" \
+  identity coordinator
+  "${senv[@]}" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" --domain "$DOMAIN" \
     "${coord_flags[@]}" >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" &
   coord_pid=$!
   pids+=("$coord_pid") names+=(coordinator)
@@ -142,7 +158,8 @@ start_nodes() {
   for id in $ids; do
     ((first)) || sleep "$stagger"
     first=0
-    "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
+    identity "node-$id"
+    "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
       ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 &
     pids+=($!) names+=("node-$id")
   done

@@ -14,8 +14,8 @@
  * are used at all four stages, so round B is not needed: one exchange per step, as classic
  * co-simulation does. The coupling then lags by up to one step, which makes the scheme first
  * order in dt (the tests measure the order; at dt = 1 ms the paper case deviates from the
- * exact scheme by about 1e-4 rad/s). Round A is unchanged: the node passes the same S to both
- * of its stages. */
+ * exact scheme by about 2e-5 rad/s). The stage functions are unchanged: only the neighbour
+ * angles fed into the coupling sums differ (the node's own angle still moves per stage). */
 #ifndef VSM_RK4_H
 #define VSM_RK4_H
 
