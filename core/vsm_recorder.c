@@ -12,6 +12,8 @@
 #include "vsm_model.h"
 #include "vsm_status.h"
 
+#define VSM_PI 3.14159265358979323846
+
 int vsm_mkdir_p(const char *dir) {
   char buf[4096];
   if (snprintf(buf, sizeof buf, "%s", dir) >= (int)sizeof buf) {
@@ -94,10 +96,15 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
   if (rc != VSM_OK)
     return rc;
   int diverged = 0;
-  for (size_t i = 0; i < n; i++)
+  for (size_t i = 0; i < n; i++) {
     if (!isfinite(rows[i].theta) || !isfinite(rows[i].omega) || !isfinite(rows[i].z) ||
         !(fabs(r->theta_rel[i]) <= VSM_DIVERGED_THETA_REL))
       diverged = 1;
+    /* a pole slip: two coupled units more than pi apart have lost synchronism */
+    for (size_t e = pl->nb_off[i]; e < pl->nb_off[i + 1]; e++)
+      if (fabs(rows[i].theta - rows[pl->nb_idx[e]].theta) > VSM_PI)
+        diverged = 1;
+  }
   if (step % s->output_every == 0 || step == r->final_step || diverged) {
     for (size_t i = 0; i < n; i++)
       fprintf(r->csv, "%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, s->nodes[i].id,

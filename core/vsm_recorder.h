@@ -58,7 +58,8 @@ typedef struct {
 int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, char *err,
                       size_t errlen);
 /* All nodes' samples at step (consecutive from 0). Returns VSM_EUNSTABLE (after recording the
- * step) when the run has diverged: a non-finite state or |theta_rel| > VSM_DIVERGED_THETA_REL. */
+ * step) when the run has lost synchronism: a pole slip (two coupled nodes more than pi apart),
+ * |theta_rel| > VSM_DIVERGED_THETA_REL, or a non-finite state. */
 int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows);
 /* The run ends at `step` instead of the scenario's t_end (a stop, or an open-ended run). */
 void vsm_recorder_set_final(vsm_recorder *r, long step);

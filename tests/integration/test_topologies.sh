@@ -13,4 +13,18 @@ for scn in ring6_pi good_edges; do
 done
 n=$(find "$TMP/ring6_pi/logs" -name 'node-*.log' | wc -l)
 check "ring6_pi: six node processes ran (got $n)" test "$n" = 6
+# A step far beyond what the coupling can carry: synchronism is lost, the angles run away, and
+# the run stops early as "unstable" (a result, exit 0) at the same step in both solvers.
+"$BIN/vsm-scenario" "$SRC/tests/data/scenarios/short_pi.json" --set name='"runaway"' \
+  --set controller='"none"' --set 'disturbances=[{"t": 0.5, "node": 1, "dP": 40.0}]' --out "$TMP/runaway.json"
+check "runaway: DDS run exits 0" "$SRC/launch_scripts/run_scenario.sh" "$TMP/runaway.json" --out "$TMP/runaway" --quiet
+check "runaway: reference exits 0" "$BIN/vsm-reference" "$TMP/runaway.json" --out "$TMP/ref-runaway" --quiet
+check "runaway: status unstable" test "$(jget "$TMP/runaway/summary.json" status)" = unstable
+check "runaway: stable is false" test "$(jget "$TMP/runaway/summary.json" stable)" = false
+steps=$(jget "$TMP/runaway/summary.json" steps)
+check "runaway: stopped early (step $steps of 4000)" lt "$steps" 4000
+check "runaway: the reference stops at the same step" test "$(jget "$TMP/ref-runaway/summary.json" steps)" = "$steps"
+check "runaway: DDS matches the in-process solver exactly" \
+  "$BIN/vsm-compare" "$TMP/runaway/trajectory.csv" "$TMP/ref-runaway/trajectory.csv" --tol 0
+check "runaway: no process left behind" none_alive "$TMP/runaway/pids"
 finish
