@@ -407,8 +407,8 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
     if (rc != VSM_OK) {
       reply(c, q, 1, "out of memory", -1, NULL);
     } else {
-      if (c->s.n_dist == 0 && c->events.n > 0 && c->rec.m.t0 == 0.0)
-        c->rec.m.t0 = (double)step * c->s.dt; /* the first disturbance of the run */
+      /* the metrics count from the run's first disturbance, as a replay of this run will */
+      c->rec.m.t0 = c->plan.t_first;
       VSM_INFO("applied at step %lld: node %u dP = %+g%s (%s)", step, (unsigned)q->node, q->value,
                q->balanced ? ", balanced" : "", src);
       reply(c, q, 0, NULL, step, delta);
@@ -655,7 +655,7 @@ static int lockstep(coord_ctx *c) {
       return VSM_ELOST;
     if (*c->o->stop > c->signals_seen) {
       c->signals_seen = (int)*c->o->stop;
-      if (c->final < 0 && c->signals_seen == 1) {
+      if ((c->final < 0 || c->stop_requested) && c->signals_seen == 1) {
         request_stop(c, earliest_step(c), "signal"); /* open-ended: a signal ends it cleanly */
       } else {
         snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted at step %lld", c->next_rec);

@@ -175,11 +175,8 @@ int vsm_events_apply(const vsm_event_log *log, const char *label, vsm_plan *plan
   *final_step = -1;
   for (size_t k = 0; k < log->n; k++) {
     const vsm_event_rec *e = &log->v[k];
-    if (e->step > s->steps) {
-      snprintf(err, errlen, "%s: event %zu is at step %ld, after the end of the run (step %ld)", label,
-               k + 1, e->step, s->steps);
-      return VSM_EINVAL;
-    }
+    if (e->step > s->steps)
+      continue; /* after the run's end (a recorded stop came first): it never applied */
     int rc = VSM_OK;
     if (e->kind == VSM_EV_DP) {
       long idx = vsm_scenario_index_of(s, e->node);

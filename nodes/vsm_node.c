@@ -413,6 +413,7 @@ static int flush_report(node_ctx *c) {
 
 static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *what) {
   const double start = vsm_cli_now(), deadline = start + timeout;
+  double lost_since = 0.0;
   int flushed = 0;
   for (;;) {
     if (drain(c) != VSM_OK) {
@@ -433,9 +434,14 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
       return VSM_ELOST;
     }
     /* After the last step a neighbour that leaves is done, not lost: only the coordinator's
-     * END matters then. */
+     * END matters then. And a neighbour that left may have seen an END (an early end) that
+     * has not reached us yet: give the coordinator's word a moment before calling it lost. */
     for (size_t j = 0; j < c->k && ready != end_ready; j++)
       if (c->nb[j].lost) {
+        if (lost_since == 0.0)
+          lost_since = vsm_cli_now();
+        if (vsm_cli_now() - lost_since < 1.0)
+          break;
         VSM_ERROR("lost neighbour node %u while waiting for %s at step %lld",
                   (unsigned)c->nb[j].id, what, c->cur);
         return VSM_ELOST;

@@ -60,6 +60,10 @@ check "vsm-reference --replay is bit-identical" cmp "$TMP/live/trajectory.csv" "
 printf 'step,t,kind,node,value,balanced,source\n10,0.01,dP,7,1,true,x\n' >"$TMP/bad-events.csv"
 rc=0; msg=$("$BIN/vsm-reference" "$base" --replay "$TMP/bad-events.csv" --out "$TMP/x" 2>&1) || rc=$?
 check "replay naming an unknown node: exit 2 (got $rc): $msg" test "$rc" = 2
+printf 'step,t,kind,node,value,balanced,source\n1000,1,dP,1,2,true,scenario\n500,0.5,stop,,,,signal\n' >"$TMP/early-stop.csv"
+check "a recorded stop before a scheduled disturbance replays (exit 0)" \
+  "$BIN/vsm-reference" "$SRC/tests/data/scenarios/short_pi.json" --replay "$TMP/early-stop.csv" --out "$TMP/early" --quiet
+check "and ends at the stop, before the disturbance" test "$(jget "$TMP/early/summary.json" steps)" = 500
 printf 'step,t,kind\n' >"$TMP/bad2.csv"
 rc=0; msg=$("$BIN/vsm-coordinator" "$base" --replay "$TMP/bad2.csv" --out "$TMP/x" 2>&1) || rc=$?
 check "replay file without the header: exit 2 (got $rc): $msg" test "$rc" = 2
