@@ -1,0 +1,175 @@
+#!/usr/bin/env bash
+# DDS Security (docs/security.md): make_credentials.sh makes a CA, identities, signed governance
+# and permissions; run_scenario.sh --secure gives the plain run's trajectory bit for bit; a
+# participant without credentials, or with credentials from another CA, can neither join, read
+# (RunInfo, Status, State) nor inject, while the injector identity can inject and stop, and the
+# monitor identity can watch but not read States or inject; on the wire (a capture on lo) the
+# scenario name and the run partition appear in a plain run's traffic and not in a secure one's.
+source "$(dirname "$0")/lib.sh"
+unset CYCLONEDDS_URI # "plain" below means the compiled-in loopback config
+RS=$SRC/launch_scripts/run_scenario.sh
+MC=$SRC/launch_scripts/make_credentials.sh
+PROBE=$BIN/security_probe
+sc=$SRC/tests/data/scenarios/short_pi.json
+D=$VSM_DOMAIN
+A=$TMP/creds # the run's credentials
+O=$TMP/other # the same identities from another CA
+uri() { echo "file://$1/cyclonedds.xml"; }
+[[ -x $PROBE ]] || { fail "$PROBE not built (cmake --build $BIN)"; finish; }
+
+# 1. credentials
+check "make_credentials.sh exits 0" "$MC" "$A" --scenario "$sc"
+check "a second CA's credentials (another dir)" "$MC" "$O" --scenario "$sc"
+# The outsider's CA grants its "monitor" everything, as anyone with a CA of their own can.
+rogue=$O/monitor/permissions.xml
+osubj=$(openssl x509 -in "$O/monitor/cert.pem" -noout -subject -nameopt RFC2253 | sed 's/^subject=//')
+cat >"$rogue" <<EOF
+<?xml version="1.0" encoding="UTF-8"?>
+<dds><permissions><grant name="rogue"><subject_name>$osubj</subject_name>
+<validity><not_before>2000-01-01T00:00:00</not_before><not_after>2100-01-01T00:00:00</not_after></validity>
+<allow_rule><domains><id_range><min>0</min><max>230</max></id_range></domains>
+<publish><topics><topic>*</topic></topics><partitions><partition>*</partition></partitions></publish>
+<subscribe><topics><topic>*</topic></topics><partitions><partition>*</partition></partitions></subscribe>
+</allow_rule><default>DENY</default></grant></permissions></dds>
+EOF
+check "the outsider signs its own permissions" openssl smime -sign -text -in "$rogue" -out "${rogue%.xml}.p7s" \
+  -signer "$O/ca/ca.pem" -inkey "$O/ca/ca.key"
+missing=""
+for f in ca/ca.pem ca/ca.key governance.xml governance.p7s; do [[ -s $A/$f ]] || missing+=" $f"; done
+for n in coordinator injector monitor node-1 node-2 node-3; do
+  for f in key.pem cert.pem permissions.xml permissions.p7s cyclonedds.xml; do [[ -s $A/$n/$f ]] || missing+=" $n/$f"; done
+done
+check "every file is there (missing:${missing:- none})" test -z "$missing"
+rc=0; "$MC" "$A" --scenario "$sc" >/dev/null 2>&1 || rc=$?
+check "existing credentials are not overwritten without --force (exit 2, got $rc)" test "$rc" = 2
+check "private keys are private" test "$(stat -c %a "$A/ca/ca.key") $(stat -c %a "$A/node-1/key.pem")" = "600 600"
+check "node-1's certificate is signed by the CA" openssl verify -CAfile "$A/ca/ca.pem" "$A/node-1/cert.pem"
+check "another CA's certificate is not" bash -c "! openssl verify -CAfile '$A/ca/ca.pem' '$O/node-1/cert.pem' >/dev/null 2>&1"
+check "the permissions are signed by the CA" \
+  openssl smime -verify -text -in "$A/injector/permissions.p7s" -CAfile "$A/ca/ca.pem" -out /dev/null
+subj=$(openssl x509 -in "$A/node-2/cert.pem" -noout -subject -nameopt RFC2253 | sed 's/^subject=//')
+check "the grant names the certificate's subject ($subj)" grep -qF "<subject_name>$subj</subject_name>" "$A/node-2/permissions.xml"
+check "the secure config keeps the loopback settings" \
+  bash -c "grep -q '<NetworkInterface name=\"lo\"/>' '$A/monitor/cyclonedds.xml' && grep -q '<AllowMulticast>false' '$A/monitor/cyclonedds.xml' && grep -q '<Peer address=\"127.0.0.1\"/>' '$A/monitor/cyclonedds.xml'"
+rc=0; msg=$("$RS" "$sc" --out "$TMP/x" --secure "$TMP/nowhere" --quiet 2>&1) || rc=$?
+check "--secure without credentials is a usage error (exit 2, got $rc): $msg" test "$rc" = 2
+
+# Capture domain D's loopback traffic while "$@" runs; $1 = capture file. Sets cap_rc (3: raw
+# sockets not permitted).
+captured() {
+  local cap=$1 pid
+  shift
+  rm -f "$cap.ready"
+  "$PROBE" capture --domain "$D" --out "$cap" --ready "$cap.ready" --seconds 120 >"$cap.out" 2>&1 &
+  pid=$!
+  BG_PIDS+=("$pid")
+  for _ in $(seq 50); do
+    if [[ -e $cap.ready ]] || ! kill -0 "$pid" 2>/dev/null; then break; fi
+    sleep 0.1
+  done
+  local rc=0
+  "$@" || rc=$?
+  kill -TERM "$pid" 2>/dev/null || true
+  cap_rc=0; wait "$pid" || cap_rc=$?
+  return "$rc"
+}
+
+# 2. plain run (with a probe reading it: the probe's positive control) and secure run, captured
+"$PROBE" listen --domain "$D" --run 5e1 --seconds 6 >"$TMP/probe-plain.out" 2>/dev/null &
+pp=$!
+BG_PIDS+=("$pp")
+sleep 0.3
+check "plain run exits 0" captured "$TMP/plain.cap" "$RS" "$sc" --out "$TMP/plain" --run 5e1 --quiet
+plain_cap_rc=$cap_rc
+wait "$pp" || true
+check "a plain probe reads a plain run: $(tr '\n' ' ' <"$TMP/probe-plain.out")" \
+  test "$(awk '$2 > 0' "$TMP/probe-plain.out" | wc -l)" = 3
+check "secure run exits 0" captured "$TMP/secure.cap" "$RS" "$sc" --out "$TMP/secure" --run 5e2 --quiet --secure "$A"
+secure_cap_rc=$cap_rc
+check "secure run == plain run, bit for bit" cmp "$TMP/plain/trajectory.csv" "$TMP/secure/trajectory.csv"
+check "secure run: summary status ok" test "$(jget "$TMP/secure/summary.json" status)" = ok
+check "no process left behind" none_alive "$TMP/secure/pids"
+
+# 4. the wire: what a plain run shows, a secure run does not
+if ((plain_cap_rc == 3 || secure_cap_rc == 3)); then
+  echo "skip: no AF_PACKET capture (needs root or CAP_NET_RAW): $(cat "$TMP/plain.cap.out")"
+else
+  check "captures ok (plain: $(cat "$TMP/plain.cap.out"); secure: $(cat "$TMP/secure.cap.out"))" \
+    test "$plain_cap_rc $secure_cap_rc" = "0 0"
+  n() { grep -a -c -F -- "$1" "$2" || true; }
+  check "plain capture shows the scenario name ($(n short-pi "$TMP/plain.cap") times)" test "$(n short-pi "$TMP/plain.cap")" -gt 0
+  check "and the run partition" test "$(n vsm.run.000005e1 "$TMP/plain.cap")" -gt 0
+  check "the secure capture holds the secure run's traffic (handshakes: $(n DDS:Auth:PKI-DH "$TMP/secure.cap"))" \
+    test "$(n DDS:Auth:PKI-DH "$TMP/secure.cap")" -gt 0 -a "$(stat -c %s "$TMP/secure.cap")" -gt 1000000
+  check "secure capture: no scenario name" test "$(n short-pi "$TMP/secure.cap")" = 0
+  check "secure capture: no run partition" test "$(n vsm.run.000005e2 "$TMP/secure.cap")" = 0
+fi
+
+# 3. a paced secure run: outsiders (no credentials, another CA) against the run's identities
+"$RS" "$sc" --out "$TMP/paced" --run 5e3 --realtime 1 --t-end 15 --quiet --secure "$A" >"$TMP/paced.out" 2>&1 &
+run_pid=$!
+BG_PIDS+=("$run_pid")
+CYCLONEDDS_URI=$(uri "$A/monitor") "$BIN/vsm-monitor" --domain "$D" --run 5e3 --csv --timeout 10 \
+  >"$TMP/monitor.csv" 2>"$TMP/monitor.err" &
+mon=$!
+BG_PIDS+=("$mon")
+sleep 1
+bg() { # bg NAME [VAR=VALUE...] CMD...: run in the background, output to $TMP/NAME.out
+  local name=$1
+  shift
+  env "$@" >"$TMP/$name.out" 2>&1 &
+  BG_PIDS+=($!)
+  eval "pid_$name=\$!"
+}
+bg inj_plain "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 1 --dp 1.5 --timeout 3
+bg inj_other CYCLONEDDS_URI="$(uri "$O/monitor")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 1 --dp 1.25 --timeout 3
+bg inj_mon CYCLONEDDS_URI="$(uri "$A/monitor")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 1 --dp 0.75 --timeout 3
+bg node_plain "$BIN/vsm-node" --domain "$D" --id 1 --start-timeout 3
+bg node_other CYCLONEDDS_URI="$(uri "$O/node-1")" "$BIN/vsm-node" --domain "$D" --id 1 --start-timeout 3
+bg probe_plain "$PROBE" listen --domain "$D" --run 5e3 --seconds 3
+bg probe_other CYCLONEDDS_URI="$(uri "$O/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 3
+bg probe_mon CYCLONEDDS_URI="$(uri "$A/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 3
+bg inj_ok CYCLONEDDS_URI="$(uri "$A/injector")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 2 --dp 0.5 --timeout 10
+status_of() { local v="pid_$1"; rc=0; wait "${!v}" || rc=$?; } # sets rc
+out() { grep -v '^[0-9.]* \[' "$TMP/$1.out" | tail -n 1; } # the tool's last line, not Cyclone's
+status_of inj_plain
+check "inject without credentials fails (exit 1, got $rc): $(out inj_plain)" test "$rc" = 1
+check "(it cannot find the run)" grep -q "no running coordinator of run 000005e3" "$TMP/inj_plain.out"
+status_of inj_other
+check "inject by an outsider (another CA, all permissions) fails (exit 1, got $rc): $(out inj_other)" test "$rc" = 1
+check "(its certificate is refused)" grep -q "Certificate not valid" "$TMP/inj_other.out"
+status_of inj_mon
+check "inject with the monitor identity fails (exit 1, got $rc): $(out inj_mon)" test "$rc" = 1
+check "(no Request writer for it)" grep -q "cannot open DDS domain" "$TMP/inj_mon.out"
+status_of node_plain
+check "a node without credentials cannot join (exit 1, got $rc): $(out node_plain)" test "$rc" = 1
+check "(no coordinator's configuration)" grep -q "waiting for a coordinator's configuration" "$TMP/node_plain.out"
+status_of node_other
+check "a node with another CA's identity cannot join (exit 1, got $rc): $(out node_other)" test "$rc" = 1
+check "(no coordinator's configuration)" grep -q "waiting for a coordinator's configuration" "$TMP/node_other.out"
+for p in probe_plain probe_other probe_mon; do status_of "$p"; done
+got() { awk -v t="$2" '$1 == t { print $2 }' "$TMP/$1.out"; }
+check "a probe without credentials reads nothing: $(grep ^vsm_ "$TMP/probe_plain.out" | tr '\n' ' ')" \
+  test "$(got probe_plain vsm_run) $(got probe_plain vsm_status) $(got probe_plain vsm_state)" = "0 0 0"
+check "a probe by the outsider reads nothing: $(grep ^vsm_ "$TMP/probe_other.out" | tr '\n' ' ')" \
+  test "$(got probe_other vsm_run) $(got probe_other vsm_status) $(got probe_other vsm_state)" = "0 0 0"
+check "the monitor identity reads RunInfo and Status: $(grep ^vsm_ "$TMP/probe_mon.out" | tr '\n' ' ')" \
+  test "$(got probe_mon vsm_run)" -gt 0 -a "$(got probe_mon vsm_status)" -gt 0
+check "but may not read States" test "$(got probe_mon vsm_state)" = refused
+status_of inj_ok
+check "inject with the injector identity is applied (exit 0, got $rc): $(out inj_ok)" test "$rc" = 0
+rc=0; msg=$(CYCLONEDDS_URI=$(uri "$A/injector") "$BIN/vsm-inject" --domain "$D" --run 5e3 --stop --timeout 10 2>&1) || rc=$?
+check "and can stop the run (exit 0, got $rc): ${msg##*$'\n'}" test "$rc" = 0
+rc=0; wait "$run_pid" || rc=$?
+check "the paced secure run exits 0 (got $rc)" test "$rc" = 0
+rc=0; wait "$mon" || rc=$?
+check "vsm-monitor with the monitor identity streamed the run (exit $rc, $(($(wc -l <"$TMP/monitor.csv") - 1)) rows)" \
+  test "$rc" = 0 -a "$(wc -l <"$TMP/monitor.csv")" -gt 3
+ev=$TMP/paced/events.csv
+check "events.csv: the injector's step, nobody else's" \
+  test "$(grep -c ',vsm-inject pid' "$ev")" = 2 -a "$(grep -c ',dP,2,0.5,true,vsm-inject pid' "$ev")" = 1
+check "the secure paced run replays bit for bit in process" \
+  "$BIN/vsm-reference" "$sc" --replay "$ev" --out "$TMP/replay" --quiet
+check "(compare)" cmp "$TMP/paced/trajectory.csv" "$TMP/replay/trajectory.csv"
+check "no process left behind" none_alive "$TMP/paced/pids"
+finish
