@@ -85,16 +85,10 @@ static long index_of(const coord_ctx *c, uint32_t id) {
   return (lo < c->n && c->ids_sorted[lo] == id) ? (long)c->idx_sorted[lo] : -1;
 }
 
+/* A random run id, not 0: the 64 random bits folded to 32. */
 static uint32_t random_run_id(void) {
-  uint32_t v = 0;
-  FILE *f = fopen("/dev/urandom", "rb");
-  if (f) {
-    if (fread(&v, sizeof v, 1, f) != 1)
-      v = 0;
-    fclose(f);
-  }
-  if (v == 0)
-    v = (uint32_t)time(NULL) ^ ((uint32_t)getpid() << 16);
+  const uint64_t r = vsm_cli_random64();
+  const uint32_t v = (uint32_t)(r ^ (r >> 32));
   return v ? v : 1;
 }
 

@@ -109,53 +109,32 @@ int main(int argc, char **argv) {
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
   vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 5.0, .t_end = NAN, .stop = &stop_flag};
-  long v;
-  /* slow machines (sanitizers, loaded CI) scale every default deadline */
-  const char *env_scale = getenv("VSM_TIMEOUT_SCALE");
-  if (env_scale && *env_scale) {
-    double scale;
-    if (vsm_cli_double(env_scale, 0.1, 100.0, &scale) != 0) {
-      VSM_ERROR("VSM_TIMEOUT_SCALE must be a number in [0.1, 100] (got '%s')", env_scale);
-      return 2;
-    }
-    o.start_timeout *= scale;
-    o.step_timeout *= scale;
+  char err[1024];
+  double scale; /* slow machines (sanitizers, loaded CI) scale every default deadline */
+  if (vsm_cli_env_scale(&scale, err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
+    return 2;
   }
-  const char *env_domain = getenv("VSM_DOMAIN");
-  if (env_domain && *env_domain) {
-    if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {
-      VSM_ERROR("VSM_DOMAIN must be an integer in [0, 229] (got '%s')", env_domain);
-      return 2;
-    }
-    o.domain = (uint32_t)v;
-  }
+  o.start_timeout *= scale;
+  o.step_timeout *= scale;
+  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcR:e:p:Pvh",
+                      .longopts = opts,
+                      .run = &o.run,
+                      .domain = &o.domain,
+                      .operands = 1};
   int c, check = 0;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":o:r:d:s:T:qcR:e:p:Pvh", opts, NULL)) != -1) {
+  while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
     case 'o': o.out = optarg; break;
-    case 'r':
-      if (vsm_cli_run_id(optarg, &o.run) != 0) {
-        VSM_ERROR("--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
-        return 2;
-      }
-      break;
-    case 'd':
-      if (vsm_cli_long(optarg, 0, 229, &v) != 0) {
-        VSM_ERROR("--domain must be an integer in [0, 229] (got '%s')", optarg);
-        return 2;
-      }
-      o.domain = (uint32_t)v;
-      break;
     case 's':
-      if (vsm_cli_double(optarg, 0.1, 3600.0, &o.start_timeout) != 0) {
-        VSM_ERROR("--start-timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
+      if (vsm_cli_seconds("--start-timeout", optarg, &o.start_timeout, err, sizeof err) != 0) {
+        VSM_ERROR("%s", err);
         return 2;
       }
       break;
     case 'T':
-      if (vsm_cli_double(optarg, 0.1, 3600.0, &o.step_timeout) != 0) {
-        VSM_ERROR("--step-timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
+      if (vsm_cli_seconds("--step-timeout", optarg, &o.step_timeout, err, sizeof err) != 0) {
+        VSM_ERROR("%s", err);
         return 2;
       }
       break;
@@ -179,8 +158,7 @@ int main(int argc, char **argv) {
     case 'P': o.progress = 1; break;
     case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
     case 'h': usage(stdout); return 0;
-    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
-    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
   }
   if (optind != argc - 1) {
@@ -192,13 +170,8 @@ int main(int argc, char **argv) {
     return check_scenario(o.scenario);
   if (isfinite(o.t_end) && check_t_end(o.scenario, o.t_end) != 0)
     return 2;
-  struct sigaction sa, old;
-  memset(&sa, 0, sizeof sa);
-  sa.sa_handler = on_signal;
   /* keep an inherited SIG_IGN for SIGINT (started in the background by a script, which
    * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script */
-  if (sigaction(SIGINT, NULL, &old) == 0 && old.sa_handler != SIG_IGN)
-    sigaction(SIGINT, &sa, NULL);
-  sigaction(SIGTERM, &sa, NULL);
+  vsm_cli_signals(on_signal, 1);
   return vsm_coord_run(&o);
 }

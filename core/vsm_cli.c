@@ -1,10 +1,14 @@
-/* vsm_cli: strict flag value parsing; see vsm_cli.h. */
+/* vsm_cli: strict flag value parsing and the mains' shared plumbing; see vsm_cli.h. */
 #include "vsm_cli.h"
 
 #include <errno.h>
 #include <math.h>
+#include <signal.h>
+#include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 int vsm_cli_long(const char *s, long lo, long hi, long *out) {
   if (!s || !*s)
@@ -51,4 +55,104 @@ double vsm_cli_now(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, size_t errlen) {
+  if (vsm_cli_double(arg, 0.1, 3600.0, out) == 0)
+    return 0;
+  snprintf(err, errlen, "%s must be a number of seconds in [0.1, 3600] (got '%s')", flag, arg);
+  return -1;
+}
+
+int vsm_cli_getopt(int argc, char **argv, vsm_cli_flags *f, char *err, size_t errlen) {
+  if (!f->begun) {
+    f->begun = 1;
+    if (f->domain && vsm_cli_env_domain(f->domain, err, errlen) != 0)
+      return '?';
+  }
+  opterr = 0;
+  for (;;) {
+    const int c = getopt_long(argc, argv, f->shortopts, f->longopts, NULL);
+    if (c == -1) {
+      if (!f->operands && optind != argc) {
+        snprintf(err, errlen, "unexpected argument '%s' (see --help)", argv[optind]);
+        return '?';
+      }
+      return -1;
+    }
+    long v;
+    if (c == 'r' && f->run) {
+      if (vsm_cli_run_id(optarg, f->run) != 0) {
+        snprintf(err, errlen, "--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
+        return '?';
+      }
+    } else if (c == 'd' && f->domain) {
+      if (vsm_cli_long(optarg, 0, 229, &v) != 0) {
+        snprintf(err, errlen, "--domain must be an integer in [0, 229] (got '%s')", optarg);
+        return '?';
+      }
+      *f->domain = (uint32_t)v;
+    } else if (c == 't' && f->timeout) {
+      if (vsm_cli_seconds("--timeout", optarg, f->timeout, err, errlen) != 0)
+        return '?';
+    } else if (c == ':') {
+      snprintf(err, errlen, "option %s needs a value (see --help)", argv[optind - 1]);
+      return '?';
+    } else if (c == '?') {
+      snprintf(err, errlen, "unknown option %s (see --help)", argv[optind - 1]);
+      return '?';
+    } else {
+      return c;
+    }
+  }
+}
+
+int vsm_cli_env_domain(uint32_t *domain, char *err, size_t errlen) {
+  const char *env = getenv("VSM_DOMAIN");
+  if (!env || !*env)
+    return 0;
+  long v;
+  if (vsm_cli_long(env, 0, 229, &v) != 0) {
+    snprintf(err, errlen, "VSM_DOMAIN must be an integer in [0, 229] (got '%s')", env);
+    return -1;
+  }
+  *domain = (uint32_t)v;
+  return 0;
+}
+
+int vsm_cli_env_scale(double *scale, char *err, size_t errlen) {
+  *scale = 1.0;
+  const char *env = getenv("VSM_TIMEOUT_SCALE");
+  if (!env || !*env)
+    return 0;
+  if (vsm_cli_double(env, 0.1, 100.0, scale) != 0) {
+    snprintf(err, errlen, "VSM_TIMEOUT_SCALE must be a number in [0.1, 100] (got '%s')", env);
+    return -1;
+  }
+  return 0;
+}
+
+void vsm_cli_signals(void (*handler)(int), int keep_ignored_sigint) {
+  struct sigaction sa, old;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = handler;
+  if (!keep_ignored_sigint || (sigaction(SIGINT, NULL, &old) == 0 && old.sa_handler != SIG_IGN))
+    sigaction(SIGINT, &sa, NULL);
+  sigaction(SIGTERM, &sa, NULL);
+}
+
+uint64_t vsm_cli_random64(void) {
+  uint64_t v = 0;
+  FILE *f = fopen("/dev/urandom", "rb");
+  if (f) {
+    if (fread(&v, sizeof v, 1, f) != 1)
+      v = 0;
+    fclose(f);
+  }
+  if (v == 0) {
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    v = ((uint64_t)ts.tv_nsec << 20) ^ (uint64_t)ts.tv_sec ^ ((uint64_t)getpid() << 40);
+  }
+  return v ? v : 1;
 }

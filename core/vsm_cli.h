@@ -1,8 +1,12 @@
 /* vsm_cli: strict number parsing for command-line flags (full string, finite, in range), so a
- * typo such as "--id 3x" is a usage error rather than a silent 3. */
+ * typo such as "--id 3x" is a usage error rather than a silent 3; and the plumbing every main
+ * shares: the environment settings, the signal handlers and random ids. Nothing here prints:
+ * a bad setting comes back as a message for the main to log. */
 #ifndef VSM_CLI_H
 #define VSM_CLI_H
 
+#include <getopt.h>
+#include <stddef.h>
 #include <stdint.h>
 
 /* 0 on success; -1 if s is not an integer in [lo, hi]. */
@@ -13,5 +17,41 @@ int vsm_cli_double(const char *s, double lo, double hi, double *out);
 int vsm_cli_run_id(const char *s, uint32_t *out);
 /* Monotonic clock, seconds. */
 double vsm_cli_now(void);
+
+/* A duration flag: seconds in [0.1, 3600]. 0 on success; -1 with the message in err. */
+int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, size_t errlen);
+
+/* The command line of the DDS programs: getopt_long() with what they share handled here.
+ * Set up one vsm_cli_flags (fields not named are 0) and call vsm_cli_getopt() until it
+ * returns -1. It takes -r/--run RUN_ID into *run, -d/--domain D into *domain (whose default,
+ * read at the first call, is $VSM_DOMAIN) and -t/--timeout S into *timeout, each only where
+ * the pointer is set; it returns the program's own flags one by one, -1 after the last one,
+ * or '?' for a usage error with the message in err: a bad value, a missing value, an unknown
+ * option, a bad $VSM_DOMAIN, or an operand (unless operands is set). */
+typedef struct {
+  const char *shortopts; /* as for getopt_long, starting with ':' */
+  const struct option *longopts;
+  uint32_t *run, *domain;
+  double *timeout; /* seconds in [0.1, 3600] */
+  int operands;    /* 0: an operand is a usage error; 1: the caller takes them from optind */
+  int begun;       /* set by vsm_cli_getopt() */
+} vsm_cli_flags;
+int vsm_cli_getopt(int argc, char **argv, vsm_cli_flags *f, char *err, size_t errlen);
+
+/* $VSM_DOMAIN, the default DDS domain: *domain is left as it is when the variable is unset or
+ * empty. 0 on success; -1 if it is not an integer in [0, 229], with the message in err. */
+int vsm_cli_env_domain(uint32_t *domain, char *err, size_t errlen);
+/* $VSM_TIMEOUT_SCALE, the factor for every default deadline: *scale = 1 when the variable is
+ * unset or empty. 0 on success; -1 if it is not a number in [0.1, 100], with the message in
+ * err. */
+int vsm_cli_env_scale(double *scale, char *err, size_t errlen);
+
+/* Install handler (no SA_RESTART) for SIGTERM and SIGINT. With keep_ignored_sigint, an
+ * inherited SIG_IGN for SIGINT stays: a process started in the background by a script ends
+ * through its protocol or a SIGTERM, not by a terminal's Ctrl-C. */
+void vsm_cli_signals(void (*handler)(int), int keep_ignored_sigint);
+
+/* 64 random bits from /dev/urandom, or from the clock and the pid without it; never 0. */
+uint64_t vsm_cli_random64(void);
 
 #endif

@@ -91,21 +91,8 @@ static vsm_bus *active_bus; /* for vsm_node_wake() */
 
 void vsm_node_wake(void) { vsm_bus_wake(active_bus); }
 
-static uint64_t make_nonce(void) {
-  uint64_t v = 0;
-  FILE *f = fopen("/dev/urandom", "rb");
-  if (f) {
-    if (fread(&v, sizeof v, 1, f) != 1)
-      v = 0;
-    fclose(f);
-  }
-  if (v == 0) {
-    struct timespec ts;
-    clock_gettime(CLOCK_REALTIME, &ts);
-    v = ((uint64_t)ts.tv_nsec << 20) ^ (uint64_t)ts.tv_sec ^ ((uint64_t)getpid() << 40);
-  }
-  return v ? v : 1;
-}
+/* The Join nonce: random, never 0 (the coordinator's "unassigned"). */
+static uint64_t make_nonce(void) { return vsm_cli_random64(); }
 
 static nb_t *find_nb(node_ctx *c, uint32_t id) {
   for (size_t j = 0; j < c->k; j++) /* degree is small; a linear scan beats a hash here */

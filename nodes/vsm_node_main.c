@@ -3,7 +3,6 @@
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 
 #include "vsm_cli.h"
 #include "vsm_log.h"
@@ -46,26 +45,17 @@ int main(int argc, char **argv) {
   const char *env_stall = getenv("VSM_NODE_STALL_AT");
   if (env_stall && *env_stall && vsm_cli_long(env_stall, 0, 1L << 40, &v) == 0)
     o.stall_at = v;
-  const char *env_scale = getenv("VSM_TIMEOUT_SCALE");
-  if (env_scale && *env_scale) {
-    double scale;
-    if (vsm_cli_double(env_scale, 0.1, 100.0, &scale) != 0) {
-      VSM_ERROR("VSM_TIMEOUT_SCALE must be a number in [0.1, 100] (got '%s')", env_scale);
-      return 2;
-    }
-    o.start_timeout *= scale;
+  char err[1024];
+  double scale;
+  if (vsm_cli_env_scale(&scale, err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
+    return 2;
   }
-  const char *env_domain = getenv("VSM_DOMAIN");
-  if (env_domain && *env_domain) {
-    if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {
-      VSM_ERROR("VSM_DOMAIN must be an integer in [0, 229] (got '%s')", env_domain);
-      return 2;
-    }
-    o.domain = (uint32_t)v;
-  }
+  o.start_timeout *= scale;
+  vsm_cli_flags fl = {
+      .shortopts = ":i:r:d:t:vh", .longopts = opts, .run = &o.run, .domain = &o.domain};
   int c, have_id = 0;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":i:r:d:t:vh", opts, NULL)) != -1) {
+  while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
     case 'i':
       if (vsm_cli_long(optarg, 1, 4294967295L, &v) != 0) {
@@ -75,34 +65,16 @@ int main(int argc, char **argv) {
       o.id = (uint32_t)v;
       have_id = 1;
       break;
-    case 'r':
-      if (vsm_cli_run_id(optarg, &o.run) != 0) {
-        VSM_ERROR("--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
-        return 2;
-      }
-      break;
-    case 'd':
-      if (vsm_cli_long(optarg, 0, 229, &v) != 0) {
-        VSM_ERROR("--domain must be an integer in [0, 229] (got '%s')", optarg);
-        return 2;
-      }
-      o.domain = (uint32_t)v;
-      break;
     case 't':
-      if (vsm_cli_double(optarg, 0.1, 3600.0, &o.start_timeout) != 0) {
-        VSM_ERROR("--start-timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
+      if (vsm_cli_seconds("--start-timeout", optarg, &o.start_timeout, err, sizeof err) != 0) {
+        VSM_ERROR("%s", err);
         return 2;
       }
       break;
     case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
     case 'h': usage(stdout); return 0;
-    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
-    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
-  }
-  if (optind != argc) {
-    VSM_ERROR("unexpected argument '%s' (see --help)", argv[optind]);
-    return 2;
   }
   if (!have_id) {
     VSM_ERROR("--id is required (see --help)");
@@ -111,13 +83,8 @@ int main(int argc, char **argv) {
   char name[32];
   snprintf(name, sizeof name, "node-%u", (unsigned)o.id);
   vsm_log_init(name, vsm_log_get_level());
-  struct sigaction sa, old;
-  memset(&sa, 0, sizeof sa);
-  sa.sa_handler = on_signal;
   /* keep an inherited SIG_IGN for SIGINT: nodes started in the background by a script end
    * through the protocol (END/ABORT), not by a terminal's Ctrl-C */
-  if (sigaction(SIGINT, NULL, &old) == 0 && old.sa_handler != SIG_IGN)
-    sigaction(SIGINT, &sa, NULL);
-  sigaction(SIGTERM, &sa, NULL);
+  vsm_cli_signals(on_signal, 1);
   return vsm_node_run(&o);
 }

@@ -8,101 +8,22 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "vsm_bus.h"
 #include "vsm_cli.h"
 #include "vsm_log.h"
+#include "vsm_runfind.h"
 #include "vsm_status.h"
 
-/* After the first run is seen, listen this long for others before picking it. */
-#define DISCOVERY_GRACE 0.3
 /* After the target's coordinator went away, this long for a reply that may still be on its way. */
 #define GONE_GRACE 0.5
-/* Longest single wait, so a signal or a deadline is noticed promptly. */
-#define WAIT_SLICE 0.25
-
-static volatile sig_atomic_t stop_flag;
-static vsm_bus *active_bus;
-
-static void on_signal(int sig) {
-  (void)sig;
-  stop_flag = 1;
-  vsm_bus_wake(active_bus);
-}
-
-/* --- the runs announced on the domain ------------------------------------------------------ */
-
-typedef struct {
-  uint32_t run;
-  char scenario[128];
-  uint32_t n_nodes;
-  long long steps;
-  int state; /* 0 waiting for nodes, 1 running, 2 ended */
-  long pid;
-  int alive;
-} run_ent;
-
-typedef struct {
-  run_ent *v;
-  size_t n, cap;
-  int oom;
-} run_table;
-
-static run_ent *run_find(run_table *rt, uint32_t run) {
-  for (size_t i = 0; i < rt->n; i++)
-    if (rt->v[i].run == run)
-      return &rt->v[i];
-  return NULL;
-}
-
-static void on_run(void *ctx, const void *sample, int alive, double latency) {
-  (void)latency;
-  run_table *rt = ctx;
-  const vsm_RunInfo *ri = sample;
-  run_ent *e = run_find(rt, ri->run);
-  if (!e) {
-    if (!alive)
-      return;
-    if (rt->n == rt->cap) {
-      size_t cap = rt->cap ? 2 * rt->cap : 8;
-      run_ent *v = realloc(rt->v, cap * sizeof *v);
-      if (!v) {
-        rt->oom = 1;
-        return;
-      }
-      rt->v = v;
-      rt->cap = cap;
-    }
-    e = &rt->v[rt->n++];
-    memset(e, 0, sizeof *e);
-    e->run = ri->run;
-  }
-  e->alive = alive;
-  if (!alive)
-    return;
-  snprintf(e->scenario, sizeof e->scenario, "%s", ri->scenario ? ri->scenario : "?");
-  e->n_nodes = ri->n_nodes;
-  e->steps = (long long)ri->steps;
-  e->state = ri->state;
-  e->pid = (long)ri->pid;
-}
-
-static int is_candidate(const run_ent *e) { return e->alive && e->state != 2; }
-
-static const char *state_name(int s) {
-  return s == 0 ? "waiting for nodes" : s == 1 ? "running" : s == 2 ? "ended" : "unknown state";
-}
-
-static int cmp_run(const void *a, const void *b) {
-  const run_ent *x = *(run_ent *const *)a, *y = *(run_ent *const *)b;
-  return x->run < y->run ? -1 : x->run > y->run;
-}
+static volatile sig_atomic_t stop_flag; /* SIGINT, SIGTERM */
 
 /* --- the request and its reply ------------------------------------------------------------- */
 
 typedef struct {
+  vsm_bus *bus;
   uint64_t id;
   int have;
   uint8_t status;
@@ -138,126 +59,39 @@ static void on_reply(void *ctx, const void *sample, int alive, double latency) {
   }
 }
 
-static uint64_t make_id(void) {
-  uint64_t v = 0;
-  FILE *f = fopen("/dev/urandom", "rb");
-  if (f) {
-    if (fread(&v, sizeof v, 1, f) != 1)
-      v = 0;
-    fclose(f);
-  }
-  if (v == 0) {
-    struct timespec ts;
-    clock_gettime(CLOCK_REALTIME, &ts);
-    v = ((uint64_t)ts.tv_nsec << 20) ^ (uint64_t)ts.tv_sec ^ ((uint64_t)getpid() << 40);
-  }
-  return v ? v : 1;
-}
-
-/* Take every reader's samples (a waitset wakes for any reader holding data). */
-static int drain(vsm_bus *bus, run_table *rt, reply_ctx *rp) {
-  int rc = vsm_bus_take(bus, VSM_TOPIC_REPLY, on_reply, rp);
-  if (rc >= 0)
-    rc = vsm_bus_take(bus, VSM_TOPIC_RUN, on_run, rt);
+/* Take the Replies (a waitset wakes for any reader holding data). */
+static int take_replies(void *ctx) {
+  reply_ctx *rp = ctx;
+  int rc = vsm_bus_take(rp->bus, VSM_TOPIC_REPLY, on_reply, rp);
   if (rc < 0)
     return rc;
-  if (rt->oom || rp->oom)
-    return VSM_ENOMEM;
-  return VSM_OK;
-}
-
-/* Wait for a run to target. 0: *out set; 1: failed (message printed). */
-static int find_run(vsm_bus *bus, run_table *rt, reply_ctx *rp, uint32_t want, uint32_t domain,
-                    double timeout, double deadline, run_ent **out) {
-  double settle = -1; /* end of the grace window after the first run was seen */
-  for (;;) {
-    int rc = drain(bus, rt, rp);
-    if (rc < 0) {
-      VSM_ERROR("DDS read failed while looking for a run: %s", vsm_strstatus(rc));
-      return 1;
-    }
-    const double now = vsm_cli_now();
-    if (want) {
-      run_ent *e = run_find(rt, want);
-      if (e && e->alive && e->state == 2) {
-        VSM_ERROR("run %08x has already ended (coordinator pid %ld)", (unsigned)want, e->pid);
-        return 1;
-      }
-      if (e && is_candidate(e)) {
-        *out = e;
-        return 0;
-      }
-    } else {
-      size_t nc = 0;
-      for (size_t i = 0; i < rt->n; i++)
-        nc += (size_t)is_candidate(&rt->v[i]);
-      if (nc == 0) {
-        settle = -1;
-      } else if (settle < 0) {
-        settle = now + DISCOVERY_GRACE;
-      } else if (now >= settle) {
-        if (nc == 1) {
-          for (size_t i = 0; i < rt->n; i++)
-            if (is_candidate(&rt->v[i]))
-              *out = &rt->v[i];
-          return 0;
-        }
-        run_ent **list = malloc(nc * sizeof *list);
-        if (!list) {
-          VSM_ERROR("out of memory");
-          return 1;
-        }
-        size_t k = 0;
-        for (size_t i = 0; i < rt->n; i++)
-          if (is_candidate(&rt->v[i]))
-            list[k++] = &rt->v[i];
-        qsort(list, nc, sizeof *list, cmp_run);
-        VSM_ERROR("several runs on domain %u: pick one with --run", (unsigned)domain);
-        for (size_t i = 0; i < nc; i++)
-          fprintf(stderr, "run %08x: scenario %s, %u nodes, %s, pid %ld\n", (unsigned)list[i]->run,
-                  list[i]->scenario, (unsigned)list[i]->n_nodes, state_name(list[i]->state),
-                  list[i]->pid);
-        free(list);
-        return 1;
-      }
-    }
-    if (stop_flag) {
-      VSM_ERROR("interrupted while looking for a run on domain %u", (unsigned)domain);
-      return 1;
-    }
-    double rem = deadline - now;
-    if (settle >= 0)
-      rem = settle - now; /* a run was seen: finish the grace window, even past the deadline */
-    else if (rem <= 0) {
-      if (want)
-        VSM_ERROR("no running coordinator of run %08x on domain %u within %g s", (unsigned)want,
-                  (unsigned)domain, timeout);
-      else
-        VSM_ERROR("no running coordinator on domain %u within %g s", (unsigned)domain, timeout);
-      return 1;
-    }
-    rc = vsm_bus_wait(bus, rem < WAIT_SLICE ? rem : WAIT_SLICE);
-    if (rc < 0) {
-      VSM_ERROR("DDS wait failed while looking for a run: %s", vsm_strstatus(rc));
-      return 1;
-    }
-  }
+  return rp->oom ? VSM_ENOMEM : VSM_OK;
 }
 
 enum { ACT_NONE = -1, ACT_DP = 0, ACT_OMEGA = 1, ACT_STOP = 2 };
 
 /* Find the run, send the request (rq->run is set here) and report the reply. Exit status. */
 static int inject(vsm_bus *bus, vsm_Request *rq, uint32_t want, uint32_t domain, double timeout,
-                  run_table *rt, reply_ctx *rp) {
+                  vsm_run_table *rt, reply_ctx *rp) {
   const double deadline = vsm_cli_now() + timeout;
+  rp->bus = bus;
   rp->id = rq->id;
-  run_ent *target = NULL;
-  if (find_run(bus, rt, rp, want, domain, timeout, deadline, &target) != 0)
+  const vsm_runfind_opts fo = {.want = want,
+                               .domain = domain,
+                               .timeout = timeout,
+                               .deadline = deadline,
+                               .stop = &stop_flag,
+                               .drain = take_replies,
+                               .drain_ctx = rp};
+  uint32_t run = 0;
+  int rc = vsm_runfind(bus, rt, &fo, &run);
+  if (rc == VSM_RUNFIND_STOPPED)
+    VSM_ERROR("interrupted while looking for a run on domain %u", (unsigned)domain);
+  if (rc != VSM_RUNFIND_OK)
     return 1;
-  const uint32_t run = target->run;
-  const long pid = target->pid;
+  const long pid = vsm_run_table_find(rt, run)->pid;
   rq->run = run;
-  int rc = vsm_bus_write(bus, VSM_TOPIC_REQUEST, rq);
+  rc = vsm_bus_write(bus, VSM_TOPIC_REQUEST, rq);
   if (rc != VSM_OK) {
     VSM_ERROR("cannot send the request to run %08x: %s", (unsigned)run, vsm_strstatus(rc));
     return 1;
@@ -267,7 +101,11 @@ static int inject(vsm_bus *bus, vsm_Request *rq, uint32_t want, uint32_t domain,
    * that is still on its way. */
   double gone_at = -1;
   for (;;) {
-    rc = drain(bus, rt, rp);
+    rc = vsm_bus_take(bus, VSM_TOPIC_REPLY, on_reply, rp);
+    if (rc >= 0)
+      rc = vsm_run_table_take(bus, rt);
+    if (rc >= 0 && rp->oom)
+      rc = VSM_ENOMEM;
     if (rc < 0) {
       VSM_ERROR("DDS read failed while waiting for the reply from run %08x: %s", (unsigned)run,
                 vsm_strstatus(rc));
@@ -276,7 +114,7 @@ static int inject(vsm_bus *bus, vsm_Request *rq, uint32_t want, uint32_t domain,
     if (rp->have)
       break;
     const double now = vsm_cli_now();
-    const run_ent *e = run_find(rt, run); /* the table may have moved */
+    const vsm_run_ent *e = vsm_run_table_find(rt, run); /* the table may have moved */
     if (gone_at < 0 && (!e || !e->alive))
       gone_at = now;
     if (gone_at >= 0 && now - gone_at >= GONE_GRACE) {
@@ -295,7 +133,7 @@ static int inject(vsm_bus *bus, vsm_Request *rq, uint32_t want, uint32_t domain,
     }
     if (gone_at >= 0 && gone_at + GONE_GRACE - now < rem)
       rem = gone_at + GONE_GRACE - now;
-    rc = vsm_bus_wait(bus, rem < WAIT_SLICE ? rem : WAIT_SLICE);
+    rc = vsm_bus_wait(bus, rem < VSM_RUNFIND_WAIT_SLICE ? rem : VSM_RUNFIND_WAIT_SLICE);
     if (rc < 0) {
       VSM_ERROR("DDS wait failed while waiting for the reply from run %08x: %s", (unsigned)run,
                 vsm_strstatus(rc));
@@ -384,17 +222,14 @@ int main(int argc, char **argv) {
   int have_node = 0, have_at = 0, have_in = 0, have_duration = 0, unbalanced = 0, n_act = 0;
   int act = ACT_NONE;
   long v;
-  const char *env_domain = getenv("VSM_DOMAIN");
-  if (env_domain && *env_domain) {
-    if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {
-      VSM_ERROR("VSM_DOMAIN must be an integer in [0, 229] (got '%s')", env_domain);
-      return 2;
-    }
-    domain = (uint32_t)v;
-  }
+  char err[1024];
+  vsm_cli_flags fl = {.shortopts = ":n:p:a:i:uD:w:sr:d:t:h",
+                      .longopts = opts,
+                      .run = &run,
+                      .domain = &domain,
+                      .timeout = &timeout};
   int c;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":n:p:a:i:uD:w:sr:d:t:h", opts, NULL)) != -1) {
+  while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
     case 'n':
       if (vsm_cli_long(optarg, 1, 4294967295L, &v) != 0) {
@@ -446,33 +281,9 @@ int main(int argc, char **argv) {
       }
       have_duration = 1;
       break;
-    case 'r':
-      if (vsm_cli_run_id(optarg, &run) != 0) {
-        VSM_ERROR("--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
-        return 2;
-      }
-      break;
-    case 'd':
-      if (vsm_cli_long(optarg, 0, 229, &v) != 0) {
-        VSM_ERROR("--domain must be an integer in [0, 229] (got '%s')", optarg);
-        return 2;
-      }
-      domain = (uint32_t)v;
-      break;
-    case 't':
-      if (vsm_cli_double(optarg, 0.1, 3600.0, &timeout) != 0) {
-        VSM_ERROR("--timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
-        return 2;
-      }
-      break;
     case 'h': usage(stdout); return 0;
-    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
-    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
-  }
-  if (optind != argc) {
-    VSM_ERROR("unexpected argument '%s' (see --help)", argv[optind]);
-    return 2;
   }
   if (n_act != 1) {
     VSM_ERROR("give exactly one of --dp, --omega-ref, --stop (see --help)");
@@ -492,11 +303,7 @@ int main(int argc, char **argv) {
     return 2;
   }
 
-  struct sigaction sa;
-  memset(&sa, 0, sizeof sa);
-  sa.sa_handler = on_signal;
-  sigaction(SIGINT, &sa, NULL);
-  sigaction(SIGTERM, &sa, NULL);
+  vsm_runfind_catch_signals(&stop_flag);
 
   vsm_bus *bus = NULL;
   int rc = vsm_bus_open(&bus, domain, VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY),
@@ -506,12 +313,12 @@ int main(int argc, char **argv) {
     vsm_bus_close(bus);
     return 1;
   }
-  active_bus = bus;
+  vsm_runfind_wake_bus(bus);
   char source[64];
   snprintf(source, sizeof source, "vsm-inject pid %ld", (long)getpid());
   vsm_Request rq;
   memset(&rq, 0, sizeof rq);
-  rq.id = make_id();
+  rq.id = vsm_cli_random64();
   rq.kind = (uint8_t)act;
   rq.node = act == ACT_DP ? node : 0;
   rq.value = act == ACT_DP ? dp : act == ACT_OMEGA ? omega_ref : 0.0;
@@ -520,12 +327,12 @@ int main(int argc, char **argv) {
   rq.in = have_in ? in : -1.0;
   rq.duration = have_duration ? duration : 0.0;
   rq.source = source;
-  run_table rt = {0};
+  vsm_run_table rt = {0};
   reply_ctx rp = {0};
   const int status = inject(bus, &rq, run, domain, timeout, &rt, &rp);
-  active_bus = NULL;
+  vsm_runfind_wake_bus(NULL);
   vsm_bus_close(bus);
-  free(rt.v);
+  vsm_run_table_free(&rt);
   free(rp.dp);
   return status;
 }

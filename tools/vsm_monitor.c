@@ -15,172 +15,14 @@
 #include "vsm_bus.h"
 #include "vsm_cli.h"
 #include "vsm_log.h"
+#include "vsm_runfind.h"
 #include "vsm_status.h"
 
-/* After the first run is seen, listen this long for others before picking it. */
-#define DISCOVERY_GRACE 0.3
 /* A run that is announced as running but sends no Status for this long is reported. */
 #define STALL_TIMEOUT 10.0
 /* After the RunInfo says "ended", this long for the last Status. */
 #define END_GRACE 0.3
-/* Longest single wait, so a signal or a deadline is noticed promptly. */
-#define WAIT_SLICE 0.25
-
-static volatile sig_atomic_t stop_flag;
-static vsm_bus *active_bus;
-
-static void on_signal(int sig) {
-  (void)sig;
-  stop_flag = 1;
-  vsm_bus_wake(active_bus);
-}
-
-/* --- the runs announced on the domain ------------------------------------------------------ */
-
-typedef struct {
-  uint32_t run;
-  char scenario[128];
-  uint32_t n_nodes;
-  long long steps;
-  int state; /* 0 waiting for nodes, 1 running, 2 ended */
-  long pid;
-  int alive;
-} run_ent;
-
-typedef struct {
-  run_ent *v;
-  size_t n, cap;
-  int oom;
-} run_table;
-
-static run_ent *run_find(run_table *rt, uint32_t run) {
-  for (size_t i = 0; i < rt->n; i++)
-    if (rt->v[i].run == run)
-      return &rt->v[i];
-  return NULL;
-}
-
-static void on_run(void *ctx, const void *sample, int alive, double latency) {
-  (void)latency;
-  run_table *rt = ctx;
-  const vsm_RunInfo *ri = sample;
-  run_ent *e = run_find(rt, ri->run);
-  if (!e) {
-    if (!alive)
-      return;
-    if (rt->n == rt->cap) {
-      size_t cap = rt->cap ? 2 * rt->cap : 8;
-      run_ent *v = realloc(rt->v, cap * sizeof *v);
-      if (!v) {
-        rt->oom = 1;
-        return;
-      }
-      rt->v = v;
-      rt->cap = cap;
-    }
-    e = &rt->v[rt->n++];
-    memset(e, 0, sizeof *e);
-    e->run = ri->run;
-  }
-  e->alive = alive;
-  if (!alive)
-    return;
-  snprintf(e->scenario, sizeof e->scenario, "%s", ri->scenario ? ri->scenario : "?");
-  e->n_nodes = ri->n_nodes;
-  e->steps = (long long)ri->steps;
-  e->state = ri->state;
-  e->pid = (long)ri->pid;
-}
-
-static int is_candidate(const run_ent *e) { return e->alive && e->state != 2; }
-
-static const char *state_name(int s) {
-  return s == 0 ? "waiting for nodes" : s == 1 ? "running" : s == 2 ? "ended" : "unknown state";
-}
-
-static int cmp_run(const void *a, const void *b) {
-  const run_ent *x = *(run_ent *const *)a, *y = *(run_ent *const *)b;
-  return x->run < y->run ? -1 : x->run > y->run;
-}
-
-/* Wait for a run to watch. 0: *out set (its run id); 1: failed (message printed); 3:
- * interrupted. */
-static int find_run(vsm_bus *bus, run_table *rt, uint32_t want, uint32_t domain, double timeout,
-                    uint32_t *out) {
-  const double deadline = vsm_cli_now() + timeout;
-  double settle = -1; /* end of the grace window after the first run was seen */
-  for (;;) {
-    int rc = vsm_bus_take(bus, VSM_TOPIC_RUN, on_run, rt);
-    if (rc < 0 || rt->oom) {
-      VSM_ERROR("DDS read failed while looking for a run: %s",
-                vsm_strstatus(rc < 0 ? rc : VSM_ENOMEM));
-      return 1;
-    }
-    const double now = vsm_cli_now();
-    if (want) {
-      run_ent *e = run_find(rt, want);
-      if (e && e->alive && e->state == 2) {
-        VSM_ERROR("run %08x has already ended (coordinator pid %ld)", (unsigned)want, e->pid);
-        return 1;
-      }
-      if (e && is_candidate(e)) {
-        *out = want;
-        return 0;
-      }
-    } else {
-      size_t nc = 0;
-      for (size_t i = 0; i < rt->n; i++)
-        nc += (size_t)is_candidate(&rt->v[i]);
-      if (nc == 0) {
-        settle = -1;
-      } else if (settle < 0) {
-        settle = now + DISCOVERY_GRACE;
-      } else if (now >= settle) {
-        if (nc == 1) {
-          for (size_t i = 0; i < rt->n; i++)
-            if (is_candidate(&rt->v[i]))
-              *out = rt->v[i].run;
-          return 0;
-        }
-        run_ent **list = malloc(nc * sizeof *list);
-        if (!list) {
-          VSM_ERROR("out of memory");
-          return 1;
-        }
-        size_t k = 0;
-        for (size_t i = 0; i < rt->n; i++)
-          if (is_candidate(&rt->v[i]))
-            list[k++] = &rt->v[i];
-        qsort(list, nc, sizeof *list, cmp_run);
-        VSM_ERROR("several runs on domain %u: pick one with --run", (unsigned)domain);
-        for (size_t i = 0; i < nc; i++)
-          fprintf(stderr, "run %08x: scenario %s, %u nodes, %s, pid %ld\n", (unsigned)list[i]->run,
-                  list[i]->scenario, (unsigned)list[i]->n_nodes, state_name(list[i]->state),
-                  list[i]->pid);
-        free(list);
-        return 1;
-      }
-    }
-    if (stop_flag)
-      return 3;
-    double rem = deadline - now;
-    if (settle >= 0)
-      rem = settle - now; /* a run was seen: finish the grace window, even past the deadline */
-    else if (rem <= 0) {
-      if (want)
-        VSM_ERROR("no running coordinator of run %08x on domain %u within %g s", (unsigned)want,
-                  (unsigned)domain, timeout);
-      else
-        VSM_ERROR("no running coordinator on domain %u within %g s", (unsigned)domain, timeout);
-      return 1;
-    }
-    rc = vsm_bus_wait(bus, rem < WAIT_SLICE ? rem : WAIT_SLICE);
-    if (rc < 0) {
-      VSM_ERROR("DDS wait failed while looking for a run: %s", vsm_strstatus(rc));
-      return 1;
-    }
-  }
-}
+static volatile sig_atomic_t stop_flag; /* SIGINT, SIGTERM */
 
 /* --- the run's status ---------------------------------------------------------------------- */
 
@@ -246,7 +88,7 @@ static void on_status(void *ctx, const void *sample, int alive, double latency) 
     csv_rows(s); /* every Status, not only one per refresh */
 }
 
-static void print_table(const status_ctx *s, const run_ent *e, const char *scenario) {
+static void print_table(const status_ctx *s, const vsm_run_ent *e, const char *scenario) {
   printf("run %08x %s", (unsigned)s->run, scenario);
   if (!s->have) {
     printf("  %s\n", e && e->alive && e->state == 0 ? "waiting for nodes" : "no status yet");
@@ -264,7 +106,7 @@ static void print_table(const status_ctx *s, const run_ent *e, const char *scena
 }
 
 /* Refresh the view with the latest Status. */
-static void refresh(status_ctx *s, const run_ent *e, const char *scenario, int force) {
+static void refresh(status_ctx *s, const vsm_run_ent *e, const char *scenario, int force) {
   if (s->mode == MODE_CSV || (!s->fresh && !force))
     return;
   if (s->mode == MODE_TTY) {
@@ -290,14 +132,19 @@ static int flush_out(status_ctx *s) {
 }
 
 /* Find the run and watch it until it ends. Exit status. */
-static int monitor(vsm_bus *bus, status_ctx *s, run_table *rt, uint32_t want, uint32_t domain,
+static int monitor(vsm_bus *bus, status_ctx *s, vsm_run_table *rt, uint32_t want, uint32_t domain,
                    double timeout, double interval) {
   char scenario[128] = "";
-  int rc = find_run(bus, rt, want, domain, timeout, &s->run);
-  if (rc != 0)
-    return rc == 3 ? 0 : 1; /* interrupted: detach quietly */
-  snprintf(scenario, sizeof scenario, "%s", run_find(rt, s->run)->scenario);
-  const long pid = run_find(rt, s->run)->pid;
+  const vsm_runfind_opts fo = {.want = want,
+                               .domain = domain,
+                               .timeout = timeout,
+                               .deadline = vsm_cli_now() + timeout,
+                               .stop = &stop_flag};
+  int rc = vsm_runfind(bus, rt, &fo, &s->run);
+  if (rc != VSM_RUNFIND_OK)
+    return rc == VSM_RUNFIND_STOPPED ? 0 : 1; /* interrupted: detach quietly */
+  snprintf(scenario, sizeof scenario, "%s", vsm_run_table_find(rt, s->run)->scenario);
+  const long pid = vsm_run_table_find(rt, s->run)->pid;
   rc = vsm_bus_join_run(bus, s->run, VSM_BIT(VSM_TOPIC_STATUS), 0);
   if (rc != VSM_OK) {
     VSM_ERROR("cannot subscribe to the status of run %08x: %s", (unsigned)s->run,
@@ -307,7 +154,7 @@ static int monitor(vsm_bus *bus, status_ctx *s, run_table *rt, uint32_t want, ui
   if (s->mode == MODE_CSV)
     printf("t,node,omega,theta_rel,u,p_e,rate\n");
   else if (s->mode == MODE_TTY)
-    refresh(s, run_find(rt, s->run), scenario, 1);
+    refresh(s, vsm_run_table_find(rt, s->run), scenario, 1);
   if ((rc = flush_out(s)) != 0)
     return rc == 1 ? 0 : 1;
 
@@ -319,8 +166,8 @@ static int monitor(vsm_bus *bus, status_ctx *s, run_table *rt, uint32_t want, ui
   for (;;) {
     rc = vsm_bus_take(bus, VSM_TOPIC_STATUS, on_status, s);
     if (rc >= 0)
-      rc = vsm_bus_take(bus, VSM_TOPIC_RUN, on_run, rt);
-    if (rc < 0 || rt->oom || s->oom) {
+      rc = vsm_run_table_take(bus, rt);
+    if (rc < 0 || s->oom) {
       VSM_ERROR("DDS read failed while watching run %08x: %s", (unsigned)s->run,
                 vsm_strstatus(rc < 0 ? rc : VSM_ENOMEM));
       return 1;
@@ -328,7 +175,7 @@ static int monitor(vsm_bus *bus, status_ctx *s, run_table *rt, uint32_t want, ui
     if (s->out_err && (rc = flush_out(s)) != 0)
       return rc == 1 ? 0 : 1;
     now = vsm_cli_now();
-    const run_ent *e = run_find(rt, s->run);
+    const vsm_run_ent *e = vsm_run_table_find(rt, s->run);
     if (s->have && s->state == 2) {
       why = "";
       break;
@@ -376,7 +223,7 @@ static int monitor(vsm_bus *bus, status_ctx *s, run_table *rt, uint32_t want, ui
       rem = stall_from + STALL_TIMEOUT - now;
     if (end_at >= 0 && end_at - now < rem)
       rem = end_at - now;
-    rc = vsm_bus_wait(bus, rem < WAIT_SLICE ? rem : WAIT_SLICE);
+    rc = vsm_bus_wait(bus, rem < VSM_RUNFIND_WAIT_SLICE ? rem : VSM_RUNFIND_WAIT_SLICE);
     if (rc < 0) {
       VSM_ERROR("DDS wait failed while watching run %08x: %s", (unsigned)s->run, vsm_strstatus(rc));
       return 1;
@@ -385,7 +232,7 @@ static int monitor(vsm_bus *bus, status_ctx *s, run_table *rt, uint32_t want, ui
 
   /* The run ended: the last view, then one line saying so (on stderr with --csv, so the
    * stream stays pure CSV). */
-  refresh(s, run_find(rt, s->run), scenario, 0);
+  refresh(s, vsm_run_table_find(rt, s->run), scenario, 0);
   if ((rc = flush_out(s)) != 0)
     return rc == 1 ? 0 : 1;
   char line[256];
@@ -438,32 +285,15 @@ int main(int argc, char **argv) {
   uint32_t domain = 0, want = 0;
   double interval = 0.25, timeout = 10.0;
   int csv = 0;
-  long v;
-  const char *env_domain = getenv("VSM_DOMAIN");
-  if (env_domain && *env_domain) {
-    if (vsm_cli_long(env_domain, 0, 229, &v) != 0) {
-      VSM_ERROR("VSM_DOMAIN must be an integer in [0, 229] (got '%s')", env_domain);
-      return 2;
-    }
-    domain = (uint32_t)v;
-  }
+  char err[1024];
+  vsm_cli_flags fl = {.shortopts = ":r:d:ci:t:h",
+                      .longopts = opts,
+                      .run = &want,
+                      .domain = &domain,
+                      .timeout = &timeout};
   int c;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":r:d:ci:t:h", opts, NULL)) != -1) {
+  while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
-    case 'r':
-      if (vsm_cli_run_id(optarg, &want) != 0) {
-        VSM_ERROR("--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
-        return 2;
-      }
-      break;
-    case 'd':
-      if (vsm_cli_long(optarg, 0, 229, &v) != 0) {
-        VSM_ERROR("--domain must be an integer in [0, 229] (got '%s')", optarg);
-        return 2;
-      }
-      domain = (uint32_t)v;
-      break;
     case 'c': csv = 1; break;
     case 'i':
       if (vsm_cli_double(optarg, 0.01, 60.0, &interval) != 0) {
@@ -471,27 +301,12 @@ int main(int argc, char **argv) {
         return 2;
       }
       break;
-    case 't':
-      if (vsm_cli_double(optarg, 0.1, 3600.0, &timeout) != 0) {
-        VSM_ERROR("--timeout must be a number of seconds in [0.1, 3600] (got '%s')", optarg);
-        return 2;
-      }
-      break;
     case 'h': usage(stdout); return 0;
-    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
-    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
   }
-  if (optind != argc) {
-    VSM_ERROR("unexpected argument '%s' (see --help)", argv[optind]);
-    return 2;
-  }
 
-  struct sigaction sa;
-  memset(&sa, 0, sizeof sa);
-  sa.sa_handler = on_signal;
-  sigaction(SIGINT, &sa, NULL);
-  sigaction(SIGTERM, &sa, NULL);
+  vsm_runfind_catch_signals(&stop_flag);
   signal(SIGPIPE, SIG_IGN); /* a closed pipe (| head) shows up as EPIPE: stop quietly */
 
   vsm_bus *bus = NULL;
@@ -501,16 +316,16 @@ int main(int argc, char **argv) {
     vsm_bus_close(bus);
     return 1;
   }
-  active_bus = bus;
-  run_table rt = {0};
+  vsm_runfind_wake_bus(bus);
+  vsm_run_table rt = {0};
   status_ctx s;
   memset(&s, 0, sizeof s);
   s.mode = csv ? MODE_CSV : isatty(STDOUT_FILENO) ? MODE_TTY : MODE_TEXT;
   s.last_step = -1;
   const int status = monitor(bus, &s, &rt, want, domain, timeout, interval);
-  active_bus = NULL;
+  vsm_runfind_wake_bus(NULL);
   vsm_bus_close(bus);
-  free(rt.v);
+  vsm_run_table_free(&rt);
   free(s.rows);
   return status;
 }
