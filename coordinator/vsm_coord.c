@@ -26,7 +26,7 @@ typedef struct {
   int32_t pid;
   int ready, left, lost;
   size_t n_lat;
-  vsm_link_latency lat[64]; /* incoming links, reported when leaving */
+  vsm_link_latency *lat; /* [n_lat] incoming links, reported when leaving */
   unsigned long long dropped;
 } node_slot;
 
@@ -70,8 +70,6 @@ typedef struct {
   FILE *progress;            /* NULL: no progress display */
 } coord_ctx;
 
-static vsm_bus *active_bus;
-void vsm_coord_wake(void) { vsm_bus_wake(active_bus); }
 
 static long index_of(const coord_ctx *c, uint32_t id) {
   size_t lo = 0, hi = c->n;
@@ -123,6 +121,7 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
     cfg.seed = c->s.delay.seed;
     cfg.ref_delay = p->ref_delay;
     cfg.zoh = c->s.zoh ? 1 : 0;
+    cfg.realtime = c->o->realtime;
     cfg.n_nodes = (uint32_t)c->n;
     cfg.dt = c->s.dt;
     cfg.steps = c->s.steps;
@@ -192,7 +191,9 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
       ns->left = 1;
       ns->dropped = j->dropped;
       ns->n_lat = 0;
-      for (uint32_t k = 0; k < j->latency._length && ns->n_lat < 64; k++) {
+      free(ns->lat);
+      ns->lat = calloc(j->latency._length + 1, sizeof *ns->lat);
+      for (uint32_t k = 0; ns->lat && k < j->latency._length; k++) {
         vsm_link_latency *l = &ns->lat[ns->n_lat++];
         l->from = j->latency._buffer[k].from;
         l->to = j->node;
@@ -225,7 +226,9 @@ static void publish_status(coord_ctx *c, int state, double now) {
   const vsm_recorder *r = &c->rec;
   if (r->last_step < 0)
     return;
-  vsm_StatusRow rows[256];
+  vsm_StatusRow *rows = calloc(c->n, sizeof *rows);
+  if (!rows)
+    return;
   vsm_Status st;
   memset(&st, 0, sizeof st);
   st.run = c->run;
@@ -235,7 +238,7 @@ static void publish_status(coord_ctx *c, int state, double now) {
   st.rate = now > c->t_status ? (double)(r->last_step - c->status_step) / (now - c->t_status) : 0.0;
   st.state = (uint8_t)state;
   uint32_t n = 0;
-  for (size_t i = 0; i < c->n && n < 256; i++, n++) {
+  for (size_t i = 0; i < c->n; i++, n++) {
     rows[n].id = c->s.nodes[i].id;
     rows[n].omega = r->last[i].omega;
     rows[n].theta_rel = r->theta_rel[i];
@@ -245,6 +248,7 @@ static void publish_status(coord_ctx *c, int state, double now) {
   st.rows._buffer = rows;
   st.rows._length = st.rows._maximum = n;
   (void)vsm_bus_write(c->bus, VSM_TOPIC_STATUS, &st); /* best effort by design */
+  free(rows);
   c->t_status = now;
   c->status_step = r->last_step;
 }
@@ -297,9 +301,9 @@ static void reply(coord_ctx *c, const vsm_Request *q, int status, const char *te
   r.text = (char *)(text ? text : "");
   r.step = step;
   r.t = (double)step * c->s.dt;
-  vsm_Event ev[256];
+  vsm_Event *ev = calloc(c->n + 1, sizeof *ev);
   uint32_t ne = 0;
-  for (size_t i = 0; delta && i < c->n && ne < 256; i++) {
+  for (size_t i = 0; ev && delta && i < c->n; i++) {
     if (delta[i] == 0.0)
       continue;
     ev[ne].step = step;
@@ -312,6 +316,7 @@ static void reply(coord_ctx *c, const vsm_Request *q, int status, const char *te
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_REPLY, &r);
   if (rc != VSM_OK)
     VSM_WARN("cannot answer request %016llx: %s", (unsigned long long)q->id, vsm_strstatus(rc));
+  free(ev);
 }
 
 /* The first step a request can still change: nothing at or after it has been granted. */
@@ -352,24 +357,45 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
     reply(c, q, 1, "value, at, in and duration must be finite (duration >= 0)", -1, NULL);
     return;
   }
+  /* times become steps only once they are known to fit (llround of a huge value is UB) */
+  const double dt = c->s.dt;
   if (q->at >= 0) {
-    step = llround(q->at / c->s.dt);
+    if (q->at / dt > (double)lim + 0.5) {
+      if (q->kind == 2) { /* a stop after the end: the run ends sooner anyway */
+        request_stop(c, lim, src);
+        reply(c, q, 0, NULL, c->final, NULL);
+        return;
+      }
+      snprintf(why, sizeof why, "t = %g s is after the end of the run (t = %.3f s)", q->at,
+               (double)lim * dt);
+      reply(c, q, 1, why, -1, NULL);
+      return;
+    }
+    step = llround(q->at / dt);
     if (step < early) {
       snprintf(why, sizeof why,
                "t = %.3f s (step %lld) has already passed: the earliest step that can still change "
                "is %lld (t = %.3f s)",
-               q->at, step, early, (double)early * c->s.dt);
+               q->at, step, early, (double)early * dt);
       reply(c, q, 1, why, -1, NULL);
       return;
     }
   } else if (q->in >= 0) {
-    step = c->next_rec + llround(q->in / c->s.dt);
-    if (step < early)
-      step = early;
+    if (q->in / dt > (double)(lim - c->next_rec) + 0.5) {
+      step = lim + 1;
+    } else {
+      step = c->next_rec + llround(q->in / dt);
+      if (step < early)
+        step = early;
+    }
   }
   if (step > lim) {
-    snprintf(why, sizeof why, "t = %.3f s is after the end of the run (t = %.3f s)",
-             (double)step * c->s.dt, (double)lim * c->s.dt);
+    if (q->kind == 2) {
+      request_stop(c, lim, src);
+      reply(c, q, 0, NULL, c->final, NULL);
+      return;
+    }
+    snprintf(why, sizeof why, "that is after the end of the run (t = %.3f s)", (double)lim * dt);
     reply(c, q, 1, why, -1, NULL);
     return;
   }
@@ -390,7 +416,8 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
                            : VSM_ENOMEM;
     if (rc == VSM_OK)
       rc = vsm_events_add(&c->events, (long)step, VSM_EV_DP, q->node, q->value, q->balanced, src);
-    long long end = step + llround(q->duration / c->s.dt);
+    const int end_fits = q->duration / c->s.dt <= (double)(lim - step);
+    const long long end = end_fits ? step + llround(q->duration / c->s.dt) : lim + 1;
     if (rc == VSM_OK && q->duration > 0 && end <= lim) {
       char s2[96];
       snprintf(s2, sizeof s2, "%s (pulse end)", src);
@@ -443,6 +470,10 @@ static void on_report(void *ctx, const void *sample, int alive, double latency) 
     c->dropped_foreign++;
     return;
   }
+  if (c->next_tick < 0) {
+    c->dropped_bad++; /* no step has been granted yet */
+    return;
+  }
   for (uint32_t k = 0; k < m->rows._length; k++) {
     const long long step = m->step + k;
     const vsm_Row *x = &m->rows._buffer[k];
@@ -482,6 +513,11 @@ static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, 
   t.kind = (uint8_t)kind;
   t.reason = (char *)(reason ? reason : "");
   size_t ne = 0, cap = 0;
+  if (c->ev_next < c->plan.n_ev && c->plan.ev[c->ev_next].step < step) {
+    VSM_ERROR("internal error: an event for step %ld was added after step %lld was granted",
+              c->plan.ev[c->ev_next].step, step);
+    return VSM_EINVAL;
+  }
   for (size_t e = c->ev_next; e < c->plan.n_ev && c->plan.ev[e].step < step + count; e++)
     cap++;
   free(c->evbuf);
@@ -510,7 +546,7 @@ static int drain(coord_ctx *c) {
   if (vsm_bus_take(c->bus, VSM_TOPIC_JOIN, on_join, c) < 0 ||
       vsm_bus_take(c->bus, VSM_TOPIC_REQUEST, on_request, c) < 0)
     return VSM_EDDS;
-  if (c->next_tick >= 0 && vsm_bus_take(c->bus, VSM_TOPIC_REPORT, on_report, c) < 0)
+  if (vsm_bus_take(c->bus, VSM_TOPIC_REPORT, on_report, c) < 0) /* before the clock: dropped */
     return VSM_EDDS;
   return VSM_OK;
 }
@@ -725,6 +761,8 @@ static void teardown(coord_ctx *c) {
     free(c->rows[r].got);
     free(c->rows[r].rows);
   }
+  for (size_t i = 0; c->nodes && i < c->n; i++)
+    free(c->nodes[i].lat);
   free(c->nodes);
   free(c->ids_sorted);
   free(c->idx_sorted);
@@ -819,7 +857,6 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain, vsm_strstatus(rc));
     goto done;
   }
-  active_bus = c.bus;
   announce(&c, 0);
   if (c.final >= 0)
     VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",
@@ -870,7 +907,10 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     fin.status = "aborted";
     fin.reason = c.lost_msg;
   }
-  vsm_link_latency *lat = calloc(c.n * 64 + 1, sizeof *lat);
+  size_t n_lat = 0;
+  for (size_t i = 0; i < c.n; i++)
+    n_lat += c.nodes[i].n_lat;
+  vsm_link_latency *lat = calloc(n_lat + 1, sizeof *lat);
   for (size_t i = 0; lat && i < c.n; i++) {
     memcpy(&lat[fin.n_latency], c.nodes[i].lat, c.nodes[i].n_lat * sizeof *lat);
     fin.n_latency += c.nodes[i].n_lat;
@@ -883,11 +923,17 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   if (c.dropped_foreign || c.dropped_bad)
     VSM_INFO("dropped %llu samples of other runs/unknown nodes and %llu out-of-window or invalid",
              c.dropped_foreign, c.dropped_bad);
+  /* events after the last recorded step (a stop, an early end) never applied */
+  vsm_events_trim(&c.events, c.rec.last_step);
+  vsm_plan_trim(&c.plan, c.rec.last_step);
   vsm_plan_update_final_eq(&c.plan);
   char evpath[4200];
   snprintf(evpath, sizeof evpath, "%s/events.csv", out);
-  if (vsm_events_write_csv(&c.events, c.s.dt, evpath, err, sizeof err) != VSM_OK ||
-      vsm_recorder_finish(&c.rec, &fin, err, sizeof err) != VSM_OK) {
+  if (vsm_events_write_csv(&c.events, c.s.dt, evpath, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    rc = VSM_EIO;
+  }
+  if (vsm_recorder_finish(&c.rec, &fin, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     rc = VSM_EIO;
   }
@@ -899,7 +945,6 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     status = 0;
   }
 done:
-  active_bus = NULL;
   vsm_bus_close(c.bus);
   if (have_rec)
     vsm_recorder_free(&c.rec);

@@ -35,6 +35,5 @@ typedef struct {
  * 1 run failed or aborted, 2 invalid scenario or replay file. An open-ended run (t_end inf)
  * ends cleanly on the first SIGINT/SIGTERM or a stop request; a second signal aborts. */
 int vsm_coord_run(const vsm_coord_opts *opts);
-void vsm_coord_wake(void);
 
 #endif

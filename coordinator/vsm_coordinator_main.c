@@ -9,6 +9,7 @@
 #include "vsm_cli.h"
 #include "vsm_coord.h"
 #include "vsm_log.h"
+#include "vsm_events.h"
 #include "vsm_plan.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
@@ -17,12 +18,12 @@ static volatile sig_atomic_t stop_flag;
 
 static void on_signal(int sig) {
   (void)sig;
-  stop_flag++;
-  vsm_coord_wake();
+  stop_flag++; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
 }
 
-/* --check: everything the run would refuse, refused now, before any process starts. */
-static int check_scenario(const char *path) {
+/* --check: everything the run would refuse (scenario, initial equilibrium, replay file),
+ * refused now, before any process starts. */
+static int check_scenario(const char *path, const char *replay) {
   char err[1024];
   vsm_scenario s = {0};
   vsm_plan plan;
@@ -35,11 +36,22 @@ static int check_scenario(const char *path) {
     vsm_scenario_free(&s);
     return 2;
   }
-  for (size_t i = 0; i < s.n; i++)
+  int rc = 0;
+  if (replay) {
+    vsm_event_log log = {0};
+    long stop = -1;
+    if (vsm_events_read_csv(replay, &log, err, sizeof err) != VSM_OK ||
+        vsm_events_apply(&log, replay, &plan, &stop, err, sizeof err) != VSM_OK) {
+      VSM_ERROR("%s", err);
+      rc = 2;
+    }
+    vsm_events_free(&log);
+  }
+  for (size_t i = 0; rc == 0 && i < s.n; i++)
     printf("%u\n", s.nodes[i].id);
   vsm_plan_free(&plan);
   vsm_scenario_free(&s);
-  return 0;
+  return rc;
 }
 
 /* --t-end T must be a whole number of the scenario's steps. */
@@ -166,10 +178,10 @@ int main(int argc, char **argv) {
     return 2;
   }
   o.scenario = argv[optind];
-  if (check)
-    return check_scenario(o.scenario);
   if (isfinite(o.t_end) && check_t_end(o.scenario, o.t_end) != 0)
     return 2;
+  if (check)
+    return check_scenario(o.scenario, o.replay);
   /* keep an inherited SIG_IGN for SIGINT (started in the background by a script, which
    * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script */
   vsm_cli_signals(on_signal, 1);

@@ -23,7 +23,8 @@ static double ref_at(const vsm_scenario *s, long q) {
       v = r->value;
     } else {
       const double tau = (double)(q - q0) * 0.5 * s->dt;
-      v = tau >= r->over ? r->value : v + (r->value - v) * (tau / r->over);
+      const double f = tau / r->over; /* a convex combination cannot overflow */
+      v = tau >= r->over ? r->value : v * (1.0 - f) + r->value * f;
     }
   }
   return v;
@@ -109,6 +110,14 @@ int vsm_plan_add_ref_override(vsm_plan *plan, long step, double value) {
   plan->ovr[at].value = value;
   plan->n_ovr++;
   return VSM_OK;
+}
+
+void vsm_plan_trim(vsm_plan *plan, long last_step) {
+  size_t w = 0;
+  for (size_t e = 0; e < plan->n_ev; e++)
+    if (plan->ev[e].step <= last_step)
+      plan->ev[w++] = plan->ev[e];
+  plan->n_ev = w;
 }
 
 void vsm_plan_update_final_eq(vsm_plan *plan) {

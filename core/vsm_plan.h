@@ -78,6 +78,8 @@ int vsm_plan_add_disturbance(vsm_plan *plan, long step, size_t k, double dP, int
 void vsm_plan_clear_disturbances(vsm_plan *plan);
 /* From `step` on the broadcast reference is `value` (a run-time change). */
 int vsm_plan_add_ref_override(vsm_plan *plan, long step, double value);
+/* Drop the power increments after `last_step` (they never applied). */
+void vsm_plan_trim(vsm_plan *plan, long last_step);
 /* Recompute the post-disturbance equilibrium after disturbances were added. */
 void vsm_plan_update_final_eq(vsm_plan *plan);
 

@@ -271,7 +271,10 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   char path[4200];
   snprintf(path, sizeof path, "%s/summary.json", r->dir);
   FILE *f = text ? fopen(path, "w") : NULL;
-  if (!f || fputs(text, f) < 0 || fputc('\n', f) < 0 || fclose(f) != 0) {
+  int wrote = f && fputs(text, f) >= 0 && fputc('\n', f) >= 0;
+  if (f && fclose(f) != 0)
+    wrote = 0;
+  if (!wrote) {
     if (rc == VSM_OK)
       snprintf(err, errlen, "%s: cannot write: %s", path, text ? strerror(errno) : "out of memory");
     rc = VSM_EIO;

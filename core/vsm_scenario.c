@@ -742,8 +742,8 @@ static int parse_omega_ref(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
 
 /* A delay in seconds at obj.key: >= 0 and a whole multiple of dt (*present as get_number). */
 static int get_delay_time(vsm_scn_ctx *c, const cJSON *o, const char *where, const char *key,
-                          double dt, double *sec, long *steps, bool *present) {
-  char path[96], g[32];
+                          double dt, long run_steps, double *sec, long *steps, bool *present) {
+  char path[96], g[32], g2[32];
   double v = 0.0;
   int rc = get_number(c, o, where, key, &v, present);
   if (rc || !*present)
@@ -756,6 +756,11 @@ static int get_delay_time(vsm_scn_ctx *c, const cJSON *o, const char *where, con
     return scn_fail(c, "%s / dt must be at most %g steps (got %g)", path, max_steps, v / dt);
   if ((rc = on_grid(c, path, v, dt, 0, LONG_MAX, steps)))
     return rc;
+  /* a delay longer than the run would only ever see the pre-t=0 history (and size the
+   * history buffers by it) */
+  if (*steps > run_steps)
+    return scn_fail(c, "%s must not exceed t_end = %s (got %s)", path,
+                    fmt_num(g, (double)run_steps * dt), fmt_num(g2, v));
   *sec = v;
   return VSM_OK;
 }
@@ -780,7 +785,7 @@ static int parse_link(vsm_scn_ctx *c, const cJSON *o, size_t k, vsm_scenario *s,
   if (s->K[l->from * s->n + l->to] == 0.0)
     return scn_fail(c, "%s names nodes %u and %u, which are not neighbours", where, a, b);
   bool present;
-  if ((rc = get_delay_time(c, o, where, "delay", s->dt, &l->delay, &l->steps, &present)))
+  if ((rc = get_delay_time(c, o, where, "delay", s->dt, s->steps, &l->delay, &l->steps, &present)))
     return rc;
   if (!present)
     return fail_missing(c, where, "delay");
@@ -793,7 +798,7 @@ static int parse_link(vsm_scn_ctx *c, const cJSON *o, size_t k, vsm_scenario *s,
 /* delay (optional): the communication delay model. Needs nodes and the coupling matrix. */
 static int parse_delay(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s,
                        const vsm_scn_id_entry *tab) {
-  char g[32];
+  char g[32], g2[32];
   vsm_scn_delay *d = &s->delay;
   d->seed = 1;
   const cJSON *o = cJSON_GetObjectItemCaseSensitive(root, "delay");
@@ -805,10 +810,10 @@ static int parse_delay(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s,
   if (rc)
     return rc;
   bool present;
-  if ((rc = get_delay_time(c, o, "delay", "coupling", s->dt, &d->coupling, &d->coupling_steps,
+  if ((rc = get_delay_time(c, o, "delay", "coupling", s->dt, s->steps, &d->coupling, &d->coupling_steps,
                            &present)))
     return rc;
-  if ((rc = get_delay_time(c, o, "delay", "reference", s->dt, &d->reference,
+  if ((rc = get_delay_time(c, o, "delay", "reference", s->dt, s->steps, &d->reference,
                            &d->reference_steps, &present)))
     return rc;
 
@@ -840,6 +845,9 @@ static int parse_delay(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s,
   if (!(d->jitter / s->dt <= max_steps))
     return scn_fail(c, "delay.jitter / dt must be at most %g steps (got %g)", max_steps,
                     d->jitter / s->dt);
+  if (d->jitter > s->t_end)
+    return scn_fail(c, "delay.jitter must not exceed t_end = %s (got %s)", fmt_num(g, s->t_end),
+                    fmt_num(g2, d->jitter));
   if ((rc = get_number(c, o, "delay", "loss", &d->loss, &present)))
     return rc;
   if (!(d->loss >= 0.0 && d->loss < 1.0))

@@ -87,7 +87,7 @@ done
 if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then coord_flags+=(--progress); fi
 
 # Validate before anything starts; the coordinator prints the node ids.
-ids=$("$BUILD_DIR/vsm-coordinator" --check "$scenario") || exit 2
+ids=$("$BUILD_DIR/vsm-coordinator" --check "$scenario" "${coord_flags[@]}") || exit 2
 # --secure DIR: every process gets its identity's config; env execs the binary (same PID).
 senv=()
 if [[ -n $secure ]]; then
@@ -109,10 +109,11 @@ mkdir -p "$out/logs"
 rm -f "$out/trajectory.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log
 
 pids=() names=()
+declare -A left # started and not yet reaped: the only PIDs that are certainly still ours
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 cleanup() {
   local p alive=()
-  for p in "${pids[@]}"; do
+  for p in "${!left[@]}"; do
     if kill -0 "$p" 2>/dev/null; then
       alive+=("$p")
       kill -TERM "$p" 2>/dev/null || true
@@ -152,6 +153,7 @@ start_coordinator() {
     "${coord_flags[@]}" >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" &
   coord_pid=$!
   pids+=("$coord_pid") names+=(coordinator)
+  left[$coord_pid]=$((${#pids[@]} - 1))
 }
 start_nodes() {
   local id first=1
@@ -162,6 +164,7 @@ start_nodes() {
     "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
       ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 &
     pids+=($!) names+=("node-$id")
+    left[$!]=$((${#pids[@]} - 1))
   done
 }
 if ((nodes_first)); then
@@ -174,8 +177,6 @@ printf '%s\n' "${pids[@]}" >"$out/pids"
 # Supervise: collect every exit status; after the first failure give the others GRACE seconds
 # to notice (the protocol makes them exit on their own), then the EXIT trap stops them.
 status=0 timer=""
-declare -A left
-for i in "${!pids[@]}"; do left[${pids[$i]}]=$i; done
 while ((${#left[@]})); do
   done_pid="" rc=0
   wait -n -p done_pid "${!left[@]}" ${timer:+"$timer"} || rc=$?

@@ -67,6 +67,7 @@ typedef struct {
   char reason[256];
   uint32_t n_nodes;
   double dt, step_timeout;
+  double realtime; /* the coordinator's pacing factor, 0 = as fast as possible */
   long long steps;
   vsm_node_params p;
   double P, theta0;
@@ -83,13 +84,11 @@ typedef struct {
   unsigned long long dropped;
   vsm_Row report[REPORT_BLOCK];
   uint32_t n_report;
+  long long report_first; /* step of report[0] */
   unsigned long long n_wait, n_wait_timeout; /* wait statistics (debug log) */
   double t_wait;
 } node_ctx;
 
-static vsm_bus *active_bus; /* for vsm_node_wake() */
-
-void vsm_node_wake(void) { vsm_bus_wake(active_bus); }
 
 /* The Join nonce: random, never 0 (the coordinator's "unassigned"). */
 static uint64_t make_nonce(void) { return vsm_cli_random64(); }
@@ -122,6 +121,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   c->dt = cfg->dt;
   c->steps = cfg->steps;
   c->step_timeout = cfg->step_timeout;
+  c->realtime = cfg->realtime;
   c->p.M = cfg->M;
   c->p.D = cfg->D;
   c->p.Kp = cfg->Kp;
@@ -196,14 +196,14 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
     snprintf(c->abort_reason, sizeof c->abort_reason, "%s", t->reason ? t->reason : "");
     return;
   }
-  if (t->final_step >= 0 && t->final_step < c->steps && t->final_step >= c->cur)
-    c->steps = t->final_step; /* the run ends earlier (a stop, or an open-ended run) */
   if (t->count == 0 || t->omega_ref._length != 3 * t->count || t->step < c->cur ||
       t->step + (long long)t->count > c->cur + c->tick_ring - c->ref_delay - 1 ||
       t->step + (long long)t->count > c->steps + 1) {
     c->dropped++;
     return;
   }
+  if (t->final_step >= 0 && t->final_step < c->steps && t->final_step >= c->cur)
+    c->steps = t->final_step; /* the run ends earlier (a stop, or an open-ended run) */
   for (uint32_t k = 0; k < t->count; k++) {
     const long long step = t->step + k;
     tick_slot *s = &c->ticks[step & (c->tick_ring - 1)];
@@ -244,11 +244,12 @@ static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long ste
     *lost = 1;
     return NULL;
   }
-  if (run != c->run || step < c->cur - c->dmax_in - 1 ||
-      step >= c->cur + c->nb_ring - c->dmax_in - 2) {
+  if (run != c->run || step >= c->cur + c->nb_ring - c->dmax_in - 2) {
     c->dropped++;
     return NULL;
   }
+  if (step < c->cur - c->dmax_in - 1)
+    return NULL; /* our run's, but older than any link can still select: not needed */
   vsm_histo_add(&nb->lat, latency);
   nb_slot *s = &nb->ring[step & (c->nb_ring - 1)];
   if (s->step != step) {
@@ -388,8 +389,7 @@ static void missing_list(node_ctx *c, int stage, char *buf, size_t len) {
 static int flush_report(node_ctx *c) {
   if (c->n_report == 0)
     return VSM_OK;
-  vsm_Report rep = {c->run, c->o->id, c->cur + 1 - c->n_report,
-                    {c->n_report, c->n_report, c->report, false}};
+  vsm_Report rep = {c->run, c->o->id, c->report_first, {c->n_report, c->n_report, c->report, false}};
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_REPORT, &rep);
   if (rc != VSM_OK)
     VSM_ERROR("publishing the report up to step %lld failed: %s", c->cur, vsm_strstatus(rc));
@@ -438,7 +438,7 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
       return VSM_EINTR;
     }
     const double now = vsm_cli_now();
-    if (!flushed && c->joined && now - start > 0.25) {
+    if (!flushed && c->joined && (ready == tick_ready || now - start > 0.25)) {
       flushed = 1;
       if (flush_report(c) != VSM_OK)
         return VSM_EDDS;
@@ -475,10 +475,10 @@ static int publish_join(node_ctx *c, int phase) {
   j.run = c->o->run ? c->o->run : c->run;
   j.pid = (int32_t)getpid();
   j.phase = (uint8_t)phase;
-  vsm_Latency lat[64];
-  if (phase == 2) {
+  vsm_Latency *lat = NULL;
+  if (phase == 2 && (lat = calloc(c->k + 1, sizeof *lat)) != NULL) {
     uint32_t n = 0;
-    for (size_t e = 0; e < c->k && n < 64; e++) {
+    for (size_t e = 0; e < c->k; e++) {
       const vsm_histo *h = &c->nb[e].lat;
       lat[n].from = c->nb[e].id;
       lat[n].count = h->count;
@@ -490,7 +490,9 @@ static int publish_join(node_ctx *c, int phase) {
     j.latency._length = j.latency._maximum = n;
     j.dropped = c->dropped;
   }
-  return vsm_bus_write(c->bus, VSM_TOPIC_JOIN, &j);
+  int rc = vsm_bus_write(c->bus, VSM_TOPIC_JOIN, &j);
+  free(lat);
+  return rc;
 }
 
 static double coupling(node_ctx *c, double theta_i, int stage) {
@@ -527,7 +529,9 @@ static int integrate(node_ctx *c) {
   char what[96];
   for (c->cur = 0;; c->cur++) {
     snprintf(what, sizeof what, "the coordinator's tick for step %lld", c->cur);
-    int rc = wait_for(c, tick_ready, step_wait, what);
+    /* a paced run grants a step only when the wall clock reaches it */
+    const double tick_wait = step_wait + (c->realtime > 0 ? 2.0 * c->dt / c->realtime : 0.0);
+    int rc = wait_for(c, tick_ready, tick_wait, what);
     if (rc != VSM_OK)
       return rc;
     const tick_slot *t = &c->ticks[c->cur & (c->tick_ring - 1)];
@@ -543,6 +547,8 @@ static int integrate(node_ctx *c) {
     }
     for (size_t j = 0; j < c->k; j++)
       c->nb[j].src = vsm_link_advance(&c->nb[j].link, (long)c->cur);
+    if (c->n_report == 0)
+      c->report_first = c->cur;
     vsm_Row *row = &c->report[c->n_report++];
     row->theta = y.theta;
     row->omega = y.omega;
@@ -600,7 +606,6 @@ int vsm_node_run(const vsm_node_opts *o) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain, vsm_strstatus(rc));
     goto out;
   }
-  active_bus = c.bus;
   if ((rc = publish_join(&c, 0)) != VSM_OK) {
     VSM_ERROR("cannot announce node %u: %s", (unsigned)o->id, vsm_strstatus(rc));
     goto out;
@@ -644,7 +649,6 @@ int vsm_node_run(const vsm_node_opts *o) {
   VSM_DEBUG("%llu waits (%llu timed out), %.3f s waiting", c.n_wait, c.n_wait_timeout, c.t_wait);
   status = 0;
 out:
-  active_bus = NULL;
   vsm_bus_close(c.bus);
   for (long i = 0; c.ticks && i < c.tick_ring; i++)
     free(c.ticks[i].dp);

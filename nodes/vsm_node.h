@@ -26,7 +26,5 @@ typedef struct {
 /* Exit status: 0 run completed, 1 failed at run time, 2 refused (unknown or duplicate id). */
 int vsm_node_run(const vsm_node_opts *opts);
 
-/* Wake any wait of the running node (from a signal handler). */
-void vsm_node_wake(void);
 
 #endif

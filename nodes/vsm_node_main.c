@@ -12,8 +12,7 @@ static volatile sig_atomic_t stop_flag;
 
 static void on_signal(int sig) {
   (void)sig;
-  stop_flag = 1;
-  vsm_node_wake();
+  stop_flag = 1; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
 }
 
 static void usage(FILE *f) {

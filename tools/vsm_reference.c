@@ -118,6 +118,9 @@ int main(int argc, char **argv) {
                             .reason = why[0] ? why : NULL,
                             .wall_seconds = vsm_cli_now() - t0,
                             .events = &events};
+  vsm_events_trim(&events, rec.last_step);
+  vsm_plan_trim(&plan, rec.last_step);
+  vsm_plan_update_final_eq(&plan);
   char evpath[4200];
   snprintf(evpath, sizeof evpath, "%s/events.csv", out);
   if (vsm_events_write_csv(&events, s.dt, evpath, err, sizeof err) != VSM_OK) {

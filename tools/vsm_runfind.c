@@ -16,8 +16,7 @@ static vsm_bus *signal_bus;
 
 static void on_signal(int sig) {
   (void)sig;
-  *signal_stop = 1;
-  vsm_bus_wake(signal_bus);
+  *signal_stop = 1; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
 }
 
 void vsm_runfind_catch_signals(volatile sig_atomic_t *stop) {

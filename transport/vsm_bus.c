@@ -199,7 +199,9 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
       const double lat = 1e-9 * (double)(now - info[i].source_timestamp);
       if (info[i].valid_data)
         fn(ctx, buf[i], 1, lat);
-      else if (info[i].instance_state != DDS_IST_ALIVE)
+      /* a writer that went away: its instance is not alive, whether or not a last valid
+       * sample came with that news */
+      if (info[i].instance_state != DDS_IST_ALIVE)
         fn(ctx, buf[i], 0, lat);
     }
     if (n > 0)

@@ -61,7 +61,7 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx);
  * 0: timed out, negative: error. */
 int vsm_bus_wait(vsm_bus *bus, double timeout);
 
-/* Wake vsm_bus_wait (async-signal-safe use from a signal handler). */
+/* Wake vsm_bus_wait from another thread (not from a signal handler: it takes locks). */
 void vsm_bus_wake(vsm_bus *bus);
 
 /* Matched remote endpoints: readers matched to our writer of t, writers matched to our reader

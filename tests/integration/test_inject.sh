@@ -75,6 +75,10 @@ BG_PIDS+=("$open_pid")
 sleep 1.5
 rc=0; "$BIN/vsm-inject" --run 3c --omega-ref 0.02 >"$TMP/ref.ack" 2>&1 || rc=$?
 check "omega_ref change applied (exit $rc): $(cat "$TMP/ref.ack")" test "$rc" = 0
+rc=0; "$BIN/vsm-inject" --run 3c --node 2 --dp 0.3 --duration 1e300 >"$TMP/huge.ack" 2>&1 || rc=$?
+check "a pulse longer than any run is applied, its end never comes (exit $rc)" test "$rc" = 0
+rc=0; "$BIN/vsm-inject" --run 3c --node 3 --dp 0.2 --unbalanced >"$TMP/after.ack" 2>&1 || rc=$?
+check "and a later disturbance still applies (exit $rc): $(cat "$TMP/after.ack")" test "$rc" = 0
 sleep 0.5
 rc=0; stopmsg=$("$BIN/vsm-inject" --run 3c --stop 2>&1) || rc=$?
 check "stop applied (exit $rc): $stopmsg" test "$rc" = 0
@@ -90,4 +94,11 @@ check "the open-ended run replays bit for bit" "$BIN/vsm-reference" "$base" --re
 check "(compare)" cmp "$TMP/open/trajectory.csv" "$TMP/open-ref/trajectory.csv"
 rc=0; msg=$("$BIN/vsm-inject" --run 3c --node 1 --dp 1 --timeout 1 2>&1) || rc=$?
 check "inject into a finished run fails (exit 1, got $rc)" test "$rc" = 1
+check "every injected event is in events.csv" test "$(grep -c vsm-inject "$TMP/open/events.csv")" -ge 4
+
+# 5. slow motion: 0.5 s of wall time per step (partial reports while waiting for the clock)
+"$BIN/vsm-scenario" "$base" --set t_end=0.008 --set output_interval=0.001 --out "$TMP/slow.json"
+check "a run paced at 0.002 x real time completes" "$RS" "$TMP/slow.json" --out "$TMP/slow" --realtime 0.002 --quiet
+"$BIN/vsm-reference" "$TMP/slow.json" --out "$TMP/slow-ref" --quiet
+check "and matches the reference exactly" "$BIN/vsm-compare" "$TMP/slow/trajectory.csv" "$TMP/slow-ref/trajectory.csv" --tol 0
 finish
