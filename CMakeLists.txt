@@ -45,8 +45,12 @@ add_custom_command(OUTPUT ${LOOPBACK_H}
           -P ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
   DEPENDS ${LOOPBACK_XML} ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake)
 add_library(vsm_transport STATIC transport/vsm_bus.c ${LOOPBACK_H})
-target_include_directories(vsm_transport PUBLIC transport PRIVATE ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(vsm_transport PUBLIC vsm_idl vsm_core CycloneDDS::ddsc)
+# The IDL's generated sources are compiled into vsm_transport (PRIVATE), so they do not travel
+# as interface sources to targets in other directories (which cannot see they are generated);
+# consumers get the generated header's directory instead.
+target_include_directories(vsm_transport PUBLIC transport ${CMAKE_CURRENT_BINARY_DIR}
+                           PRIVATE ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(vsm_transport PRIVATE vsm_idl PUBLIC vsm_core CycloneDDS::ddsc)
 
 # --- programs -------------------------------------------------------------------------------
 add_executable(vsm-node nodes/vsm_node_main.c nodes/vsm_node.c)

@@ -21,7 +21,7 @@ set_target_properties(json_get PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINAR
 # security_probe: DDS reader and loopback capture for test_security.sh (docs/security.md).
 add_executable(security_probe integration/security_probe.c)
 target_include_directories(security_probe PRIVATE ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(security_probe PRIVATE vsm_idl CycloneDDS::ddsc)
+target_link_libraries(security_probe PRIVATE vsm_transport CycloneDDS::ddsc) # vsm_transport holds the IDL code
 add_dependencies(security_probe vsm_transport) # generates vsm_loopback_xml.h
 set_target_properties(security_probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
