@@ -27,13 +27,8 @@ static int check_scenario(const char *path, const char *replay) {
   char err[1024];
   vsm_scenario s = {0};
   vsm_plan plan;
-  if (vsm_scenario_load(path, &s, err, sizeof err) != VSM_OK) {
+  if (vsm_plan_load(path, &s, &plan, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
-    return 2;
-  }
-  if (vsm_plan_build(&s, &plan, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    vsm_scenario_free(&s);
     return 2;
   }
   int rc = 0;

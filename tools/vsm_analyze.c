@@ -196,14 +196,9 @@ int main(int argc, char **argv) {
   char err[1024];
   vsm_scenario s = {0};
   vsm_plan plan;
-  int rc = vsm_scenario_load(argv[optind], &s, err, sizeof err);
+  int rc = vsm_plan_load(argv[optind], &s, &plan, err, sizeof err);
   if (rc != VSM_OK) {
     VSM_ERROR("%s", err);
-    return 2;
-  }
-  if (vsm_plan_build(&s, &plan, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    vsm_scenario_free(&s);
     return 2;
   }
   int status = 1;

@@ -57,14 +57,9 @@ int main(int argc, char **argv) {
   vsm_scenario s = {0};
   vsm_plan plan;
   vsm_recorder rec;
-  int rc = vsm_scenario_load(argv[optind], &s, err, sizeof err);
+  int rc = vsm_plan_load(argv[optind], &s, &plan, err, sizeof err);
   if (rc != VSM_OK) {
     VSM_ERROR("%s", err);
-    return 2;
-  }
-  if (vsm_plan_build(&s, &plan, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    vsm_scenario_free(&s);
     return 2;
   }
   vsm_event_log events = {0};
