@@ -299,9 +299,10 @@ static int drain(node_ctx *c) {
     return VSM_EDDS;
   if (!c->joined)
     return VSM_OK;
-  if ((rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c)) < 0 ||
-      (rc = vsm_bus_take(c->bus, VSM_TOPIC_STATE, on_state, c)) < 0 ||
-      (rc = vsm_bus_take(c->bus, VSM_TOPIC_STAGE, on_stage, c)) < 0)
+  if ((rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c)) < 0)
+    return VSM_EDDS;
+  if (c->k > 0 && ((rc = vsm_bus_take(c->bus, VSM_TOPIC_STATE, on_state, c)) < 0 ||
+                   (rc = vsm_bus_take(c->bus, VSM_TOPIC_STAGE, on_stage, c)) < 0))
     return VSM_EDDS;
   return VSM_OK;
 }
@@ -313,12 +314,14 @@ typedef int (*ready_fn)(node_ctx *c);
 static int cfg_ready(node_ctx *c) { return c->have_cfg; }
 
 static int wired_ready(node_ctx *c) {
-  int r, w, n = (int)c->n_nodes;
-  if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < n || w < n)
+  /* every neighbour reads our State/Stage and we read each neighbour's (the coupling is
+   * symmetric); the coordinator reads our Report and writes our Tick */
+  int r, w, k = (int)c->k;
+  if (k > 0 && (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < k || w < k))
     return 0;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || r < 1)
     return 0;
-  if (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < n || w < n)
+  if (k > 0 && (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < k || w < k))
     return 0;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || w < 1)
     return 0;
@@ -622,10 +625,17 @@ int vsm_node_run(const vsm_node_opts *o) {
   }
   VSM_DEBUG("configured for run %08x: %u nodes, %zu neighbours, %lld steps", (unsigned)c.run,
             (unsigned)c.n_nodes, c.k, c.steps);
-  if ((rc = vsm_bus_join_run(c.bus, c.run,
-                             VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE),
-                             VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE) |
-                                 VSM_BIT(VSM_TOPIC_REPORT))) != VSM_OK) {
+  uint32_t *nb_ids = calloc(c.k + 1, sizeof *nb_ids);
+  for (size_t j = 0; nb_ids && j < c.k; j++)
+    nb_ids[j] = c.nb[j].id;
+  rc = nb_ids ? vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_TICK), VSM_BIT(VSM_TOPIC_REPORT))
+              : VSM_ENOMEM;
+  if (rc == VSM_OK) /* the neighbour exchange goes only to the neighbours */
+    rc = vsm_bus_route_node(c.bus, c.run, o->id, nb_ids, c.k,
+                            VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE),
+                            VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE));
+  free(nb_ids);
+  if (rc != VSM_OK) {
     VSM_ERROR("cannot join run %08x: %s", (unsigned)c.run, vsm_strstatus(rc));
     goto out;
   }

@@ -14,7 +14,7 @@
 
 struct vsm_bus {
   dds_entity_t domain_ent, participant, ws, guard;
-  dds_entity_t pub0, sub0, pubr, subr;
+  dds_entity_t pub0, sub0, pubr, subr, pubn, subn;
   dds_entity_t topic[VSM_TOPIC_COUNT];
   dds_entity_t reader[VSM_TOPIC_COUNT];
   dds_entity_t writer[VSM_TOPIC_COUNT];
@@ -170,6 +170,62 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
   }
   dds_delete_qos(ql);
   dds_delete_qos(qs);
+  return rc;
+}
+
+int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t *nbs, size_t k,
+                       unsigned read_mask, unsigned write_mask) {
+  char own[48];
+  snprintf(own, sizeof own, "vsm.run.%08x.n%u", (unsigned)run, (unsigned)self);
+  const char *own_parts[] = {own};
+  dds_qos_t *pq = dds_create_qos();
+  dds_qset_partition(pq, 1, own_parts);
+  bus->pubn = dds_create_publisher(bus->participant, pq, NULL);
+  dds_delete_qos(pq);
+  if (bus->pubn < 0)
+    return fail(bus, bus->pubn);
+  if (k > 0) {
+    char (*names)[48] = calloc(k, sizeof *names);
+    const char **parts = calloc(k, sizeof *parts);
+    if (!names || !parts) {
+      free(names);
+      free(parts);
+      return VSM_ENOMEM;
+    }
+    for (size_t j = 0; j < k; j++) {
+      snprintf(names[j], sizeof names[j], "vsm.run.%08x.n%u", (unsigned)run, (unsigned)nbs[j]);
+      parts[j] = names[j];
+    }
+    pq = dds_create_qos();
+    dds_qset_partition(pq, (uint32_t)k, parts);
+    bus->subn = dds_create_subscriber(bus->participant, pq, NULL);
+    dds_delete_qos(pq);
+    free(names);
+    free(parts);
+    if (bus->subn < 0)
+      return fail(bus, bus->subn);
+  }
+  dds_qos_t *q = qos_lockstep();
+  int rc = VSM_OK;
+  for (int t = VSM_TOPIC_STATE; t <= VSM_TOPIC_STAGE && rc == VSM_OK; t++) {
+    if ((read_mask & VSM_BIT(t)) && bus->subn > 0) {
+      bus->reader[t] = dds_create_reader(bus->subn, bus->topic[t], q, NULL);
+      if (bus->reader[t] < 0) {
+        rc = fail(bus, bus->reader[t]);
+        break;
+      }
+      bus->rcond[t] = dds_create_readcondition(bus->reader[t], DDS_ANY_STATE);
+      int arc = bus->rcond[t] < 0 ? bus->rcond[t] : dds_waitset_attach(bus->ws, bus->rcond[t], t + 1);
+      if (arc < 0)
+        rc = fail(bus, arc);
+    }
+    if (rc == VSM_OK && (write_mask & VSM_BIT(t))) {
+      bus->writer[t] = dds_create_writer(bus->pubn, bus->topic[t], q, NULL);
+      if (bus->writer[t] < 0)
+        rc = fail(bus, bus->writer[t]);
+    }
+  }
+  dds_delete_qos(q);
   return rc;
 }
 

@@ -47,6 +47,12 @@ int vsm_bus_open(vsm_bus **bus, uint32_t domain, unsigned read_mask, unsigned wr
  * `run`. */
 int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned write_mask);
 
+/* A node's neighbour exchange (STATE, STAGE): it publishes in its own partition
+ * "vsm.run.<id>.n<self>" and subscribes to its k neighbours' partitions only, so every sample
+ * goes to the nodes that use it (O(N k) deliveries per step, not O(N^2)). */
+int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t *nbs, size_t k,
+                       unsigned read_mask, unsigned write_mask);
+
 /* Publish one sample of the topic's IDL type. */
 int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);
 

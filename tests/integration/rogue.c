@@ -47,8 +47,9 @@ int main(int argc, char **argv) {
   vsm_bus *bus = NULL;
   int rc = vsm_bus_open(&bus, (uint32_t)domain, 0, 0);
   if (rc == VSM_OK)
-    rc = vsm_bus_join_run(bus, run, 0,
-                          VSM_BIT(VSM_TOPIC_REPORT) | VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_TICK));
+    rc = vsm_bus_join_run(bus, run, 0, VSM_BIT(VSM_TOPIC_REPORT) | VSM_BIT(VSM_TOPIC_TICK));
+  if (rc == VSM_OK) /* publish States where node `node`'s neighbours listen */
+    rc = vsm_bus_route_node(bus, run, (uint32_t)node, NULL, 0, 0, VSM_BIT(VSM_TOPIC_STATE));
   if (rc != VSM_OK) {
     fprintf(stderr, "rogue: cannot open DDS: %s\n", vsm_strstatus(rc));
     vsm_bus_close(bus);

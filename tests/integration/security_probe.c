@@ -2,7 +2,8 @@
  *
  *   security_probe listen --domain D --run HEX [--seconds S]
  *     A DDS participant that tries to read a run: RunInfo (topic vsm_run, partition "vsm"), and
- *     Status and State (vsm_status, vsm_state, partition "vsm.run.<HEX>"). It uses
+ *     Status (vsm_status, partition "vsm.run.<HEX>") and State (vsm_state, the nodes'
+ *     partitions "vsm.run.<HEX>.n*"). It uses
  *     CYCLONEDDS_URI when set (e.g. an identity's secure config), otherwise the compiled-in
  *     loopback config, like the vsmsync binaries. Prints one line per topic, "TOPIC N" (valid
  *     samples received in S seconds) or "TOPIC refused" (the reader could not be created: access
@@ -61,9 +62,10 @@ static int listen_run(uint32_t domain, uint32_t run, double seconds) {
   static const dds_topic_descriptor_t *const desc[T_COUNT] = {&vsm_RunInfo_desc, &vsm_Status_desc,
                                                               &vsm_State_desc};
   static const char *const name[T_COUNT] = {"vsm_run", "vsm_status", "vsm_state"};
-  char runpart[32];
+  char runpart[32], nodeparts[32];
   snprintf(runpart, sizeof runpart, "vsm.run.%08x", (unsigned)run);
-  const char *part[T_COUNT] = {"vsm", runpart, runpart};
+  snprintf(nodeparts, sizeof nodeparts, "vsm.run.%08x.n*", (unsigned)run); /* every node's */
+  const char *part[T_COUNT] = {"vsm", runpart, nodeparts};
   const char *uri = getenv("CYCLONEDDS_URI");
   dds_entity_t dom = 0;
   if (!uri || !*uri) {

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Networks other than the paper's: a 6-node meshed ring with PI (unsorted ids, two
-# disturbances at the same step) and a 4-node ring with unbalanced steps at t = 0 and t_end;
-# the DDS run must match the in-process solver bit for bit.
+# disturbances at the same step), a 4-node ring with unbalanced steps at t = 0 and t_end, and
+# a 24-node ring (24 processes; each node hears only its two neighbours); the DDS run must
+# match the in-process solver bit for bit.
 source "$(dirname "$0")/lib.sh"
-for scn in ring6_pi good_edges; do
+for scn in ring6_pi good_edges ring24_pi; do
   f=$SRC/tests/data/scenarios/$scn.json
   check "$scn: DDS run exits 0" "$SRC/launch_scripts/run_scenario.sh" "$f" --out "$TMP/$scn" --quiet
   check "$scn: reference exits 0" "$BIN/vsm-reference" "$f" --out "$TMP/ref-$scn" --quiet
@@ -13,6 +14,8 @@ for scn in ring6_pi good_edges; do
 done
 n=$(find "$TMP/ring6_pi/logs" -name 'node-*.log' | wc -l)
 check "ring6_pi: six node processes ran (got $n)" test "$n" = 6
+n=$(find "$TMP/ring24_pi/logs" -name 'node-*.log' | wc -l)
+check "ring24_pi: 24 node processes ran (got $n)" test "$n" = 24
 # A step far beyond what the coupling can carry: synchronism is lost, the angles run away, and
 # the run stops early as "unstable" (a result, exit 0) at the same step in both solvers.
 "$BIN/vsm-scenario" "$SRC/tests/data/scenarios/short_pi.json" --set name='"runaway"' \
