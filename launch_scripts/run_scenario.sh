@@ -129,7 +129,6 @@ cleanup() {
     done
     for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
   fi
-  if [[ -n ${timer:-} ]]; then kill "$timer" 2>/dev/null || true; fi
   wait 2>/dev/null || true
 }
 trap cleanup EXIT
@@ -175,34 +174,34 @@ fi
 printf '%s\n' "${pids[@]}" >"$out/pids"
 
 # Supervise: collect every exit status; after the first failure give the others GRACE seconds
-# to notice (the protocol makes them exit on their own), then the EXIT trap stops them.
-status=0 timer=""
+# to notice (the protocol makes them exit on their own), then the EXIT trap stops them. A poll
+# with kill -0, then `wait PID` for the status of a known child (bash keeps it), is robust where
+# `wait -n` can miss a child that was already reaped.
+status=0 fail_deadline=""
 while ((${#left[@]})); do
-  done_pid="" rc=0
-  wait -n -p done_pid "${!left[@]}" ${timer:+"$timer"} || rc=$?
-  if [[ -z ${done_pid:-} ]]; then
-    ((interrupts > 0)) && continue # a trapped signal interrupted the wait
-    break
-  fi
-  if [[ $done_pid == "$timer" ]]; then
-    echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
-    timer=""
-    break
-  fi
-  name=${names[${left[$done_pid]}]}
-  unset "left[$done_pid]"
-  if ((rc != 0)); then
-    log=$out/logs/$name.log
-    echo "$prog: error: $name (pid $done_pid) exited with status $rc; last lines of $log:" >&2
-    tail -n 3 "$log" | sed 's/^/  /' >&2
-    if ((status == 0)); then
-      status=1
-      sleep "$GRACE" &
-      timer=$!
+  for p in "${!left[@]}"; do
+    kill -0 "$p" 2>/dev/null && continue
+    rc=0
+    wait "$p" 2>/dev/null || rc=$?
+    name=${names[${left[$p]}]}
+    unset "left[$p]"
+    if ((rc != 0)); then
+      log=$out/logs/$name.log
+      echo "$prog: error: $name (pid $p) exited with status $rc; last lines of $log:" >&2
+      tail -n 3 "$log" | sed 's/^/  /' >&2
+      if ((status == 0)); then
+        status=1
+        fail_deadline=$((SECONDS + GRACE))
+      fi
     fi
+  done
+  ((${#left[@]})) || break
+  if [[ -n $fail_deadline ]] && ((SECONDS >= fail_deadline)); then
+    echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
+    break
   fi
+  sleep 0.05
 done
-[[ -z $timer ]] || { kill "$timer" 2>/dev/null || true; wait "$timer" 2>/dev/null || true; timer=""; }
 ((${#left[@]} == 0)) || status=1
 
 if ((status == 0)); then
