@@ -313,7 +313,6 @@ int main(int argc, char **argv) {
     vsm_bus_close(bus);
     return 1;
   }
-  vsm_runfind_wake_bus(bus);
   char source[64];
   snprintf(source, sizeof source, "vsm-inject pid %ld", (long)getpid());
   vsm_Request rq;
@@ -330,7 +329,6 @@ int main(int argc, char **argv) {
   vsm_run_table rt = {0};
   reply_ctx rp = {0};
   const int status = inject(bus, &rq, run, domain, timeout, &rt, &rp);
-  vsm_runfind_wake_bus(NULL);
   vsm_bus_close(bus);
   vsm_run_table_free(&rt);
   free(rp.dp);

@@ -316,14 +316,12 @@ int main(int argc, char **argv) {
     vsm_bus_close(bus);
     return 1;
   }
-  vsm_runfind_wake_bus(bus);
   vsm_run_table rt = {0};
   status_ctx s;
   memset(&s, 0, sizeof s);
   s.mode = csv ? MODE_CSV : isatty(STDOUT_FILENO) ? MODE_TTY : MODE_TEXT;
   s.last_step = -1;
   const int status = monitor(bus, &s, &rt, want, domain, timeout, interval);
-  vsm_runfind_wake_bus(NULL);
   vsm_bus_close(bus);
   vsm_run_table_free(&rt);
   free(s.rows);

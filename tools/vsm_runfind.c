@@ -12,7 +12,6 @@
 /* After the first run is seen, listen this long for others before picking it. */
 #define DISCOVERY_GRACE 0.3
 static volatile sig_atomic_t *signal_stop;
-static vsm_bus *signal_bus;
 
 static void on_signal(int sig) {
   (void)sig;
@@ -23,8 +22,6 @@ void vsm_runfind_catch_signals(volatile sig_atomic_t *stop) {
   signal_stop = stop;
   vsm_cli_signals(on_signal, 0);
 }
-
-void vsm_runfind_wake_bus(vsm_bus *bus) { signal_bus = bus; }
 
 void vsm_run_table_free(vsm_run_table *rt) {
   free(rt->v);

@@ -18,11 +18,9 @@
 /* Longest single wait on the bus, so that a signal or a deadline is noticed promptly. */
 #define VSM_RUNFIND_WAIT_SLICE 0.25
 
-/* After vsm_runfind_catch_signals(stop), SIGINT and SIGTERM set *stop and wake the waits of
- * the bus last given to vsm_runfind_wake_bus() (NULL, as before it is open and while it
- * closes: none). */
+/* After vsm_runfind_catch_signals(stop), SIGINT and SIGTERM set *stop (only that: DDS calls
+ * are not async-signal-safe); every wait is at most VSM_RUNFIND_WAIT_SLICE long and checks it. */
 void vsm_runfind_catch_signals(volatile sig_atomic_t *stop);
-void vsm_runfind_wake_bus(vsm_bus *bus);
 
 typedef struct {
   uint32_t run;
