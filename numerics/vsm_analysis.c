@@ -117,6 +117,22 @@ static double norm_inf(size_t dim, const double *A) {
   return m;
 }
 
+/* GSL's eigenvalues into items[] (keeping their index), sorted; VSM_ENOCONV if one is not
+ * finite. */
+static int collect(const gsl_vector_complex *ev, eig_item *items) {
+  const size_t m = ev->size;
+  for (size_t k = 0; k < m; k++) {
+    gsl_complex z = gsl_vector_complex_get(ev, k);
+    items[k].re = GSL_REAL(z);
+    items[k].im = GSL_IMAG(z);
+    items[k].k = k;
+    if (!isfinite(items[k].re) || !isfinite(items[k].im))
+      return VSM_ENOCONV;
+  }
+  qsort(items, m, sizeof *items, eig_cmp);
+  return VSM_OK;
+}
+
 /* Eigenvalues of the m x m matrix in G (destroyed) into items[m], sorted. */
 static int eig_values(gsl_matrix *G, eig_item *items) {
   size_t m = G->size1;
@@ -126,16 +142,8 @@ static int eig_values(gsl_matrix *G, eig_item *items) {
   if (ev && w) {
     gsl_eigen_nonsymm_params(0, 1, w);
     rc = gsl_eigen_nonsymm(G, ev, w) == 0 ? VSM_OK : VSM_ENOCONV;
-    for (size_t k = 0; rc == VSM_OK && k < m; k++) {
-      gsl_complex z = gsl_vector_complex_get(ev, k);
-      items[k].re = GSL_REAL(z);
-      items[k].im = GSL_IMAG(z);
-      items[k].k = k;
-      if (!isfinite(items[k].re) || !isfinite(items[k].im))
-        rc = VSM_ENOCONV;
-    }
     if (rc == VSM_OK)
-      qsort(items, m, sizeof *items, eig_cmp);
+      rc = collect(ev, items);
   }
   if (w)
     gsl_eigen_nonsymm_free(w);
@@ -170,16 +178,8 @@ int vsm_analysis_eig(size_t dim, const double *A, double *re, double *im, double
       goto out;
     gsl_eigen_nonsymmv_params(1, w);
     rc = gsl_eigen_nonsymmv(G, ev, evec, w) == 0 ? VSM_OK : VSM_ENOCONV;
-    for (size_t k = 0; rc == VSM_OK && k < dim; k++) {
-      gsl_complex z = gsl_vector_complex_get(ev, k);
-      items[k].re = GSL_REAL(z);
-      items[k].im = GSL_IMAG(z);
-      items[k].k = k;
-      if (!isfinite(items[k].re) || !isfinite(items[k].im))
-        rc = VSM_ENOCONV;
-    }
     if (rc == VSM_OK)
-      qsort(items, dim, sizeof *items, eig_cmp);
+      rc = collect(ev, items);
   }
   if (rc != VSM_OK)
     goto out;

@@ -13,7 +13,7 @@
 #define MAX_TAKE 64
 
 struct vsm_bus {
-  dds_entity_t domain_ent, participant, ws, guard;
+  dds_entity_t domain_ent, participant, ws;
   dds_entity_t pub0, sub0, pubr, subr, pubn, subn;
   dds_entity_t topic[VSM_TOPIC_COUNT];
   dds_entity_t reader[VSM_TOPIC_COUNT];
@@ -43,7 +43,6 @@ static dds_qos_t *qos_status(void) {
   return q;
 }
 
-const char *vsm_bus_strerror(int rc) { return dds_strretcode(rc < 0 ? -rc : rc); }
 
 /* Handshake topics: reliable and transient-local with one sample per instance, so a node that
  * starts before the coordinator (or after) still sees the other side's latest word. */
@@ -70,6 +69,46 @@ static int fail(vsm_bus *bus, int rc) {
   return VSM_EDDS;
 }
 
+/* A reader (with its read condition on the waitset) and/or a writer of topic t, in the
+ * given subscriber/publisher. The one way every endpoint of this module is made. */
+static int endpoints(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q,
+                     int read, int write) {
+  if (read) {
+    bus->reader[t] = dds_create_reader(sub, bus->topic[t], q, NULL);
+    if (bus->reader[t] < 0)
+      return fail(bus, bus->reader[t]);
+    bus->rcond[t] = dds_create_readcondition(bus->reader[t], DDS_ANY_STATE);
+    if (bus->rcond[t] < 0)
+      return fail(bus, bus->rcond[t]);
+    int rc = dds_waitset_attach(bus->ws, bus->rcond[t], t + 1);
+    if (rc < 0)
+      return fail(bus, rc);
+  }
+  if (write) {
+    bus->writer[t] = dds_create_writer(pub, bus->topic[t], q, NULL);
+    if (bus->writer[t] < 0)
+      return fail(bus, bus->writer[t]);
+  }
+  return VSM_OK;
+}
+
+/* A publisher (pub != NULL) and/or subscriber (sub != NULL) on the n partitions. */
+static int partitioned(vsm_bus *bus, uint32_t n, const char **parts, dds_entity_t *pub,
+                       dds_entity_t *sub) {
+  dds_qos_t *pq = dds_create_qos();
+  dds_qset_partition(pq, n, parts);
+  if (pub)
+    *pub = dds_create_publisher(bus->participant, pq, NULL);
+  if (sub)
+    *sub = dds_create_subscriber(bus->participant, pq, NULL);
+  dds_delete_qos(pq);
+  if (pub && *pub < 0)
+    return fail(bus, *pub);
+  if (sub && *sub < 0)
+    return fail(bus, *sub);
+  return VSM_OK;
+}
+
 int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned write_mask) {
   vsm_bus *bus = calloc(1, sizeof *bus);
   if (!bus)
@@ -85,89 +124,38 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned wr
   if (bus->participant < 0)
     return fail(bus, bus->participant);
   bus->ws = dds_create_waitset(bus->participant);
-  bus->guard = dds_create_guardcondition(bus->participant);
-  if (bus->ws < 0 || bus->guard < 0)
-    return fail(bus, bus->ws < 0 ? bus->ws : bus->guard);
-  int rc = dds_waitset_attach(bus->ws, bus->guard, 0);
-  if (rc < 0)
-    return fail(bus, rc);
+  if (bus->ws < 0)
+    return fail(bus, bus->ws);
+  int rc;
   for (int t = 0; t < VSM_TOPIC_COUNT; t++) {
     bus->topic[t] = dds_create_topic(bus->participant, descs[t], names[t], NULL, NULL);
     if (bus->topic[t] < 0)
       return fail(bus, bus->topic[t]);
   }
-  dds_qos_t *pq = dds_create_qos();
   const char *part0[] = {"vsm"};
-  dds_qset_partition(pq, 1, part0);
-  bus->pub0 = dds_create_publisher(bus->participant, pq, NULL);
-  bus->sub0 = dds_create_subscriber(bus->participant, pq, NULL);
-  dds_delete_qos(pq);
-  if (bus->pub0 < 0 || bus->sub0 < 0)
-    return fail(bus, bus->pub0 < 0 ? bus->pub0 : bus->sub0);
+  if ((rc = partitioned(bus, 1, part0, &bus->pub0, &bus->sub0)) != VSM_OK)
+    return rc;
   dds_qos_t *q = qos_handshake();
-  for (int t = 0; t < VSM_TOPIC_COUNT; t++) {
-    if (!is_handshake(t))
-      continue;
-    if (read_mask & VSM_BIT(t)) {
-      bus->reader[t] = dds_create_reader(bus->sub0, bus->topic[t], q, NULL);
-      if (bus->reader[t] < 0) {
-        dds_delete_qos(q);
-        return fail(bus, bus->reader[t]);
-      }
-    }
-    if (write_mask & VSM_BIT(t)) {
-      bus->writer[t] = dds_create_writer(bus->pub0, bus->topic[t], q, NULL);
-      if (bus->writer[t] < 0) {
-        dds_delete_qos(q);
-        return fail(bus, bus->writer[t]);
-      }
-    }
-  }
+  for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++)
+    if (is_handshake(t))
+      rc = endpoints(bus, t, bus->sub0, bus->pub0, q, (read_mask & VSM_BIT(t)) != 0,
+                     (write_mask & VSM_BIT(t)) != 0);
   dds_delete_qos(q);
-  for (int t = 0; t < VSM_TOPIC_COUNT; t++) {
-    if (!is_handshake(t) || !bus->reader[t])
-      continue;
-    bus->rcond[t] = dds_create_readcondition(bus->reader[t], DDS_ANY_STATE);
-    if (bus->rcond[t] < 0 || (rc = dds_waitset_attach(bus->ws, bus->rcond[t], t + 1)) < 0)
-      return fail(bus, bus->rcond[t] < 0 ? bus->rcond[t] : rc);
-  }
-  return VSM_OK;
+  return rc;
 }
 
 int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned write_mask) {
   char part[32];
   snprintf(part, sizeof part, "vsm.run.%08x", (unsigned)run);
   const char *parts[] = {part};
-  dds_qos_t *pq = dds_create_qos();
-  dds_qset_partition(pq, 1, parts);
-  bus->pubr = dds_create_publisher(bus->participant, pq, NULL);
-  bus->subr = dds_create_subscriber(bus->participant, pq, NULL);
-  dds_delete_qos(pq);
-  if (bus->pubr < 0 || bus->subr < 0)
-    return fail(bus, bus->pubr < 0 ? bus->pubr : bus->subr);
+  int rc = partitioned(bus, 1, parts, &bus->pubr, &bus->subr);
+  if (rc != VSM_OK)
+    return rc;
   dds_qos_t *ql = qos_lockstep(), *qs = qos_status();
-  int rc = VSM_OK;
-  for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++) {
-    if (is_handshake(t))
-      continue;
-    dds_qos_t *q = t == VSM_TOPIC_STATUS ? qs : ql;
-    if (read_mask & VSM_BIT(t)) {
-      bus->reader[t] = dds_create_reader(bus->subr, bus->topic[t], q, NULL);
-      if (bus->reader[t] < 0) {
-        rc = fail(bus, bus->reader[t]);
-        break;
-      }
-      bus->rcond[t] = dds_create_readcondition(bus->reader[t], DDS_ANY_STATE);
-      int arc = bus->rcond[t] < 0 ? bus->rcond[t] : dds_waitset_attach(bus->ws, bus->rcond[t], t + 1);
-      if (arc < 0)
-        rc = fail(bus, arc);
-    }
-    if (rc == VSM_OK && (write_mask & VSM_BIT(t))) {
-      bus->writer[t] = dds_create_writer(bus->pubr, bus->topic[t], q, NULL);
-      if (bus->writer[t] < 0)
-        rc = fail(bus, bus->writer[t]);
-    }
-  }
+  for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++)
+    if (!is_handshake(t))
+      rc = endpoints(bus, t, bus->subr, bus->pubr, t == VSM_TOPIC_STATUS ? qs : ql,
+                     (read_mask & VSM_BIT(t)) != 0, (write_mask & VSM_BIT(t)) != 0);
   dds_delete_qos(ql);
   dds_delete_qos(qs);
   return rc;
@@ -178,53 +166,28 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
   char own[48];
   snprintf(own, sizeof own, "vsm.run.%08x.n%u", (unsigned)run, (unsigned)self);
   const char *own_parts[] = {own};
-  dds_qos_t *pq = dds_create_qos();
-  dds_qset_partition(pq, 1, own_parts);
-  bus->pubn = dds_create_publisher(bus->participant, pq, NULL);
-  dds_delete_qos(pq);
-  if (bus->pubn < 0)
-    return fail(bus, bus->pubn);
-  if (k > 0) {
+  int rc = partitioned(bus, 1, own_parts, &bus->pubn, NULL);
+  if (rc == VSM_OK && k > 0) {
     char (*names)[48] = calloc(k, sizeof *names);
     const char **parts = calloc(k, sizeof *parts);
     if (!names || !parts) {
-      free(names);
-      free(parts);
-      return VSM_ENOMEM;
+      rc = VSM_ENOMEM;
+    } else {
+      for (size_t j = 0; j < k; j++) {
+        snprintf(names[j], sizeof names[j], "vsm.run.%08x.n%u", (unsigned)run, (unsigned)nbs[j]);
+        parts[j] = names[j];
+      }
+      rc = partitioned(bus, (uint32_t)k, parts, NULL, &bus->subn);
     }
-    for (size_t j = 0; j < k; j++) {
-      snprintf(names[j], sizeof names[j], "vsm.run.%08x.n%u", (unsigned)run, (unsigned)nbs[j]);
-      parts[j] = names[j];
-    }
-    pq = dds_create_qos();
-    dds_qset_partition(pq, (uint32_t)k, parts);
-    bus->subn = dds_create_subscriber(bus->participant, pq, NULL);
-    dds_delete_qos(pq);
     free(names);
     free(parts);
-    if (bus->subn < 0)
-      return fail(bus, bus->subn);
   }
+  if (rc != VSM_OK)
+    return rc;
   dds_qos_t *q = qos_lockstep();
-  int rc = VSM_OK;
-  for (int t = VSM_TOPIC_STATE; t <= VSM_TOPIC_STAGE && rc == VSM_OK; t++) {
-    if ((read_mask & VSM_BIT(t)) && bus->subn > 0) {
-      bus->reader[t] = dds_create_reader(bus->subn, bus->topic[t], q, NULL);
-      if (bus->reader[t] < 0) {
-        rc = fail(bus, bus->reader[t]);
-        break;
-      }
-      bus->rcond[t] = dds_create_readcondition(bus->reader[t], DDS_ANY_STATE);
-      int arc = bus->rcond[t] < 0 ? bus->rcond[t] : dds_waitset_attach(bus->ws, bus->rcond[t], t + 1);
-      if (arc < 0)
-        rc = fail(bus, arc);
-    }
-    if (rc == VSM_OK && (write_mask & VSM_BIT(t))) {
-      bus->writer[t] = dds_create_writer(bus->pubn, bus->topic[t], q, NULL);
-      if (bus->writer[t] < 0)
-        rc = fail(bus, bus->writer[t]);
-    }
-  }
+  for (int t = VSM_TOPIC_STATE; t <= VSM_TOPIC_STAGE && rc == VSM_OK; t++)
+    rc = endpoints(bus, t, bus->subn, bus->pubn, q, k > 0 && (read_mask & VSM_BIT(t)),
+                   (write_mask & VSM_BIT(t)) != 0);
   dds_delete_qos(q);
   return rc;
 }
@@ -275,14 +238,7 @@ int vsm_bus_wait(vsm_bus *bus, double timeout) {
   int rc = dds_waitset_wait(bus->ws, trig, VSM_TOPIC_COUNT + 1, (dds_duration_t)(timeout * 1e9));
   if (rc < 0)
     return fail(bus, rc);
-  if (rc > 0)
-    dds_set_guardcondition(bus->guard, false);
   return rc > 0 ? 1 : 0;
-}
-
-void vsm_bus_wake(vsm_bus *bus) {
-  if (bus && bus->guard > 0)
-    dds_set_guardcondition(bus->guard, true);
 }
 
 int vsm_bus_matched(vsm_bus *bus, vsm_topic t, int *readers, int *writers) {

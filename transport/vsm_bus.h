@@ -6,9 +6,9 @@
  * keep-all, volatile: nothing may be lost, and nothing from another run is ever delivered;
  * Report carries the nodes' states to the coordinator in blocks).
  * Unless CYCLONEDDS_URI is set, the domain is created from the loopback-only configuration
- * compiled in from launch_scripts/cyclonedds-loopback.xml. All waits have finite timeouts and a
- * guard condition lets a signal handler wake them. QoS choices are explained in
- * docs/protocol.md. */
+ * compiled in from launch_scripts/cyclonedds-loopback.xml. All waits have finite timeouts;
+ * callers wait in slices of at most a quarter second and check their signal flag between them
+ * (a signal handler may not call into DDS). QoS choices are explained in docs/protocol.md. */
 #ifndef VSM_BUS_H
 #define VSM_BUS_H
 
@@ -63,20 +63,14 @@ int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);
 typedef void (*vsm_bus_fn)(void *ctx, const void *sample, int alive, double latency);
 int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx);
 
-/* Wait up to timeout seconds for data on any reader or a wake-up. 1: something to do,
- * 0: timed out, negative: error. */
+/* Wait up to timeout seconds for data on any reader. 1: something to do, 0: timed out,
+ * negative: error. */
 int vsm_bus_wait(vsm_bus *bus, double timeout);
-
-/* Wake vsm_bus_wait from another thread (not from a signal handler: it takes locks). */
-void vsm_bus_wake(vsm_bus *bus);
 
 /* Matched remote endpoints: readers matched to our writer of t, writers matched to our reader
  * of t (-1 where we have no such endpoint). */
 int vsm_bus_matched(vsm_bus *bus, vsm_topic t, int *readers, int *writers);
 
 void vsm_bus_close(vsm_bus *bus);
-
-/* Text of the last DDS error (for messages). */
-const char *vsm_bus_strerror(int rc);
 
 #endif

@@ -12,12 +12,30 @@ TMP=$(mktemp -d "${TMPDIR:-/tmp}/vsm-$TEST_NAME.XXXXXX")
 FAILS=0 PASSES=0
 BG_PIDS=()
 
+# stop_pids PID...: TERM (and CONT, for a stopped one), up to 2 s to exit, then KILL; only
+# the PIDs given, which the test started.
+stop_pids() {
+  local p alive=()
+  for p in "$@"; do
+    if kill -0 "$p" 2>/dev/null; then
+      alive+=("$p")
+      kill -TERM "$p" 2>/dev/null || true
+      kill -CONT "$p" 2>/dev/null || true
+    fi
+  done
+  ((${#alive[@]})) || return 0
+  for _ in $(seq 20); do
+    local any=0
+    for p in "${alive[@]}"; do kill -0 "$p" 2>/dev/null && any=1; done
+    ((any)) || break
+    sleep 0.1
+  done
+  for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+}
+
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 _cleanup() {
-  local p
-  for p in "${BG_PIDS[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
-  sleep 0.2
-  for p in "${BG_PIDS[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+  stop_pids "${BG_PIDS[@]}"
   wait 2>/dev/null || true
   if ((FAILS)); then echo "$TEST_NAME: kept $TMP for inspection"; else rm -rf "$TMP"; fi
 }

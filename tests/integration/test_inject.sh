@@ -48,9 +48,14 @@ check "summary lists the event" test "$(jget "$TMP/live/summary.json" events.0.s
 t=$(awk -v s="$step" 'BEGIN { printf "%.3f", s * 0.001 }')
 "$BIN/vsm-scenario" "$base" --set "disturbances=[{\"t\": $t, \"node\": 1, \"dP\": 2.0}]" --out "$TMP/scheduled.json"
 "$BIN/vsm-reference" "$TMP/scheduled.json" --out "$TMP/ref" --quiet
-check "injected run == the same step scheduled, in-process solver (exact)" \
+# a monitor was attached for most of this run: the exact match below is also the proof that
+# it changed nothing (so check that it really was receiving while the run went on)
+t_inj=$(awk -v s="$step" 'BEGIN { print s * 0.001 }')
+# shellcheck disable=SC2016  # $1 is awk's first field
+check "the monitor received the run while it went on (rows before t = $t_inj)" \
+  awk -F, -v t="$t_inj" 'NR > 1 && $1 < t { n++ } END { exit !(n > 0) }' "$TMP/monitor.csv"
+check "injected run, monitor attached == the same step scheduled, in-process solver (exact)" \
   "$BIN/vsm-compare" "$TMP/live/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
-check "the monitor did not change the run (same check, a monitor was attached)" test -s "$TMP/monitor.csv"
 
 # 3. replay: DDS and in-process, bit for bit
 check "replay over DDS exits 0" "$RS" "$base" --out "$TMP/replay" --replay "$TMP/live/events.csv" --quiet

@@ -27,19 +27,7 @@ timer=""
 # the usual cleanup of lib.sh.
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 mh_cleanup() {
-  local p alive=()
-  for p in "${BG_PIDS[@]}"; do
-    if kill -0 "$p" 2>/dev/null; then alive+=("$p"); kill -TERM "$p" 2>/dev/null || true; fi
-  done
-  if ((${#alive[@]})); then
-    for _ in $(seq 20); do
-      local any=0
-      for p in "${alive[@]}"; do kill -0 "$p" 2>/dev/null && any=1; done
-      ((any)) || break
-      sleep 0.1
-    done
-    for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
-  fi
+  stop_pids "${BG_PIDS[@]}"
   wait 2>/dev/null || true
   BG_PIDS=()
   "$NH" down --prefix "$P" >/dev/null 2>&1 || true
