@@ -12,6 +12,8 @@ export LC_ALL=C # '.' as the decimal point in EPOCHREALTIME, awk and printf
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(dirname "$here")
+# shellcheck source=launch_scripts/procs.sh
+source "$repo/launch_scripts/procs.sh"
 prog=bench_paper.sh
 BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 runs=5
@@ -75,19 +77,7 @@ pids=() # every background process this script started
 
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 cleanup() {
-  local p alive=()
-  for p in "${pids[@]}"; do
-    if kill -0 "$p" 2>/dev/null; then alive+=("$p"); kill -TERM "$p" 2>/dev/null || true; fi
-  done
-  if ((${#alive[@]})); then
-    for _ in $(seq 50); do # run_scenario.sh needs up to 3 s to stop its own children
-      local any=0
-      for p in "${alive[@]}"; do kill -0 "$p" 2>/dev/null && any=1; done
-      ((any)) || break
-      sleep 0.1
-    done
-    for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
-  fi
+  vsm_stop_pids 5 "${pids[@]}" # run_scenario.sh needs up to 3 s to stop its own children
   wait 2>/dev/null || true
   if ((keep_work)); then echo "$prog: logs kept in $work" >&2; else rm -rf "$work"; fi
 }

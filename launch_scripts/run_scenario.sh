@@ -15,6 +15,8 @@ BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 DOMAIN=${VSM_DOMAIN:-0}
 GRACE=${VSM_GRACE:-5}
 prog=run_scenario.sh
+# shellcheck source=launch_scripts/procs.sh
+source "$here/procs.sh"
 
 usage() {
   cat <<EOF
@@ -112,23 +114,7 @@ pids=() names=()
 declare -A left # started and not yet reaped: the only PIDs that are certainly still ours
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 cleanup() {
-  local p alive=()
-  for p in "${!left[@]}"; do
-    if kill -0 "$p" 2>/dev/null; then
-      alive+=("$p")
-      kill -TERM "$p" 2>/dev/null || true
-      kill -CONT "$p" 2>/dev/null || true # a stopped process must be able to act on it
-    fi
-  done
-  if ((${#alive[@]})); then
-    for _ in $(seq 30); do
-      local any=0
-      for p in "${alive[@]}"; do kill -0 "$p" 2>/dev/null && any=1; done
-      ((any)) || break
-      sleep 0.1
-    done
-    for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
-  fi
+  vsm_stop_pids 3 "${!left[@]}"
   wait 2>/dev/null || true
 }
 trap cleanup EXIT

@@ -12,27 +12,9 @@ TMP=$(mktemp -d "${TMPDIR:-/tmp}/vsm-$TEST_NAME.XXXXXX")
 FAILS=0 PASSES=0
 BG_PIDS=()
 
-# stop_pids PID...: TERM (and CONT, for a stopped one), up to 2 s to exit, then KILL; only
-# the PIDs given, which the test started.
-stop_pids() {
-  local p alive=()
-  for p in "$@"; do
-    if kill -0 "$p" 2>/dev/null; then
-      alive+=("$p")
-      kill -TERM "$p" 2>/dev/null || true
-      kill -CONT "$p" 2>/dev/null || true
-    fi
-  done
-  ((${#alive[@]})) || return 0
-  for _ in $(seq 20); do
-    local any=0
-    for p in "${alive[@]}"; do kill -0 "$p" 2>/dev/null && any=1; done
-    ((any)) || break
-    sleep 0.1
-  done
-  for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
-}
-
+# shellcheck source=launch_scripts/procs.sh
+source "$SRC/launch_scripts/procs.sh"
+stop_pids() { vsm_stop_pids 2 "$@"; } # only PIDs the test started
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 _cleanup() {
   stop_pids "${BG_PIDS[@]}"
