@@ -68,6 +68,7 @@ typedef struct {
   double t_status, t_progress;
   long long status_step;
   FILE *progress;            /* NULL: no progress display */
+  double startup_seconds;    /* launch to clock start; -1 until the clock starts */
 } coord_ctx;
 
 
@@ -588,13 +589,28 @@ static int all_left(coord_ctx *c) {
 static int lockstep(coord_ctx *c) {
   const double start = vsm_cli_now();
   char miss[256];
-  /* 1. every node joined and wired up */
+  /* 1. every node joined and wired up. Start-up is a phase, not a step: the deadline runs
+   * from the last progress seen (a node joining, a node reporting ready), so a large run that
+   * is still discovering is never cut off, and a stuck one is named start_timeout after it
+   * stopped moving. */
   c->next_tick = -1;
+  double last_move = start;
+  int seen_joined = 0, seen_ready = 0;
   for (;;) {
     if (drain(c) != VSM_OK)
       return VSM_EDDS;
     if (all_ready(c))
       break;
+    int nj = 0, nr = 0;
+    for (size_t i = 0; i < c->n; i++) {
+      nj += c->nodes[i].nonce != 0;
+      nr += c->nodes[i].ready;
+    }
+    if (nj != seen_joined || nr != seen_ready) {
+      seen_joined = nj;
+      seen_ready = nr;
+      last_move = vsm_cli_now();
+    }
     if (c->lost_any)
       return VSM_ELOST;
     if (*c->o->stop) {
@@ -602,21 +618,22 @@ static int lockstep(coord_ctx *c) {
       snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes");
       return VSM_EINTR;
     }
-    double rem = start + c->o->start_timeout - vsm_cli_now();
+    double rem = last_move + c->o->start_timeout - vsm_cli_now();
     if (rem <= 0) {
       char ready[256];
       missing_nodes(c, 0, miss, sizeof miss);
       missing_nodes(c, 1, ready, sizeof ready);
       if (miss[0])
         snprintf(c->lost_msg, sizeof c->lost_msg,
-                 "start deadline (%.0f s) passed: node(s) %s never joined", c->o->start_timeout, miss);
+                 "start deadline passed (no progress for %.0f s): node(s) %s never joined",
+                 c->o->start_timeout, miss);
       else if (ready[0])
         snprintf(c->lost_msg, sizeof c->lost_msg,
-                 "start deadline (%.0f s) passed: node(s) %s joined but never got wired up",
+                 "start deadline passed (no progress for %.0f s): node(s) %s joined but never got wired up",
                  c->o->start_timeout, ready);
       else
         snprintf(c->lost_msg, sizeof c->lost_msg,
-                 "start deadline (%.0f s) passed: every node reported ready but the "
+                 "start deadline passed (no progress for %.0f s): every node reported ready but the "
                  "coordinator's own endpoints never matched all of them",
                  c->o->start_timeout);
       return VSM_ETIMEOUT;
@@ -624,12 +641,13 @@ static int lockstep(coord_ctx *c) {
     if (vsm_bus_wait(c->bus, rem < 0.25 ? rem : 0.25) < 0)
       return VSM_EDDS;
   }
-  VSM_DEBUG("all %zu nodes ready after %.3f s", c->n, vsm_cli_now() - start);
   /* 2. the clock */
   c->next_tick = 0;
   c->next_rec = 0;
   announce(c, 1);
   const double t0 = vsm_cli_now();
+  c->startup_seconds = vsm_cli_wall() - c->o->launch_wall;
+  VSM_INFO("all %zu nodes ready: the clock starts %.3f s after launch", c->n, c->startup_seconds);
   c->t_run_start = c->t_status = c->t_progress = t0;
   double last_progress = t0;
   for (;;) {
@@ -854,7 +872,8 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT),
                           VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATUS));
   if (rc != VSM_OK) {
-    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain, vsm_strstatus(rc));
+    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain,
+              vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
     goto done;
   }
   announce(&c, 0);
@@ -865,12 +884,16 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_INFO("run %08x: scenario %s, %zu nodes, open-ended (stop with SIGINT or vsm-inject --stop), "
              "domain %u; waiting for nodes",
              (unsigned)c.run, c.s.name, c.n, (unsigned)o->domain);
-  const double t0 = vsm_cli_now();
+  c.startup_seconds = -1.0;
   rc = lockstep(&c);
   c.finished = 1;
-  const double wall = vsm_cli_now() - t0;
+  const double wall = c.t_run_start > 0 ? vsm_cli_now() - c.t_run_start : 0.0;
   show_progress(&c, vsm_cli_now(), 1);
-  vsm_recorder_final fin = {.mode = "dds", .status = "ok", .wall_seconds = wall, .run_id = c.run};
+  vsm_recorder_final fin = {.mode = "dds",
+                            .status = "ok",
+                            .wall_seconds = wall,
+                            .startup_seconds = c.startup_seconds,
+                            .run_id = c.run};
   const int ended = rc == VSM_OK || rc == VSM_EUNSTABLE;
   if (ended) {
     /* END: the nodes exit 0; a diverged run is a result, not a failure */

@@ -28,6 +28,7 @@ typedef struct {
   double realtime;       /* pace: simulated time = realtime x wall time; 0 = as fast as possible */
   double t_end;          /* override of the scenario's t_end: NAN none, INFINITY open-ended */
   const char *replay;    /* events.csv to replay instead of the scenario's disturbances */
+  double launch_wall;    /* wall-clock time (vsm_cli_wall) of the run's launch, for startup_seconds */
   volatile sig_atomic_t *stop; /* count of SIGINT/SIGTERM received */
 } vsm_coord_opts;
 

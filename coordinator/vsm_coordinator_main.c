@@ -23,7 +23,7 @@ static void on_signal(int sig) {
 
 /* --check: everything the run would refuse (scenario, initial equilibrium, replay file),
  * refused now, before any process starts. */
-static int check_scenario(const char *path, const char *replay) {
+static int check_scenario(const char *path, const char *replay, int layout) {
   char err[1024];
   vsm_scenario s = {0};
   vsm_plan plan;
@@ -42,8 +42,17 @@ static int check_scenario(const char *path, const char *replay) {
     }
     vsm_events_free(&log);
   }
-  for (size_t i = 0; rc == 0 && i < s.n; i++)
-    printf("%u\n", s.nodes[i].id);
+  /* --dds-layout: each node's position (1..N, the coordinator is 0) and its neighbours'
+   * positions, from which a launcher gives every process its discovery peers */
+  for (size_t i = 0; rc == 0 && i < s.n; i++) {
+    printf("%u", s.nodes[i].id);
+    if (layout) {
+      printf(" %zu ", i + 1);
+      for (size_t e = plan.nb_off[i]; e < plan.nb_off[i + 1]; e++)
+        printf("%s%zu", e > plan.nb_off[i] ? "," : "", plan.nb_idx[e] + 1);
+    }
+    putchar('\n');
+  }
   vsm_plan_free(&plan);
   vsm_scenario_free(&s);
   return rc;
@@ -94,12 +103,16 @@ static void usage(FILE *f) {
           "                         stdout)\n"
           "  -c, --check            validate the scenario (and its initial equilibrium), print\n"
           "                         the node ids one per line, and exit (0 valid, 2 invalid)\n"
+          "      --dds-layout       as --check, each line 'ID POS NEIGHBOUR_POS,...' (positions\n"
+          "                         1..N in scenario order): what run_scenario.sh turns into\n"
+          "                         VSM_DDS_INDEX / VSM_DDS_PEERS (docs/protocol.md, section 9)\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"
           "Exit status: 0 ok, 1 run failed or aborted, 2 usage error or invalid scenario.\n");
 }
 
 int main(int argc, char **argv) {
+  const double t_launch = vsm_cli_wall();
   vsm_log_init("vsm-coordinator", VSM_LOG_INFO);
   static const struct option opts[] = {{"out", required_argument, NULL, 'o'},
                                        {"run", required_argument, NULL, 'r'},
@@ -108,6 +121,7 @@ int main(int argc, char **argv) {
                                        {"step-timeout", required_argument, NULL, 'T'},
                                        {"quiet", no_argument, NULL, 'q'},
                                        {"check", no_argument, NULL, 'c'},
+                                       {"dds-layout", no_argument, NULL, 'L'},
                                        {"realtime", required_argument, NULL, 'R'},
                                        {"t-end", required_argument, NULL, 'e'},
                                        {"replay", required_argument, NULL, 'p'},
@@ -124,7 +138,7 @@ int main(int argc, char **argv) {
   }
   o.start_timeout *= scale;
   o.step_timeout *= scale;
-  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcR:e:p:Pvh",
+  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcLR:e:p:Pvh",
                       .longopts = opts,
                       .run = &o.run,
                       .domain = &o.domain,
@@ -146,7 +160,8 @@ int main(int argc, char **argv) {
       }
       break;
     case 'q': o.quiet = 1; break;
-    case 'c': check = 1; break;
+    case 'c': check = check > 1 ? check : 1; break;
+    case 'L': check = 2; break;
     case 'R':
       if (vsm_cli_double(optarg, 1e-6, 1e6, &o.realtime) != 0) {
         VSM_ERROR("--realtime must be a factor in [1e-6, 1e6] (got '%s')", optarg);
@@ -176,9 +191,16 @@ int main(int argc, char **argv) {
   if (isfinite(o.t_end) && check_t_end(o.scenario, o.t_end) != 0)
     return 2;
   if (check)
-    return check_scenario(o.scenario, o.replay);
+    return check_scenario(o.scenario, o.replay, check > 1);
   /* keep an inherited SIG_IGN for SIGINT (started in the background by a script, which
    * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script */
   vsm_cli_signals(on_signal, 1);
+  /* start-up is measured from the launch: the launcher's time if it says (run_scenario.sh
+   * exports VSM_LAUNCH_TIME, wall-clock seconds), else this process's start */
+  o.launch_wall = t_launch;
+  const char *lt = getenv("VSM_LAUNCH_TIME");
+  double v;
+  if (lt && *lt && vsm_cli_double(lt, 0.0, 1e11, &v) == 0 && v <= t_launch && v > t_launch - 3600)
+    o.launch_wall = v;
   return vsm_coord_run(&o);
 }

@@ -57,6 +57,12 @@ double vsm_cli_now(void) {
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+double vsm_cli_wall(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, size_t errlen) {
   if (vsm_cli_double(arg, 0.1, 3600.0, out) == 0)
     return 0;

@@ -17,6 +17,8 @@ int vsm_cli_double(const char *s, double lo, double hi, double *out);
 int vsm_cli_run_id(const char *s, uint32_t *out);
 /* Monotonic clock, seconds. */
 double vsm_cli_now(void);
+/* Wall-clock (CLOCK_REALTIME) seconds since the epoch: comparable across processes. */
+double vsm_cli_wall(void);
 
 /* A duration flag: seconds in [0.1, 3600]. 0 on success; -1 with the message in err. */
 int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, size_t errlen);

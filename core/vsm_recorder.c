@@ -153,6 +153,8 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   cJSON_AddNumberToObject(j, "steps", (double)(r->last_step < 0 ? 0 : r->last_step));
   cJSON_AddNumberToObject(j, "t_final", r->last_step < 0 ? 0.0 : (double)r->last_step * s->dt);
   cJSON_AddNumberToObject(j, "wall_seconds", fin->wall_seconds);
+  if (fin->startup_seconds >= 0)
+    cJSON_AddNumberToObject(j, "startup_seconds", fin->startup_seconds);
   cJSON_AddNumberToObject(j, "t_first_disturbance", pl->t_first);
   cJSON_AddItemToObject(j, "peak_abs_omega", num_or_null(mr.peak_abs_omega));
   cJSON_AddItemToObject(j, "t_peak", num_or_null(mr.t_peak));

@@ -46,7 +46,8 @@ typedef struct {
   const char *mode;   /* "dds" or "reference" */
   const char *status; /* "ok", "aborted", "unstable" */
   const char *reason; /* NULL when ok */
-  double wall_seconds;
+  double wall_seconds;    /* s: the lockstep (DDS: clock start to the last step), or the solve */
+  double startup_seconds; /* s: launch to clock start (DDS runs); < 0 = not applicable */
   uint32_t run_id; /* 0 for the reference */
   size_t n_latency;
   const vsm_link_latency *latency; /* observed real message latency per link (DDS runs) */

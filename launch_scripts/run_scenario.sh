@@ -88,8 +88,11 @@ done
 [[ -r $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
 if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then coord_flags+=(--progress); fi
 
-# Validate before anything starts; the coordinator prints the node ids.
-ids=$("$BUILD_DIR/vsm-coordinator" --check "$scenario" "${coord_flags[@]}") || exit 2
+# Validate before anything starts; the coordinator prints the node ids, each with its position
+# and its neighbours' positions (the discovery layout below).
+layout=$("$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" "${coord_flags[@]}") || exit 2
+ids=$(awk '{print $1}' <<<"$layout")
+n_nodes=$(wc -l <<<"$layout")
 # --secure DIR: every process gets its identity's config; env execs the binary (same PID).
 senv=()
 if [[ -n $secure ]]; then
@@ -109,6 +112,44 @@ fi
 [[ -n $out ]] || out=out/$(basename "$scenario" .json)
 mkdir -p "$out/logs"
 rm -f "$out/trajectory.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log
+
+# Discovery layout (docs/protocol.md, section 9): with the shipped configuration every process
+# gets a fixed participant index in a block of free indices at the top of the domain's range
+# (tools started by hand take the lowest free ones), and discovers only the processes it talks
+# to: a node its coordinator and neighbours, the coordinator every node. That is O(N k)
+# discovery pairs instead of O(N^2), which is what lets 100+ nodes start on two cores.
+# A user's own CYCLONEDDS_URI (or --secure) keeps Cyclone's own discovery.
+base=""
+if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]] && command -v ss >/dev/null; then
+  lo=$((7410 + 250 * DOMAIN))
+  declare -A busy=()
+  while read -r i; do busy[$i]=1; done < <(ss -Hlun 2>/dev/null |
+    awk -v lo="$lo" '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p < lo + 240) print int((p - lo) / 2)}')
+  for ((b = 119 - n_nodes; b >= 0; b--)); do
+    free=1
+    for ((i = b; i <= b + n_nodes; i++)); do [[ -z ${busy[$i]:-} ]] || { free=0; break; }; done
+    if ((free)); then base=$b; break; fi
+  done
+  [[ -n $base ]] || echo "$prog: warning: no block of $((n_nodes + 1)) free participant indices on domain $DOMAIN; every process discovers every other one (slower start)" >&2
+fi
+declare -A dds_index=() dds_peers=()
+if [[ -n $base ]]; then
+  all=""
+  while read -r id pos nbs; do
+    peers=$base
+    for p in ${nbs//,/ }; do peers+=",$((base + p))"; done
+    dds_index[$id]=$((base + pos)) dds_peers[$id]=$peers
+    all+="${all:+,}$((base + pos))"
+  done <<<"$layout"
+  dds_index[coordinator]=$base dds_peers[coordinator]=$all
+fi
+# layout ENV...: the environment of one process (its discovery layout), then the command
+layout_env() {
+  if [[ -n $base ]]; then
+    echo "VSM_DDS_INDEX=${dds_index[$1]}"
+    echo "VSM_DDS_PEERS=${dds_peers[$1]}"
+  fi
+}
 
 pids=() names=()
 declare -A left # started and not yet reaped: the only PIDs that are certainly still ours
@@ -134,24 +175,30 @@ trap on_interrupt INT TERM
 
 start_coordinator() {
   identity coordinator
-  "${senv[@]}" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" --domain "$DOMAIN" \
+  local lenv
+  mapfile -t lenv < <(layout_env coordinator)
+  env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" --domain "$DOMAIN" \
     "${coord_flags[@]}" >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" &
   coord_pid=$!
   pids+=("$coord_pid") names+=(coordinator)
   left[$coord_pid]=$((${#pids[@]} - 1))
 }
 start_nodes() {
-  local id first=1
+  local id first=1 lenv
   for id in $ids; do
     ((first)) || sleep "$stagger"
     first=0
     identity "node-$id"
-    "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
+    mapfile -t lenv < <(layout_env "$id")
+    env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
       ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 &
     pids+=($!) names+=("node-$id")
     left[$!]=$((${#pids[@]} - 1))
   done
 }
+# start-up (launch to clock start) is measured from here: summary.json's startup_seconds
+VSM_LAUNCH_TIME=$(date +%s.%N)
+export VSM_LAUNCH_TIME
 if ((nodes_first)); then
   start_nodes; sleep "$stagger"; start_coordinator
 else

@@ -67,6 +67,7 @@ typedef struct {
   char reason[256];
   uint32_t n_nodes;
   double dt, step_timeout;
+  double start_wait; /* s: wiring up, and then the first tick (the start phase) */
   double realtime; /* the coordinator's pacing factor, 0 = as fast as possible */
   long long steps;
   vsm_node_params p;
@@ -533,7 +534,8 @@ static int integrate(node_ctx *c) {
   for (c->cur = 0;; c->cur++) {
     snprintf(what, sizeof what, "the coordinator's tick for step %lld", c->cur);
     /* a paced run grants a step only when the wall clock reaches it */
-    const double tick_wait = step_wait + (c->realtime > 0 ? 2.0 * c->dt / c->realtime : 0.0);
+    const double tick_wait = c->cur == 0 ? c->start_wait /* the others may still be wiring up */
+                             : step_wait + (c->realtime > 0 ? 2.0 * c->dt / c->realtime : 0.0);
     int rc = wait_for(c, tick_ready, tick_wait, what);
     if (rc != VSM_OK)
       return rc;
@@ -606,7 +608,8 @@ int vsm_node_run(const vsm_node_opts *o) {
   int status = 1, rc;
   if ((rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
       VSM_OK) {
-    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain, vsm_strstatus(rc));
+    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain,
+              vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
     goto out;
   }
   if ((rc = publish_join(&c, 0)) != VSM_OK) {
@@ -640,7 +643,10 @@ int vsm_node_run(const vsm_node_opts *o) {
     goto out;
   }
   c.joined = 1;
-  if (wait_for(&c, wired_ready, o->start_timeout, "all participants of the run to be discovered") !=
+  /* Start-up is a phase, not a step: discovery grows with the run's size, and the coordinator
+   * (which sees every node's progress) names a stuck start long before this deadline. */
+  c.start_wait = o->start_timeout + 0.5 * (double)c.n_nodes;
+  if (wait_for(&c, wired_ready, c.start_wait, "all participants of the run to be discovered") !=
       VSM_OK)
     goto out;
   if ((rc = publish_join(&c, 1)) != VSM_OK) {

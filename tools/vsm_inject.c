@@ -309,7 +309,8 @@ int main(int argc, char **argv) {
   int rc = vsm_bus_open(&bus, domain, VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY),
                         VSM_BIT(VSM_TOPIC_REQUEST));
   if (rc != VSM_OK) {
-    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)domain, vsm_strstatus(rc));
+    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)domain,
+              vsm_bus_error(bus) ? vsm_bus_error(bus) : vsm_strstatus(rc));
     vsm_bus_close(bus);
     return 1;
   }

@@ -112,6 +112,7 @@ int main(int argc, char **argv) {
                             .status = rc == VSM_OK ? "ok" : "unstable",
                             .reason = why[0] ? why : NULL,
                             .wall_seconds = vsm_cli_now() - t0,
+                            .startup_seconds = -1.0,
                             .events = &events};
   vsm_events_trim(&events, rec.last_step);
   vsm_plan_trim(&plan, rec.last_step);

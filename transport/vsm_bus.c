@@ -20,6 +20,7 @@ struct vsm_bus {
   dds_entity_t writer[VSM_TOPIC_COUNT];
   dds_entity_t rcond[VSM_TOPIC_COUNT];
   int last_rc;
+  char err[256]; /* why vsm_bus_open failed, when it knows more than a status */
 };
 
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
@@ -109,6 +110,92 @@ static int partitioned(vsm_bus *bus, uint32_t n, const char **parts, dds_entity_
   return VSM_OK;
 }
 
+/* Cyclone's default port mapping: the unicast discovery port of participant index i on
+ * domain d (PortBase 7400, DomainGain 250, ParticipantGain 2, offset d1 = 10). */
+static long discovery_port(uint32_t domain, long index) { return 7400 + 250L * domain + 10 + 2 * index; }
+
+static int parse_index(const char *s, const char **end, long *v) {
+  char *e;
+  if (*s < '0' || *s > '9')
+    return -1;
+  *v = strtol(s, &e, 10);
+  *end = e;
+  return *v <= VSM_BUS_MAX_INDEX ? 0 : -1;
+}
+
+/* VSM_DDS_TRACE=FILE (a diagnostic): Cyclone's own trace of discovery and traffic, at
+ * verbosity "fine", to FILE (Cyclone expands ${CYCLONEDDS_PID} in it). */
+static char *with_trace(char *xml) {
+  const char *f = getenv("VSM_DDS_TRACE");
+  if (!xml || !f || !*f)
+    return xml;
+  char *end = strstr(xml, "</Domain>");
+  const size_t cap = strlen(xml) + strlen(f) + 128;
+  char *out = end ? malloc(cap) : NULL;
+  if (!out)
+    return xml;
+  snprintf(out, cap, "%.*s<Tracing><Verbosity>fine</Verbosity><OutputFile>%s</OutputFile></Tracing>%s",
+           (int)(end - xml), xml, f, end);
+  free(xml);
+  return out;
+}
+
+/* The compiled-in loopback configuration, with the launcher's discovery layout if it gave
+ * one (VSM_DDS_INDEX, VSM_DDS_PEERS: see vsm_bus.h). NULL with err set on a bad layout. */
+static char *loopback_config(uint32_t domain, char *err, size_t errlen) {
+  const char *ix = getenv("VSM_DDS_INDEX"), *peers = getenv("VSM_DDS_PEERS");
+  const int have_ix = ix && *ix, have_peers = peers && *peers;
+  if (!have_ix && !have_peers)
+    return with_trace(strdup(vsm_loopback_xml));
+  long index;
+  const char *end;
+  if (!have_ix || parse_index(ix, &end, &index) != 0 || *end) {
+    snprintf(err, errlen, "VSM_DDS_INDEX must be a participant index in [0, %d] (got '%s')",
+             VSM_BUS_MAX_INDEX, have_ix ? ix : "");
+    return NULL;
+  }
+  const char *pos = have_peers ? peers : "";
+  size_t n = 0;
+  long list[VSM_BUS_MAX_INDEX + 1];
+  while (*pos) {
+    long v;
+    if (parse_index(pos, &end, &v) != 0 || (*end && *end != ',') || n > VSM_BUS_MAX_INDEX) {
+      snprintf(err, errlen,
+               "VSM_DDS_PEERS must be a comma-separated list of participant indices in [0, %d] "
+               "(got '%s')",
+               VSM_BUS_MAX_INDEX, peers);
+      return NULL;
+    }
+    list[n++] = v;
+    pos = *end ? end + 1 : end;
+  }
+  static const char auto_ix[] = "<ParticipantIndex>auto</ParticipantIndex>";
+  static const char any_peer[] = "<Peer address=\"127.0.0.1\"/>";
+  const char *a = strstr(vsm_loopback_xml, auto_ix), *b = strstr(vsm_loopback_xml, any_peer);
+  if (!a || !b || b < a) {
+    snprintf(err, errlen, "internal error: the compiled-in DDS configuration has no %s or %s",
+             auto_ix, any_peer);
+    return NULL;
+  }
+  const size_t cap = strlen(vsm_loopback_xml) + 64 + 48 * n;
+  char *xml = malloc(cap);
+  if (!xml) {
+    snprintf(err, errlen, "out of memory");
+    return NULL;
+  }
+  size_t used = (size_t)(a - vsm_loopback_xml);
+  memcpy(xml, vsm_loopback_xml, used);
+  used += (size_t)snprintf(xml + used, cap - used, "<ParticipantIndex>%ld</ParticipantIndex>", index);
+  const char *mid = a + strlen(auto_ix);
+  memcpy(xml + used, mid, (size_t)(b - mid));
+  used += (size_t)(b - mid);
+  for (size_t k = 0; k < n; k++)
+    used += (size_t)snprintf(xml + used, cap - used, "<Peer address=\"127.0.0.1:%ld\"/>",
+                             discovery_port(domain, list[k]));
+  snprintf(xml + used, cap - used, "%s", b + strlen(any_peer));
+  return with_trace(xml);
+}
+
 int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned write_mask) {
   vsm_bus *bus = calloc(1, sizeof *bus);
   if (!bus)
@@ -116,9 +203,17 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned wr
   *out = bus;
   const char *uri = getenv("CYCLONEDDS_URI");
   if (!uri || !*uri) {
-    bus->domain_ent = dds_create_domain(domain, vsm_loopback_xml);
-    if (bus->domain_ent < 0)
+    char *xml = loopback_config(domain, bus->err, sizeof bus->err);
+    if (!xml)
+      return VSM_EINVAL;
+    bus->domain_ent = dds_create_domain(domain, xml);
+    free(xml);
+    if (bus->domain_ent < 0) {
+      snprintf(bus->err, sizeof bus->err, "cannot create DDS domain %u: %s%s", (unsigned)domain,
+               dds_strretcode(bus->domain_ent),
+               getenv("VSM_DDS_INDEX") ? " (is participant index $VSM_DDS_INDEX already in use?)" : "");
       return fail(bus, bus->domain_ent);
+    }
   }
   bus->participant = dds_create_participant(domain, NULL, NULL);
   if (bus->participant < 0)
@@ -259,6 +354,8 @@ int vsm_bus_matched(vsm_bus *bus, vsm_topic t, int *readers, int *writers) {
   }
   return VSM_OK;
 }
+
+const char *vsm_bus_error(const vsm_bus *bus) { return bus && bus->err[0] ? bus->err : NULL; }
 
 void vsm_bus_close(vsm_bus *bus) {
   if (!bus)

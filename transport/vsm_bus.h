@@ -39,9 +39,23 @@ typedef enum {
 
 typedef struct vsm_bus vsm_bus;
 
+/* The largest participant index of the shipped configuration (MaxAutoParticipantIndex). */
+#define VSM_BUS_MAX_INDEX 119
+
 /* Open a participant on `domain`, with readers for the topics in read_mask and writers for
- * write_mask among the "vsm" partition's topics (JOIN, CONFIG, RUN, REQUEST, REPLY). */
+ * write_mask among the "vsm" partition's topics (JOIN, CONFIG, RUN, REQUEST, REPLY).
+ *
+ * Discovery layout: with the compiled-in configuration (CYCLONEDDS_URI unset) a participant
+ * takes the first free index and sends discovery to all VSM_BUS_MAX_INDEX + 1 ports, so every
+ * process discovers every other one (O(N^2) pairs). A launcher that knows the run sets
+ * VSM_DDS_INDEX (this process's fixed participant index) and VSM_DDS_PEERS (the indices of the
+ * only processes it needs: for a node the coordinator and its neighbours, for the coordinator
+ * every node), so discovery costs O(N k) pairs. Tools keep the automatic layout; they reach
+ * everyone, and everyone answers them. */
 int vsm_bus_open(vsm_bus **bus, uint32_t domain, unsigned read_mask, unsigned write_mask);
+
+/* Why vsm_bus_open failed, in words, or NULL if a status is all there is. */
+const char *vsm_bus_error(const vsm_bus *bus);
 
 /* Create the run partition's readers/writers (TICK, STATE, STAGE, REPORT, STATUS) for run
  * `run`. */
