@@ -796,6 +796,11 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_ERROR("%s", err);
     return 2;
   }
+  if (vsm_bus_check_capacity(c.s.n, err, sizeof err) != 0) { /* refused before any DDS traffic */
+    VSM_ERROR("%s: %s", o->scenario, err);
+    vsm_scenario_free(&c.s);
+    return 2;
+  }
   if (!isnan(o->t_end)) { /* --t-end: a different end, or an open-ended run */
     if (isinf(o->t_end)) {
       c.s.t_end = INFINITY;
@@ -876,6 +881,9 @@ int vsm_coord_run(const vsm_coord_opts *o) {
               vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
     goto done;
   }
+  if (vsm_bus_layout_fallback(c.bus))
+    VSM_WARN("participant index $VSM_DDS_INDEX was taken (another run on domain %u?): using a free "
+             "one and discovering every process instead", (unsigned)o->domain);
   announce(&c, 0);
   if (c.final >= 0)
     VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "vsm_bus.h"
 #include "vsm_cli.h"
 #include "vsm_coord.h"
 #include "vsm_log.h"
@@ -32,7 +33,11 @@ static int check_scenario(const char *path, const char *replay, int layout) {
     return 2;
   }
   int rc = 0;
-  if (replay) {
+  if (vsm_bus_check_capacity(s.n, err, sizeof err) != 0) {
+    VSM_ERROR("%s: %s", path, err);
+    rc = 2;
+  }
+  if (rc == 0 && replay) {
     vsm_event_log log = {0};
     long stop = -1;
     if (vsm_events_read_csv(replay, &log, err, sizeof err) != VSM_OK ||

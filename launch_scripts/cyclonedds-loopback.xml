@@ -21,5 +21,14 @@
       </Peers>
       <LeaseDuration>1.5s</LeaseDuration>
     </Discovery>
+    <Internal>
+      <!-- A fixed writer-history limit (VSM_BUS_WHC_BYTES in transport/vsm_bus.h): a node
+           computes in Cyclone's receive thread, where a write must never block, and keeps its
+           unacknowledged lockstep data far below this (docs/protocol.md, section 3). -->
+      <Watermarks>
+        <WhcAdaptive>false</WhcAdaptive>
+        <WhcHigh>4MB</WhcHigh>
+      </Watermarks>
+    </Internal>
   </Domain>
 </CycloneDDS>

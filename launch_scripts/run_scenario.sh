@@ -120,7 +120,14 @@ rm -f "$out/trajectory.csv" "$out/summary.json" "$out/events.csv" "$out/power_sh
 # discovery pairs instead of O(N^2), which is what lets 100+ nodes start on two cores.
 # A user's own CYCLONEDDS_URI (or --secure) keeps Cyclone's own discovery.
 base=""
+# launchers on one domain choose their blocks one at a time, each holding the lock until its
+# processes have bound their ports (a process whose index is taken anyway falls back to a free
+# one and full discovery: slower, same result). Children never inherit the lock's descriptor.
+exec {lock_fd}>>"${TMPDIR:-/tmp}/vsmsync-domain-$DOMAIN.lock" || exec {lock_fd}>/dev/null
 if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]] && command -v ss >/dev/null; then
+  if command -v flock >/dev/null && ! flock -w 60 "$lock_fd"; then
+    echo "$prog: warning: another launcher held the domain $DOMAIN lock for 60 s; going on" >&2
+  fi
   lo=$((7410 + 250 * DOMAIN))
   declare -A busy=()
   while read -r i; do busy[$i]=1; done < <(ss -Hlun 2>/dev/null |
@@ -134,14 +141,14 @@ if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]] && command -v ss >/dev/null; then
 fi
 declare -A dds_index=() dds_peers=()
 if [[ -n $base ]]; then
-  all=""
   while read -r id pos nbs; do
     peers=$base
     for p in ${nbs//,/ }; do peers+=",$((base + p))"; done
     dds_index[$id]=$((base + pos)) dds_peers[$id]=$peers
-    all+="${all:+,}$((base + pos))"
   done <<<"$layout"
-  dds_index[coordinator]=$base dds_peers[coordinator]=$all
+  # the coordinator sends discovery to every index: its nodes, and tools (vsm-monitor,
+  # vsm-inject) whenever they started; nodes answer it, tools answer it
+  dds_index[coordinator]=$base dds_peers[coordinator]='*'
 fi
 # layout ENV...: the environment of one process (its discovery layout), then the command
 layout_env() {
@@ -178,7 +185,7 @@ start_coordinator() {
   local lenv
   mapfile -t lenv < <(layout_env coordinator)
   env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" --domain "$DOMAIN" \
-    "${coord_flags[@]}" >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" &
+    "${coord_flags[@]}" >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" {lock_fd}>&- &
   coord_pid=$!
   pids+=("$coord_pid") names+=(coordinator)
   left[$coord_pid]=$((${#pids[@]} - 1))
@@ -191,7 +198,7 @@ start_nodes() {
     identity "node-$id"
     mapfile -t lenv < <(layout_env "$id")
     env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
-      ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 &
+      ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 {lock_fd}>&- &
     pids+=($!) names+=("node-$id")
     left[$!]=$((${#pids[@]} - 1))
   done
@@ -205,6 +212,19 @@ else
   start_coordinator; sleep "$stagger"; start_nodes
 fi
 printf '%s\n' "${pids[@]}" >"$out/pids"
+# hand the domain lock on once our block is bound (or after a while: a failed start is
+# reported below, and a later launcher then just sees what is bound)
+if [[ -n $base ]]; then
+  want=$((n_nodes + 1)) t_lock=$((SECONDS + 10 + n_nodes / 10))
+  while ((SECONDS < t_lock)); do
+    got=$(ss -Hlun 2>/dev/null | awk -v lo=$((lo + 2 * base)) -v hi=$((lo + 2 * (base + n_nodes))) \
+      '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p <= hi && (p - lo) % 2 == 0) c++} END {print c + 0}')
+    ((got < want)) || break
+    sleep 0.05
+  done
+fi
+flock -u "$lock_fd" 2>/dev/null || true
+exec {lock_fd}>&-
 
 # Supervise: collect every exit status; after the first failure give the others GRACE seconds
 # to notice (the protocol makes them exit on their own), then the EXIT trap stops them. A poll

@@ -3,6 +3,7 @@
 #include "vsm_node.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -28,6 +29,9 @@ static long ring_size(long need) {
 }
 /* States sent to the coordinator per Report sample. */
 #define REPORT_BLOCK 32
+
+enum { PH_TICK, PH_SEND_STATE, PH_STATES, PH_STAGES, PH_DONE, PH_STALLED };         /* lockstep phases */
+enum { PEND_NONE, PEND_STATE, PEND_STAGE, PEND_REPORT };              /* a write left to the main thread */
 
 typedef struct {
   long long step; /* step this slot holds, -1 = empty */
@@ -86,8 +90,25 @@ typedef struct {
   vsm_Row report[REPORT_BLOCK];
   uint32_t n_report;
   long long report_first; /* step of report[0] */
-  unsigned long long n_wait, n_wait_timeout; /* wait statistics (debug log) */
+  unsigned long long n_wait; /* wait statistics (debug log) */
   double t_wait;
+  /* the lockstep state machine (advance()), shared by the receive thread and the main thread */
+  pthread_mutex_t mu;
+  pthread_cond_t cv;
+  int listener;                 /* advance() runs in Cyclone's receive thread */
+  int stopped;                  /* the lockstep is over: the listeners only take */
+  int phase;                    /* PH_* */
+  unsigned long long progress;  /* phases completed: the main thread's measure of progress */
+  int failed;                   /* a write or read failed in advance(): status, fail_msg */
+  char fail_msg[160];
+  vsm_node_state y;             /* own states at the start of step cur */
+  double wref[3];               /* omega_ref at t, t + h/2, t + h of step cur, rad/s */
+  vsm_rk4_work w;
+  vsm_stage_angles mine;        /* own stage angles of step cur */
+  int pending;                  /* PEND_*: a write that would have blocked, for the main thread */
+  vsm_State pend_state;
+  vsm_Stage pend_stage;
+  unsigned long long n_pending_writes; /* how often that happened (debug log) */
 } node_ctx;
 
 
@@ -391,14 +412,89 @@ static void missing_list(node_ctx *c, int stage, char *buf, size_t len) {
 /* Send the states gathered so far to the coordinator (a full block, the last step, or a wait
  * that is taking long: then the coordinator sees exactly which node is behind). */
 static int flush_report(node_ctx *c) {
-  if (c->n_report == 0)
+  if (c->n_report == 0 || c->pending)
     return VSM_OK;
   vsm_Report rep = {c->run, c->o->id, c->report_first, {c->n_report, c->n_report, c->report, false}};
-  int rc = vsm_bus_write(c->bus, VSM_TOPIC_REPORT, &rep);
+  int rc = vsm_bus_try_write(c->bus, VSM_TOPIC_REPORT, &rep);
+  if (rc == VSM_ETIMEOUT) {
+    c->pending = PEND_REPORT; /* the main thread writes it, without the lock */
+    return VSM_OK;
+  }
   if (rc != VSM_OK)
     VSM_ERROR("publishing the report up to step %lld failed: %s", c->cur, vsm_strstatus(rc));
   else
     c->n_report = 0;
+  return rc;
+}
+
+/* A State or Stage that could not go out at once: kept for the main thread (pending). */
+static int lockstep_write(node_ctx *c, vsm_topic t, const void *sample) {
+  int rc = vsm_bus_try_write(c->bus, t, sample);
+  if (rc != VSM_ETIMEOUT)
+    return rc;
+  if (t == VSM_TOPIC_STATE) {
+    c->pend_state = *(const vsm_State *)sample;
+    c->pending = PEND_STATE;
+  } else {
+    c->pend_stage = *(const vsm_Stage *)sample;
+    c->pending = PEND_STAGE;
+  }
+  return VSM_OK;
+}
+
+/* The main thread's half of a write that would have blocked: with the lock released (the
+ * receive thread must stay free to process the acknowledgements), wait for it to go out
+ * (vsm_bus_write: up to 5 s). Called and returns with c->mu held. */
+static int write_pending(node_ctx *c) {
+  const int kind = c->pending;
+  vsm_State st = c->pend_state;
+  vsm_Stage sg = c->pend_stage;
+  vsm_Row rows[REPORT_BLOCK];
+  const uint32_t nr = c->n_report;
+  vsm_Report rep = {c->run, c->o->id, c->report_first, {nr, nr, rows, false}};
+  memcpy(rows, c->report, nr * sizeof *rows);
+  pthread_mutex_unlock(&c->mu);
+  const int rc = kind == PEND_STATE   ? vsm_bus_write(c->bus, VSM_TOPIC_STATE, &st)
+                 : kind == PEND_STAGE ? vsm_bus_write(c->bus, VSM_TOPIC_STAGE, &sg)
+                                      : vsm_bus_write(c->bus, VSM_TOPIC_REPORT, &rep);
+  pthread_mutex_lock(&c->mu);
+  c->n_pending_writes++;
+  if (rc != VSM_OK) {
+    if (!c->failed) {
+      c->failed = rc;
+      snprintf(c->fail_msg, sizeof c->fail_msg, "publishing %s of step %lld failed: %s",
+               kind == PEND_STATE ? "state" : kind == PEND_STAGE ? "stage angles" : "the report",
+               kind == PEND_STATE ? st.step : kind == PEND_STAGE ? sg.step : c->report_first + nr - 1,
+               vsm_strstatus(rc));
+    }
+    return rc;
+  }
+  if (kind == PEND_REPORT)
+    c->n_report = 0; /* advance() stops while a write is pending: nothing was added */
+  c->pending = PEND_NONE;
+  return VSM_OK;
+}
+
+/* One wait slice of at most `timeout` s: on the condition the listeners signal when the
+ * lockstep runs in the receive thread, else on the waitset. 0 or negative (DDS error). */
+static int wait_slice(node_ctx *c, double timeout) {
+  if (!c->listener)
+    return vsm_bus_wait(c->bus, timeout) < 0 ? VSM_EDDS : VSM_OK;
+  struct timespec ts;
+  clock_gettime(CLOCK_REALTIME, &ts);
+  const long long ns = (long long)ts.tv_nsec + (long long)(timeout * 1e9);
+  ts.tv_sec += (time_t)(ns / 1000000000LL);
+  ts.tv_nsec = (long)(ns % 1000000000LL);
+  pthread_mutex_lock(&c->mu);
+  pthread_cond_timedwait(&c->cv, &c->mu, &ts);
+  pthread_mutex_unlock(&c->mu);
+  return VSM_OK;
+}
+
+static int drain_shared(node_ctx *c) {
+  pthread_mutex_lock(&c->mu); /* the listeners take from the same readers */
+  const int rc = drain(c);
+  pthread_mutex_unlock(&c->mu);
   return rc;
 }
 
@@ -407,7 +503,7 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
   double lost_since = 0.0;
   int flushed = 0;
   for (;;) {
-    if (drain(c) != VSM_OK) {
+    if (drain_shared(c) != VSM_OK) {
       VSM_ERROR("DDS read failed while waiting for %s", what);
       return VSM_EDDS;
     }
@@ -457,11 +553,9 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
       return VSM_ETIMEOUT;
     }
     const double tw = vsm_cli_now();
-    int wr = vsm_bus_wait(c->bus, rem < 0.25 ? rem : 0.25);
+    int wr = wait_slice(c, rem < 0.25 ? rem : 0.25);
     c->t_wait += vsm_cli_now() - tw;
     c->n_wait++;
-    if (wr == 0)
-      c->n_wait_timeout++;
     if (wr < 0) {
       VSM_ERROR("DDS wait failed while waiting for %s", what);
       return VSM_EDDS;
@@ -527,82 +621,309 @@ static double coupling(node_ctx *c, double theta_i, int stage) {
   return vsm_coupling_sum(theta_i, c->k, c->Kbuf, c->abuf);
 }
 
-static int integrate(node_ctx *c) {
-  vsm_node_state y = {c->theta0, 0.0, 0.0};
-  const double step_wait = 2.0 * c->step_timeout; /* the coordinator names a culprit first */
-  char what[96];
-  for (c->cur = 0;; c->cur++) {
-    snprintf(what, sizeof what, "the coordinator's tick for step %lld", c->cur);
-    /* a paced run grants a step only when the wall clock reaches it */
-    const double tick_wait = c->cur == 0 ? c->start_wait /* the others may still be wiring up */
-                             : step_wait + (c->realtime > 0 ? 2.0 * c->dt / c->realtime : 0.0);
-    int rc = wait_for(c, tick_ready, tick_wait, what);
-    if (rc != VSM_OK)
-      return rc;
-    const tick_slot *t = &c->ticks[c->cur & (c->tick_ring - 1)];
-    for (size_t e = 0; e < t->n_dp; e++)
-      c->P += t->dp[e];
-    /* the reference as it reaches us: the broadcast of step cur - ref_delay */
-    double wref[3];
-    const long long rs = c->cur - c->ref_delay;
-    if (rs >= 0) {
-      memcpy(wref, c->ticks[rs & (c->tick_ring - 1)].wref, sizeof wref);
-    } else {
-      wref[0] = wref[1] = wref[2] = c->ticks[0].wref[0];
-    }
-    for (size_t j = 0; j < c->k; j++)
-      c->nb[j].src = vsm_link_advance(&c->nb[j].link, (long)c->cur);
-    if (c->n_report == 0)
-      c->report_first = c->cur;
-    vsm_Row *row = &c->report[c->n_report++];
-    row->theta = y.theta;
-    row->omega = y.omega;
-    row->z = y.z;
-    row->u = vsm_model_u(&c->p, &y, wref[0]);
-    row->p_m = c->P;
-    if ((c->n_report == REPORT_BLOCK || c->cur == c->steps) && (rc = flush_report(c)) != VSM_OK)
-      return rc;
-    if (c->cur == c->o->stall_at) { /* fault injection for the tests: alive but stuck */
-      VSM_WARN("stalling at step %lld (VSM_NODE_STALL_AT)", c->cur);
-      while (!*c->o->stop) {
-        struct timespec ts = {0, 100 * 1000 * 1000};
-        nanosleep(&ts, NULL);
-      }
-    }
-    if (c->cur == c->steps)
-      return VSM_OK;
-    vsm_State st = {c->run, c->o->id, c->cur, y.theta, y.omega};
-    if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_STATE, &st)) != VSM_OK) {
-      VSM_ERROR("publishing state of step %lld failed: %s", c->cur, vsm_strstatus(rc));
-      return rc;
-    }
+/* --- the lockstep: a state machine driven by arriving data ------------------------------
+ *
+ * Each step n goes through three phases: TICK (the coordinator's grant of step n: apply its
+ * power increments, keep the row, publish State n), STATES (the neighbours' samples for round
+ * A: compute it, publish Stage n) and STAGES (round B's samples: finish the step). advance()
+ * takes every phase whose data is there, so it runs as far as the data allows. It runs where
+ * the data arrives: by default in Cyclone's receive thread (a listener), which saves the
+ * hand-off to the main thread at every message; with VSM_NODE_DRIVE=waitset in the main
+ * thread after a waitset wake-up (the design before, kept for comparison and as a fallback
+ * when a long delay would let the unacknowledged data approach the writer history's limit).
+ * The main thread only watches: deadlines, the signal flag, lost peers, slow-wait flushes. */
 
-    snprintf(what, sizeof what, "neighbour states of step %lld", c->cur);
-    if ((rc = wait_for(c, states_ready, step_wait, what)) != VSM_OK)
-      return rc;
-    vsm_stage_angles mine;
-    vsm_rk4_angles12(y.theta, y.omega, c->dt, &mine);
-    double S1 = coupling(c, mine.a[0], 0), S2 = coupling(c, mine.a[1], 1);
-    vsm_rk4_work w;
-    vsm_rk4_round_a(&c->p, &y, c->P, S1, S2, wref, c->dt, &w, &mine);
-    if (!c->zoh) {
-      vsm_Stage sg = {c->run, c->o->id, c->cur, mine.a[2], mine.a[3]};
-      if ((rc = vsm_bus_write(c->bus, VSM_TOPIC_STAGE, &sg)) != VSM_OK) {
-        VSM_ERROR("publishing stage angles of step %lld failed: %s", c->cur, vsm_strstatus(rc));
-        return rc;
-      }
-      snprintf(what, sizeof what, "neighbour stage angles of step %lld", c->cur);
-      if ((rc = wait_for(c, stages_ready, step_wait, what)) != VSM_OK)
-        return rc;
-    }
-    double S3 = coupling(c, mine.a[2], 2), S4 = coupling(c, mine.a[3], 3);
-    vsm_rk4_round_b(&c->p, &y, c->P, S3, S4, wref, c->dt, &w, &y);
+
+static const char *phase_what(const node_ctx *c, char *buf, size_t len) {
+  switch (c->phase) {
+  case PH_TICK: snprintf(buf, len, "the coordinator's tick for step %lld", c->cur); break;
+  case PH_SEND_STATE: snprintf(buf, len, "the report before the state of step %lld", c->cur); break;
+  case PH_STATES: snprintf(buf, len, "neighbour states of step %lld", c->cur); break;
+  case PH_STAGES: snprintf(buf, len, "neighbour stage angles of step %lld", c->cur); break;
+  default: snprintf(buf, len, "the coordinator's end of run"); break;
   }
+  return buf;
+}
+
+static void fail_step(node_ctx *c, const char *what, int rc) {
+  if (!c->failed) {
+    c->failed = rc;
+    snprintf(c->fail_msg, sizeof c->fail_msg, "publishing %s of step %lld failed: %s", what, c->cur,
+             vsm_strstatus(rc));
+  }
+}
+
+/* Start step cur: its grant is here. Returns 0 to go on, 1 when the run's last step is done. */
+static int begin_step(node_ctx *c) {
+  const tick_slot *t = &c->ticks[c->cur & (c->tick_ring - 1)];
+  for (size_t e = 0; e < t->n_dp; e++)
+    c->P += t->dp[e];
+  /* the reference as it reaches us: the broadcast of step cur - ref_delay */
+  const long long rs = c->cur - c->ref_delay;
+  if (rs >= 0)
+    memcpy(c->wref, c->ticks[rs & (c->tick_ring - 1)].wref, sizeof c->wref);
+  else
+    c->wref[0] = c->wref[1] = c->wref[2] = c->ticks[0].wref[0];
+  for (size_t j = 0; j < c->k; j++)
+    c->nb[j].src = vsm_link_advance(&c->nb[j].link, (long)c->cur);
+  if (c->n_report == 0)
+    c->report_first = c->cur;
+  vsm_Row *row = &c->report[c->n_report++];
+  row->theta = c->y.theta;
+  row->omega = c->y.omega;
+  row->z = c->y.z;
+  row->u = vsm_model_u(&c->p, &c->y, c->wref[0]);
+  row->p_m = c->P;
+  int rc;
+  if ((c->n_report == REPORT_BLOCK || c->cur == c->steps) && (rc = flush_report(c)) != VSM_OK) {
+    fail_step(c, "the report", rc);
+    return 1;
+  }
+  return c->cur == c->steps;
+}
+
+static void advance(node_ctx *c) {
+  int rc;
+  while (!c->failed && !c->pending) {
+    switch (c->phase) {
+    case PH_TICK: {
+      if (!tick_ready(c)) {
+        /* the coordinator grants the next block once it has our rows: send them now */
+        if (c->n_report && (rc = flush_report(c)) != VSM_OK)
+          fail_step(c, "the report", rc);
+        return;
+      }
+      if (begin_step(c)) {
+        c->phase = PH_DONE;
+        return;
+      }
+      if (c->cur == c->o->stall_at) { /* fault injection for the tests: alive but stuck */
+        c->phase = PH_STALLED;
+        return;
+      }
+      c->phase = PH_SEND_STATE; /* after the report, which may be pending */
+      break;
+    }
+    case PH_SEND_STATE: {
+      vsm_State st = {c->run, c->o->id, c->cur, c->y.theta, c->y.omega};
+      if ((rc = lockstep_write(c, VSM_TOPIC_STATE, &st)) != VSM_OK) {
+        fail_step(c, "state", rc);
+        return;
+      }
+      c->phase = PH_STATES;
+      c->progress++;
+      break;
+    }
+    case PH_STATES: {
+      if (!states_ready(c))
+        return;
+      vsm_rk4_angles12(c->y.theta, c->y.omega, c->dt, &c->mine);
+      const double S1 = coupling(c, c->mine.a[0], 0), S2 = coupling(c, c->mine.a[1], 1);
+      vsm_rk4_round_a(&c->p, &c->y, c->P, S1, S2, c->wref, c->dt, &c->w, &c->mine);
+      c->phase = PH_STAGES;
+      c->progress++;
+      if (!c->zoh) {
+        vsm_Stage sg = {c->run, c->o->id, c->cur, c->mine.a[2], c->mine.a[3]};
+        if ((rc = lockstep_write(c, VSM_TOPIC_STAGE, &sg)) != VSM_OK) {
+          fail_step(c, "stage angles", rc);
+          return;
+        }
+      }
+      break;
+    }
+    case PH_STAGES: {
+      if (!stages_ready(c))
+        return;
+      const double S3 = coupling(c, c->mine.a[2], 2), S4 = coupling(c, c->mine.a[3], 3);
+      vsm_rk4_round_b(&c->p, &c->y, c->P, S3, S4, c->wref, c->dt, &c->w, &c->y);
+      c->cur++;
+      c->phase = PH_TICK;
+      c->progress++;
+      break;
+    }
+    default: return;
+    }
+  }
+}
+
+/* Listener entry points (Cyclone's receive thread): take what arrived, then advance. */
+static void take_locked(node_ctx *c, vsm_topic t) {
+  int rc = t == VSM_TOPIC_TICK    ? vsm_bus_take(c->bus, t, on_tick, c)
+           : t == VSM_TOPIC_STATE ? vsm_bus_take(c->bus, t, on_state, c)
+                                  : vsm_bus_take(c->bus, t, on_stage, c);
+  if (rc < 0 && !c->failed) {
+    c->failed = VSM_EDDS;
+    snprintf(c->fail_msg, sizeof c->fail_msg, "DDS read failed at step %lld", c->cur);
+  }
+}
+
+static void on_data(node_ctx *c, vsm_topic t) {
+  pthread_mutex_lock(&c->mu);
+  take_locked(c, t);
+  const int before = c->phase;
+  if (!c->stopped)
+    advance(c);
+  if (c->phase != before || c->pending || c->ended || c->aborted || c->coord_lost || c->failed)
+    pthread_cond_signal(&c->cv); /* the main thread watches, it does not compute */
+  pthread_mutex_unlock(&c->mu);
+}
+static void on_tick_data(void *arg) { on_data(arg, VSM_TOPIC_TICK); }
+static void on_state_data(void *arg) { on_data(arg, VSM_TOPIC_STATE); }
+static void on_stage_data(void *arg) { on_data(arg, VSM_TOPIC_STAGE); }
+
+/* Whether the lockstep may run in the receive thread: the unacknowledged data a writer can
+ * hold (the coordinator's window plus the longest look-ahead a delay allows, in States, Stages
+ * and Reports) stays far below the history's limit, so a write there never blocks. */
+static int listener_safe(const node_ctx *c) {
+  const double steps_ahead = (double)(VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + c->dmax_in + 8);
+  const double per_step = 256.0; /* bytes per State or Stage sample, with RTPS overhead, rounded up */
+  return steps_ahead * per_step * 4 < (double)VSM_BUS_WHC_BYTES;
+}
+
+/* Run the lockstep to the last step. 0: done (wait for END), 1: the coordinator ended the run
+ * early, negative: failed (logged). */
+static int integrate(node_ctx *c) {
+  c->y = (vsm_node_state){c->theta0, 0.0, 0.0};
+  c->cur = 0;
+  c->phase = PH_TICK;
+  const char *drive = getenv("VSM_NODE_DRIVE");
+  c->listener = !(drive && !strcmp(drive, "waitset")) && listener_safe(c);
+  if (c->listener &&
+      (vsm_bus_listen(c->bus, VSM_TOPIC_TICK, on_tick_data, c) != VSM_OK ||
+       (c->k > 0 && (vsm_bus_listen(c->bus, VSM_TOPIC_STATE, on_state_data, c) != VSM_OK ||
+                     vsm_bus_listen(c->bus, VSM_TOPIC_STAGE, on_stage_data, c) != VSM_OK)))) {
+    VSM_ERROR("cannot attach the lockstep listeners");
+    return VSM_EDDS;
+  }
+  VSM_DEBUG("lockstep driven by %s", c->listener ? "Cyclone's receive thread (listener)" : "a waitset");
+  const double step_wait = 2.0 * c->step_timeout; /* the coordinator names a culprit first */
+  const double pace_slack = c->realtime > 0 ? 2.0 * c->dt / c->realtime : 0.0;
+  char what[96];
+  unsigned long long seen = ~0ull;
+  double since = vsm_cli_now(), lost_since = 0.0;
+  int flushed = 0, rc = VSM_OK;
+  pthread_mutex_lock(&c->mu);
+  for (;;) {
+    if (!c->listener || seen == ~0ull) { /* the waitset's work, and data that came before the listeners */
+      if (drain(c) != VSM_OK) {
+        VSM_ERROR("DDS read failed at step %lld", c->cur);
+        rc = VSM_EDDS;
+        break;
+      }
+      advance(c);
+    }
+    if (c->pending && write_pending(c) == VSM_OK)
+      advance(c); /* nothing may arrive to wake the listeners: everyone may wait on us */
+    const double now = vsm_cli_now();
+    if (c->progress != seen) {
+      seen = c->progress;
+      since = now;
+      flushed = 0;
+    }
+    if (c->failed) {
+      VSM_ERROR("%s", c->fail_msg);
+      rc = c->failed;
+      break;
+    }
+    if (c->aborted) {
+      VSM_ERROR("the coordinator aborted the run at step %lld: %s", c->cur, c->abort_reason);
+      rc = VSM_EREJECT;
+      break;
+    }
+    if (c->phase == PH_DONE)
+      break;
+    if (c->ended) {
+      rc = 1; /* the coordinator ended the run early (it diverged): not an error */
+      break;
+    }
+    if (c->coord_lost) {
+      VSM_ERROR("lost the coordinator (its writer disappeared) while waiting for %s",
+                phase_what(c, what, sizeof what));
+      rc = VSM_ELOST;
+      break;
+    }
+    /* a neighbour that left may have seen an END (an early end) that has not reached us yet:
+     * give the coordinator's word a moment before calling it lost */
+    int lost = -1;
+    for (size_t j = 0; j < c->k && lost < 0; j++)
+      if (c->nb[j].lost)
+        lost = (int)j;
+    if (lost >= 0) {
+      if (lost_since == 0.0)
+        lost_since = now;
+      if (now - lost_since >= 1.0) {
+        VSM_ERROR("lost neighbour node %u while waiting for %s", (unsigned)c->nb[lost].id,
+                  phase_what(c, what, sizeof what));
+        rc = VSM_ELOST;
+        break;
+      }
+    }
+    if (*c->o->stop) {
+      VSM_ERROR("interrupted while waiting for %s", phase_what(c, what, sizeof what));
+      rc = VSM_EINTR;
+      break;
+    }
+    if (c->phase == PH_STALLED) {
+      if (!flushed)
+        VSM_WARN("stalling at step %lld (VSM_NODE_STALL_AT)", c->cur);
+      flushed = 1;
+      since = now; /* alive but stuck: only the others' deadlines apply */
+    } else if (!flushed && now - since > 0.25) {
+      /* a wait that drags: the coordinator sees exactly which node is behind */
+      flushed = 1;
+      if (c->n_report && !c->pending) {
+        c->pending = PEND_REPORT;
+        if ((rc = write_pending(c)) != VSM_OK) {
+          VSM_ERROR("%s", c->fail_msg);
+          break;
+        }
+      }
+    }
+    const double limit = c->phase == PH_TICK && c->cur == 0 ? c->start_wait /* others may still wire up */
+                         : c->phase == PH_TICK                ? step_wait + pace_slack
+                                                              : step_wait;
+    if (c->phase != PH_STALLED && now - since > limit) {
+      char miss[256] = "";
+      if (c->phase == PH_STATES || c->phase == PH_STAGES)
+        missing_list(c, c->phase == PH_STAGES, miss, sizeof miss);
+      VSM_ERROR("timed out after %.1f s waiting for %s%s%s", limit, phase_what(c, what, sizeof what),
+                miss[0] ? " from node(s) " : "", miss);
+      rc = VSM_ETIMEOUT;
+      break;
+    }
+    if (c->listener) {
+      struct timespec ts;
+      clock_gettime(CLOCK_REALTIME, &ts);
+      ts.tv_nsec += 100 * 1000 * 1000; /* a slice: deadlines and the signal flag */
+      if (ts.tv_nsec >= 1000000000L) {
+        ts.tv_sec++;
+        ts.tv_nsec -= 1000000000L;
+      }
+      pthread_cond_timedwait(&c->cv, &c->mu, &ts);
+    } else {
+      pthread_mutex_unlock(&c->mu);
+      const double tw = vsm_cli_now();
+      int wr = vsm_bus_wait(c->bus, 0.25);
+      c->t_wait += vsm_cli_now() - tw;
+      c->n_wait++;
+      pthread_mutex_lock(&c->mu);
+      if (wr < 0) {
+        VSM_ERROR("DDS wait failed while waiting for %s", phase_what(c, what, sizeof what));
+        rc = VSM_EDDS;
+        break;
+      }
+    }
+  }
+  c->stopped = 1; /* from here on the main thread drains with the waitset path again */
+  pthread_mutex_unlock(&c->mu);
+  return rc;
 }
 
 int vsm_node_run(const vsm_node_opts *o) {
   node_ctx c;
   memset(&c, 0, sizeof c);
+  pthread_mutex_init(&c.mu, NULL);
+  pthread_cond_init(&c.cv, NULL);
   c.o = o;
   c.nonce = make_nonce();
   int status = 1, rc;
@@ -612,6 +933,9 @@ int vsm_node_run(const vsm_node_opts *o) {
               vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
     goto out;
   }
+  if (vsm_bus_layout_fallback(c.bus))
+    VSM_WARN("participant index $VSM_DDS_INDEX was taken (another run on domain %u?): using a free "
+             "one and discovering every process instead", (unsigned)o->domain);
   if ((rc = publish_join(&c, 0)) != VSM_OK) {
     VSM_ERROR("cannot announce node %u: %s", (unsigned)o->id, vsm_strstatus(rc));
     goto out;
@@ -662,7 +986,8 @@ int vsm_node_run(const vsm_node_opts *o) {
   if (c.dropped)
     VSM_INFO("dropped %llu stray samples", c.dropped);
   publish_join(&c, 2);
-  VSM_DEBUG("%llu waits (%llu timed out), %.3f s waiting", c.n_wait, c.n_wait_timeout, c.t_wait);
+  VSM_DEBUG("%llu waits, %.3f s waiting; %llu writes had to wait for acknowledgements", c.n_wait,
+            c.t_wait, c.n_pending_writes);
   status = 0;
 out:
   vsm_bus_close(c.bus);
@@ -674,5 +999,7 @@ out:
   free(c.nb);
   free(c.Kbuf);
   free(c.abuf);
+  pthread_cond_destroy(&c.cv);
+  pthread_mutex_destroy(&c.mu);
   return status;
 }

@@ -12,6 +12,11 @@
 
 #define MAX_TAKE 64
 
+typedef struct {
+  void (*fn)(void *arg);
+  void *arg;
+} listen_cb;
+
 struct vsm_bus {
   dds_entity_t domain_ent, participant, ws;
   dds_entity_t pub0, sub0, pubr, subr, pubn, subn;
@@ -21,6 +26,8 @@ struct vsm_bus {
   dds_entity_t rcond[VSM_TOPIC_COUNT];
   int last_rc;
   char err[256]; /* why vsm_bus_open failed, when it knows more than a status */
+  listen_cb cb[VSM_TOPIC_COUNT];
+  int layout_fallback; /* VSM_DDS_INDEX was taken: automatic index, full discovery */
 };
 
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
@@ -59,7 +66,11 @@ static dds_qos_t *qos_handshake(void) {
  * corrupt the clock; keep-all makes the writer wait (up to max_blocking_time) instead. */
 static dds_qos_t *qos_lockstep(void) {
   dds_qos_t *q = dds_create_qos();
-  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(5));
+  /* max_blocking_time 0: a write that would block (a full history, or the writer
+   * retransmitting) fails at once instead; vsm_bus_write then retries for up to 5 s, and
+   * vsm_bus_try_write (Cyclone's receive thread, which must never block: it processes the
+   * very acknowledgements the write would wait for) hands the write to the main thread */
+  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, 0);
   dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
   dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
   return q;
@@ -154,7 +165,8 @@ static char *loopback_config(uint32_t domain, char *err, size_t errlen) {
              VSM_BUS_MAX_INDEX, have_ix ? ix : "");
     return NULL;
   }
-  const char *pos = have_peers ? peers : "";
+  const int all_peers = have_peers && !strcmp(peers, "*"); /* a fixed index, discovery to all */
+  const char *pos = have_peers && !all_peers ? peers : "";
   size_t n = 0;
   long list[VSM_BUS_MAX_INDEX + 1];
   while (*pos) {
@@ -192,6 +204,8 @@ static char *loopback_config(uint32_t domain, char *err, size_t errlen) {
   for (size_t k = 0; k < n; k++)
     used += (size_t)snprintf(xml + used, cap - used, "<Peer address=\"127.0.0.1:%ld\"/>",
                              discovery_port(domain, list[k]));
+  if (all_peers)
+    used += (size_t)snprintf(xml + used, cap - used, "%s", any_peer);
   snprintf(xml + used, cap - used, "%s", b + strlen(any_peer));
   return with_trace(xml);
 }
@@ -207,15 +221,26 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned wr
     if (!xml)
       return VSM_EINVAL;
     bus->domain_ent = dds_create_domain(domain, xml);
+    if (bus->domain_ent >= 0)
+      bus->participant = dds_create_participant(domain, NULL, NULL);
+    if ((bus->domain_ent < 0 || bus->participant < 0) && strcmp(xml, vsm_loopback_xml) != 0) {
+      /* the launcher's index was taken (another run on this domain got there first): take a
+       * free one and discover everyone instead; everyone answers, so the run still forms */
+      if (bus->domain_ent >= 0)
+        dds_delete(bus->domain_ent);
+      bus->participant = 0;
+      bus->layout_fallback = 1;
+      bus->domain_ent = dds_create_domain(domain, vsm_loopback_xml);
+    }
     free(xml);
     if (bus->domain_ent < 0) {
-      snprintf(bus->err, sizeof bus->err, "cannot create DDS domain %u: %s%s", (unsigned)domain,
-               dds_strretcode(bus->domain_ent),
-               getenv("VSM_DDS_INDEX") ? " (is participant index $VSM_DDS_INDEX already in use?)" : "");
+      snprintf(bus->err, sizeof bus->err, "cannot create DDS domain %u: %s", (unsigned)domain,
+               dds_strretcode(bus->domain_ent));
       return fail(bus, bus->domain_ent);
     }
   }
-  bus->participant = dds_create_participant(domain, NULL, NULL);
+  if (bus->participant <= 0)
+    bus->participant = dds_create_participant(domain, NULL, NULL);
   if (bus->participant < 0)
     return fail(bus, bus->participant);
   bus->ws = dds_create_waitset(bus->participant);
@@ -287,7 +312,7 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
   return rc;
 }
 
-int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample) {
+int vsm_bus_try_write(vsm_bus *bus, vsm_topic t, const void *sample) {
   if (!bus->writer[t])
     return VSM_EINVAL;
   int rc = dds_write(bus->writer[t], sample);
@@ -296,6 +321,19 @@ int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample) {
     return VSM_ETIMEOUT;
   }
   return rc < 0 ? fail(bus, rc) : VSM_OK;
+}
+
+int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample) {
+  int rc = vsm_bus_try_write(bus, t, sample);
+  if (rc != VSM_ETIMEOUT || is_handshake((int)t))
+    return rc; /* handshake writers block (up to 1 s) inside Cyclone */
+  /* a lockstep writer that would block: wait for the acknowledgements in 0.2 ms naps */
+  const dds_time_t deadline = dds_time() + DDS_SECS(5);
+  while (rc == VSM_ETIMEOUT && dds_time() < deadline) {
+    dds_sleepfor(DDS_USECS(200));
+    rc = vsm_bus_try_write(bus, t, sample);
+  }
+  return rc;
 }
 
 int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
@@ -326,6 +364,29 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
   }
 }
 
+static void on_data(dds_entity_t reader, void *arg) {
+  (void)reader;
+  const listen_cb *cb = arg;
+  cb->fn(cb->arg);
+}
+
+int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg) {
+  if (!bus->reader[t])
+    return VSM_EINVAL;
+  listen_cb *cb = &bus->cb[t];
+  cb->fn = fn;
+  cb->arg = arg;
+  dds_listener_t *l = dds_create_listener(cb);
+  if (!l)
+    return VSM_ENOMEM;
+  dds_lset_data_available(l, on_data);
+  int rc = dds_waitset_detach(bus->ws, bus->rcond[t]);
+  if (rc >= 0)
+    rc = dds_set_listener(bus->reader[t], l);
+  dds_delete_listener(l);
+  return rc < 0 ? fail(bus, rc) : VSM_OK;
+}
+
 int vsm_bus_wait(vsm_bus *bus, double timeout) {
   if (timeout < 0)
     timeout = 0;
@@ -354,6 +415,21 @@ int vsm_bus_matched(vsm_bus *bus, vsm_topic t, int *readers, int *writers) {
   }
   return VSM_OK;
 }
+
+int vsm_bus_check_capacity(size_t n, char *err, size_t errlen) {
+  const char *uri = getenv("CYCLONEDDS_URI");
+  if ((uri && *uri) || n <= VSM_BUS_MAX_NODES)
+    return 0;
+  snprintf(err, errlen,
+           "%zu nodes do not fit one DDS domain of the shipped loopback configuration: at most %d "
+           "(participant indices 0..%d hold the nodes, the coordinator and a tool); to run more, "
+           "give your own CYCLONEDDS_URI with a larger MaxAutoParticipantIndex (docs/protocol.md, "
+           "section 9)",
+           n, VSM_BUS_MAX_NODES, VSM_BUS_MAX_INDEX);
+  return -1;
+}
+
+int vsm_bus_layout_fallback(const vsm_bus *bus) { return bus && bus->layout_fallback; }
 
 const char *vsm_bus_error(const vsm_bus *bus) { return bus && bus->err[0] ? bus->err : NULL; }
 

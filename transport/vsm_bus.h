@@ -50,9 +50,23 @@ typedef struct vsm_bus vsm_bus;
  * process discovers every other one (O(N^2) pairs). A launcher that knows the run sets
  * VSM_DDS_INDEX (this process's fixed participant index) and VSM_DDS_PEERS (the indices of the
  * only processes it needs: for a node the coordinator and its neighbours, for the coordinator
- * every node), so discovery costs O(N k) pairs. Tools keep the automatic layout; they reach
+ * every node; "*" for every index: the coordinator, so that it also finds tools started before
+ * it at once), so discovery costs O(N k) pairs. Tools keep the automatic layout; they reach
  * everyone, and everyone answers them. */
 int vsm_bus_open(vsm_bus **bus, uint32_t domain, unsigned read_mask, unsigned write_mask);
+
+/* Nodes one domain holds with the shipped configuration: participant indices 0..119 are the
+ * nodes, the coordinator and at least one tool. */
+#define VSM_BUS_MAX_NODES (VSM_BUS_MAX_INDEX - 1)
+
+/* A run of n nodes fits the DDS configuration in force: 0, or -1 with a one-line reason
+ * (the limit and how to raise it). With the user's own CYCLONEDDS_URI the user's config
+ * decides, and this always says yes. */
+int vsm_bus_check_capacity(size_t n, char *err, size_t errlen);
+
+/* 1 if the launcher's participant index (VSM_DDS_INDEX) was taken, so this participant took a
+ * free one and discovers every process instead (slower to start, same result). */
+int vsm_bus_layout_fallback(const vsm_bus *bus);
 
 /* Why vsm_bus_open failed, in words, or NULL if a status is all there is. */
 const char *vsm_bus_error(const vsm_bus *bus);
@@ -67,8 +81,13 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
 int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t *nbs, size_t k,
                        unsigned read_mask, unsigned write_mask);
 
-/* Publish one sample of the topic's IDL type. */
+/* Publish one sample of the topic's IDL type. A lockstep write that cannot go out at once (the
+ * writer waits for acknowledgements) is retried for up to 5 s, then VSM_ETIMEOUT. */
 int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);
+
+/* The same without waiting: VSM_ETIMEOUT at once if the write would block. For Cyclone's
+ * receive thread, which must never wait for the acknowledgements it alone processes. */
+int vsm_bus_try_write(vsm_bus *bus, vsm_topic t, const void *sample);
 
 /* Take every available sample of topic t, calling fn for each valid one (alive = 1) and for
  * instances whose writer disappeared (alive = 0, key fields valid only). latency is the real
@@ -76,6 +95,18 @@ int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);
  * seen or a negative status. */
 typedef void (*vsm_bus_fn)(void *ctx, const void *sample, int alive, double latency);
 int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx);
+
+/* Deliver topic t's data in Cyclone's receive thread: fn(arg) is called there whenever the
+ * reader has data (or an instance changed state); fn takes it with vsm_bus_take. The reader
+ * leaves the waitset. Callbacks of one process may run concurrently with its main thread (and,
+ * for different topics, with each other): fn must lock. fn may write (dds_write sends from the
+ * calling thread); a write that blocked there (a full writer history) would wait for
+ * acknowledgements this thread has to process, so callers keep their unacknowledged data
+ * below the history's limit (VSM_BUS_WHC_BYTES; docs/protocol.md, section 3). */
+int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg);
+
+/* The writer history's high-water mark set in the shipped configuration (bytes). */
+#define VSM_BUS_WHC_BYTES (4 * 1024 * 1024)
 
 /* Wait up to timeout seconds for data on any reader. 1: something to do, 0: timed out,
  * negative: error. */
