@@ -68,6 +68,8 @@ typedef struct {
   double t_status, t_progress;
   long long status_step;
   FILE *progress;            /* NULL: no progress display */
+  char sig_msg[512];         /* the last signal handled and who sent it */
+  char host[64];             /* for RunInfo */
 } coord_ctx;
 
 
@@ -205,6 +207,64 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
   }
 }
 
+/* --- a run id already in use ---------------------------------------------------------------
+ * Before anything is written on a run's topics, the coordinator listens RUN_PROBE_S for the
+ * (transient-local) RunInfo of other coordinators: a run id announced and not ended is taken. */
+#define RUN_PROBE_S 0.4
+
+typedef struct {
+  uint32_t seen[256]; /* ids announced and not ended */
+  int32_t pid[256];
+  char host[256][64];
+  size_t n;
+} run_probe;
+
+static void on_runinfo(void *ctx, const void *sample, int alive, double latency) {
+  run_probe *p = ctx;
+  const vsm_RunInfo *ri = sample;
+  (void)latency;
+  if (!alive || ri->state == 2 || p->n == sizeof p->seen / sizeof p->seen[0])
+    return;
+  for (size_t k = 0; k < p->n; k++)
+    if (p->seen[k] == ri->run)
+      return;
+  p->seen[p->n] = ri->run;
+  p->pid[p->n] = ri->pid;
+  snprintf(p->host[p->n], sizeof p->host[0], "%s", ri->host && ri->host[0] ? ri->host : "?");
+  p->n++;
+}
+
+/* VSM_OK: c->run is free (a random one is redrawn until it is); VSM_EINVAL with err naming
+ * the other coordinator when the --run id is taken. */
+static int claim_run_id(coord_ctx *c, char *err, size_t errlen) {
+  run_probe *p = calloc(1, sizeof *p);
+  if (!p)
+    return VSM_ENOMEM;
+  const double end = vsm_cli_now() + RUN_PROBE_S;
+  for (double now = vsm_cli_now(); now < end && !*c->o->stop; now = vsm_cli_now()) {
+    if (vsm_bus_wait(c->bus, fmin(0.05, end - now)) < 0 ||
+        vsm_bus_take(c->bus, VSM_TOPIC_RUN, on_runinfo, p) < 0)
+      break;
+  }
+  int rc = VSM_OK;
+  for (size_t k = 0; k < p->n; k++) {
+    if (p->seen[k] != c->run)
+      continue;
+    if (c->o->run) {
+      snprintf(err, errlen,
+               "--run %08x is already in use on domain %u by vsm-coordinator pid %d on host %s: "
+               "choose another run id (or none for a random one)",
+               (unsigned)c->run, (unsigned)c->o->domain, (int)p->pid[k], p->host[k]);
+      rc = VSM_EINVAL;
+      break;
+    }
+    c->run = random_run_id(); /* a random id that collides: draw again, check all seen */
+    k = (size_t)-1;
+  }
+  free(p);
+  return rc;
+}
+
 /* --- run announcement, status and progress -------------------------------------------- */
 
 static void announce(coord_ctx *c, int state) {
@@ -217,6 +277,7 @@ static void announce(coord_ctx *c, int state) {
   ri.steps = c->final;
   ri.state = (uint8_t)state;
   ri.pid = (int32_t)getpid();
+  ri.host = c->host;
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_RUN, &ri);
   if (rc != VSM_OK)
     VSM_WARN("cannot announce run %08x: %s", (unsigned)c->run, vsm_strstatus(rc));
@@ -584,6 +645,15 @@ static int all_left(coord_ctx *c) {
   return 1;
 }
 
+/* c->sig_msg: which signal, from whom (the launcher's note when it forwarded one). */
+static void note_signal(coord_ctx *c) {
+  c->signals_seen = (int)*c->o->stop;
+  if (c->o->signal_text)
+    c->o->signal_text(c->sig_msg, sizeof c->sig_msg);
+  else
+    snprintf(c->sig_msg, sizeof c->sig_msg, "a signal");
+}
+
 /* Returns VSM_OK when the run completed, else a status with c->lost_msg describing why. */
 static int lockstep(coord_ctx *c) {
   const double start = vsm_cli_now();
@@ -598,8 +668,9 @@ static int lockstep(coord_ctx *c) {
     if (c->lost_any)
       return VSM_ELOST;
     if (*c->o->stop) {
-      c->signals_seen = (int)*c->o->stop;
-      snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes");
+      note_signal(c);
+      snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes: %s",
+               c->sig_msg);
       return VSM_EINTR;
     }
     double rem = start + c->o->start_timeout - vsm_cli_now();
@@ -684,11 +755,11 @@ static int lockstep(coord_ctx *c) {
     if (c->lost_any)
       return VSM_ELOST;
     if (*c->o->stop > c->signals_seen) {
-      c->signals_seen = (int)*c->o->stop;
+      note_signal(c);
       if ((c->final < 0 || c->stop_requested) && c->signals_seen == 1) {
-        request_stop(c, earliest_step(c), "signal"); /* open-ended: a signal ends it cleanly */
-      } else {
-        snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted at step %lld", c->next_rec);
+        request_stop(c, earliest_step(c), c->sig_msg); /* open-ended: a signal ends it cleanly */
+      } else { /* no step here: the node and the log name the step the abort came at */
+        snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted: %s", c->sig_msg);
         return VSM_EINTR;
       }
     }
@@ -845,11 +916,19 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   }
   have_rec = 1;
   vsm_recorder_set_final(&c.rec, c.final >= 0 ? (long)c.final : c.s.steps);
-  if (!o->quiet && (isatty(2) || o->progress))
-    c.progress = isatty(2) ? stderr : fopen("/dev/tty", "w");
+  if (!o->quiet && (isatty(2) || o->progress || o->progress_to))
+    c.progress = o->progress_to ? o->progress_to : isatty(2) ? stderr : fopen("/dev/tty", "w");
   c.run = o->run ? o->run : random_run_id();
-  int rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_JOIN) | VSM_BIT(VSM_TOPIC_REQUEST),
+  if (gethostname(c.host, sizeof c.host - 1) != 0)
+    snprintf(c.host, sizeof c.host, "?");
+  int rc = vsm_bus_open(&c.bus, o->domain,
+                        VSM_BIT(VSM_TOPIC_JOIN) | VSM_BIT(VSM_TOPIC_REQUEST) | VSM_BIT(VSM_TOPIC_RUN),
                         VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY));
+  if (rc == VSM_OK && claim_run_id(&c, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err); /* nothing written: the run that has the id is not touched */
+    status = 2;
+    goto done;
+  }
   if (rc == VSM_OK)
     rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT),
                           VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATUS));
@@ -879,6 +958,10 @@ int vsm_coord_run(const vsm_coord_opts *o) {
       VSM_WARN("could not publish the end of the run: %s", vsm_strstatus(wrc));
     if (rc == VSM_OK) {
       VSM_INFO("run %08x: %lld steps done in %.3f s", (unsigned)c.run, c.final, wall);
+      if (c.signals_seen) { /* an open-ended run stopped by a signal: say which */
+        snprintf(c.lost_msg, sizeof c.lost_msg, "stopped at step %lld: %s", c.final, c.sig_msg);
+        fin.reason = c.lost_msg;
+      }
     } else {
       VSM_WARN("run %08x %s", (unsigned)c.run, c.lost_msg);
       fin.status = "unstable";
@@ -900,7 +983,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   } else {
     if (!c.lost_msg[0])
       snprintf(c.lost_msg, sizeof c.lost_msg, "%s", vsm_strstatus(rc));
-    VSM_ERROR("run %08x aborted: %s", (unsigned)c.run, c.lost_msg);
+    VSM_ERROR("run %08x aborted at step %lld: %s", (unsigned)c.run, c.next_rec, c.lost_msg);
     int wrc = publish_tick(&c, c.next_rec, 0, 2, c.lost_msg);
     if (wrc != VSM_OK)
       VSM_WARN("could not publish the abort: %s", vsm_strstatus(wrc));
@@ -951,7 +1034,7 @@ done:
   teardown(&c);
   vsm_events_free(&c.events);
   free(c.handled);
-  if (c.progress && c.progress != stderr)
+  if (c.progress && c.progress != stderr && c.progress != o->progress_to)
     fclose(c.progress);
   vsm_plan_free(&c.plan);
   vsm_scenario_free(&c.s);

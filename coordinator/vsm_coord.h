@@ -13,6 +13,8 @@
 #define VSM_COORD_H
 
 #include <signal.h>
+#include <stddef.h>
+#include <stdio.h>
 #include <stdint.h>
 
 
@@ -25,10 +27,14 @@ typedef struct {
   double step_timeout;   /* s for one step to complete */
   int quiet;             /* no progress display */
   int progress;          /* progress on the terminal even when stderr is not one */
+  FILE *progress_to;     /* progress here instead (--progress-fd), NULL: as above */
   double realtime;       /* pace: simulated time = realtime x wall time; 0 = as fast as possible */
   double t_end;          /* override of the scenario's t_end: NAN none, INFINITY open-ended */
   const char *replay;    /* events.csv to replay instead of the scenario's disturbances */
-  volatile sig_atomic_t *stop; /* count of SIGINT/SIGTERM received */
+  volatile sig_atomic_t *stop; /* count of SIGINT/SIGTERM/SIGHUP received */
+  /* what the last signal was and who sent it, for the reason (NULL: "a signal") */
+  void (*signal_text)(char *buf, size_t len);
+  int force_size;        /* --force-size: write outputs of any estimated size */
 } vsm_coord_opts;
 
 /* Exit status: 0 ok (also a run that diverged and was stopped early: status "unstable"),

@@ -5,12 +5,14 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "vsm_cli.h"
 #include "vsm_coord.h"
 #include "vsm_log.h"
 #include "vsm_events.h"
 #include "vsm_plan.h"
+#include "vsm_recorder.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
 
@@ -19,6 +21,64 @@ static volatile sig_atomic_t stop_flag;
 static void on_signal(int sig) {
   (void)sig;
   stop_flag++; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
+}
+
+/* --signal-note FILE: a launcher that forwards what the user did (run_scenario.sh) writes it
+ * there before it signals us; a signal from our parent then takes that text as its reason. */
+static const char *signal_note;
+
+static void signal_text(char *buf, size_t len) {
+  long from = 0;
+  vsm_cli_signal_text("vsm-coordinator", buf, len, &from);
+  if (!signal_note || from <= 0 || from != (long)getppid())
+    return;
+  FILE *f = fopen(signal_note, "r");
+  if (!f)
+    return;
+  char line[512];
+  if (fgets(line, sizeof line, f)) {
+    line[strcspn(line, "\r\n")] = 0;
+    if (line[0])
+      snprintf(buf, len, "%s", line);
+  }
+  fclose(f);
+}
+
+/* Outputs larger than this (estimated) are refused unless --force-size is given. */
+#define OUTPUT_LIMIT 1e10 /* bytes */
+
+/* --t-end T must be a whole number of the scenario's steps, and the trajectory must fit the
+ * output limit (unless forced). t_end: NAN for the scenario's own. */
+static int check_run_length(const char *path, double t_end, int force) {
+  char err[1024];
+  vsm_scenario s = {0};
+  if (vsm_scenario_load(path, &s, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  int rc = 0;
+  double steps = (double)s.steps;
+  if (isfinite(t_end)) {
+    const double q = t_end / s.dt;
+    const double k = floor(q + 0.5);
+    steps = k;
+    if (k < 1 || fabs(q - k) > 1e-9 * fmax(1.0, k)) {
+      VSM_ERROR("--t-end must be a whole number of steps of dt = %g (got %g); nearest valid values "
+                "are %.15g and %.15g",
+                s.dt, t_end, fmax(1.0, floor(q)) * s.dt, fmax(1.0, ceil(q)) * s.dt);
+      rc = 2;
+    }
+  }
+  const double bytes = isinf(t_end) ? 0.0 : vsm_recorder_estimate_bytes(steps, s.output_every, s.n);
+  if (rc == 0 && !force && bytes > OUTPUT_LIMIT) {
+    VSM_ERROR("%s: the outputs would take about %.3g GB (t_end %g s, output_interval %g s, %zu "
+              "nodes), more than the %.0f GB limit: use a longer output_interval or a shorter "
+              "t_end, or give --force-size",
+              path, bytes / 1e9, (double)steps * s.dt, s.output_interval, s.n, OUTPUT_LIMIT / 1e9);
+    rc = 2;
+  }
+  vsm_scenario_free(&s);
+  return rc;
 }
 
 /* --check: everything the run would refuse (scenario, initial equilibrium, replay file),
@@ -49,36 +109,18 @@ static int check_scenario(const char *path, const char *replay) {
   return rc;
 }
 
-/* --t-end T must be a whole number of the scenario's steps. */
-static int check_t_end(const char *path, double t_end) {
-  char err[1024];
-  vsm_scenario s = {0};
-  if (vsm_scenario_load(path, &s, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    return 2;
-  }
-  const double q = t_end / s.dt;
-  const double k = floor(q + 0.5);
-  int rc = 0;
-  if (k < 1 || fabs(q - k) > 1e-9 * fmax(1.0, k)) {
-    VSM_ERROR("--t-end must be a whole number of steps of dt = %g (got %g); nearest valid values are "
-              "%.15g and %.15g",
-              s.dt, t_end, fmax(1.0, floor(q)) * s.dt, fmax(1.0, ceil(q)) * s.dt);
-    rc = 2;
-  }
-  vsm_scenario_free(&s);
-  return rc;
-}
-
 static void usage(FILE *f) {
   fprintf(f,
           "usage: vsm-coordinator SCENARIO.json [--out DIR] [--run RUN_ID] [--domain D]\n"
           "                       [--realtime F] [--t-end T|inf] [--replay EVENTS.csv]\n"
-          "                       [--start-timeout S] [--step-timeout S] [--quiet] [--verbose]\n"
+          "                       [--start-timeout S] [--step-timeout S] [--force-size]\n"
+          "                       [--quiet] [--verbose]\n"
           "Coordinate one distributed run: start the nodes separately (vsm-node --id I), or use\n"
           "launch_scripts/run_scenario.sh which starts everything.\n"
           "  -o, --out DIR          output directory (default out/<scenario name>)\n"
-          "  -r, --run RUN_ID       run id, 1-8 hex digits (default random)\n"
+          "  -r, --run RUN_ID       run id: a non-zero hex number of at most 8 digits (default\n"
+          "                         random). Refused (exit 2) if a coordinator on the domain already\n"
+          "                         announces it; the check listens 0.4 s before anything is written\n"
           "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
           "  -s, --start-timeout S  seconds to wait for all nodes to join (default 30)\n"
           "  -T, --step-timeout S   seconds one step may take before the run is aborted (default 5;\n"
@@ -89,7 +131,11 @@ static void usage(FILE *f) {
           "                         SIGINT/SIGTERM or vsm-inject --stop, then writes all outputs\n"
           "  -p, --replay FILE      apply the events of a run's events.csv instead of the\n"
           "                         scenario's disturbances (bit-identical reproduction)\n"
+          "  -F, --force-size       write outputs estimated above 10 GB (refused by default)\n"
           "  -P, --progress         show progress on the terminal even if stderr is not one\n"
+          "      --progress-fd N    show progress on file descriptor N (a terminal; launchers)\n"
+          "  -N, --signal-note FILE  for launchers: a signal from the parent process takes the\n"
+          "                         first line of FILE (what the user did) as its reason\n"
           "  -q, --quiet            no progress display (the power-sharing table still goes to\n"
           "                         stdout)\n"
           "  -c, --check            validate the scenario (and its initial equilibrium), print\n"
@@ -112,10 +158,14 @@ int main(int argc, char **argv) {
                                        {"t-end", required_argument, NULL, 'e'},
                                        {"replay", required_argument, NULL, 'p'},
                                        {"progress", no_argument, NULL, 'P'},
+                                       {"force-size", no_argument, NULL, 'F'},
+                                       {"progress-fd", required_argument, NULL, 'G'},
+                                       {"signal-note", required_argument, NULL, 'N'},
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 5.0, .t_end = NAN, .stop = &stop_flag};
+  vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 5.0, .t_end = NAN, .stop = &stop_flag,
+                    .signal_text = signal_text};
   char err[1024];
   double scale; /* slow machines (sanitizers, loaded CI) scale every default deadline */
   if (vsm_cli_env_scale(&scale, err, sizeof err) != 0) {
@@ -124,7 +174,7 @@ int main(int argc, char **argv) {
   }
   o.start_timeout *= scale;
   o.step_timeout *= scale;
-  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcR:e:p:Pvh",
+  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcR:e:p:PFG:N:vh",
                       .longopts = opts,
                       .run = &o.run,
                       .domain = &o.domain,
@@ -163,6 +213,18 @@ int main(int argc, char **argv) {
       break;
     case 'p': o.replay = optarg; break;
     case 'P': o.progress = 1; break;
+    case 'F': o.force_size = 1; break;
+    case 'G': {
+      long fd;
+      if (vsm_cli_long(optarg, 3, 255, &fd) != 0) {
+        VSM_ERROR("--progress-fd must be a file descriptor in [3, 255] (got '%s')", optarg);
+        return 2;
+      }
+      if (isatty((int)fd)) /* otherwise silently none: progress is for people only */
+        o.progress_to = fdopen((int)fd, "w");
+      break;
+    }
+    case 'N': signal_note = optarg; break;
     case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
     case 'h': usage(stdout); return 0;
     default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
@@ -173,11 +235,11 @@ int main(int argc, char **argv) {
     return 2;
   }
   o.scenario = argv[optind];
-  if (isfinite(o.t_end) && check_t_end(o.scenario, o.t_end) != 0)
+  if (check_run_length(o.scenario, o.t_end, o.force_size) != 0)
     return 2;
   if (check)
     return check_scenario(o.scenario, o.replay);
-  /* keep an inherited SIG_IGN for SIGINT (started in the background by a script, which
+  /* keep an inherited SIG_IGN for SIGINT/SIGHUP (started in the background by a script, which
    * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script */
   vsm_cli_signals(on_signal, 1);
   return vsm_coord_run(&o);

@@ -83,7 +83,7 @@ int vsm_cli_getopt(int argc, char **argv, vsm_cli_flags *f, char *err, size_t er
     long v;
     if (c == 'r' && f->run) {
       if (vsm_cli_run_id(optarg, f->run) != 0) {
-        snprintf(err, errlen, "--run must be 1 to 8 hex digits, not 0 (got '%s')", optarg);
+        snprintf(err, errlen, "--run must be a non-zero hex number of at most 8 digits (got '%s')", optarg);
         return '?';
       }
     } else if (c == 'd' && f->domain) {
@@ -132,13 +132,59 @@ int vsm_cli_env_scale(double *scale, char *err, size_t errlen) {
   return 0;
 }
 
-void vsm_cli_signals(void (*handler)(int), int keep_ignored_sigint) {
+static void (*sig_user)(int);
+static volatile sig_atomic_t sig_last, sig_from;
+
+static void sig_wrap(int sig, siginfo_t *si, void *uc) {
+  (void)uc;
+  sig_last = sig;
+  sig_from = si && si->si_code <= 0 ? (sig_atomic_t)si->si_pid : 0; /* sent by a process */
+  sig_user(sig);
+}
+
+void vsm_cli_signals(void (*handler)(int), int keep_ignored) {
+  static const int sigs[] = {SIGINT, SIGHUP, SIGTERM};
   struct sigaction sa, old;
   memset(&sa, 0, sizeof sa);
-  sa.sa_handler = handler;
-  if (!keep_ignored_sigint || (sigaction(SIGINT, NULL, &old) == 0 && old.sa_handler != SIG_IGN))
-    sigaction(SIGINT, &sa, NULL);
-  sigaction(SIGTERM, &sa, NULL);
+  sig_user = handler;
+  sa.sa_sigaction = sig_wrap;
+  sa.sa_flags = SA_SIGINFO;
+  for (size_t k = 0; k < sizeof sigs / sizeof sigs[0]; k++) {
+    if (keep_ignored && sigs[k] != SIGTERM && sigaction(sigs[k], NULL, &old) == 0 &&
+        old.sa_handler == SIG_IGN)
+      continue;
+    sigaction(sigs[k], &sa, NULL);
+  }
+}
+
+int vsm_cli_signal_text(const char *prog, char *buf, size_t len, long *sender) {
+  const int sig = (int)sig_last;
+  const long from = (long)sig_from;
+  if (sender)
+    *sender = from;
+  if (!sig) {
+    snprintf(buf, len, "no signal");
+    return -1;
+  }
+  const char *name = sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP" : "a signal";
+  char comm[64] = "";
+  if (from > 0) {
+    char path[64];
+    snprintf(path, sizeof path, "/proc/%ld/comm", from);
+    FILE *f = fopen(path, "r");
+    if (f) {
+      if (fgets(comm, sizeof comm, f))
+        comm[strcspn(comm, "\n")] = 0;
+      fclose(f);
+    }
+  }
+  if (from > 0)
+    snprintf(buf, len, "%s received by %s (pid %ld) from pid %ld%s%s%s", name, prog, (long)getpid(),
+             from, comm[0] ? " (" : "", comm, comm[0] ? ")" : "");
+  else
+    snprintf(buf, len, "%s received by %s (pid %ld) from the terminal or the kernel", name, prog,
+             (long)getpid());
+  return 0;
 }
 
 uint64_t vsm_cli_random64(void) {

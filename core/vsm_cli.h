@@ -13,7 +13,7 @@
 int vsm_cli_long(const char *s, long lo, long hi, long *out);
 /* 0 on success; -1 if s is not a finite number in [lo, hi]. */
 int vsm_cli_double(const char *s, double lo, double hi, double *out);
-/* Run id: 1..8 hex digits, not 0. */
+/* Run id: a non-zero hex number of at most 8 digits. */
 int vsm_cli_run_id(const char *s, uint32_t *out);
 /* Monotonic clock, seconds. */
 double vsm_cli_now(void);
@@ -46,10 +46,15 @@ int vsm_cli_env_domain(uint32_t *domain, char *err, size_t errlen);
  * err. */
 int vsm_cli_env_scale(double *scale, char *err, size_t errlen);
 
-/* Install handler (no SA_RESTART) for SIGTERM and SIGINT. With keep_ignored_sigint, an
- * inherited SIG_IGN for SIGINT stays: a process started in the background by a script ends
- * through its protocol or a SIGTERM, not by a terminal's Ctrl-C. */
-void vsm_cli_signals(void (*handler)(int), int keep_ignored_sigint);
+/* Install handler (no SA_RESTART) for SIGTERM, SIGINT and SIGHUP; the number and sender of
+ * the last one caught are kept for vsm_cli_signal_text(). With keep_ignored, an inherited
+ * SIG_IGN for SIGINT or SIGHUP stays (a process started in the background by a script, or
+ * under nohup, ends through its protocol or a SIGTERM, not by a terminal's Ctrl-C). */
+void vsm_cli_signals(void (*handler)(int), int keep_ignored);
+/* The last signal caught, for people: "SIGTERM received by PROG (pid P) from pid 456 (bash)",
+ * or "... from the terminal or the kernel" when it had no sending process. *sender gets the
+ * sender's pid (0 none); both may be NULL. 0 if a signal was caught, -1 if none. */
+int vsm_cli_signal_text(const char *prog, char *buf, size_t len, long *sender);
 
 /* 64 random bits from /dev/urandom, or from the clock and the pid without it; never 0. */
 uint64_t vsm_cli_random64(void);

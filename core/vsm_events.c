@@ -203,7 +203,7 @@ int vsm_events_apply(const vsm_event_log *log, const char *label, vsm_plan *plan
 void vsm_events_trim(vsm_event_log *log, long last_step) {
   size_t w = 0;
   for (size_t k = 0; k < log->n; k++)
-    if (log->v[k].step <= last_step || log->v[k].kind == VSM_EV_STOP)
+    if (log->v[k].step <= last_step)
       log->v[w++] = log->v[k];
   log->n = w;
 }

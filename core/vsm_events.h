@@ -41,7 +41,7 @@ int vsm_events_read_csv(const char *path, vsm_event_log *log, char *err, size_t 
 int vsm_events_apply(const vsm_event_log *log, const char *label, vsm_plan *plan, long *final_step,
                      char *err, size_t errlen);
 const char *vsm_event_kind_name(vsm_event_kind k);
-/* Drop the events after `last_step` (they never applied), except a stop. */
+/* Drop the events after `last_step`, a stop too: they were never reached. */
 void vsm_events_trim(vsm_event_log *log, long last_step);
 void vsm_events_free(vsm_event_log *log);
 

@@ -325,3 +325,8 @@ void vsm_recorder_free(vsm_recorder *r) {
   free(r->last);
   memset(r, 0, sizeof *r);
 }
+
+double vsm_recorder_estimate_bytes(double steps, long output_every, size_t n_nodes) {
+  const double samples = steps / (double)(output_every > 0 ? output_every : 1) + 2.0;
+  return 160.0 * samples * (double)n_nodes;
+}

@@ -68,6 +68,9 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
 /* The steady-state power-sharing table at the last pushed step (paper Tables II/III). */
 void vsm_recorder_print_table(const vsm_recorder *r, FILE *out);
 void vsm_recorder_free(vsm_recorder *r);
+/* About how many bytes a run's trajectory.csv takes (about 160 per row: one row per node per
+ * output sample), so that a run far too large can be refused before it starts. */
+double vsm_recorder_estimate_bytes(double steps, long output_every, size_t n_nodes);
 
 /* mkdir -p; 0 or -1 with errno. */
 int vsm_mkdir_p(const char *dir);

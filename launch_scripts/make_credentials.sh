@@ -158,7 +158,7 @@ rules_for() { # the allow rule's criteria for an identity
   case $1 in
     coordinator)
       crit publish vsm vsm_config vsm_run vsm_reply
-      crit subscribe vsm vsm_join vsm_request
+      crit subscribe vsm vsm_join vsm_request vsm_run
       crit publish 'vsm.run.*' vsm_tick vsm_status
       crit subscribe 'vsm.run.*' vsm_report ;;
     node-*)

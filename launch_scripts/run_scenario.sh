@@ -4,9 +4,17 @@
 # DIR/logs, and waits for all of them. Cleans up on any exit (TERM, then KILL, only for the
 # PIDs it started) and exits 0 only if every process exited 0.
 #
+# The children run in their own sessions (setsid), so a terminal's Ctrl-C or hang-up and a
+# signal to this script's process group reach only this script, which decides: the first
+# INT/TERM/HUP is forwarded to the coordinator as SIGTERM (a clean stop of an open-ended run,
+# an abort otherwise), the second likewise (an abort), the third stops everything at once.
+# What the user did is written to DIR/logs/run_scenario.signal first, so that the
+# coordinator's reason names it.
+#
 #   launch_scripts/run_scenario.sh SCENARIO.json [--out DIR] [options]
 #
-# Exit status: 0 ok, 1 a process failed, 2 usage error or invalid scenario.
+# Exit status: 0 ok, 1 a process failed, 2 usage error or invalid scenario, 128+N (130 INT,
+# 143 TERM, 129 HUP) if a signal ended the run and not every process succeeded.
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -24,7 +32,8 @@ usage: $prog SCENARIO.json [--out DIR] [options]
 Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per generator.
   --out DIR            output directory (default out/<scenario file name>)
   --domain D           DDS domain id (default \$VSM_DOMAIN or 0; now $DOMAIN)
-  --run ID             run id, 1-8 hex digits (default random)
+  --run ID             run id: a non-zero hex number of at most 8 digits (default random);
+                       refused if another coordinator on the domain already has it
   --build DIR          where the binaries are (default \$VSM_BUILD_DIR or repo/build; now $BUILD_DIR)
   --start-timeout S    coordinator/node start deadline in seconds (default 30)
   --step-timeout S     coordinator step timeout in seconds (default 5 x \$VSM_TIMEOUT_SCALE)
@@ -36,13 +45,19 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --stagger S          sleep S seconds between process starts (default 0)
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
-  --quiet              do not print the power-sharing table
+  --force-size         run even if the outputs are estimated above 10 GB (refused otherwise)
+  --quiet              print neither the power-sharing table nor the progress display
   -h, --help           this text
 Outputs: DIR/trajectory.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
-DIR/logs/*.log, DIR/pids (the PIDs this script started). The first Ctrl-C asks the coordinator
-to stop (cleanly for an open-ended run, an abort otherwise); a second one stops everything. Settings: VSM_BUILD_DIR, VSM_DOMAIN, VSM_GRACE
-(seconds to let the others finish after a failure before they are stopped; now $GRACE).
-Exit status: 0 every process succeeded, 1 some process failed, 2 usage error or invalid scenario.
+DIR/logs/*.log, DIR/pids (the PIDs this script started).
+Signals: the first Ctrl-C (SIGINT), SIGTERM or SIGHUP asks the coordinator to stop (cleanly,
+with every output written, for an open-ended run; an abort otherwise); a second one aborts the
+run; a third stops every process at once. The processes it starts do not get the terminal's
+signals themselves. Settings: VSM_BUILD_DIR, VSM_DOMAIN, VSM_GRACE (seconds to let the others
+finish after a failure before they are stopped; now $GRACE).
+Exit status: 0 every process succeeded, 1 some process failed, 2 usage error or invalid
+scenario, 128+N (130 SIGINT, 143 SIGTERM, 129 SIGHUP) when a signal ended a run that did not
+succeed.
 EOF
 }
 
@@ -71,6 +86,7 @@ while [[ $# -gt 0 ]]; do
     --stagger) need_value "$@"; stagger=$2; shift 2 ;;
     --secure) need_value "$@"; secure=$2; shift 2 ;;
     --quiet) quiet=1; shift ;;
+    --force-size) coord_flags+=(--force-size); shift ;;
     -h | --help) usage; exit 0 ;;
     -*) die_usage "unknown option $1" ;;
     *)
@@ -82,14 +98,20 @@ done
 if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain must be an integer in [0, 229] (got '$DOMAIN')"; fi
 [[ $stagger =~ ^[0-9]+([.][0-9]+)?$ ]] || die_usage "--stagger must be a number of seconds (got '$stagger')"
 [[ $GRACE =~ ^[0-9]+$ ]] || die_usage "VSM_GRACE must be a whole number of seconds (got '$GRACE')"
+if [[ -n $run ]] && { ! [[ $run =~ ^[0-9a-fA-F]{1,8}$ ]] || ((16#$run == 0)); }; then
+  die_usage "--run must be a non-zero hex number of at most 8 digits (got '$run')"
+fi
 for b in vsm-coordinator vsm-node; do
   [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake -S . -B build && cmake --build build)" >&2; exit 2; }
 done
 [[ -r $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
-if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then coord_flags+=(--progress); fi
+progress=()
+if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then progress=(--progress-fd 3); fi
 
-# Validate before anything starts; the coordinator prints the node ids.
-ids=$("$BUILD_DIR/vsm-coordinator" --check "$scenario" "${coord_flags[@]}") || exit 2
+# Validate before anything starts, every flag the processes will get included (the
+# coordinator checks its own and the nodes' --start-timeout); it prints the node ids.
+ids=$("$BUILD_DIR/vsm-coordinator" --check "$scenario" --domain "$DOMAIN" ${run:+--run "$run"} \
+  "${coord_flags[@]}") || exit 2
 # --secure DIR: every process gets its identity's config; env execs the binary (same PID).
 senv=()
 if [[ -n $secure ]]; then
@@ -107,8 +129,17 @@ if [[ -z $run ]]; then
   [[ $run != 00000000 ]] || run=1
 fi
 [[ -n $out ]] || out=out/$(basename "$scenario" .json)
-mkdir -p "$out/logs"
-rm -f "$out/trajectory.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log
+if ! mkdir -p "$out/logs" 2>/dev/null || ! [[ -w $out/logs ]]; then
+  echo "$prog: error: cannot create the output directory $out/logs (--out $out)" >&2
+  exit 2
+fi
+note=$out/logs/run_scenario.signal
+rm -f "$out/trajectory.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log "$note"
+# Each child in its own session: the terminal's and the process group's signals reach only this
+# script. Without job control a background child is never a group leader, so setsid does not
+# fork and $! is the program's PID.
+detach=()
+if command -v setsid >/dev/null && [[ $- != *m* ]]; then detach=(setsid); fi
 
 pids=() names=()
 declare -A left # started and not yet reaped: the only PIDs that are certainly still ours
@@ -118,24 +149,36 @@ cleanup() {
   wait 2>/dev/null || true
 }
 trap cleanup EXIT
-interrupts=0 coord_pid=""
-# shellcheck disable=SC2317  # invoked through the INT/TERM trap
-on_interrupt() {
+interrupts=0 coord_pid="" first_sig=""
+# shellcheck disable=SC2317  # invoked through the INT/TERM/HUP traps
+on_signal() {
+  local sig=$1 nth=""
   interrupts=$((interrupts + 1))
-  if ((interrupts == 1)) && [[ -n $coord_pid ]]; then
-    echo "$prog: interrupted: asking the coordinator of run $run to stop (again to stop everything)" >&2
+  [[ -n $first_sig ]] || first_sig=$sig
+  ((interrupts == 2)) && nth="a second "
+  if ((interrupts <= 2)) && [[ -n $coord_pid && -n ${left[$coord_pid]:-} ]]; then
+    # tell the coordinator what happened, then ask it to stop (its reason quotes the note)
+    echo "${nth}SIG$sig to $prog (pid $$), forwarded as SIGTERM" >"$note" 2>/dev/null || true
+    if ((interrupts == 1)); then
+      echo "$prog: SIG$sig: asking the coordinator of run $run to stop (a second signal aborts)" >&2
+    else
+      echo "$prog: ${nth}SIG$sig: asking the coordinator of run $run to abort (a third stops everything)" >&2
+    fi
     kill -TERM "$coord_pid" 2>/dev/null || true
   else
-    echo "$prog: interrupted; stopping run $run" >&2
-    exit 130
+    echo "$prog: SIG$sig: stopping run $run now" >&2
+    exit $((128 + $(kill -l "$sig")))
   fi
 }
-trap on_interrupt INT TERM
+trap 'on_signal INT' INT
+trap 'on_signal TERM' TERM
+trap 'on_signal HUP' HUP
 
 start_coordinator() {
   identity coordinator
-  "${senv[@]}" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" --domain "$DOMAIN" \
-    "${coord_flags[@]}" >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" &
+  "${detach[@]}" "${senv[@]}" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
+    --domain "$DOMAIN" --signal-note "$note" "${coord_flags[@]}" "${progress[@]}" \
+    3>&2 >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" &
   coord_pid=$!
   pids+=("$coord_pid") names+=(coordinator)
   left[$coord_pid]=$((${#pids[@]} - 1))
@@ -143,19 +186,19 @@ start_coordinator() {
 start_nodes() {
   local id first=1
   for id in $ids; do
-    ((first)) || sleep "$stagger"
+    ((first)) || sleep "$stagger" || true
     first=0
     identity "node-$id"
-    "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
+    "${detach[@]}" "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
       ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 &
     pids+=($!) names+=("node-$id")
     left[$!]=$((${#pids[@]} - 1))
   done
 }
 if ((nodes_first)); then
-  start_nodes; sleep "$stagger"; start_coordinator
+  start_nodes; sleep "$stagger" || true; start_coordinator
 else
-  start_coordinator; sleep "$stagger"; start_nodes
+  start_coordinator; sleep "$stagger" || true; start_nodes
 fi
 printf '%s\n' "${pids[@]}" >"$out/pids"
 
@@ -179,21 +222,25 @@ while ((${#left[@]})); do
         status=1
         fail_deadline=$((SECONDS + GRACE))
       fi
+      if [[ $p == "$coord_pid" ]] && ((rc == 2)); then
+        status=2 fail_deadline=$SECONDS # refused (e.g. its run id is in use): nothing to wait for
+      fi
     fi
   done
   ((${#left[@]})) || break
   if [[ -n $fail_deadline ]] && ((SECONDS >= fail_deadline)); then
-    echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
+    ((status == 2)) || echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
     break
   fi
-  sleep 0.05
+  sleep 0.05 || true # a Ctrl-C kills this sleep too; the trap, not set -e, decides
 done
-((${#left[@]} == 0)) || status=1
+((${#left[@]} == 0 || status != 0)) || status=1
 
 if ((status == 0)); then
   ((quiet)) || cat "$out/power_sharing.txt"
   echo "$prog: run $run ok: outputs in $out" >&2
 else
   echo "$prog: run $run failed: see $out/logs/" >&2
+  [[ -z $first_sig ]] || ((status != 1)) || status=$((128 + $(kill -l "$first_sig")))
 fi
 exit "$status"

@@ -82,8 +82,14 @@ int main(int argc, char **argv) {
   char name[32];
   snprintf(name, sizeof name, "node-%u", (unsigned)o.id);
   vsm_log_init(name, vsm_log_get_level());
-  /* keep an inherited SIG_IGN for SIGINT: nodes started in the background by a script end
-   * through the protocol (END/ABORT), not by a terminal's Ctrl-C */
+  /* keep an inherited SIG_IGN for SIGINT/SIGHUP: nodes started in the background by a script
+   * end through the protocol (END/ABORT), not by a terminal's Ctrl-C */
   vsm_cli_signals(on_signal, 1);
-  return vsm_node_run(&o);
+  const int rc = vsm_node_run(&o);
+  if (stop_flag) { /* say which signal, and from whom, ended this node */
+    char why[256];
+    vsm_cli_signal_text(name, why, sizeof why, NULL);
+    VSM_ERROR("stopped by %s", why);
+  }
+  return rc;
 }

@@ -1,0 +1,130 @@
+#!/usr/bin/env bash
+# Signals (issue 9): a terminal's Ctrl-C (through a pty made by script(1)) and signals to
+# run_scenario.sh's whole process group reach only the script, which decides: the first
+# INT/TERM/HUP stops an open-ended run cleanly (exit 0, every output written) and aborts a
+# fixed one (exit 128+N), a second aborts. summary.json's reason names the signal and who got
+# it (never "node ... was lost"), events.csv never has a step that was not reached, and no
+# process is left behind. A signal sent to the coordinator itself names its sender.
+source "$(dirname "$0")/lib.sh"
+RS=$SRC/launch_scripts/run_scenario.sh
+SC=$SRC/tests/data/scenarios/short_pi.json
+
+# wait until the lockstep clock runs (the trajectory has data), at most 20 s
+wait_clock() {
+  local i
+  for ((i = 0; i < 200; i++)); do
+    [[ -s $1/trajectory.csv ]] && return 0
+    sleep 0.1
+  done
+  echo "  the clock of $1 never started"
+  return 1
+}
+# events.csv has no step after the last recorded one
+events_reached() {
+  local last
+  last=$(jget "$1/summary.json" steps)
+  _num "$last" || return 1
+  awk -F, -v last="$last" 'NR > 1 && $1 > last { print "  event after step " last ": " $0; bad = 1 } END { exit bad }' "$1/events.csv"
+}
+# a run started in its own process group (setsid: the test's child is no group leader, so
+# this is the script's PID and its group id)
+start_group() {
+  local out=$1
+  shift
+  setsid "$RS" "$SC" --out "$out" --quiet "$@" >"$out.out" 2>&1 &
+  RUN_PID=$!
+  BG_PIDS+=("$RUN_PID")
+}
+# wait for the script, at most 30 s (then the EXIT trap stops it)
+wait_run() {
+  local i
+  for ((i = 0; i < 300; i++)); do kill -0 "$1" 2>/dev/null || break; sleep 0.1; done
+  kill -0 "$1" 2>/dev/null && { echo "  run_scenario.sh (pid $1) still running after 30 s"; return 124; }
+  wait "$1"
+}
+no_lost() { ! grep -q "was lost" "$1/summary.json"; }
+
+# 1. a terminal's Ctrl-C, open-ended: a clean stop
+if command -v script >/dev/null; then
+  out=$TMP/pty
+  mkdir -p "$out"
+  rc=0
+  { wait_clock "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
+    timeout 60 script -qec "'$RS' '$SC' --t-end inf --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty.out" 2>&1 || rc=$?
+  check "Ctrl-C on a terminal, open-ended: exit 0 (got $rc)" test "$rc" = 0
+  check "status ok (got $(jget "$out/summary.json" status))" test "$(jget "$out/summary.json" status)" = ok
+  r=$(jget "$out/summary.json" reason)
+  check "the reason names the signal and the script: $r" contains "$r" "SIGINT to run_scenario.sh (pid"
+  check "no node was lost" no_lost "$out"
+  check "events.csv: the stop is the last step" events_reached "$out"
+  check "events.csv has the stop" grep -q ",stop,.*SIGINT to run_scenario.sh" "$out/events.csv"
+  check "no process left (pty run)" none_alive "$out/pids"
+  # 2. the same with a fixed end: an abort that says why, exit 130
+  out=$TMP/pty-fixed
+  mkdir -p "$out"
+  rc=0
+  { wait_clock "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
+    timeout 60 script -qec "'$RS' '$SC' --t-end 60 --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty-fixed.out" 2>&1 || rc=$?
+  check "Ctrl-C on a terminal, fixed t_end: exit 130 (got $rc)" test "$rc" = 130
+  check "status aborted" test "$(jget "$out/summary.json" status)" = aborted
+  r=$(jget "$out/summary.json" reason)
+  check "reason: $r" grep -qE '^interrupted: SIGINT to run_scenario.sh \(pid [0-9]+\), forwarded as SIGTERM$' <<<"$r"
+  check "no node was lost (fixed)" no_lost "$out"
+  check "the nodes name the coordinator's abort" grep -q "the coordinator aborted the run" "$out/logs/node-1.log"
+  check "no process left (pty fixed run)" none_alive "$out/pids"
+else
+  echo "skip: script(1) not installed, no pty test"
+fi
+
+# 3. SIGTERM to the whole process group, open-ended: a clean stop
+out=$TMP/group-term
+start_group "$out" --t-end inf --realtime 1
+wait_clock "$out" && sleep 0.3
+kill -TERM -- "-$RUN_PID" 2>/dev/null || true
+rc=0; wait_run "$RUN_PID" || rc=$?
+check "SIGTERM to the group, open-ended: exit 0 (got $rc)" test "$rc" = 0
+r=$(jget "$out/summary.json" reason)
+check "reason: $r" contains "$r" "SIGTERM to run_scenario.sh (pid $RUN_PID), forwarded as SIGTERM"
+check "no process left (group TERM)" none_alive "$out/pids"
+
+# 4. Ctrl-C twice on the terminal (an INT to the group that bash would make a background
+# script ignore): the second aborts; events.csv has no stop after the last step reached (the
+# nodes stall at step 400, so the stop that the first one asks for is never reached)
+if command -v script >/dev/null; then
+  out=$TMP/pty-int2
+  mkdir -p "$out"
+  rc=0
+  { wait_clock "$out" || true; sleep 0.3; printf '\003'; sleep 0.4; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
+    VSM_NODE_STALL_AT=400 VSM_GRACE=1 timeout 60 script -qec "'$RS' '$SC' --t-end inf --out '$out' --quiet" /dev/null >"$TMP/pty-int2.out" 2>&1 || rc=$?
+  check "two Ctrl-Cs: exit 130 (got $rc)" test "$rc" = 130
+  check "status aborted (two INTs)" test "$(jget "$out/summary.json" status)" = aborted
+  r=$(jget "$out/summary.json" reason)
+  check "reason: $r" grep -qE '^interrupted: a second SIGINT to run_scenario.sh \(pid [0-9]+\), forwarded as SIGTERM$' <<<"$r"
+  check "no node was lost (two INTs)" no_lost "$out"
+  check "events.csv records no step that was not reached" events_reached "$out"
+  check "no process left (two INTs)" none_alive "$out/pids"
+fi
+
+# 5. SIGHUP to the script alone: handled like SIGTERM, and said so
+out=$TMP/hup
+start_group "$out" --t-end inf --realtime 1
+wait_clock "$out" && sleep 0.3
+kill -HUP "$RUN_PID" 2>/dev/null || true
+rc=0; wait_run "$RUN_PID" || rc=$?
+check "SIGHUP to the script, open-ended: exit 0 (got $rc)" test "$rc" = 0
+check "the script says so" grep -q "SIGHUP: asking the coordinator" "$out.out"
+r=$(jget "$out/summary.json" reason)
+check "reason: $r" contains "$r" "SIGHUP to run_scenario.sh (pid $RUN_PID)"
+
+# 6. SIGTERM to the coordinator itself (not from its launcher), fixed end: it names the sender
+out=$TMP/coord-term
+start_group "$out" --t-end 60 --realtime 1
+wait_clock "$out" && sleep 0.3
+coord=$(head -1 "$out/pids")
+kill -TERM "$coord"
+rc=0; wait_run "$RUN_PID" || rc=$?
+check "SIGTERM to the coordinator: the run fails (exit 1, got $rc)" test "$rc" = 1
+r=$(jget "$out/summary.json" reason)
+check "reason: $r" contains "$r" "interrupted: SIGTERM received by vsm-coordinator (pid $coord) from pid $$"
+check "no process left (coordinator TERM)" none_alive "$out/pids"
+finish
