@@ -209,21 +209,33 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
 
 /* --- a run id already in use ---------------------------------------------------------------
  * Before anything is written on a run's topics, the coordinator listens RUN_PROBE_S for the
- * (transient-local) RunInfo of other coordinators: a run id announced and not ended is taken. */
+ * (transient-local) RunInfo of other coordinators: a run id announced and not ended is taken.
+ * While fewer runs have been heard of than RunInfo writers are matched (a coordinator still
+ * starting up), it listens on, up to RUN_PROBE_MAX_S. */
 #define RUN_PROBE_S 0.4
+#define RUN_PROBE_MAX_S 2.0
 
 typedef struct {
   uint32_t seen[256]; /* ids announced and not ended */
   int32_t pid[256];
   char host[256][64];
   size_t n;
+  uint32_t any[256]; /* every run heard of, ended ones too */
+  size_t n_any;
 } run_probe;
 
 static void on_runinfo(void *ctx, const void *sample, int alive, double latency) {
   run_probe *p = ctx;
   const vsm_RunInfo *ri = sample;
   (void)latency;
-  if (!alive || ri->state == 2 || p->n == sizeof p->seen / sizeof p->seen[0])
+  if (!alive)
+    return;
+  size_t a = 0;
+  while (a < p->n_any && p->any[a] != ri->run)
+    a++;
+  if (a == p->n_any && p->n_any < sizeof p->any / sizeof p->any[0])
+    p->any[p->n_any++] = ri->run;
+  if (ri->state == 2 || p->n == sizeof p->seen / sizeof p->seen[0])
     return;
   for (size_t k = 0; k < p->n; k++)
     if (p->seen[k] == ri->run)
@@ -240,12 +252,17 @@ static int claim_run_id(coord_ctx *c, char *err, size_t errlen) {
   run_probe *p = calloc(1, sizeof *p);
   if (!p)
     return VSM_ENOMEM;
-  const double end = vsm_cli_now() + RUN_PROBE_S;
-  for (double now = vsm_cli_now(); now < end && !*c->o->stop; now = vsm_cli_now()) {
-    if (vsm_bus_wait(c->bus, fmin(0.05, end - now)) < 0 ||
-        vsm_bus_take(c->bus, VSM_TOPIC_RUN, on_runinfo, p) < 0)
+  const double t0 = vsm_cli_now();
+  for (double now = t0; now < t0 + RUN_PROBE_MAX_S && !*c->o->stop; now = vsm_cli_now()) {
+    int readers, writers; /* our own writer is matched too */
+    if (now >= t0 + RUN_PROBE_S &&
+        (vsm_bus_matched(c->bus, VSM_TOPIC_RUN, &readers, &writers) != VSM_OK ||
+         writers - 1 <= (int)p->n_any))
+      break;
+    if (vsm_bus_wait(c->bus, 0.05) < 0 || vsm_bus_take(c->bus, VSM_TOPIC_RUN, on_runinfo, p) < 0)
       break;
   }
+  VSM_DEBUG("run id check: %zu run(s) heard of in %.2f s", p->n_any, vsm_cli_now() - t0);
   int rc = VSM_OK;
   for (size_t k = 0; k < p->n; k++) {
     if (p->seen[k] != c->run)

@@ -5,6 +5,7 @@
  * Exit 0 applied, 1 rejected / no run / no reply, 2 usage error. */
 #include <getopt.h>
 #include <signal.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -34,6 +35,17 @@ typedef struct {
   size_t n_dp;
   int oom;
 } reply_ctx;
+
+/* A value for people: 3 decimals for ordinary magnitudes, all 17 significant digits when
+ * those would hide it (below 1e-3) or run to hundreds of digits (1e6 and more). */
+static const char *fmt_value(char *buf, size_t len, double v) {
+  const double a = fabs(v);
+  if (a != 0.0 && (a < 1e-3 || a >= 1e6))
+    snprintf(buf, len, "%+.17g", v);
+  else
+    snprintf(buf, len, "%+.3f", v);
+  return buf;
+}
 
 static void on_reply(void *ctx, const void *sample, int alive, double latency) {
   (void)latency;
@@ -149,17 +161,19 @@ static int inject(vsm_bus *bus, vsm_Request *rq, uint32_t want, uint32_t domain,
     printf("applied to run %08x: the run stops at t=%.3f s (step %lld)\n", (unsigned)run, rp->t,
            rp->step);
   } else if (rq->kind == ACT_OMEGA) {
-    printf("applied to run %08x at t=%.3f s (step %lld): omega_ref=%+.3f rad/s\n", (unsigned)run,
-           rp->t, rp->step, rq->value);
+    char v[40];
+    printf("applied to run %08x at t=%.3f s (step %lld): omega_ref=%s rad/s\n", (unsigned)run,
+           rp->t, rp->step, fmt_value(v, sizeof v, rq->value));
   } else {
-    printf("applied to run %08x at t=%.3f s (step %lld): node %u dP=%+.3f, ", (unsigned)run, rp->t,
-           rp->step, (unsigned)rq->node, rq->value);
+    char v[40];
+    printf("applied to run %08x at t=%.3f s (step %lld): node %u dP=%s, ", (unsigned)run, rp->t,
+           rp->step, (unsigned)rq->node, fmt_value(v, sizeof v, rq->value));
     if (!rq->balanced) {
       printf("unbalanced");
     } else {
       printf("balanced");
       for (size_t i = 0; i < rp->n_dp; i++)
-        printf("%s%+.3f", i == 0 ? " (" : " / ", rp->dp[i]);
+        printf("%s%s", i == 0 ? " (" : " / ", fmt_value(v, sizeof v, rp->dp[i]));
       if (rp->n_dp)
         printf(")");
     }
@@ -182,17 +196,17 @@ static void usage(FILE *f) {
           "                  [--at T | --in S] [--run RUN_ID] [--domain D] [--timeout S]\n"
           "Ask the coordinator of a running co-simulation for a change and print its answer.\n"
           "Actions (exactly one):\n"
-          "  -p, --dp X           power step of X pu at node N (needs --node)\n"
+          "  -p, --dp X           power step of X pu at node N (needs --node; |X| <= 1e300)\n"
           "  -n, --node N         node id of the power step (positive integer)\n"
           "  -u, --unbalanced     apply X at node N only (default: balanced, the mean over all\n"
           "                       nodes removed, so node N gets X(1-1/n) and the others -X/n)\n"
           "  -D, --duration S     make it a pulse: removed again after S s (> 0; default: a step\n"
           "                       that stays)\n"
-          "  -w, --omega-ref W    set the frequency reference to W rad/s\n"
+          "  -w, --omega-ref W    set the frequency reference to W rad/s (|W| <= 1e300)\n"
           "  -s, --stop           end the run\n"
           "When (default: as soon as the coordinator can):\n"
-          "  -a, --at T           at simulated time T s (>= 0)\n"
-          "  -i, --in S           S s of simulated time after the current time (>= 0)\n"
+          "  -a, --at T           at simulated time T s (0 <= T <= 1e300)\n"
+          "  -i, --in S           S s of simulated time after the current time (0 <= S <= 1e300)\n"
           "Which run:\n"
           "  -r, --run RUN_ID     the run (hex, as the coordinator prints); default: the only one\n"
           "                       running on the domain (several: they are listed, exit 1)\n"
@@ -241,7 +255,7 @@ int main(int argc, char **argv) {
       break;
     case 'p':
       if (vsm_cli_double(optarg, -1e300, 1e300, &dp) != 0) {
-        VSM_ERROR("--dp must be a finite number of pu (got '%s')", optarg);
+        VSM_ERROR("--dp must be a number of pu in [-1e300, 1e300] (got '%s')", optarg);
         return 2;
       }
       act = ACT_DP;
@@ -249,7 +263,7 @@ int main(int argc, char **argv) {
       break;
     case 'w':
       if (vsm_cli_double(optarg, -1e300, 1e300, &omega_ref) != 0) {
-        VSM_ERROR("--omega-ref must be a finite number of rad/s (got '%s')", optarg);
+        VSM_ERROR("--omega-ref must be a number of rad/s in [-1e300, 1e300] (got '%s')", optarg);
         return 2;
       }
       act = ACT_OMEGA;
@@ -261,14 +275,14 @@ int main(int argc, char **argv) {
       break;
     case 'a':
       if (vsm_cli_double(optarg, 0.0, 1e300, &at) != 0) {
-        VSM_ERROR("--at must be a finite time in s, >= 0 (got '%s')", optarg);
+        VSM_ERROR("--at must be a time in s in [0, 1e300] (got '%s')", optarg);
         return 2;
       }
       have_at = 1;
       break;
     case 'i':
       if (vsm_cli_double(optarg, 0.0, 1e300, &in) != 0) {
-        VSM_ERROR("--in must be a finite number of s, >= 0 (got '%s')", optarg);
+        VSM_ERROR("--in must be a number of s in [0, 1e300] (got '%s')", optarg);
         return 2;
       }
       have_in = 1;
@@ -276,7 +290,7 @@ int main(int argc, char **argv) {
     case 'u': unbalanced = 1; break;
     case 'D':
       if (vsm_cli_double(optarg, 0.0, 1e300, &duration) != 0 || !(duration > 0)) {
-        VSM_ERROR("--duration must be a finite number of s, > 0 (got '%s')", optarg);
+        VSM_ERROR("--duration must be a number of s in (0, 1e300] (got '%s')", optarg);
         return 2;
       }
       have_duration = 1;
