@@ -184,11 +184,71 @@ static void describe_nosync(const vsm_plan *plan, const vsm_equilibrium_info *in
   } else {
     snprintf(err, errlen,
              "%s: no synchronous equilibrium for the %s (Newton stopped at residual %.3g after %d "
-             "iterations%s): the powers are too large for the coupling, or the network is "
-             "disconnected",
+             "iterations%s): the powers are too large for the coupling",
              s->path, what, info->residual, info->iterations,
              isnan(info->lambda2) ? "" : ", or only an unstable equilibrium exists");
   }
+}
+
+/* A disconnected coupling graph is refused, naming its islands: the islands' angles are not
+ * tied together, so there is no common synchronous state (and no COI gauge) to start from. */
+static int check_islands(const vsm_plan *plan, char *err, size_t errlen) {
+  const vsm_scenario *s = plan->s;
+  const size_t n = plan->n;
+  size_t *island = malloc(n * sizeof *island), *queue = malloc(n * sizeof *queue);
+  if (!island || !queue) {
+    free(island);
+    free(queue);
+    snprintf(err, errlen, "%s: out of memory", s->path);
+    return VSM_ENOMEM;
+  }
+  for (size_t i = 0; i < n; i++)
+    island[i] = (size_t)-1;
+  size_t count = 0;
+  for (size_t root = 0; root < n; root++) { /* breadth-first labelling */
+    if (island[root] != (size_t)-1)
+      continue;
+    size_t head = 0, tail = 0;
+    island[root] = count;
+    queue[tail++] = root;
+    while (head < tail) {
+      const size_t i = queue[head++];
+      for (size_t e = plan->nb_off[i]; e < plan->nb_off[i + 1]; e++)
+        if (island[plan->nb_idx[e]] == (size_t)-1) {
+          island[plan->nb_idx[e]] = count;
+          queue[tail++] = plan->nb_idx[e];
+        }
+    }
+    count++;
+  }
+  int rc = VSM_OK;
+  if (count > 1) {
+    char list[512];
+    size_t used = 0;
+    for (size_t k = 0; k < count && k < 4 && used + 40 < sizeof list; k++) {
+      used += (size_t)snprintf(list + used, sizeof list - used, "%s{", k ? ", " : "");
+      size_t shown = 0;
+      for (size_t i = 0; i < n && used + 40 < sizeof list; i++) {
+        if (island[i] != k)
+          continue;
+        if (shown++ == 8) {
+          used += (size_t)snprintf(list + used, sizeof list - used, ", ...");
+          break;
+        }
+        used += (size_t)snprintf(list + used, sizeof list - used, "%s%u", shown > 1 ? ", " : "",
+                                 s->nodes[i].id);
+      }
+      used += (size_t)snprintf(list + used, sizeof list - used, "}");
+    }
+    snprintf(err, errlen,
+             "%s: coupling: the network has %zu islands (nodes %s%s): every node must be coupled "
+             "to every other through some path",
+             s->path, count, list, count > 4 ? ", ..." : "");
+    rc = VSM_ENOSYNC; /* no synchronous state ties the islands together */
+  }
+  free(island);
+  free(queue);
+  return rc;
 }
 
 int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errlen) {
@@ -234,6 +294,9 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   if (s->delay.jitter > 0.0 || s->delay.loss > 0.0)
     plan->has_delay = true;
 
+  rc = check_islands(plan, err, errlen);
+  if (rc != VSM_OK)
+    goto fail;
   rc = vsm_plan_equilibrium(plan, plan->P0, plan->theta0, &plan->eq0);
   if (rc != VSM_OK) {
     describe_nosync(plan, &plan->eq0, "base powers (initial angles)", err, errlen);

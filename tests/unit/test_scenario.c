@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "vsm_plan.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
 #include "vsm_test.h"
@@ -260,6 +261,14 @@ static void test_inline_good(void) {
     CHECK(s.K[0 * 3 + 1] == 3.0 && s.K[1 * 3 + 0] == 3.0 && s.K[2 * 3 + 0] == 0.0 &&
               s.K[2 * 3 + 1] == 0.0,
           "edge K stored symmetric");
+  if (rc == VSM_OK) { /* ... and the plan refuses it, naming the islands (issue 9) */
+    vsm_plan plan;
+    rc = vsm_plan_build(&s, &plan, err, sizeof err);
+    CHECK(rc == VSM_ENOSYNC && strstr(err, "x.json: coupling: the network has 2 islands (nodes {1, 2}, {3})"),
+          "disconnected graph refused with its islands: rc %d: %s", rc, err);
+    if (rc == VSM_OK)
+      vsm_plan_free(&plan);
+  }
   vsm_scenario_free(&s);
 
   /* t_end and a disturbance written with rounding noise are still on the grid */
