@@ -44,9 +44,6 @@ static void signal_text(char *buf, size_t len) {
   fclose(f);
 }
 
-/* Outputs larger than this (estimated) are refused unless --force-size is given. */
-#define OUTPUT_LIMIT 1e10 /* bytes */
-
 /* --t-end T must be a whole number of the scenario's steps, and the trajectory must fit the
  * output limit (unless forced). t_end: NAN for the scenario's own. */
 static int check_run_length(const char *path, double t_end, int force) {
@@ -70,11 +67,11 @@ static int check_run_length(const char *path, double t_end, int force) {
     }
   }
   const double bytes = isinf(t_end) ? 0.0 : vsm_recorder_estimate_bytes(steps, s.output_every, s.n);
-  if (rc == 0 && !force && bytes > OUTPUT_LIMIT) {
+  if (rc == 0 && !force && bytes > VSM_OUTPUT_LIMIT) {
     VSM_ERROR("%s: the outputs would take about %.3g GB (t_end %g s, output_interval %g s, %zu "
               "nodes), more than the %.0f GB limit: use a longer output_interval or a shorter "
               "t_end, or give --force-size",
-              path, bytes / 1e9, (double)steps * s.dt, s.output_interval, s.n, OUTPUT_LIMIT / 1e9);
+              path, bytes / 1e9, (double)steps * s.dt, s.output_interval, s.n, VSM_OUTPUT_LIMIT / 1e9);
     rc = 2;
   }
   vsm_scenario_free(&s);

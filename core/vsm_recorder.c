@@ -73,6 +73,10 @@ int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, ch
   return VSM_OK;
 }
 
+/* -0 is written as 0 (x + 0.0 is +0 for x = -0 and x otherwise): the sign of a zero carries
+ * no information here and only confuses text comparisons. */
+static double no_neg0(double x) { return x + 0.0; }
+
 int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
   const vsm_plan *pl = r->plan;
   const vsm_scenario *s = pl->s;
@@ -108,8 +112,8 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
   if (step % s->output_every == 0 || step == r->final_step || diverged) {
     for (size_t i = 0; i < n; i++)
       fprintf(r->csv, "%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, s->nodes[i].id,
-              rows[i].theta, rows[i].omega, r->theta_rel[i], rows[i].z, rows[i].u, rows[i].p_m,
-              r->pe[i]);
+              no_neg0(rows[i].theta), no_neg0(rows[i].omega), no_neg0(r->theta_rel[i]),
+              no_neg0(rows[i].z), no_neg0(rows[i].u), no_neg0(rows[i].p_m), no_neg0(r->pe[i]));
   }
   memcpy(r->last, rows, n * sizeof *rows);
   r->last_step = step;

@@ -71,6 +71,8 @@ void vsm_recorder_free(vsm_recorder *r);
 /* About how many bytes a run's trajectory.csv takes (about 160 per row: one row per node per
  * output sample), so that a run far too large can be refused before it starts. */
 double vsm_recorder_estimate_bytes(double steps, long output_every, size_t n_nodes);
+/* Runs whose estimate exceeds this are refused unless --force-size is given. */
+#define VSM_OUTPUT_LIMIT 1e10 /* bytes (10 GB) */
 
 /* mkdir -p; 0 or -1 with errno. */
 int vsm_mkdir_p(const char *dir);

@@ -236,6 +236,9 @@ static int get_number(vsm_scn_ctx *c, const cJSON *obj, const char *where, const
   join_path(path, sizeof path, where, key);
   if (!cJSON_IsNumber(v))
     return scn_fail(c, "%s must be a number (got %s)", path, type_name(v));
+  if (isinf(v->valuedouble)) /* JSON has no infinity: a literal such as 1e400 overflowed */
+    return scn_fail(c, "%s is out of range: a number beyond %s1.8e308 cannot be represented",
+                    path, v->valuedouble > 0 ? "+" : "-");
   if (!isfinite(v->valuedouble))
     return scn_fail(c, "%s must be finite (got %s)", path, fmt_num(g, v->valuedouble));
   *out = v->valuedouble;

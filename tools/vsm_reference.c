@@ -16,11 +16,12 @@
 
 static void usage(FILE *f) {
   fprintf(f,
-          "usage: vsm-reference SCENARIO.json [--out DIR] [--replay EVENTS.csv] [--quiet]\n"
+          "usage: vsm-reference SCENARIO.json [--out DIR] [--replay EVENTS.csv] [--force-size] [--quiet]\n"
           "Solve the scenario in one process (no DDS) and write DIR/trajectory.csv and\n"
           "DIR/summary.json, as vsm-coordinator does for the distributed run.\n"
           "  -o, --out DIR   output directory (default: out/<scenario name>-reference)\n"
           "  -p, --replay FILE  apply a run's events.csv instead of the scenario's disturbances\n"
+          "  -F, --force-size  write outputs estimated above 10 GB (refused by default)\n"
           "  -q, --quiet     do not print the power-sharing table\n"
           "  -h, --help      this text\n");
 }
@@ -30,16 +31,18 @@ int main(int argc, char **argv) {
   static const struct option opts[] = {{"out", required_argument, NULL, 'o'},
                                        {"replay", required_argument, NULL, 'p'},
                                        {"quiet", no_argument, NULL, 'q'},
+                                       {"force-size", no_argument, NULL, 'F'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
   const char *out = NULL, *replay = NULL;
-  int quiet = 0, c;
+  int quiet = 0, force_size = 0, c;
   opterr = 0;
-  while ((c = getopt_long(argc, argv, ":o:p:qh", opts, NULL)) != -1) {
+  while ((c = getopt_long(argc, argv, ":o:p:qFh", opts, NULL)) != -1) {
     switch (c) {
     case 'o': out = optarg; break;
     case 'p': replay = optarg; break;
     case 'q': quiet = 1; break;
+    case 'F': force_size = 1; break;
     case 'h': usage(stdout); return 0;
     case ':':
       VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]);
@@ -79,6 +82,15 @@ int main(int argc, char **argv) {
     rc = vsm_events_add_scenario(&events, &s);
     if (rc != VSM_OK)
       snprintf(err, sizeof err, "out of memory");
+  }
+  const double bytes = vsm_recorder_estimate_bytes((double)s.steps, s.output_every, s.n);
+  if (rc == VSM_OK && !force_size && bytes > VSM_OUTPUT_LIMIT) {
+    snprintf(err, sizeof err,
+             "%s: the outputs would take about %.3g GB (t_end %g s, output_interval %g s, %zu "
+             "nodes), more than the %.0f GB limit: use a longer output_interval or a shorter "
+             "t_end, or give --force-size",
+             argv[optind], bytes / 1e9, s.t_end, s.output_interval, s.n, VSM_OUTPUT_LIMIT / 1e9);
+    rc = VSM_EINVAL;
   }
   if (rc != VSM_OK) {
     VSM_ERROR("%s", err);

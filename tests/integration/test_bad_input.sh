@@ -16,7 +16,7 @@ cases=(
   "unknown disturbance node|s/\"node\": 1/\"node\": 9/|disturbances[0].node names unknown node 9"
   "dt <= 0|s/\"dt\": 0.001/\"dt\": 0/|dt must be > 0"
   "t_end < dt|s/\"t_end\": 20.0/\"t_end\": 0.0001/|t_end must be >= dt"
-  "non-finite|s/\"P\": 0.6/\"P\": 1e999/|nodes[0].P must be finite"
+  "non-finite|s/\"P\": 0.6/\"P\": 1e999/|nodes[0].P is out of range: a number beyond +1.8e308"
   "missing Kp with PI|s/\"Kp\": 4.0, //|nodes[1].Kp is required when controller is \"pi_washout\""
   "imbalance|s/\"P\": 0.6/\"P\": 0.7/|sum of nodes[].P must be 0"
   "no synchronous start|s/\"all_to_all\": 8.0/\"all_to_all\": 0.2/|no synchronous equilibrium"

@@ -52,6 +52,8 @@ check "with the estimate: $msg" contains "$msg" "the outputs would take about 48
 check "nothing started" test ! -e "$TMP/huge/pids"
 rc=0; "$BIN/vsm-coordinator" --check "$TMP/huge.json" --force-size >/dev/null || rc=$?
 check "--force-size accepts it (exit $rc)" test "$rc" = 0
+rc=0; msg=$("$BIN/vsm-reference" "$TMP/huge.json" --out "$TMP/huge-ref" 2>&1) || rc=$?
+check "vsm-reference refuses it too (exit $rc): $msg" contains "$msg" "vsm-reference: error: $TMP/huge.json: the outputs would take about 480 GB"
 
 # 5. vsm-inject states its real bound
 rc=0; msg=$("$BIN/vsm-inject" --node 1 --dp 1e308 2>&1) || rc=$?

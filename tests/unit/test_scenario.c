@@ -271,6 +271,12 @@ static void test_inline_good(void) {
   }
   vsm_scenario_free(&s);
 
+  /* a UTF-8 byte-order mark at the start is accepted on purpose (some editors write one) */
+  static const char bom[] = "\xEF\xBB\xBF" DOC(HDR, NODES, A2A, "");
+  rc = vsm_scenario_parse(bom, strlen(bom), "x.json", &s, err, sizeof err);
+  CHECK(rc == VSM_OK, "UTF-8 byte-order mark accepted: %s", err);
+  vsm_scenario_free(&s);
+
   /* t_end and a disturbance written with rounding noise are still on the grid */
   static const char noisy[] = DOC("\"name\":\"t\",\"dt\":0.1,\"t_end\":0.30000000000000004,"
                                   "\"output_interval\":0.1,\"controller\":\"pi_washout\"",
@@ -465,9 +471,9 @@ static const bad_case bad_cases[] = {
     {DOC(HDR, "\"nodes\":[" N0 "," NODE(2, 3, -0.5, -0.3) "," N2 "]", A2A, ""), NULL,
      VSM_EINVAL, "nodes[1].D must be >= 0 (got -0.5)", NULL},
     {DOC(HDR, "\"nodes\":[" NODE(1, 2, 3, 1e999) "," N1 "," N2 "]", A2A, ""), NULL, VSM_EINVAL,
-     "nodes[0].P must be finite", "(got inf)"},
+     "nodes[0].P is out of range", "beyond +1.8e308"},
     {DOC(HDR, "\"nodes\":[" NODE(1, -1e999, 3, 0.6) "," N1 "," N2 "]", A2A, ""), NULL,
-     VSM_EINVAL, "nodes[0].M must be finite (got -inf)", NULL},
+     VSM_EINVAL, "nodes[0].M is out of range: a number beyond -1.8e308", NULL},
     {DOC(HDR, "\"nodes\":[" N0 "," N1 "," NODE(1, 2.5, 3, -0.3) "]", A2A, ""), NULL, VSM_EINVAL,
      "nodes[2].id duplicates nodes[0].id (got 1)", NULL},
     {DOC(HDR, "\"nodes\":[" NODE(0, 2, 3, 0.6) "," N1 "," N2 "]", A2A, ""), NULL, VSM_EINVAL,
@@ -508,7 +514,7 @@ static const bad_case bad_cases[] = {
     {"{\"name\":\"t\",\"dt\":-0.001,\"t_end\":20," HDR_REST "," NODES "," A2A "}", NULL,
      VSM_EINVAL, "dt must be > 0 (got -0.001)", NULL},
     {"{\"name\":\"t\",\"dt\":1e999,\"t_end\":20," HDR_REST "," NODES "," A2A "}", NULL,
-     VSM_EINVAL, "dt must be finite (got inf)", NULL},
+     VSM_EINVAL, "dt is out of range: a number beyond +1.8e308", NULL},
     {"{\"name\":\"t\",\"dt\":0.001,\"t_end\":0.0005," HDR_REST "," NODES "," A2A "}", NULL,
      VSM_EINVAL, "t_end must be >= dt = 0.001 (got 0.0005)", NULL},
     {"{\"name\":\"t\",\"dt\":0.001,\"t_end\":20.0005," HDR_REST "," NODES "," A2A "}", NULL,
@@ -569,7 +575,7 @@ static const bad_case bad_cases[] = {
     {DOC(HDR, NODES, A2A, DIST("{\"t\":20.001,\"node\":1,\"dP\":1}")), NULL, VSM_EINVAL,
      "disturbances[0].t must be <= t_end = 20 (got 20.001)", NULL},
     {DOC(HDR, NODES, A2A, DIST("{\"t\":1,\"node\":1,\"dP\":1e999}")), NULL, VSM_EINVAL,
-     "disturbances[0].dP must be finite", NULL},
+     "disturbances[0].dP is out of range", NULL},
 
     /* delay */
     {DOC(HDR, NODES, A2A, DELAY("\"coupling\":0.0505")), NULL, VSM_EINVAL,
@@ -588,9 +594,9 @@ static const bad_case bad_cases[] = {
     {DOC(HDR, NODES, A2A, DELAY(LINKS("{\"from\":1,\"to\":2,\"delay\":-0.002}"))), NULL,
      VSM_EINVAL, "delay.links[0].delay must be >= 0 (got -0.002)", NULL},
     {DOC(HDR, NODES, A2A, DELAY("\"coupling\":1e999")), NULL, VSM_EINVAL,
-     "delay.coupling must be finite (got inf)", NULL},
+     "delay.coupling is out of range: a number beyond +1.8e308", NULL},
     {DOC(HDR, NODES, A2A, DELAY("\"jitter\":-1e999")), NULL, VSM_EINVAL,
-     "delay.jitter must be finite (got -inf)", NULL},
+     "delay.jitter is out of range: a number beyond -1.8e308", NULL},
     {DOC(HDR, NODES, A2A, DELAY("\"coupling\":1e300")), NULL, VSM_EINVAL,
      "delay.coupling / dt must be at most", NULL},
     {DOC(HDR, NODES, A2A, DELAY("\"coupling\":\"0.01\"")), NULL, VSM_EINVAL,
@@ -661,7 +667,7 @@ static const bad_case bad_cases[] = {
     {DOC(REF("{\"t\":1,\"ramp_to\":1,\"over\":-2}"), NODES, A2A, ""), NULL, VSM_EINVAL,
      "omega_ref.over must be > 0 (got -2)", NULL},
     {DOC(REF("[{\"t\":1,\"ramp_to\":1,\"over\":1e999}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
-     "omega_ref[0].over must be finite (got inf)", NULL},
+     "omega_ref[0].over is out of range: a number beyond +1.8e308", NULL},
     {DOC(REF("[{\"t\":0,\"value\":0},{\"t\":1,\"ramp_to\":1}]"), NODES, A2A, ""), NULL,
      VSM_EINVAL, "omega_ref[1].over is required with \"ramp_to\"", NULL},
     {DOC(REF("[{\"t\":1,\"value\":1,\"over\":2}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
@@ -695,7 +701,7 @@ static const bad_case bad_cases[] = {
     {DOC(REF("[{\"value\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
      "omega_ref[0]: missing required key \"t\"", NULL},
     {DOC(REF("[{\"t\":1,\"value\":1e999}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
-     "omega_ref[0].value must be finite (got inf)", NULL},
+     "omega_ref[0].value is out of range: a number beyond +1.8e308", NULL},
     {DOC(REF("[{\"t\":1,\"ramp_to\":\"fast\",\"over\":1}]"), NODES, A2A, ""), NULL,
      VSM_EINVAL, "omega_ref[0].ramp_to must be a number (got string)", NULL},
     {DOC(REF("[{\"t\":1,\"rampto\":1,\"over\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
@@ -708,7 +714,7 @@ static const bad_case bad_cases[] = {
      "x.json: omega_ref must have at least 1 entry (got 0)", NULL},
     {DOC(REF("\"0.5\""), NODES, A2A, ""), NULL, VSM_EINVAL,
      "x.json: omega_ref must be a number, an object or an array (got string)", NULL},
-    {DOC(REF("1e999"), NODES, A2A, ""), NULL, VSM_EINVAL, "omega_ref must be finite (got inf)",
+    {DOC(REF("1e999"), NODES, A2A, ""), NULL, VSM_EINVAL, "omega_ref is out of range: a number beyond +1.8e308",
      NULL},
 
     /* balance */
