@@ -150,6 +150,15 @@ cleanup() {
 }
 trap cleanup EXIT
 interrupts=0 coord_pid="" first_sig=""
+# End as killed by SIG (after the cleanup), so that a calling shell or script sees the
+# interruption (status 128+N) and stops too, as it would for any program a Ctrl-C ended.
+# shellcheck disable=SC2317  # invoked from the traps and at the end
+die_by_signal() {
+  cleanup
+  trap - EXIT INT TERM HUP
+  kill -s "$1" $$
+  exit $((128 + $(kill -l "$1"))) # not reached unless SIG is ignored
+}
 # shellcheck disable=SC2317  # invoked through the INT/TERM/HUP traps
 on_signal() {
   local sig=$1 nth=""
@@ -167,7 +176,7 @@ on_signal() {
     kill -TERM "$coord_pid" 2>/dev/null || true
   else
     echo "$prog: SIG$sig: stopping run $run now" >&2
-    exit $((128 + $(kill -l "$sig")))
+    die_by_signal "$sig"
   fi
 }
 trap 'on_signal INT' INT
@@ -241,6 +250,6 @@ if ((status == 0)); then
   echo "$prog: run $run ok: outputs in $out" >&2
 else
   echo "$prog: run $run failed: see $out/logs/" >&2
-  [[ -z $first_sig ]] || ((status != 1)) || status=$((128 + $(kill -l "$first_sig")))
+  [[ -z $first_sig ]] || ((status != 1)) || die_by_signal "$first_sig"
 fi
 exit "$status"
