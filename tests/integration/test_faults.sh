@@ -112,8 +112,8 @@ check "the stuck node exits when told to (got $rc)" test "$rc" != 0
 "$RS" "$scn" --out "$TMP/rg" --run 9d --realtime 2 --quiet >"$TMP/rg.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-sleep 0.8
-"$BIN/rogue" -r 9d -d "$VSM_DOMAIN" -t 1.2 -n 2 >"$TMP/rogue.out" 2>&1 &
+sleep 1.0 # the coordinator listens 0.4 s for its run id before it subscribes
+"$BIN/rogue" -r 9d -d "$VSM_DOMAIN" -t 1.5 -n 2 >"$TMP/rogue.out" 2>&1 &
 BG_PIDS+=($!)
 wait_run "$p"
 check "run with a rogue beside it exits 0 (got $rc)" test "$rc" = 0
