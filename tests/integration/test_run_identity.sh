@@ -9,7 +9,7 @@ RS=$SRC/launch_scripts/run_scenario.sh
 SC=$SRC/tests/data/scenarios/short_pi.json
 
 # 1. the same --run twice, 0.3 s apart
-"$RS" "$SC" --run abcd1234 --t-end 3 --realtime 1 --out "$TMP/first" --quiet >"$TMP/first.out" 2>&1 &
+"$RS" "$SC" --run abcd1234 --t-end 5 --realtime 1 --out "$TMP/first" --quiet >"$TMP/first.out" 2>&1 &
 first=$!
 BG_PIDS+=("$first")
 sleep 0.3
@@ -19,10 +19,14 @@ msg=$(cat "$TMP/second/logs/coordinator.log")
 check "the second coordinator names the first: $msg" \
   grep -qE "error: --run abcd1234 is already in use on domain $VSM_DOMAIN by vsm-coordinator pid [0-9]+ on host $(hostname)" <<<"$msg"
 check "and it wrote no summary" test ! -e "$TMP/second/summary.json"
+# the first run still takes requests; a tiny value is printed in full (%.17g), not as +0.000
+rc=0; ack=$("$BIN/vsm-inject" --run abcd1234 --omega-ref 0.00001 --timeout 3 2>&1) || rc=$?
+check "the first run answers (exit $rc): $ack" contains "$ack" "omega_ref=+1.0000000000000001e-05 rad/s"
 rc=0; wait "$first" || rc=$?
 check "the first run is not touched: exit 0 (got $rc)" test "$rc" = 0
 check "status ok" test "$(jget "$TMP/first/summary.json" status)" = ok
 check "no process left (first)" none_alive "$TMP/first/pids"
+check "trajectory.csv has no -0" bash -c "! grep -qE '(^|,)-0(,|\$)' '$TMP/first/trajectory.csv'"
 check "no process left (second)" none_alive "$TMP/second/pids"
 
 # 2. flags validated before anything starts: exit 2, nothing started
