@@ -25,14 +25,14 @@ pkg_check_modules(CJSON REQUIRED IMPORTED_TARGET libcjson)
 add_library(vsm_numerics STATIC
   numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_rk4.c numerics/vsm_network.c
   numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c
-  numerics/vsm_histo.c numerics/vsm_analysis.c)
+  numerics/vsm_histo.c numerics/vsm_analysis.c numerics/vsm_grid.c)
 target_include_directories(vsm_numerics PUBLIC numerics)
 target_link_libraries(vsm_numerics PUBLIC GSL::gsl m)
 
 # --- core: scenario files, outputs, logging, flags (no DDS) ----------------------------------
 add_library(vsm_core STATIC
   core/vsm_scenario.c core/vsm_recorder.c core/vsm_log.c core/vsm_cli.c core/vsm_plan.c
-  core/vsm_refsim.c core/vsm_events.c)
+  core/vsm_refsim.c core/vsm_events.c core/vsm_case.c)
 target_include_directories(vsm_core PUBLIC core)
 target_link_libraries(vsm_core PUBLIC vsm_numerics PkgConfig::CJSON)
 
@@ -78,6 +78,8 @@ add_executable(vsm-scenario tools/vsm_scenario.c)
 target_link_libraries(vsm-scenario PRIVATE vsm_core)
 add_executable(vsm-report tools/vsm_report.c)
 target_link_libraries(vsm-report PRIVATE vsm_core)
+add_executable(vsm-grid tools/vsm_grid.c)
+target_link_libraries(vsm-grid PRIVATE vsm_core)
 
 # --- tests ----------------------------------------------------------------------------------
 include(CTest)
