@@ -264,8 +264,12 @@ static int matrix(cur *c, const char *name, vsm_case_matrix *m, size_t need, int
     }
     double v;
     if (number(c, &v) != 0) {
-      say(c->err, c->errlen, c->label, c->line, "mpc.%s: expected a number, got '%s'", name,
-          quote(c, q, sizeof q));
+      if (strncmp(c->s + c->i, "mpc.", 4) == 0) /* the next statement: ']' forgotten */
+        say(c->err, c->errlen, c->label, open_line, "mpc.%s: no closing ']' before line %d",
+            name, c->line);
+      else
+        say(c->err, c->errlen, c->label, c->line, "mpc.%s: expected a number, got '%s'", name,
+            quote(c, q, sizeof q));
       goto fail;
     }
     if (in_row == 0)

@@ -45,9 +45,25 @@ static void usage(FILE *f) {
           DEF_DT, DEF_T_END, DEF_OUTPUT, VSM_CASE_MAX_MISMATCH);
 }
 
+/* Notes (what was skipped or assumed) are held back and printed only when the scenario is
+ * written, so that a refusal is exactly one line. */
+#define MAX_NOTES 64
+static char notes[MAX_NOTES][512];
+static size_t n_notes, n_dropped;
+
 static void note(void *ctx, const char *msg) {
   (void)ctx;
-  VSM_INFO("%s", msg);
+  if (n_notes < MAX_NOTES)
+    snprintf(notes[n_notes++], sizeof notes[0], "%s", msg);
+  else
+    n_dropped++;
+}
+
+static void print_notes(void) {
+  for (size_t k = 0; k < n_notes; k++)
+    VSM_INFO("%s", notes[k]);
+  if (n_dropped)
+    VSM_INFO("... and %zu more notes", n_dropped);
 }
 
 /* Default name: the file name without directory and extension. */
@@ -225,14 +241,15 @@ int main(int argc, char **argv) {
     VSM_ERROR("%s", err);
     goto done;
   }
-  VSM_INFO("%s: %zu buses, %zu branches, %zu generators in service; base %g MVA, %g Hz", path,
-           net.g.nb, net.g.nl, net.g.ng, cs.baseMVA, cs.ref_freq);
   int rc = vsm_case_swing_build(&cs, &net, solve_pf, &sw, note, NULL, err, sizeof err);
   if (rc != VSM_OK) {
     VSM_ERROR("%s", err);
     status = rc == VSM_ENOMEM ? 1 : 2;
     goto done;
   }
+  VSM_INFO("%s: %zu buses, %zu branches, %zu generators in service; base %g MVA, %g Hz", path,
+           net.g.nb, net.g.nl, net.g.ng, cs.baseMVA, cs.ref_freq);
+  print_notes();
   VSM_INFO("%s: largest bus power mismatch of the case's solution: %.3g pu (bus %u)", path,
            sw.mismatch_case, sw.mismatch_bus);
   if (sw.pf_iterations >= 0)

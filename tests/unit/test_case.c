@@ -180,7 +180,7 @@ static void test_bad(void) {
       {"  10 3 0 0", "  10 1 0 0", "mpc.bus: no reference bus (type 3)"},
       {"mpc.version = '2';", "mpc.version = '1';", "t.m:3: MATPOWER case format version '1' is not supported"},
       {"mpc.baseMVA = 100;", "mpc.baseMVA = -1;", "t.m:4: mpc.baseMVA must be > 0 (got -1)"},
-      {"];\nmpc.gen = [", "\nmpc.gen = [", "t.m:10: mpc.bus: expected a number, got 'mpc.gen = [ '"},
+      {"];\nmpc.gen = [", "\nmpc.gen = [", "t.m:5: mpc.bus: no closing ']' before line 10"},
       {"mpc.bus_name = { 'A'; 'B}'; 'C' };", "mpc.bus_name = { 'A';", "t.m:19: mpc.bus_name: no closing '}'"},
       {"% a comment", "x = 3;", "t.m:2: expected 'mpc.<field> = ...', got 'x = 3;'"},
       {"1.0 0 345 1 1.1 0.9;\n  20", "1.0 0 345 1 1.1 0.9z;\n  20", "t.m:6: mpc.bus: expected a number, got '0.9z;'"},

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# vsm-grid against an independent numpy/scipy implementation (grid_oracle.py: its own case
+# parser, MATPOWER's makeYbus with incidence matrices, scipy's hybrid root finder for the power
+# flow, numpy's solve for Y_red = Y_gg - Y_gb Y_bb^-1 Y_bg): K, phi and P to 1e-10, M and D to
+# 1e-12, and theta = arg(E) solving the scenario's equilibrium. Skips (77) without
+# /usr/bin/python3 with numpy and scipy.
+source "$(dirname "$0")/lib.sh"
+PY=${VSM_PYTHON:-/usr/bin/python3}
+"$PY" -c 'import numpy, scipy.optimize' 2>/dev/null || { echo "skip: $PY with numpy and scipy needed"; exit 77; }
+G=$BIN/vsm-grid
+O=$SRC/tests/integration/grid_oracle.py
+
+oracle() { # oracle WHAT CASE SCENARIO [oracle flags]
+  local what=$1 out
+  shift
+  out=$("$PY" "$O" "$@" 2>&1) && pass "$what" || fail "$what"
+  sed 's/^/    /' <<<"$out"
+}
+
+"$G" -q "$SRC/cases/case9.m" --out "$TMP/case9.json"
+oracle "case9: the reduction agrees with numpy" "$SRC/cases/case9.m" "$TMP/case9.json"
+"$G" -q "$SRC/cases/case39.m" --out "$TMP/case39.json"
+oracle "case39: the reduction agrees with numpy" "$SRC/cases/case39.m" "$TMP/case39.json"
+flat=$SRC/tests/data/grid/case9_matpower.m
+"$G" -q "$flat" --solve-pf --out "$TMP/flat.json"
+oracle "MATPOWER case9 (flat start), --solve-pf: agrees with scipy's power flow" "$flat" "$TMP/flat.json" --solve-pf
+sed 's/^\t5\t1\t0\t0\t0\t0\t1\t1.0060063\t-11.192339/\t5\t1\t0\t0\t0\t0\t1\t1.0060063\t-11.492339/' \
+  "$SRC/cases/case39.m" >"$TMP/c39p.m"
+"$G" -q "$TMP/c39p.m" --solve-pf --out "$TMP/c39p.json"
+oracle "perturbed case39, --solve-pf: agrees with scipy's power flow" "$TMP/c39p.m" "$TMP/c39p.json" --solve-pf
+sed '/^mpc.gen_dyn/,/^];/d' "$SRC/cases/case9.m" >"$TMP/c9nodyn.m"
+printf 'bus,xd_prime,H,D\n3,0.1813,3.01,2\n1,0.0608,23.64,2\n2,0.1198,6.4,2\n' >"$TMP/dyn.csv"
+"$G" -q "$TMP/c9nodyn.m" --dyn "$TMP/dyn.csv" --out "$TMP/c9csv.json"
+oracle "case9 with --dyn CSV agrees with numpy" "$TMP/c9nodyn.m" "$TMP/c9csv.json" --dyn "$TMP/dyn.csv"
+finish
