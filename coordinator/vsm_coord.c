@@ -115,6 +115,7 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
       nbs[e].K = p->nb_K[edge];
       nbs[e].theta0 = p->theta0[p->nb_idx[edge]];
       nbs[e].delay = p->nb_delay[edge];
+      nbs[e].phi = p->nb_phi[edge];
     }
     cfg.jitter = c->s.delay.jitter;
     cfg.loss = c->s.delay.loss;

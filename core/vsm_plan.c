@@ -130,7 +130,10 @@ void vsm_plan_update_final_eq(vsm_plan *plan) {
   for (size_t e = 0; e < plan->n_ev; e++)
     Pf[plan->ev[e].node] += plan->ev[e].dP;
   vsm_equilibrium_info info;
-  plan->have_final_eq = vsm_plan_equilibrium(plan, Pf, plan->theta_final_eq, &info) == VSM_OK;
+  plan->have_final_eq =
+      vsm_plan_equilibrium(plan, Pf, plan->theta_final_eq, &plan->Omega_final, &info) == VSM_OK;
+  if (!plan->have_final_eq)
+    plan->Omega_final = NAN;
   free(Pf);
 }
 
@@ -144,27 +147,24 @@ void vsm_plan_links(const vsm_plan *plan, vsm_link *out) {
                     plan->nb_delay[e], s->delay.jitter, s->dt, s->delay.loss);
 }
 
-int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta,
+int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta, double *Omega,
                          vsm_equilibrium_info *info) {
   const vsm_scenario *s = plan->s;
-  double sumP = 0.0, sumD = 0.0;
-  for (size_t i = 0; i < s->n; i++) {
-    sumP += P[i];
-    sumD += s->nodes[i].D;
-  }
-  double *Pe = malloc(s->n * sizeof *Pe), *M = malloc(s->n * sizeof *M);
-  if (!Pe || !M) {
-    free(Pe);
+  double *D = malloc(s->n * sizeof *D), *M = malloc(s->n * sizeof *M), Om = 0.0;
+  if (!D || !M) {
+    free(D);
     free(M);
     return VSM_ENOMEM;
   }
-  double ws = (fabs(sumP) > 1e-12 && sumD > 0.0) ? sumP / sumD : 0.0;
   for (size_t i = 0; i < s->n; i++) {
-    Pe[i] = P[i] - s->nodes[i].D * ws;
+    D[i] = s->nodes[i].D;
     M[i] = s->nodes[i].M;
   }
-  int rc = vsm_equilibrium_solve(s->n, M, Pe, s->K, EQ_TOL, theta, info);
-  free(Pe);
+  int rc = vsm_equilibrium_solve_sync(s->n, M, D, P, s->K, s->lossy ? s->phi : NULL, EQ_TOL,
+                                      theta, &Om, info);
+  if (Omega)
+    *Omega = Om;
+  free(D);
   free(M);
   return rc;
 }
@@ -203,13 +203,14 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   plan->nb_off = calloc(n + 1, sizeof *plan->nb_off);
   plan->nb_idx = calloc(ne + 1, sizeof *plan->nb_idx);
   plan->nb_K = calloc(ne + 1, sizeof *plan->nb_K);
+  plan->nb_phi = calloc(ne + 1, sizeof *plan->nb_phi);
   plan->nb_delay = calloc(ne + 1, sizeof *plan->nb_delay);
   plan->theta0 = calloc(n, sizeof *plan->theta0);
   plan->P0 = calloc(n, sizeof *plan->P0);
   plan->theta_final_eq = calloc(n, sizeof *plan->theta_final_eq);
   double *delta = calloc(n, sizeof *delta), *Pf = calloc(n, sizeof *Pf);
   int rc = VSM_ENOMEM;
-  if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->nb_delay || !plan->theta0 ||
+  if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->nb_phi || !plan->nb_delay || !plan->theta0 ||
       !plan->P0 || !plan->theta_final_eq || !delta || !Pf) {
     snprintf(err, errlen, "%s: out of memory", s->path);
     goto fail;
@@ -223,6 +224,7 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
       if (s->K[i * n + j] != 0.0) {
         plan->nb_idx[e] = j;
         plan->nb_K[e] = s->K[i * n + j];
+        plan->nb_phi[e] = s->phi ? s->phi[i * n + j] : 0.0;
         plan->nb_delay[e] = vsm_scenario_link_delay_steps(s, j, i);
         if (plan->nb_delay[e] > 0)
           plan->has_delay = true;
@@ -234,9 +236,21 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   if (s->delay.jitter > 0.0 || s->delay.loss > 0.0)
     plan->has_delay = true;
 
-  rc = vsm_plan_equilibrium(plan, plan->P0, plan->theta0, &plan->eq0);
+  rc = vsm_plan_equilibrium(plan, plan->P0, plan->theta0, &plan->Omega0, &plan->eq0);
   if (rc != VSM_OK) {
     describe_nosync(plan, &plan->eq0, "base powers (initial angles)", err, errlen);
+    goto fail;
+  }
+  if (!s->allow_imbalance && !(fabs(plan->Omega0) <= VSM_PLAN_OMEGA_TOL)) {
+    double sumP = 0.0;
+    for (size_t i = 0; i < n; i++)
+      sumP += plan->P0[i];
+    snprintf(err, errlen,
+             "%s: the base powers are not balanced: their synchronous frequency is Omega = %.6g "
+             "rad/s, beyond +-%g rad/s (sum of nodes[].P = %.6g); set \"allow_imbalance\": "
+             "true to allow it",
+             s->path, plan->Omega0, VSM_PLAN_OMEGA_TOL, sumP);
+    rc = VSM_EINVAL;
     goto fail;
   }
 
@@ -275,6 +289,7 @@ void vsm_plan_free(vsm_plan *plan) {
   free(plan->nb_off);
   free(plan->nb_idx);
   free(plan->nb_K);
+  free(plan->nb_phi);
   free(plan->nb_delay);
   free(plan->theta0);
   free(plan->P0);

@@ -6,9 +6,13 @@
  *   - the initial angles: the synchronous equilibrium of the base powers, COI gauge;
  *   - the disturbance schedule flattened to per-node power increments at exact steps;
  *   - the post-disturbance equilibrium (for the summary), when one exists.
- * With allow_imbalance and sum P != 0 there is no equilibrium at omega = 0; the angles are then
- * solved for the drift-corrected powers P_i - D_i omega_s, omega_s = sum P / sum D (the state
- * the network would lock to), and the run starts at omega = 0 as the paper's flat start. */
+ * The equilibrium is the synchronous state (vsm_equilibrium_solve_sync): angles and a common
+ * frequency Omega with D_i Omega = P_i - P_e,i(theta). Lossless, Omega = sum P / sum D; with
+ * phase shifts (lossy lines) it follows from the angles. Without allow_imbalance a base state
+ * with |Omega| > VSM_PLAN_OMEGA_TOL is refused (the message gives Omega). With it (or with a
+ * small Omega) the run starts at the equilibrium angles and omega = 0, as the paper's flat
+ * start and as before phase shifts existed: the network then settles to the drift at Omega,
+ * which the summary reports as synchronous_frequency. */
 #ifndef VSM_PLAN_H
 #define VSM_PLAN_H
 
@@ -33,14 +37,17 @@ typedef struct {
   size_t *nb_off;          /* [n+1] */
   size_t *nb_idx;          /* [nb_off[n]] */
   double *nb_K;            /* [nb_off[n]] */
+  double *nb_phi;          /* [nb_off[n]] phase shift of each edge, rad */
   long *nb_delay;          /* [nb_off[n]] delay in steps of link nb_idx[e] -> i */
   bool has_delay;          /* any link delay, jitter or loss (else the exact coupling) */
   long ref_delay;          /* reference delay, steps */
   double *theta0;          /* [n] initial angles, rad */
   double *P0;              /* [n] base powers, pu */
   vsm_equilibrium_info eq0;
+  double Omega0;          /* synchronous frequency of the base powers, rad/s */
   bool have_final_eq;     /* a post-disturbance equilibrium exists */
   double *theta_final_eq; /* [n] its COI-relative angles, rad */
+  double Omega_final;     /* its synchronous frequency, rad/s (NAN when there is none) */
   size_t n_ev, cap_ev;
   vsm_plan_event *ev; /* flattened, by step, then insertion order, then node index */
   double t_first;     /* time of the first disturbance, s (0 if none) */
@@ -86,8 +93,11 @@ void vsm_plan_trim(vsm_plan *plan, long last_step);
 /* Recompute the post-disturbance equilibrium after disturbances were added. */
 void vsm_plan_update_final_eq(vsm_plan *plan);
 
-/* Solve the equilibrium for powers P[n] (drift-corrected if they do not sum to zero). */
-int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta,
+/* Largest |Omega| (rad/s) of the base powers accepted without allow_imbalance. */
+#define VSM_PLAN_OMEGA_TOL 1e-4
+
+/* Solve the synchronous state for powers P[n]: angles theta[n] and *Omega (may be NULL). */
+int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta, double *Omega,
                          vsm_equilibrium_info *info);
 
 #endif

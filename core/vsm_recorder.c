@@ -87,7 +87,8 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
     size_t k = 0;
     for (size_t e = pl->nb_off[i]; e < pl->nb_off[i + 1]; e++)
       r->nbuf[k++] = rows[pl->nb_idx[e]].theta;
-    r->pe[i] = vsm_coupling_sum(rows[i].theta, k, pl->nb_K + pl->nb_off[i], r->nbuf);
+    r->pe[i] = vsm_coupling_sum_phi(rows[i].theta, k, pl->nb_K + pl->nb_off[i],
+                                    pl->s->lossy ? pl->nb_phi + pl->nb_off[i] : NULL, r->nbuf);
     r->theta_rel[i] = rows[i].theta - coi;
     r->omega[i] = rows[i].omega;
   }
@@ -250,6 +251,14 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
       cJSON_AddStringToObject(o, "source", e->source);
       cJSON_AddItemToArray(ev, o);
     }
+  }
+  {
+    /* the synchronous frequency Omega of the equilibrium before and after the disturbances
+     * (rad/s; D_i Omega = P_i - P_e,i(theta*)): 0 for a balanced lossless network */
+    cJSON *sf = cJSON_AddObjectToObject(j, "synchronous_frequency");
+    cJSON_AddItemToObject(sf, "initial", num_or_null(pl->Omega0));
+    cJSON_AddItemToObject(sf, "final", pl->have_final_eq ? num_or_null(pl->Omega_final)
+                                                         : cJSON_CreateNull());
   }
   cJSON *eq = cJSON_AddArrayToObject(j, "equilibrium");
   cJSON *eq0 = cJSON_AddArrayToObject(j, "equilibrium_initial");

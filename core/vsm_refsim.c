@@ -22,6 +22,7 @@ int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec) {
   int rc = vsm_network_init(&net, n, s->dt, plan->params, plan->nb_off, plan->nb_idx,
                             plan->nb_K, y0, plan->P0);
   net.zoh = s->zoh;
+  net.nb_phi = s->lossy ? plan->nb_phi : NULL;
   vsm_link *links = NULL;
   if (rc == VSM_OK && plan->has_delay) {
     links = calloc(plan->nb_off[n] + 1, sizeof *links);

@@ -9,7 +9,8 @@
  *
  * Sections are checked in this order: the header scalars (an omega_ref schedule among them,
  * as it needs only dt and t_end), nodes, coupling, disturbances, delay (its links need the
- * nodes and the coupling graph), then the power balance. */
+ * nodes and the coupling graph). The power balance is the plan's (vsm_plan_build: it needs the
+ * equilibrium solver once lines have losses). */
 #include "vsm_scenario.h"
 
 #include <cjson/cJSON.h>
@@ -33,7 +34,7 @@
 
 #define VSM_SCN_MAX_FILE (16u * 1024u * 1024u) /* largest scenario file read, bytes */
 #define VSM_SCN_GRID_TOL 1e-9                  /* relative tolerance of the step grid */
-#define VSM_SCN_BALANCE_TOL 1e-9               /* |sum of P| allowed without allow_imbalance */
+#define VSM_SCN_HALF_PI 1.57079632679489661923  /* largest |phi| (excluded), rad */
 #define VSM_SCN_ID_MAX 4294967295.0            /* largest node id (UINT32_MAX) */
 #define VSM_SCN_SEED_MAX 9007199254740992.0    /* largest delay seed (2^53, exact in a double) */
 #if LONG_MAX > 1000000000000000L
@@ -344,8 +345,8 @@ static const char *const top_keys[] = {"name", "dt", "t_end", "output_interval",
                                        "omega_ref", "nodes", "coupling", "disturbances",
                                        "allow_imbalance", "delay", "coupling_mode", NULL};
 static const char *const node_keys[] = {"id", "M", "D", "P", "Kp", "Ki", "tau", NULL};
-static const char *const coupling_keys[] = {"all_to_all", "edges", NULL};
-static const char *const edge_keys[] = {"i", "j", "K", NULL};
+static const char *const coupling_keys[] = {"all_to_all", "edges", "phi", NULL};
+static const char *const edge_keys[] = {"i", "j", "K", "phi", NULL};
 static const char *const dist_keys[] = {"t", "node", "dP", "balanced", NULL};
 static const char *const delay_keys[] = {"coupling", "reference", "links", "jitter", "loss",
                                          "seed", NULL};
@@ -485,6 +486,22 @@ static size_t first_edge_between(const cJSON *edges, size_t upto, unsigned a, un
   return upto;
 }
 
+/* An optional phase shift phi (rad) at obj.phi: finite, |phi| < pi/2 (a line's impedance
+ * angle; beyond pi/2 the coupling would push the angles apart). Absent: 0. */
+static int get_phi(vsm_scn_ctx *c, const cJSON *o, const char *where, double *phi) {
+  char path[96], g[32];
+  bool present;
+  *phi = 0.0;
+  int rc = get_number(c, o, where, "phi", phi, &present);
+  if (rc || !present)
+    return rc;
+  if (!(fabs(*phi) < VSM_SCN_HALF_PI)) {
+    join_path(path, sizeof path, where, "phi");
+    return scn_fail(c, "%s must be in (-pi/2, pi/2) rad (got %s)", path, fmt_num(g, *phi));
+  }
+  return VSM_OK;
+}
+
 static int parse_coupling(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s,
                           const vsm_scn_id_entry *tab) {
   char g[32], where[64], path[96];
@@ -505,19 +522,28 @@ static int parse_coupling(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s,
   if (n > SIZE_MAX / sizeof(double) / n)
     return scn_nomem(c);
   s->K = calloc(n * n, sizeof *s->K);
-  if (!s->K)
+  s->phi = calloc(n * n, sizeof *s->phi);
+  if (!s->K || !s->phi)
     return scn_nomem(c);
   if (all) {
-    double K0 = 0.0;
+    double K0 = 0.0, phi0 = 0.0;
     if ((rc = need_number(c, cp, "coupling", "all_to_all", &K0)))
       return rc;
     if (!(K0 > 0.0))
       return scn_fail(c, "coupling.all_to_all must be > 0 (got %s)", fmt_num(g, K0));
+    if ((rc = get_phi(c, cp, "coupling", &phi0)))
+      return rc;
     for (size_t i = 0; i < n; i++)
-      for (size_t j = 0; j < n; j++)
+      for (size_t j = 0; j < n; j++) {
         s->K[i * n + j] = i == j ? 0.0 : K0;
+        s->phi[i * n + j] = i == j ? 0.0 : phi0;
+      }
+    s->lossy = phi0 != 0.0;
     return VSM_OK;
   }
+  if (cJSON_GetObjectItemCaseSensitive(cp, "phi"))
+    return scn_fail(c, "coupling.phi is only allowed with \"all_to_all\" (give each edge its "
+                    "own \"phi\")");
   if (!cJSON_IsArray(edges))
     return scn_fail(c, "coupling.edges must be an array (got %s)", type_name(edges));
   size_t k = 0;
@@ -546,8 +572,15 @@ static int parse_coupling(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s,
       return scn_fail(c, "%s duplicates coupling.edges[%zu] (edge between nodes %u and %u)",
                       where, first, s->nodes[a].id, s->nodes[b].id);
     }
+    double phi = 0.0;
+    if ((rc = get_phi(c, e, where, &phi)))
+      return rc;
     s->K[a * n + b] = K;
     s->K[b * n + a] = K;
+    s->phi[a * n + b] = phi;
+    s->phi[b * n + a] = phi;
+    if (phi != 0.0)
+      s->lossy = true;
   }
   return VSM_OK;
 }
@@ -988,7 +1021,6 @@ static bool all_space(const char *p, size_t n) {
 
 static int parse_root(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
   vsm_scn_id_entry *tab = NULL;
-  char g[32];
   if (!cJSON_IsObject(root))
     return scn_fail(c, "top level must be a JSON object (got %s)", type_name(root));
   int rc = check_keys(c, root, "", top_keys);
@@ -1003,17 +1035,9 @@ static int parse_root(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
   if (rc == VSM_OK)
     rc = parse_delay(c, root, s, tab);
   free(tab);
-  if (rc)
-    return rc;
-  double sum = 0.0;
-  for (size_t i = 0; i < s->n; i++)
-    sum += s->nodes[i].P;
-  if (!s->allow_imbalance && !(fabs(sum) <= VSM_SCN_BALANCE_TOL)) {
-    snprintf(g, sizeof g, "%g", sum);
-    return scn_fail(c, "sum of nodes[].P must be 0 (got %s); set \"allow_imbalance\": true to "
-                    "allow it", g);
-  }
-  return VSM_OK;
+  /* The power balance (the synchronous frequency Omega of the base powers) needs the
+   * equilibrium solver: vsm_plan_build checks it. */
+  return rc;
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -1129,6 +1153,7 @@ void vsm_scenario_free(vsm_scenario *s) {
   free(s->name);
   free(s->nodes);
   free(s->K);
+  free(s->phi);
   free(s->dist);
   free(s->delay.links);
   free(s->ref);

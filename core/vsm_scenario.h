@@ -8,11 +8,13 @@
  *   number of steps), controller ("none" | "pi_washout"), omega_ref (number, default 0),
  *   nodes: [{id (positive integer, unique), M (> 0), D (>= 0), P, Kp, Ki (>= 0), tau (> 0)}],
  *     Kp, Ki, tau required when controller is pi_washout, optional (ignored) otherwise;
- *   coupling: {"all_to_all": K0} | {"edges": [{"i", "j", "K"}]} (symmetric, K > 0, no self loops,
- *     no duplicates);
+ *   coupling: {"all_to_all": K0, "phi": x} | {"edges": [{"i", "j", "K", "phi"}]} (symmetric,
+ *     K > 0, no self loops, no duplicates; phi rad, default 0, |phi| < pi/2: the coupling is
+ *     K_ij sin(theta_i - theta_j - phi_ij), phi_ij = phi_ji);
  *   disturbances: [{t (on the step grid, 0 <= t <= t_end), node (an id), dP, balanced (bool,
  *     default true)}];
- *   allow_imbalance (bool, default false): otherwise sum of P must be 0 (|sum| <= 1e-9).
+ *   allow_imbalance (bool, default false): otherwise the synchronous frequency Omega of the
+ *     base powers must be |Omega| <= 1e-4 rad/s (checked by vsm_plan_build, not here).
  *   coupling_mode ("exact" default | "zoh"): zoh holds the neighbours' angles of the step start
  *     over the whole step (one exchange per step, first-order accurate; see vsm_rk4.h).
  *   omega_ref may also be a schedule: one object or a list of objects in increasing t, each
@@ -91,6 +93,8 @@ typedef struct {
   size_t n;            /* number of nodes, >= 2 */
   vsm_scn_node *nodes; /* [n], in file order */
   double *K;           /* [n*n] symmetric coupling, row-major by node index, zero diagonal */
+  double *phi;         /* [n*n] symmetric phase shifts, rad (0 where there is no edge) */
+  bool lossy;          /* some phi != 0 */
   size_t n_dist;
   vsm_scn_disturbance *dist; /* [n_dist], sorted by step (stable: file order within a step) */
   long steps;                /* t_end / dt */

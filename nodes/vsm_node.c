@@ -74,6 +74,7 @@ typedef struct {
   nb_t *nb;
   size_t k;
   double *Kbuf, *abuf;
+  double *phibuf; /* [k] phase shift of each neighbour's edge, rad */
   long nb_ring, dmax_in, ref_delay;
   /* lockstep */
   tick_slot *ticks;
@@ -136,7 +137,8 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
-  if (!c->nb || !c->Kbuf || !c->abuf) {
+  c->phibuf = calloc(c->k ? c->k : 1, sizeof *c->phibuf);
+  if (!c->nb || !c->Kbuf || !c->abuf || !c->phibuf) {
     c->cfg_rejected = 1;
     snprintf(c->reason, sizeof c->reason, "out of memory");
     return;
@@ -147,6 +149,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
     c->nb[j].K = nb->K;
     c->nb[j].theta0 = nb->theta0;
     c->Kbuf[j] = nb->K;
+    c->phibuf[j] = nb->phi;
     vsm_link_init(&c->nb[j].link, cfg->seed, nb->id, c->o->id, (long)nb->delay, cfg->jitter, cfg->dt,
                   cfg->loss);
     c->nb[j].held_step = -2;
@@ -523,7 +526,7 @@ static double coupling(node_ctx *c, double theta_i, int stage) {
     default: c->abuf[j] = s->a4; break;
     }
   }
-  return vsm_coupling_sum(theta_i, c->k, c->Kbuf, c->abuf);
+  return vsm_coupling_sum_phi(theta_i, c->k, c->Kbuf, c->phibuf, c->abuf);
 }
 
 static int integrate(node_ctx *c) {
@@ -667,6 +670,7 @@ out:
     free(c.nb[j].ring);
   free(c.nb);
   free(c.Kbuf);
+  free(c.phibuf);
   free(c.abuf);
   return status;
 }

@@ -46,6 +46,11 @@ size_t vsm_analysis_dim(size_t n, const vsm_node_params *p) {
 
 int vsm_analysis_linearise(size_t n, const vsm_node_params *p, const double *K,
                            const double *theta, double *A0, double *A1) {
+  return vsm_analysis_linearise_phi(n, p, K, NULL, theta, A0, A1);
+}
+
+int vsm_analysis_linearise_phi(size_t n, const vsm_node_params *p, const double *K,
+                               const double *phi, const double *theta, double *A0, double *A1) {
   size_t dim = vsm_analysis_dim(n, p);
   if (dim == 0 || !K || !theta || !A0 || !A1)
     return VSM_EINVAL;
@@ -62,6 +67,8 @@ int vsm_analysis_linearise(size_t n, const vsm_node_params *p, const double *K,
       double k = K[i * n + j];
       if (!isfinite(k) || k != K[j * n + i] || (i == j && k != 0.0))
         return VSM_EINVAL;
+      if (phi && (!isfinite(phi[i * n + j]) || phi[i * n + j] != phi[j * n + i]))
+        return VSM_EINVAL;
     }
   }
   memset(A0, 0, dim * dim * sizeof *A0);
@@ -73,7 +80,7 @@ int vsm_analysis_linearise(size_t n, const vsm_node_params *p, const double *K,
     for (size_t j = 0; j < n; j++) {
       if (j == i || K[i * n + j] == 0.0)
         continue;
-      double kc = K[i * n + j] * cos(theta[i] - theta[j]);
+      double kc = K[i * n + j] * cos(theta[i] - theta[j] - (phi ? phi[i * n + j] : 0.0));
       ksum += kc;
       A1[om * dim + j] = kc / q->M; /* neighbour angle, delayed */
     }

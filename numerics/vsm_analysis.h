@@ -1,7 +1,7 @@
 /* vsm_analysis: small-signal analysis of the network at an equilibrium theta* (pure: no I/O).
  *
- * Linearisation (vsm_model.h, omega_ref constant), with Kc_ij = K_ij cos(theta*_i - theta*_j)
- * and a uniform coupling delay tau_c on every link (node i sees theta_j(t - tau_c)):
+ * Linearisation (vsm_model.h, omega_ref constant), with Kc_ij = K_ij cos(theta*_i - theta*_j -
+ * phi_ij) (phi_ij the edge's phase shift; with phi != 0, Kc is not symmetric) and a uniform coupling delay tau_c on every link (node i sees theta_j(t - tau_c)):
  *   d(dtheta_i) = domega_i
  *   M_i d(domega_i) = -D_i domega_i - sum_j Kc_ij (dtheta_i(t) - dtheta_j(t - tau_c)) + du_i
  *   du_i = -Kp_i domega_i - Ki_i dz_i,   d(dz_i) = domega_i - dz_i / tau_i   (pi_washout only)
@@ -79,6 +79,13 @@ size_t vsm_analysis_dim(size_t n, const vsm_node_params *p);
  * controllers, M <= 0, D/Kp/Ki < 0, tau <= 0 with pi_washout, asymmetric K, non-finite). */
 int vsm_analysis_linearise(size_t n, const vsm_node_params *p, const double *K,
                            const double *theta, double *A0, double *A1);
+
+/* The same with phase shifts phi[n*n] (rad, symmetric, row-major; NULL: all 0). The
+ * equilibrium of a lossy network drifts at its synchronous frequency Omega, but the coupling
+ * depends on angle differences only, so the deviations from that motion obey the same x' =
+ * A0 x + A1 x(t - tau). */
+int vsm_analysis_linearise_phi(size_t n, const vsm_node_params *p, const double *K,
+                               const double *phi, const double *theta, double *A0, double *A1);
 
 /* All dim eigenvalues of the dim x dim row-major A (GSL nonsymmv, balanced), sorted by real
  * part descending, then imaginary part descending. re, im [dim]; optional vr, vi [dim*dim]

@@ -27,3 +27,13 @@ double vsm_coupling_sum(double theta_i, size_t k, const double *K, const double 
     s += K[j] * sin(theta_i - theta_nb[j]);
   return s;
 }
+
+double vsm_coupling_sum_phi(double theta_i, size_t k, const double *K, const double *phi,
+                            const double *theta_nb) {
+  if (!phi)
+    return vsm_coupling_sum(theta_i, k, K, theta_nb);
+  double s = 0.0;
+  for (size_t j = 0; j < k; j++)
+    s += K[j] * sin(theta_i - theta_nb[j] - phi[j]);
+  return s;
+}

@@ -98,7 +98,8 @@ static double stage_sum(vsm_network *net, size_t i, int s, double theta_i) {
   size_t k = 0;
   for (size_t e = net->nb_off[i]; e < net->nb_off[i + 1]; e++)
     net->nbuf[k++] = edge_angle(net, e, s);
-  return vsm_coupling_sum(theta_i, k, net->nb_K + net->nb_off[i], net->nbuf);
+  return vsm_coupling_sum_phi(theta_i, k, net->nb_K + net->nb_off[i],
+                              net->nb_phi ? net->nb_phi + net->nb_off[i] : NULL, net->nbuf);
 }
 
 void vsm_network_step(vsm_network *net, const double omega_ref[3]) {
@@ -136,7 +137,8 @@ double vsm_network_pe(const vsm_network *net, size_t i) {
   size_t k = 0;
   for (size_t e = net->nb_off[i]; e < net->nb_off[i + 1]; e++)
     net->nbuf[k++] = net->y[net->nb_idx[e]].theta;
-  return vsm_coupling_sum(net->y[i].theta, k, net->nb_K + net->nb_off[i], net->nbuf);
+  return vsm_coupling_sum_phi(net->y[i].theta, k, net->nb_K + net->nb_off[i],
+                              net->nb_phi ? net->nb_phi + net->nb_off[i] : NULL, net->nbuf);
 }
 
 void vsm_network_free(vsm_network *net) {

@@ -22,6 +22,8 @@ typedef struct {
   const size_t *nb_off;      /* [n+1] */
   const size_t *nb_idx;      /* [nb_off[n]] */
   const double *nb_K;        /* [nb_off[n]] pu */
+  const double *nb_phi;      /* [nb_off[n]] rad, phase shift of each edge; NULL: all 0 (set
+                                after vsm_network_init, like zoh) */
   vsm_node_state *y;         /* [n] current states (owned) */
   double *P;                 /* [n] current mechanical powers, pu (owned) */
   vsm_stage_angles *ang;     /* [n] scratch */

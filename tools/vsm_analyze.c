@@ -41,8 +41,9 @@ static void usage(FILE *f) {
           "analysis treats omega_ref as constant (its schedule does not enter) and models one\n"
           "uniform delay on every coupling link (theta_j(t - tau) seen by node i); per-link\n"
           "delay overrides (delay.links), jitter, loss and the reference delay (delay.reference)\n"
-          "are not part of it. With allow_imbalance the network drifts at a common frequency;\n"
-          "the angles are then the drift-corrected equilibrium, which is exact without delay.\n"
+          "are not part of it. Edge phase shifts (phi) enter as K_ij cos(theta_i - theta_j -\n"
+          "phi_ij). With losses or allow_imbalance the network drifts at its synchronous\n"
+          "frequency Omega (printed); the modes are those of the deviations from that motion.\n"
           "Exit status: 0 success, 1 analysis failure, 2 usage error, invalid scenario or no\n"
           "post-disturbance equilibrium.\n",
           MAX_DELAY_LIMIT);
@@ -90,6 +91,7 @@ static int print_json(const report *r) {
   cJSON *eq = cJSON_AddArrayToObject(o, "equilibrium");
   for (size_t i = 0; i < r->s->n; i++)
     cJSON_AddItemToArray(eq, cJSON_CreateNumber(r->plan->theta_final_eq[i]));
+  cJSON_AddNumberToObject(o, "synchronous_frequency", r->plan->Omega_final);
   cJSON *ma = cJSON_AddArrayToObject(o, "modes");
   for (size_t k = 0; k < r->n_modes; k++)
     cJSON_AddItemToArray(ma, mode_json(&r->modes[k]));
@@ -130,6 +132,7 @@ static void print_text(const report *r) {
   for (size_t i = 0; i < s->n; i++)
     printf(" node %u %.6f%s", s->nodes[i].id, r->plan->theta_final_eq[i],
            i + 1 < s->n ? "," : "\n");
+  printf("synchronous frequency Omega = %.9g rad/s\n", r->plan->Omega_final);
   printf("\nmodes without delay (rotational zero mode left out):\n");
   printf("  %3s  %14s  %14s  %9s  %10s\n", "#", "re (1/s)", "im (rad/s)", "damping",
          "freq (Hz)");
@@ -224,7 +227,8 @@ int main(int argc, char **argv) {
     VSM_ERROR("out of memory");
     goto done;
   }
-  rc = vsm_analysis_linearise(s.n, plan.params, s.K, plan.theta_final_eq, A0, A1);
+  rc = vsm_analysis_linearise_phi(s.n, plan.params, s.K, s.lossy ? s.phi : NULL,
+                                  plan.theta_final_eq, A0, A1);
   if (rc != VSM_OK) {
     VSM_ERROR("%s: linearisation failed: %s", s.path, vsm_strstatus(rc));
     goto done;

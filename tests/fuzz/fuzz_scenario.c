@@ -171,12 +171,15 @@ static void fz_check_scenario(fz_ctx *c, const vsm_scenario *s) {
       double k = s->K[i * n + j];
       FZ_REQUIRE(c, k >= 0.0 && isfinite(k), "K[%zu][%zu] %g", i, j, k);
       FZ_REQUIRE(c, k == s->K[j * n + i], "K not symmetric at %zu,%zu", i, j);
+      FZ_REQUIRE(c, s->phi[i * n + j] == s->phi[j * n + i] && fabs(s->phi[i * n + j]) < 1.5708 &&
+                     (k != 0.0 || s->phi[i * n + j] == 0.0),
+                 "phi[%zu][%zu] %g", i, j, s->phi[i * n + j]);
     }
     FZ_REQUIRE(c, s->K[i * n + i] == 0.0, "K[%zu][%zu] (self loop) %g", i, i, s->K[i * n + i]);
     if (c->bad)
       return;
   }
-  FZ_REQUIRE(c, s->allow_imbalance || fabs(sumP) <= 1e-9, "sum of P %g accepted", sumP);
+  (void)sumP; /* the balance rule is the plan's (|Omega| <= VSM_PLAN_OMEGA_TOL) */
   FZ_REQUIRE(c, s->n_dist == 0 || s->dist, "n_dist %zu without dist", s->n_dist);
   for (size_t d = 0; d < s->n_dist && !c->bad; d++) {
     const vsm_scn_disturbance *x = &s->dist[d];
@@ -214,20 +217,16 @@ static void fz_check_scenario(fz_ctx *c, const vsm_scenario *s) {
 
 /* An accepted equilibrium, recomputed here: drift-corrected powers as vsm_plan.h describes. */
 static void fz_check_equilibrium(fz_ctx *c, const vsm_scenario *s, const double *P,
-                                 const double *theta, const char *what) {
+                                 const double *theta, double ws, const char *what) {
   const size_t n = s->n;
-  double sumP = 0.0, sumD = 0.0, g = 0.0;
-  for (size_t i = 0; i < n; i++) {
-    sumP += P[i];
-    sumD += s->nodes[i].D;
-  }
-  double ws = (fabs(sumP) > 1e-12 && sumD > 0.0) ? sumP / sumD : 0.0;
+  double g = 0.0;
+  FZ_REQUIRE(c, isfinite(ws), "%s: Omega = %g accepted", what, ws);
   for (size_t i = 0; i < n && !c->bad; i++) {
     FZ_REQUIRE(c, isfinite(theta[i]), "%s: theta[%zu] = %g accepted", what, i, theta[i]);
     double pe = P[i] - s->nodes[i].D * ws, sum = 0.0;
     for (size_t j = 0; j < n; j++)
       if (s->K[i * n + j] != 0.0)
-        sum += s->K[i * n + j] * sin(theta[i] - theta[j]);
+        sum += s->K[i * n + j] * sin(theta[i] - theta[j] - s->phi[i * n + j]);
     FZ_REQUIRE(c, fabs(pe - sum) <= FZ_EQ_TOL, "%s: power residual %g at node %zu accepted", what,
                pe - sum, i);
     g += s->nodes[i].M * theta[i];
@@ -251,7 +250,9 @@ static void fz_check_plan(fz_ctx *c, const vsm_scenario *s, const vsm_plan *pl) 
                  "plan: CSR edge %zu of node %zu", e, i);
       FZ_REQUIRE(c, pl->nb_delay[e] >= 0, "plan: negative link delay %ld", pl->nb_delay[e]);
     }
-  fz_check_equilibrium(c, s, pl->P0, pl->theta0, "initial equilibrium");
+  fz_check_equilibrium(c, s, pl->P0, pl->theta0, pl->Omega0, "initial equilibrium");
+  FZ_REQUIRE(c, s->allow_imbalance || fabs(pl->Omega0) <= VSM_PLAN_OMEGA_TOL,
+             "Omega %g accepted without allow_imbalance", pl->Omega0);
   FZ_REQUIRE(c, pl->eq0.lambda2 > 1e-9, "initial equilibrium: lambda2 %g accepted",
              pl->eq0.lambda2);
   if (pl->have_final_eq) {
@@ -260,7 +261,7 @@ static void fz_check_plan(fz_ctx *c, const vsm_scenario *s, const vsm_plan *pl) 
       memcpy(Pf, pl->P0, n * sizeof *Pf);
       for (size_t e = 0; e < pl->n_ev; e++)
         Pf[pl->ev[e].node] += pl->ev[e].dP;
-      fz_check_equilibrium(c, s, Pf, pl->theta_final_eq, "final equilibrium");
+      fz_check_equilibrium(c, s, Pf, pl->theta_final_eq, pl->Omega_final, "final equilibrium");
       free(Pf);
     }
   }
@@ -442,13 +443,16 @@ int vsm_fuzz_one(const uint8_t *data, size_t size, char *why, size_t whylen) {
   if (rc == VSM_OK && !c.bad && s.n <= FZ_MAX_PLAN_N) {
     err[0] = '\0';
     int prc = vsm_plan_build(&s, &plan, err, sizeof err);
-    FZ_REQUIRE(&c, prc == VSM_OK || prc == VSM_ENOSYNC || prc == VSM_ENOMEM,
+    /* VSM_EINVAL: unbalanced base powers (|Omega| too large without allow_imbalance) */
+    FZ_REQUIRE(&c, prc == VSM_OK || prc == VSM_ENOSYNC || prc == VSM_EINVAL || prc == VSM_ENOMEM,
                "plan: returned %d", prc);
     if (prc == VSM_OK) {
       planned = 1;
       fz_check_plan(&c, &s, &plan);
-    } else if (prc == VSM_ENOSYNC) {
+    } else if (prc == VSM_ENOSYNC || prc == VSM_EINVAL) {
       fz_check_msg(&c, "plan", err, FZ_LABEL);
+      FZ_REQUIRE(&c, prc != VSM_EINVAL || (!s.allow_imbalance && strstr(err, "Omega = ")),
+                 "plan: EINVAL other than the balance rule: %s", err);
     }
   }
   if (rc == VSM_OK && !c.bad)

@@ -18,7 +18,7 @@ cases=(
   "t_end < dt|s/\"t_end\": 20.0/\"t_end\": 0.0001/|t_end must be >= dt"
   "non-finite|s/\"P\": 0.6/\"P\": 1e999/|nodes[0].P must be finite"
   "missing Kp with PI|s/\"Kp\": 4.0, //|nodes[1].Kp is required when controller is \"pi_washout\""
-  "imbalance|s/\"P\": 0.6/\"P\": 0.7/|sum of nodes[].P must be 0"
+  "imbalance|s/\"P\": 0.6/\"P\": 0.7/|the base powers are not balanced: their synchronous frequency is Omega = "
   "no synchronous start|s/\"all_to_all\": 8.0/\"all_to_all\": 0.2/|no synchronous equilibrium"
   "coupling mode|s/\"omega_ref\": 0.0,/\"coupling_mode\": \"fast\",/|coupling_mode must be \"exact\" or \"zoh\" (got \"fast\")"
 )

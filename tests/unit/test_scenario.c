@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "vsm_plan.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
 #include "vsm_test.h"
@@ -244,10 +245,18 @@ static void test_inline_good(void) {
   static const char imb_ok[] = DOC(HDR ",\"allow_imbalance\":true",
                                    "\"nodes\":[" N0 "," N1 "," NODE(3, 2.5, 3, -0.2) "]", A2A,
                                    "");
+  /* the parser accepts it: the balance rule is the plan's (it needs the synchronous frequency
+   * Omega = sum P / sum D = 0.1 / 9 here) */
   rc = vsm_scenario_parse(imb, strlen(imb), "x.json", &s, err, sizeof err);
-  CHECK(rc == VSM_EINVAL && strstr(err, "sum of nodes[].P must be 0 (got 0.1)") &&
-            strstr(err, "allow_imbalance"),
-        "imbalance refused: rc %d: %s", rc, err);
+  CHECK(rc == VSM_OK, "imbalance parsed: %s", err);
+  {
+    vsm_plan pl;
+    rc = vsm_plan_build(&s, &pl, err, sizeof err);
+    CHECK(rc == VSM_EINVAL && strstr(err, "x.json: ") && strstr(err, "Omega = 0.0111111 rad/s") &&
+              strstr(err, "sum of nodes[].P = 0.1") && strstr(err, "allow_imbalance"),
+          "imbalance refused by the plan: rc %d: %s", rc, err);
+  }
+  vsm_scenario_free(&s);
   rc = vsm_scenario_parse(imb_ok, strlen(imb_ok), "x.json", &s, err, sizeof err);
   CHECK(rc == VSM_OK && s.allow_imbalance, "imbalance accepted with allow_imbalance: %s", err);
   vsm_scenario_free(&s);
@@ -701,10 +710,6 @@ static const bad_case bad_cases[] = {
      "x.json: omega_ref must be a number, an object or an array (got string)", NULL},
     {DOC(REF("1e999"), NODES, A2A, ""), NULL, VSM_EINVAL, "omega_ref must be finite (got inf)",
      NULL},
-
-    /* balance */
-    {NULL, "bad_imbalance.json", VSM_EINVAL, "sum of nodes[].P must be 0 (got 0.1)",
-     "set \"allow_imbalance\": true to allow it"},
 
     /* not a scenario at all */
     {NULL, "bad_syntax.json", VSM_EINVAL, "JSON syntax error at line 4", NULL},

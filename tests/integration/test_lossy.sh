@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Lossy lines (edge phi): a 4-node ring with phase shifts, PI control, a coupling delay and an
+# unbalanced step, run over DDS (phi travels in Config.neighbors) and by the in-process solver:
+# the trajectories must agree bit for bit. summary.json reports the synchronous frequency of
+# the initial and final equilibria, vsm-analyze the same final one.
+source "$(dirname "$0")/lib.sh"
+f=$SRC/tests/data/scenarios/ring4_lossy.json
+check "lossy ring: DDS run exits 0" "$SRC/launch_scripts/run_scenario.sh" "$f" --out "$TMP/dds" --quiet
+check "lossy ring: reference exits 0" "$BIN/vsm-reference" "$f" --out "$TMP/ref" --quiet
+check "lossy ring: DDS matches the in-process solver exactly" \
+  "$BIN/vsm-compare" "$TMP/dds/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
+check "lossy ring: no process left behind" none_alive "$TMP/dds/pids"
+w0=$(jget "$TMP/dds/summary.json" synchronous_frequency.initial)
+wf=$(jget "$TMP/dds/summary.json" synchronous_frequency.final)
+check "lossy ring: synchronous_frequency.initial ($w0) is the reference's" \
+  test "$w0" = "$(jget "$TMP/ref/summary.json" synchronous_frequency.initial)"
+check "lossy ring: Omega0 = $w0 is not 0 (lossy and unbalanced)" lt 0.1 "$w0"
+check "lossy ring: synchronous_frequency.final ($wf) differs from the initial" test "$wf" != "$w0"
+if [[ -x $BIN/vsm-analyze ]]; then
+  rc=0
+  "$BIN/vsm-analyze" "$f" --json >"$TMP/analyze.json" 2>"$TMP/analyze.err" || rc=$?
+  check "vsm-analyze exits 0 on the lossy ring (got $rc)" test "$rc" = 0
+  check "vsm-analyze gives the same synchronous frequency" \
+    approx "$(jget "$TMP/analyze.json" synchronous_frequency)" "$wf" 1e-15
+fi
+# without allow_imbalance the same ring is refused, naming Omega
+"$BIN/vsm-scenario" "$f" --set allow_imbalance=false --out "$TMP/strict.json" >/dev/null
+rc=0
+msg=$("$BIN/vsm-reference" "$TMP/strict.json" --out "$TMP/strict" 2>&1) || rc=$?
+check "strict lossy ring refused with exit 2 (got $rc)" test "$rc" = 2
+check "the message gives Omega: $msg" contains "$msg" "synchronous frequency is Omega = 0.5404"
+finish
