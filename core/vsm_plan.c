@@ -11,13 +11,18 @@
 
 #define EQ_TOL 1e-12
 
-/* The schedule at half-step q (t = q dt / 2): steps compare as integers, ramps interpolate. */
-static double ref_at(const vsm_scenario *s, long q) {
+/* The schedule at half-step q (t = q dt / 2): steps compare as integers, ramps interpolate.
+ * left: the left limit at q, i.e. a step item at exactly q does not count yet. A step's value
+ * belongs to the RK4 steps that start at or after its time; the last stage of the step that
+ * ends there must see the value before it, or the integrator samples a discontinuous
+ * right-hand side inside a step and drops to first order. Ramps are continuous, so their
+ * left limit is their value (v (1 - 0) + r 0 = v). */
+static double ref_at(const vsm_scenario *s, long q, int left) {
   double v = s->omega_ref;
   for (size_t k = 0; k < s->n_ref; k++) {
     const vsm_scn_ref_point *r = &s->ref[k];
     const long q0 = 2 * r->step;
-    if (q < q0)
+    if (q < q0 || (left && q == q0))
       break;
     if (!r->ramp) {
       v = r->value;
@@ -32,8 +37,9 @@ static double ref_at(const vsm_scenario *s, long q) {
 
 void vsm_plan_omega_ref(const vsm_plan *plan, long step, double out[3]) {
   for (int k = 0; k < 3; k++)
-    out[k] = ref_at(plan->s, 2 * step + k);
-  /* a run-time change holds from its step on (all stage times of that step and later) */
+    out[k] = ref_at(plan->s, 2 * step + k, k == 2);
+  /* a run-time change holds from its step on (all stage times of that step and later; the
+   * step before ends on the left limit, the schedule's value) */
   for (size_t o = plan->n_ovr; o-- > 0;)
     if (plan->ovr[o].step <= step) {
       out[0] = out[1] = out[2] = plan->ovr[o].value;

@@ -68,7 +68,9 @@ void vsm_plan_free(vsm_plan *plan);
 int vsm_plan_load(const char *path, vsm_scenario *s, vsm_plan *plan, char *err, size_t errlen);
 
 /* The broadcast reference omega_ref (the scenario's schedule) at t_n, t_n + h/2, t_n + h for
- * step n >= 0. */
+ * step n >= 0. A value that changes at t (a schedule step or a run-time change) belongs only
+ * to the steps that start at or after t: at t_n + h a step uses the left limit, so RK4 never
+ * integrates across a jump and stays fourth order (ramps are continuous: unaffected). */
 void vsm_plan_omega_ref(const vsm_plan *plan, long step, double out[3]);
 
 /* The reference a node tracks at step n: the broadcast one of step n - ref_delay, and before
