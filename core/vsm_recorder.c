@@ -70,6 +70,15 @@ int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, ch
     return VSM_EIO;
   }
   fputs("t,node,theta,omega,theta_rel,z,u,p_m,p_e\n", r->csv);
+  snprintf(path, sizeof path, "%s/coi.csv", dir);
+  r->coi = fopen(path, "w");
+  if (!r->coi) {
+    snprintf(err, errlen, "%s: cannot write: %s", path, strerror(errno));
+    vsm_recorder_free(r);
+    return VSM_EIO;
+  }
+  fputs("t,omega_coi,rocof\n", r->coi);
+  r->nadir = r->t_nadir = r->rocof_max = r->t_rocof_max = r->omega_coi = NAN;
   return VSM_OK;
 }
 
@@ -93,6 +102,28 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
     r->omega[i] = rows[i].omega;
   }
   const double t = (double)step * s->dt;
+  /* the COI frequency and its derivative from the right-hand side (vsm_model_rhs's omega'
+   * expression with the sample's p_m, p_e and u) */
+  double wnum = 0.0, dnum = 0.0;
+  for (size_t i = 0; i < n; i++) {
+    const vsm_node_params *q = &pl->params[i];
+    const double domega = (rows[i].p_m - q->D * rows[i].omega - r->pe[i] + rows[i].u) / q->M;
+    wnum += q->M * rows[i].omega;
+    dnum += q->M * domega;
+  }
+  const double w_coi = wnum / den, rocof = dnum / den;
+  r->omega_coi = w_coi;
+  if (t >= pl->t_first) {
+    /* first sample, then strictly larger moduli: the earliest time of the extreme */
+    if (isnan(r->t_nadir) || fabs(w_coi) > fabs(r->nadir)) {
+      r->nadir = w_coi;
+      r->t_nadir = t;
+    }
+    if (isnan(r->t_rocof_max) || fabs(rocof) > r->rocof_max) {
+      r->rocof_max = fabs(rocof);
+      r->t_rocof_max = t;
+    }
+  }
   int rc = vsm_metrics_push(&r->m, t, r->omega, r->theta_rel);
   if (rc != VSM_OK)
     return rc;
@@ -111,6 +142,7 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
       fprintf(r->csv, "%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, s->nodes[i].id,
               rows[i].theta, rows[i].omega, r->theta_rel[i], rows[i].z, rows[i].u, rows[i].p_m,
               r->pe[i]);
+    fprintf(r->coi, "%.17g,%.17g,%.17g\n", t, w_coi, rocof);
   }
   memcpy(r->last, rows, n * sizeof *rows);
   r->last_step = step;
@@ -131,6 +163,13 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
       rc = VSM_EIO;
     }
     r->csv = NULL;
+  }
+  if (r->coi) {
+    if (fclose(r->coi) != 0 && rc == VSM_OK) {
+      snprintf(err, errlen, "%s/coi.csv: write failed: %s", r->dir, strerror(errno));
+      rc = VSM_EIO;
+    }
+    r->coi = NULL;
   }
   vsm_metrics_result mr;
   vsm_metrics_result_get(&r->m, &mr);
@@ -160,6 +199,16 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   cJSON_AddItemToObject(j, "settling_time", num_or_null(mr.settling_time));
   cJSON_AddBoolToObject(j, "settled", mr.settled);
   cJSON_AddItemToObject(j, "max_abs_theta_rel", num_or_null(mr.max_abs_theta_rel));
+  {
+    /* centre-of-inertia frequency (coi.csv): the extreme after the first disturbance, the
+     * largest rate of change, the final value */
+    cJSON *nd = cJSON_AddObjectToObject(j, "nadir");
+    cJSON_AddItemToObject(nd, "value", num_or_null(r->nadir));
+    cJSON_AddItemToObject(nd, "t", num_or_null(r->t_nadir));
+    cJSON_AddItemToObject(j, "rocof_max", num_or_null(r->rocof_max));
+    cJSON_AddItemToObject(j, "t_rocof_max", num_or_null(r->t_rocof_max));
+    cJSON_AddItemToObject(j, "omega_coi_final", num_or_null(r->omega_coi));
+  }
   /* stability: diverged runs are unstable; otherwise a growing oscillation is, a decaying or
    * absent one is not (see vsm_metrics.h for the growth-rate estimate) */
   const bool diverged = strcmp(fin->status, "unstable") == 0;
@@ -325,6 +374,8 @@ void vsm_recorder_print_table(const vsm_recorder *r, FILE *out) {
 void vsm_recorder_free(vsm_recorder *r) {
   if (r->csv)
     fclose(r->csv);
+  if (r->coi)
+    fclose(r->coi);
   vsm_metrics_free(&r->m);
   free(r->dir);
   free(r->theta_rel);

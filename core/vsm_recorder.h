@@ -2,7 +2,14 @@
  * for the DDS coordinator and the in-process reference:
  *   DIR/trajectory.csv  t,node,theta,omega,theta_rel,z,u,p_m,p_e  (every output_interval, plus
  *                       t = 0 and t_end; %.17g, so a run's file is its exact numbers)
- *   DIR/summary.json    metrics, steady-state power sharing, equilibria, status
+ *   DIR/coi.csv         t,omega_coi,rocof at the same samples: the centre-of-inertia frequency
+ *                       omega_coi = sum M_i omega_i / sum M_i and its derivative rocof =
+ *                       sum M_i omega_i' / sum M_i, omega_i' from the model's right-hand side
+ *                       at the sample (its p_m, p_e, u; no finite differences)
+ *   DIR/summary.json    metrics, steady-state power sharing, equilibria, status; from the COI
+ *                       series of every step: nadir (the signed omega_coi of largest modulus at
+ *                       t >= the first disturbance, and its time), rocof_max (largest |rocof|
+ *                       there) and omega_coi_final
  * and prints the paper's Table II/III power-sharing table. p_e and theta_rel are computed
  * here from the angles (the same coupling sum, in the same order, as in the nodes). */
 #ifndef VSM_RECORDER_H
@@ -26,7 +33,11 @@ typedef struct {
   const vsm_plan *plan;
   char *dir;
   FILE *csv;
+  FILE *coi; /* coi.csv */
   vsm_metrics m;
+  double nadir, t_nadir;         /* rad/s, s (NAN before the first sample at t >= t0) */
+  double rocof_max, t_rocof_max; /* rad/s^2 (largest |rocof|), s */
+  double omega_coi;              /* rad/s, at the last pushed step */
   double *theta_rel, *omega, *pe, *nbuf; /* [n] scratch (nbuf: max degree) */
   vsm_sample *last;                      /* [n] last pushed sample */
   long last_step;                        /* -1 before the first push */

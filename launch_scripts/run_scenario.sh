@@ -38,7 +38,7 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
   --quiet              do not print the power-sharing table
   -h, --help           this text
-Outputs: DIR/trajectory.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
+Outputs: DIR/trajectory.csv, DIR/coi.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
 DIR/logs/*.log, DIR/pids (the PIDs this script started). The first Ctrl-C asks the coordinator
 to stop (cleanly for an open-ended run, an abort otherwise); a second one stops everything. Settings: VSM_BUILD_DIR, VSM_DOMAIN, VSM_GRACE
 (seconds to let the others finish after a failure before they are stopped; now $GRACE).
@@ -108,7 +108,7 @@ if [[ -z $run ]]; then
 fi
 [[ -n $out ]] || out=out/$(basename "$scenario" .json)
 mkdir -p "$out/logs"
-rm -f "$out/trajectory.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log
+rm -f "$out/trajectory.csv" "$out/coi.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log
 
 pids=() names=()
 declare -A left # started and not yet reaped: the only PIDs that are certainly still ours

@@ -17,8 +17,8 @@
 static void usage(FILE *f) {
   fprintf(f,
           "usage: vsm-reference SCENARIO.json [--out DIR] [--replay EVENTS.csv] [--quiet]\n"
-          "Solve the scenario in one process (no DDS) and write DIR/trajectory.csv and\n"
-          "DIR/summary.json, as vsm-coordinator does for the distributed run.\n"
+          "Solve the scenario in one process (no DDS) and write DIR/trajectory.csv,\n"
+          "DIR/coi.csv and DIR/summary.json, as vsm-coordinator does for the distributed run.\n"
           "  -o, --out DIR   output directory (default: out/<scenario name>-reference)\n"
           "  -p, --replay FILE  apply a run's events.csv instead of the scenario's disturbances\n"
           "  -q, --quiet     do not print the power-sharing table\n"

@@ -10,6 +10,14 @@ check "lossy ring: reference exits 0" "$BIN/vsm-reference" "$f" --out "$TMP/ref"
 check "lossy ring: DDS matches the in-process solver exactly" \
   "$BIN/vsm-compare" "$TMP/dds/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
 check "lossy ring: no process left behind" none_alive "$TMP/dds/pids"
+check "lossy ring: coi.csv of the DDS run is the reference's" cmp "$TMP/dds/coi.csv" "$TMP/ref/coi.csv"
+check "coi.csv header" test "$(head -1 "$TMP/dds/coi.csv")" = "t,omega_coi,rocof"
+rows=$(($(wc -l <"$TMP/dds/coi.csv") - 1))
+check "coi.csv: one row per output sample (121, got $rows)" test "$rows" = 121
+for k in nadir.value nadir.t rocof_max t_rocof_max omega_coi_final; do
+  v=$(jget "$TMP/dds/summary.json" $k)
+  check "summary $k ($v) is the reference's" test "$v" = "$(jget "$TMP/ref/summary.json" $k)"
+done
 w0=$(jget "$TMP/dds/summary.json" synchronous_frequency.initial)
 wf=$(jget "$TMP/dds/summary.json" synchronous_frequency.final)
 check "lossy ring: synchronous_frequency.initial ($w0) is the reference's" \
