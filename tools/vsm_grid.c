@@ -15,6 +15,8 @@
 #include "vsm_case.h"
 #include "vsm_cli.h"
 #include "vsm_log.h"
+#include "vsm_plan.h"
+#include "vsm_scenario.h"
 #include "vsm_status.h"
 
 #define DEF_DT 0.001
@@ -247,20 +249,29 @@ int main(int argc, char **argv) {
     status = rc == VSM_ENOMEM ? 1 : 2;
     goto done;
   }
-  VSM_INFO("%s: %zu buses, %zu branches, %zu generators in service; base %g MVA, %g Hz", path,
-           net.g.nb, net.g.nl, net.g.ng, cs.baseMVA, cs.ref_freq);
-  print_notes();
-  VSM_INFO("%s: largest bus power mismatch of the case's solution: %.3g pu (bus %u)", path,
-           sw.mismatch_case, sw.mismatch_bus);
-  if (sw.pf_iterations >= 0)
-    VSM_INFO("%s: power flow converged in %d Newton iterations, mismatch %.3g pu", path,
-             sw.pf_iterations, sw.mismatch);
   size_t n_edges = 0;
   root = scenario_json(&sw, name, dt, t_end, output, pi, kp, ki, tau, &n_edges);
   text = root ? cJSON_Print(root) : NULL;
   if (!text) {
     VSM_ERROR("out of memory");
     status = 1;
+    goto done;
+  }
+  /* What is written must run: a valid scenario (the step grid, the gains) with a synchronous
+   * initial state, checked as vsm-coordinator --check would. */
+  vsm_scenario check;
+  if (vsm_scenario_parse(text, strlen(text), out, &check, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    goto done;
+  }
+  vsm_plan plan;
+  rc = vsm_plan_build(&check, &plan, err, sizeof err);
+  double Omega0 = rc == VSM_OK ? plan.Omega0 : NAN;
+  if (rc == VSM_OK)
+    vsm_plan_free(&plan);
+  vsm_scenario_free(&check);
+  if (rc != VSM_OK) {
+    VSM_ERROR("%s", err);
     goto done;
   }
   FILE *f = fopen(out, "w");
@@ -272,7 +283,16 @@ int main(int argc, char **argv) {
     status = 1;
     goto done;
   }
-  VSM_INFO("wrote %s: %zu nodes, %zu edges", out, sw.n, n_edges);
+  VSM_INFO("%s: %zu buses, %zu branches, %zu generators in service; base %g MVA, %g Hz", path,
+           net.g.nb, net.g.nl, net.g.ng, cs.baseMVA, cs.ref_freq);
+  print_notes();
+  VSM_INFO("%s: largest bus power mismatch of the case's solution: %.3g pu (bus %u)", path,
+           sw.mismatch_case, sw.mismatch_bus);
+  if (sw.pf_iterations >= 0)
+    VSM_INFO("%s: power flow converged in %d Newton iterations, mismatch %.3g pu", path,
+             sw.pf_iterations, sw.mismatch);
+  VSM_INFO("wrote %s: %zu nodes, %zu edges; synchronous frequency of the base state %.3g rad/s",
+           out, sw.n, n_edges, Omega0);
   status = 0;
 done:
   free(text);

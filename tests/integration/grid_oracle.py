@@ -11,7 +11,8 @@ the loads as admittances, computes the EMFs and reduces with
     Y_red = Y_gg - Y_gb @ numpy.linalg.solve(Y_bb, Y_bg),
 and compares K, phi, P, M, D with the scenario vsm-grid wrote. Also checks that theta = arg(E)
 solves the scenario's equilibrium  P_i = sum_j K_ij sin(theta_i - theta_j - phi_ij)  and, with
---summary, that the run's equilibrium_initial (COI-referenced) equals arg(E) COI-referenced.
+--summary, that the run's equilibrium_initial (COI-referenced) equals arg(E) COI-referenced
+and that the undisturbed run stays there (|omega_final| <= 1e-5 rad/s).
 Prints the largest differences; exit 0 when all are within tolerance, 1 otherwise, 77 when
 numpy/scipy are missing.
 """
@@ -200,10 +201,13 @@ def main(argv):
             if not got:
                 got = {n["id"]: v for n, v in zip(s["nodes"], eq)}
         res["equilibrium_vs_argE"] = float(max(abs(got[b] - coi[pos[b]]) for b in ids))
+        # started at that equilibrium with no disturbance, the run stays there
+        res["omega_final_max"] = float(max(abs(n["omega_final"]) for n in sm["nodes"]))
     for k, v in res.items():
         print(f"{k}: {v}")
     tol = {"K_rel": tol_k, "phi_abs": tol_k, "P_abs": tol_k, "MD_rel": 1e-12,
-           "equilibrium_residual": 1e-5, "equilibrium_vs_argE": 1e-6, "pf_residual": 1e-10}
+           "equilibrium_residual": 1e-5, "equilibrium_vs_argE": 1e-6, "pf_residual": 1e-10,
+           "omega_final_max": 1e-5}
     bad = [k for k, t in tol.items() if k in res and not res[k] <= t]
     if not ok or bad:
         print("FAIL:", "node/edge sets differ" if not ok else ", ".join(bad))

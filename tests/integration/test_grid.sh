@@ -118,6 +118,9 @@ for fc in "${flagcases[@]}"; do
   check "'vsm-grid $fc' exits 2 (got $rc: $msg)" test "$rc" = 2
 done
 check "vsm-grid --help exits 0" "$G" --help
+rc=0; msg=$("$G" "$C9" --out "$TMP/x.json" --t-end 1.0005 2>&1) || rc=$?
+check "t_end off the step grid: exit 2, one line, from the scenario check ($msg)" \
+  test "$rc" = 2 -a "$(wc -l <<<"$msg")" = 1 -a -n "$(grep -F 'nearest valid values' <<<"$msg")"
 rc=0; "$G" "$C9" --out "$TMP/pi.json" --controller pi_washout --kp 8 --ki 4 --tau 1 --dt 0.002 --t-end 10 -q || rc=$?
 check "pi_washout scenario written" test "$rc" = 0
 check "pi_washout gains on every node" test "$(grep -c '"Kp":[[:space:]]*8' "$TMP/pi.json")" = 3

@@ -32,4 +32,20 @@ sed '/^mpc.gen_dyn/,/^];/d' "$SRC/cases/case9.m" >"$TMP/c9nodyn.m"
 printf 'bus,xd_prime,H,D\n3,0.1813,3.01,2\n1,0.0608,23.64,2\n2,0.1198,6.4,2\n' >"$TMP/dyn.csv"
 "$G" -q "$TMP/c9nodyn.m" --dyn "$TMP/dyn.csv" --out "$TMP/c9csv.json"
 oracle "case9 with --dyn CSV agrees with numpy" "$TMP/c9nodyn.m" "$TMP/c9csv.json" --dyn "$TMP/dyn.csv"
+# The scenario's equilibrium (vsm-reference's equilibrium_initial, COI-referenced) is arg(E)
+# COI-referenced, to the power flow's accuracy: MATPOWER's rounded case39 data (mismatch
+# 2.9e-5 pu) and the solved ones.
+for s in case9 case39 flat c39p; do
+  case $s in
+    case9|case39) m=$SRC/cases/$s.m; pf=() ;;
+    flat) m=$flat; pf=(--solve-pf) ;;
+    c39p) m=$TMP/c39p.m; pf=(--solve-pf) ;;
+  esac
+  rc=0; "$BIN/vsm-coordinator" --check "$TMP/$s.json" >/dev/null || rc=$?
+  check "$s: vsm-coordinator --check accepts the scenario" test "$rc" = 0
+  rc=0; "$BIN/vsm-reference" "$TMP/$s.json" --out "$TMP/ref-$s" --quiet >/dev/null || rc=$?
+  check "$s: vsm-reference runs it" test "$rc" = 0
+  oracle "$s: equilibrium_initial = arg(E), COI-referenced" "$m" "$TMP/$s.json" "${pf[@]}" \
+    --summary "$TMP/ref-$s/summary.json"
+done
 finish
