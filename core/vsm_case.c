@@ -1111,6 +1111,8 @@ int vsm_case_network(const vsm_case *c, const vsm_case_dyn *dyn, vsm_case_net *n
   free(gen_at);
   return VSM_OK;
 fail:
+  if (rc != VSM_ENOMEM)
+    rc = VSM_EINVAL;
   free(map);
   free(idx);
   free(gen_at);
@@ -1245,6 +1247,8 @@ int vsm_case_swing_build(const vsm_case *c, vsm_case_net *net, bool solve_pf,
   free(Y);
   return VSM_OK;
 fail:
+  if (rc != VSM_ENOMEM)
+    rc = VSM_EINVAL; /* a sub-step's VSM_OK must not leak out of a failure */
   free(Y);
   vsm_case_swing_free(sw);
   return rc;

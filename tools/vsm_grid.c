@@ -3,6 +3,7 @@
  * (numerics/vsm_grid) and writes the swing network as a scenario: node ids are the
  * generators' bus numbers, every pair with K_ij > 0 is an edge {i, j, K, phi}. */
 #include <cjson/cJSON.h>
+#include <complex.h>
 #include <errno.h>
 #include <getopt.h>
 #include <gsl/gsl_errno.h>
@@ -39,6 +40,8 @@ static void usage(FILE *f) {
           "      --dt S            step (default %g s)\n"
           "      --t-end S         end time (default %g s)\n"
           "      --output-interval S  sampling of the outputs (default %g s)\n"
+          "  -r, --reduction FILE  also write E and Y_red as CSV: kind,bus_i,bus_j,re,im\n"
+          "                        (kind E: the EMF of bus_i; kind Y: Y_red between bus_i, bus_j)\n"
           "  -s, --solve-pf        run a Newton-Raphson AC power flow first (Q limits ignored);\n"
           "                        without it the case's own solution must have a bus power\n"
           "                        mismatch <= %g pu\n"
@@ -132,6 +135,24 @@ static cJSON *scenario_json(const vsm_case_swing *sw, const char *name, double d
   return root;
 }
 
+/* E and Y_red with 17 significant digits, for checks against other tools. */
+static int write_reduction(const char *path, const vsm_case_swing *sw) {
+  FILE *f = fopen(path, "w");
+  if (!f)
+    return -1;
+  int bad = fprintf(f, "kind,bus_i,bus_j,re,im\n") < 0;
+  for (size_t i = 0; i < sw->n; i++)
+    bad |= fprintf(f, "E,%u,%u,%.17g,%.17g\n", sw->id[i], sw->id[i], creal(sw->E[i]),
+                   cimag(sw->E[i])) < 0;
+  for (size_t i = 0; i < sw->n; i++)
+    for (size_t j = 0; j < sw->n; j++)
+      bad |= fprintf(f, "Y,%u,%u,%.17g,%.17g\n", sw->id[i], sw->id[j],
+                     creal(sw->Yred[i * sw->n + j]), cimag(sw->Yred[i * sw->n + j])) < 0;
+  if (fclose(f) != 0)
+    bad = 1;
+  return bad ? -1 : 0;
+}
+
 int main(int argc, char **argv) {
   vsm_log_init("vsm-grid", VSM_LOG_INFO);
   enum { OPT_KP = 1000, OPT_KI, OPT_TAU, OPT_DT, OPT_TEND, OPT_OUTPUT };
@@ -146,14 +167,15 @@ int main(int argc, char **argv) {
                                        {"t-end", required_argument, NULL, OPT_TEND},
                                        {"output-interval", required_argument, NULL, OPT_OUTPUT},
                                        {"solve-pf", no_argument, NULL, 's'},
+                                       {"reduction", required_argument, NULL, 'r'},
                                        {"quiet", no_argument, NULL, 'q'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  const char *out = NULL, *name = NULL, *dynpath = NULL;
+  const char *out = NULL, *name = NULL, *dynpath = NULL, *redpath = NULL;
   double dt = DEF_DT, t_end = DEF_T_END, output = DEF_OUTPUT, kp = NAN, ki = NAN, tau = NAN;
   int pi = 0, solve_pf = 0, c;
   opterr = 0;
-  while ((c = getopt_long(argc, argv, ":o:n:y:c:sqh", opts, NULL)) != -1) {
+  while ((c = getopt_long(argc, argv, ":o:n:y:c:r:sqh", opts, NULL)) != -1) {
     double *num = NULL, lo = 0.0, hi = 1e12;
     const char *flag = NULL;
     switch (c) {
@@ -183,6 +205,7 @@ int main(int argc, char **argv) {
     case OPT_TEND: num = &t_end, flag = "--t-end", lo = 1e-9; break;
     case OPT_OUTPUT: num = &output, flag = "--output-interval", lo = 1e-9; break;
     case 's': solve_pf = 1; break;
+    case 'r': redpath = optarg; break;
     case 'q': vsm_log_set_level(VSM_LOG_WARN); break;
     case 'h': usage(stdout); return 0;
     case ':':
@@ -280,6 +303,11 @@ int main(int argc, char **argv) {
     werr = 1;
   if (werr) {
     VSM_ERROR("%s: cannot write: %s", out, strerror(errno));
+    status = 1;
+    goto done;
+  }
+  if (redpath && write_reduction(redpath, &sw) != 0) {
+    VSM_ERROR("%s: cannot write: %s", redpath, strerror(errno));
     status = 1;
     goto done;
   }

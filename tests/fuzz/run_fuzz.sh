@@ -1,9 +1,15 @@
 #!/usr/bin/env bash
-# run_fuzz.sh: build the scenario fuzz target with clang and fuzz it for a bounded time.
+# run_fuzz.sh: build a fuzz target with clang and fuzz it for a bounded time.
 #
-#   tests/fuzz/run_fuzz.sh [SECONDS] [--build DIR] [--jobs N] [--update-corpus] [--keep]
+#   tests/fuzz/run_fuzz.sh [SECONDS] [--target scenario|case] [--build DIR] [--jobs N]
+#                          [--update-corpus] [--keep]
 #
 #   SECONDS          total fuzzing time (default 60)
+#   --target T       scenario (default): fuzz_scenario.c, the scenario loader; corpus
+#                    tests/data/fuzz/corpus, crashers tests/data/fuzz/crashers.
+#                    case: fuzz_case.c, the MATPOWER case reader and the grid reduction;
+#                    tests/data/fuzz/case_corpus and case_crashers, seeds also cases/*.m and
+#                    tests/data/grid/*.m, dictionary case.dict
 #   --build DIR      where the fuzzer binary goes (default <repo>/build-fuzz)
 #   --jobs N         N > 1: libFuzzer fork mode with N workers, going on after crashes,
 #                    timeouts and OOMs; 1 (default): one process, stops at the first finding
@@ -12,8 +18,9 @@
 #                    tests/data/fuzz/corpus (hand-made seed-* files are always kept)
 #   --keep           keep the scratch directory (printed) instead of removing it
 #
-# The run uses a scratch copy of tests/data/fuzz/corpus plus the repository's scenario files
-# (scenarios/*.json, tests/data/scenarios/*.json) as seeds, with tests/fuzz/scenario.dict.
+# The run uses a scratch copy of the target's corpus plus the repository's files of its kind
+# (scenarios/*.json, tests/data/scenarios/*.json; or cases/*.m, tests/data/grid/*.m) as
+# seeds, with the target's dictionary.
 # Every crash, timeout, leak or OOM is minimised (-minimize_crash=1) and copied to
 # tests/data/fuzz/crashers/<kind>-<sha1> (unless that exact input is already kept) and its
 # sanitizer summary printed. Exit status: 0 no finding, 1 findings, 2 usage or build error.
@@ -27,9 +34,10 @@ build="$src/build-fuzz"
 jobs=1
 update=0
 keep=0
+target=scenario
 
 usage() {
-  sed -n '2,20p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+  sed -n '2,25p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
   exit 2
 }
 
@@ -41,6 +49,8 @@ while [ $# -gt 0 ]; do
     --jobs=*) jobs=${1#--jobs=}; shift ;;
     --update-corpus) update=1; shift ;;
     --keep) keep=1; shift ;;
+    --target) [ $# -ge 2 ] || usage; target=$2; shift 2 ;;
+    --target=*) target=${1#--target=}; shift ;;
     -h|--help) usage ;;
     *[!0-9]*|'') echo "run_fuzz.sh: unknown argument '$1'" >&2; usage ;;
     *) secs=$1; shift ;;
@@ -51,10 +61,29 @@ case "$jobs" in ''|*[!0-9]*|0) echo "run_fuzz.sh: --jobs needs a positive intege
 
 cc=${CC:-clang}
 mkdir -p "$build"
-bin="$build/fuzz_scenario"
-corpus_dir="$src/tests/data/fuzz/corpus"
-crash_dir="$src/tests/data/fuzz/crashers"
-dict="$here/scenario.dict"
+shopt -s nullglob
+case "$target" in
+  scenario)
+    bin="$build/fuzz_scenario"
+    corpus_dir="$src/tests/data/fuzz/corpus"
+    crash_dir="$src/tests/data/fuzz/crashers"
+    dict="$here/scenario.dict"
+    seed_globs=("$src"/scenarios/*.json "$src"/tests/data/scenarios/*.json)
+    sources=(core/vsm_scenario.c core/vsm_plan.c core/vsm_events.c
+      numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_rk4.c numerics/vsm_network.c
+      numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c numerics/vsm_histo.c
+      tests/fuzz/fuzz_scenario.c)
+    ;;
+  case)
+    bin="$build/fuzz_case"
+    corpus_dir="$src/tests/data/fuzz/case_corpus"
+    crash_dir="$src/tests/data/fuzz/case_crashers"
+    dict="$here/case.dict"
+    seed_globs=("$src"/cases/*.m "$src"/tests/data/grid/*.m)
+    sources=(core/vsm_case.c numerics/vsm_grid.c numerics/vsm_status.c tests/fuzz/fuzz_case.c)
+    ;;
+  *) echo "run_fuzz.sh: --target must be scenario or case (got '$target')" >&2; exit 2 ;;
+esac
 mkdir -p "$corpus_dir" "$crash_dir"
 
 # --- build ---------------------------------------------------------------------------------
@@ -63,10 +92,7 @@ echo "run_fuzz: building $bin with $cc"
   cd "$src"
   "$cc" -g -O1 -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
     -fno-sanitize-recover=undefined -D_POSIX_C_SOURCE=200809L -Inumerics -Icore \
-    core/vsm_scenario.c core/vsm_plan.c core/vsm_events.c \
-    numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_rk4.c numerics/vsm_network.c \
-    numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c numerics/vsm_histo.c \
-    tests/fuzz/fuzz_scenario.c -lcjson -lgsl -lgslcblas -lm -o "$bin"
+    "${sources[@]}" -lcjson -lgsl -lgslcblas -lm -o "$bin"
 ) || { echo "run_fuzz: build failed" >&2; exit 2; }
 
 # --- scratch corpus ------------------------------------------------------------------------
@@ -76,7 +102,7 @@ cleanup() { if [ "$keep" = 1 ]; then echo "run_fuzz: scratch kept in $work"; els
 trap cleanup EXIT
 mkdir -p "$work/corpus" "$work/artifacts" "$work/min"
 shopt -s nullglob
-for f in "$corpus_dir"/* "$src"/scenarios/*.json "$src"/tests/data/scenarios/*.json; do
+for f in "$corpus_dir"/* "${seed_globs[@]}"; do
   cp -- "$f" "$work/corpus/"
 done
 seeds=("$work"/corpus/*)

@@ -2,14 +2,15 @@
 """grid_oracle: an independent check of vsm-grid (numpy/scipy, its own case parser).
 
     grid_oracle.py CASE.m SCENARIO.json [--solve-pf] [--dyn CSV] [--summary summary.json]
-                   [--tol-k 1e-10]
+                   [--reduction REDUCTION.csv] [--tol-k 1e-10]
 
 Parses the MATPOWER case with regular expressions, builds Ybus the way MATPOWER's makeYbus
 does (incidence matrices Cf, Ct and the branch admittances Yff, Yft, Ytf, Ytt), optionally
 solves the AC power flow with scipy.optimize.root (Powell's hybrid method, not Newton), adds
 the loads as admittances, computes the EMFs and reduces with
     Y_red = Y_gg - Y_gb @ numpy.linalg.solve(Y_bb, Y_bg),
-and compares K, phi, P, M, D with the scenario vsm-grid wrote. Also checks that theta = arg(E)
+and compares K, phi, P, M, D with the scenario vsm-grid wrote (and, with --reduction, vsm-grid's
+E and Y_red entry by entry, relative to max |Y_red|). Also checks that theta = arg(E)
 solves the scenario's equilibrium  P_i = sum_j K_ij sin(theta_i - theta_j - phi_ij)  and, with
 --summary, that the run's equilibrium_initial (COI-referenced) equals arg(E) COI-referenced
 and that the undisturbed run stays there (|omega_final| <= 1e-5 rad/s).
@@ -110,6 +111,7 @@ def main(argv):
     pf = "--solve-pf" in args
     dyn = args[args.index("--dyn") + 1] if "--dyn" in args else None
     summ = args[args.index("--summary") + 1] if "--summary" in args else None
+    red = args[args.index("--reduction") + 1] if "--reduction" in args else None
     tol_k = float(args[args.index("--tol-k") + 1]) if "--tol-k" in args else 1e-10
     case, scen = args[0], args[1]
     c = parse_case(case)
@@ -155,6 +157,22 @@ def main(argv):
     P = gen[:, 1] / base - np.abs(E) ** 2 * Yred.diagonal().real
     wR = 2 * np.pi * fref
     M, Dn = 2 * H / wR, D / wR
+
+    if red:
+        pos0 = {int(b): k for k, b in enumerate(gen[:, 0])}
+        dy = de = 0.0
+        scale = np.max(np.abs(Yred))
+        for line in open(red).read().split("\n")[1:]:
+            if not line:
+                continue
+            kind, bi, bj, re_, im_ = line.split(",")
+            v = float(re_) + 1j * float(im_)
+            i, j = pos0[int(bi)], pos0[int(bj)]
+            if kind == "Y":
+                dy = max(dy, abs(v - Yred[i, j]) / scale)
+            else:
+                de = max(de, abs(v - E[i]))
+        res.update(Yred_rel=dy, E_abs=de)
 
     s = json.load(open(scen))
     ids = [int(b) for b in gen[:, 0]]
@@ -205,7 +223,7 @@ def main(argv):
         res["omega_final_max"] = float(max(abs(n["omega_final"]) for n in sm["nodes"]))
     for k, v in res.items():
         print(f"{k}: {v}")
-    tol = {"K_rel": tol_k, "phi_abs": tol_k, "P_abs": tol_k, "MD_rel": 1e-12,
+    tol = {"Yred_rel": tol_k, "E_abs": tol_k, "K_rel": tol_k, "phi_abs": tol_k, "P_abs": tol_k, "MD_rel": 1e-12,
            "equilibrium_residual": 1e-5, "equilibrium_vs_argE": 1e-6, "pf_residual": 1e-10,
            "omega_final_max": 1e-5}
     bad = [k for k, t in tol.items() if k in res and not res[k] <= t]

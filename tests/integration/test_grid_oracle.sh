@@ -13,17 +13,23 @@ O=$SRC/tests/integration/grid_oracle.py
 oracle() { # oracle WHAT CASE SCENARIO [oracle flags]
   local what=$1 out
   shift
-  out=$("$PY" "$O" "$@" 2>&1) && pass "$what" || fail "$what"
-  sed 's/^/    /' <<<"$out"
+  if out=$("$PY" "$O" "$@" 2>&1); then pass "$what"; else fail "$what"; fi
+  printf '    %s\n' "${out//$'\n'/$'\n'    }"
 }
 
 "$G" -q "$SRC/cases/case9.m" --out "$TMP/case9.json"
 oracle "case9: the reduction agrees with numpy" "$SRC/cases/case9.m" "$TMP/case9.json"
-"$G" -q "$SRC/cases/case39.m" --out "$TMP/case39.json"
-oracle "case39: the reduction agrees with numpy" "$SRC/cases/case39.m" "$TMP/case39.json"
+"$G" -q "$SRC/cases/case39.m" --out "$TMP/case39.json" --reduction "$TMP/case39-red.csv"
+oracle "case39: the reduction agrees with numpy" "$SRC/cases/case39.m" "$TMP/case39.json" \
+  --reduction "$TMP/case39-red.csv"
+# the oracle can fail: one coupling changed
+sed -E '0,/"K":[[:space:]]*[0-9]/s//"K":\t9/' "$TMP/case9.json" >"$TMP/case9-bad.json"
+rc=0; "$PY" "$O" "$SRC/cases/case9.m" "$TMP/case9-bad.json" >/dev/null 2>&1 || rc=$?
+check "the oracle rejects a scenario with one K changed (rc $rc)" test "$rc" = 1
 flat=$SRC/tests/data/grid/case9_matpower.m
-"$G" -q "$flat" --solve-pf --out "$TMP/flat.json"
-oracle "MATPOWER case9 (flat start), --solve-pf: agrees with scipy's power flow" "$flat" "$TMP/flat.json" --solve-pf
+"$G" -q "$flat" --solve-pf --out "$TMP/flat.json" --reduction "$TMP/flat-red.csv"
+oracle "MATPOWER case9 (flat start), --solve-pf: agrees with scipy's power flow" "$flat" \
+  "$TMP/flat.json" --solve-pf --reduction "$TMP/flat-red.csv"
 sed 's/^\t5\t1\t0\t0\t0\t0\t1\t1.0060063\t-11.192339/\t5\t1\t0\t0\t0\t0\t1\t1.0060063\t-11.492339/' \
   "$SRC/cases/case39.m" >"$TMP/c39p.m"
 "$G" -q "$TMP/c39p.m" --solve-pf --out "$TMP/c39p.json"

@@ -187,6 +187,8 @@ static void test_bad(void) {
       {"  10 30 0.01 0.1 0.02", "  10 30 0 0 0.02", "t.m:14: mpc.branch: branch 10-30 has zero impedance"},
       {"  20 25 0 300 -300 1.0 100 1", "  20 25 0 300 -300 1.0 100 0", "t.m:10: mpc.gen: 1 generator(s) in service, a scenario needs at least 2"},
       {"mpc.baseMVA = 100;", "mpc.baseMVA = 100;\nmpc.baseMVA = 10;", "t.m:5: mpc.baseMVA given twice (first at line 4)"},
+      {"  10 30 0.01 0.1 0.02 250 250 250 0 0 1", "  10 30 0.01 0.1 0.02 250 250 250 0 5 1",
+       "t.m:14: the reduced network is not reciprocal"},
   };
   for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
     char *text = edit(cases[k].from, cases[k].to);
