@@ -6,9 +6,10 @@ function mpc = case39
 %     G. W. Bills et al., "On-Line Stability Analysis Study", RP 90-1, Edison Electric
 %     Institute, 1970; T. Athay, R. Podmore and S. Virmani, "A Practical Method for the Direct
 %     Analysis of Transient Stability", IEEE Trans. PAS-98(2), 1979, pp. 573-584; M. A. Pai,
-%     "Energy Function Analysis for Power System Stability", Kluwer, 1989 (data on
-%     pp. 223-227). Its Vm, Va, Pg, Qg are a solved power flow; vsm-grid reports its
-%     largest bus power mismatch (see README.md, "Real grids").
+%     "Energy Function Analysis for Power System Stability", Kluwer, 1989. Its Vm, Va, Pg, Qg
+%     are a solved power flow, rounded as MATPOWER prints them: vsm-grid reports a largest bus
+%     power mismatch of 2.9e-5 pu (bus 10), which checks the transcription of mpc.bus, mpc.gen
+%     and mpc.branch (a wrong digit in any of them shows as a much larger mismatch).
 %     The gencost, areas and bus_name fields of MATPOWER's file are left out (not used).
 %   Dynamic data (mpc.gen_dyn, one row [x'_d H D] per mpc.gen row, generators on buses
 %   30..39 in that order): x'_d (pu on 100 MVA) and H (s on 100 MVA) of the 10 machines from
@@ -18,8 +19,9 @@ function mpc = case39
 %   data sets use this layout. Bus 39 is the equivalent of the rest of the US/Canada
 %   interconnection (H = 500 s, x'_d = 0.006 pu). Pai numbers the machines 1..10 with
 %   machine 1 on bus 39 and machine 10 on bus 30; the rows below are in mpc.gen order.
-%   Uncertain: the table number in Pai; every value was transcribed from memory (no source
-%   was at hand), and the power flow's small mismatch is the check on mpc.bus/gen/branch.
+%   Uncertain: the number of Pai's table (given above as 3.4 from memory). Every value here
+%   was transcribed from memory, with no copy of the sources at hand: the power flow's small
+%   mismatch checks mpc.bus/gen/branch, but nothing checks the machine data against Pai.
 %   mpc.ref_freq = 60 Hz (New England, North America).
 
 %% MATPOWER Case Format : Version 2

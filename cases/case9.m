@@ -19,6 +19,10 @@ function mpc = case9
 %   0.1198, 0.1813; H = 23.64, 6.4, 3.01). A&F's classical model has no damping; D = 2 (pu)
 %   for every machine is vsmsync's choice (light damping, so that the natural response
 %   rings), not from the source.
+%   Uncertain: the figure and table numbers in A&F are given from memory; every value here was
+%   transcribed from memory, with no copy of the sources at hand. Checks: the solved power
+%   flow agrees with A&F's and MATPOWER's printed solutions to their digits, and the EMFs
+%   (1.0566 at 2.27 deg, 1.0502 at 19.73 deg, 1.0170 at 13.17 deg) with A&F's.
 %   mpc.ref_freq = 60 Hz (WSCC, North America).
 
 %% MATPOWER Case Format : Version 2

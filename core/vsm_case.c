@@ -1238,6 +1238,17 @@ int vsm_case_swing_build(const vsm_case *c, vsm_case_net *net, bool solve_pf,
       say(err, errlen, L, c->bus.line, "singular reduction: non-finite reduced admittance");
       goto fail;
     }
+  /* The scenario's coupling K sin(. - phi) holds |phi| < pi/2 only (a transfer admittance
+   * with a positive imaginary part, as a reduced network of inductive lines has). */
+  for (size_t i = 0; i < ng; i++)
+    for (size_t j = i + 1; j < ng; j++)
+      if (sw->K[i * ng + j] > 0.0 && !(fabs(sw->phi[i * ng + j]) < M_PI / 2.0)) {
+        say(err, errlen, L, c->bus.line,
+            "the reduced network couples buses %u and %u with phi = %.6g rad, outside "
+            "(-pi/2, pi/2) (a capacitive transfer admittance), which a scenario cannot hold",
+            sw->id[i], sw->id[j], sw->phi[i * ng + j]);
+        goto fail;
+      }
   for (size_t i = 0; i < ng; i++)
     if (!isfinite(sw->P[i]) || !isfinite(creal(sw->E[i])) || !isfinite(cimag(sw->E[i]))) {
       say(err, errlen, L, net->gen_line[i], "generator on bus %u: non-finite EMF or power",

@@ -70,7 +70,7 @@ for s in run_scenario.sh paper.sh plot_figures.sh delay_sweep.sh make_credential
   check "$s --bogus exits 2" test "$rc" = 2
   check "$s --help exits 0" "$SRC/launch_scripts/$s" --help
 done
-for b in vsm-node vsm-coordinator vsm-reference vsm-compare vsm-inject vsm-monitor vsm-analyze vsm-scenario vsm-report; do
+for b in vsm-node vsm-coordinator vsm-reference vsm-compare vsm-inject vsm-monitor vsm-analyze vsm-scenario vsm-report vsm-grid; do
   check "$b --help exits 0" "$BIN/$b" --help
 done
 finish

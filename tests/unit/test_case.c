@@ -233,6 +233,19 @@ static void test_bad(void) {
     vsm_case_dyn_free(&d);
     free(nodyn);
   }
+  /* a series capacitor between two machines: Y_red,12 = -1/(j(0.1 - 0.5 + 0.1)) has a
+   * negative imaginary part, phi = -pi, which the scenario schema cannot hold */
+  {
+    const char *cap = "mpc.baseMVA = 100;\n"
+                      "mpc.bus = [1 3 0 0 0 0 1 1 0 345 1 1.1 0.9; 2 2 0 0 0 0 1 1 0 345 1 1.1 0.9];\n"
+                      "mpc.gen = [1 0 0 9 -9 1 100 1 9 0; 2 0 0 9 -9 1 100 1 9 0];\n"
+                      "mpc.branch = [1 2 0 -0.5 0 9 9 9 0 0 1 -360 360];\n"
+                      "mpc.gen_dyn = [0.1 1 0; 0.1 1 0];\n";
+    char err2[512] = "";
+    CHECK(build(cap, err2, sizeof err2, NULL) == VSM_EINVAL &&
+              strstr(err2, "t.m:2: the reduced network couples buses 1 and 2 with phi = -3.14159"),
+          "capacitive transfer admittance refused: %s", err2);
+  }
   /* a missing file */
   vsm_case c;
   char err[512] = "";

@@ -101,8 +101,9 @@ static void test_powerflow_case9(void) {
   CHECK_NEAR(g.gen[2].Qg, -10.86, 5e-3, "Qg3 (MVAr)");
   CHECK_NEAR(g.gen[1].Pg, 163.0, 0, "PV Pg unchanged");
 
-  /* the reduction: EMFs of Anderson & Fouad (Example 2.6: 1.0566 at 2.2717 deg, 1.0502 at
-   * 19.7315 deg, 1.0170 at 13.1752 deg; the last angle as printed there, 1e-2 deg) */
+  /* the reduction: EMFs of Anderson & Fouad's example (as remembered: 1.0566 at 2.2717 deg,
+   * 1.0502 at 19.7315 deg, 1.0170 at 13.1752 deg). The third angle is met only to 1e-2 deg:
+   * A&F computed from the rounded power flow (Va3 4.7 deg, Qg3 -10.9 MVAr). */
   double complex E[3], Yr[9];
   CHECK(vsm_grid_reduce(&g, Y, E, Yr) == VSM_OK, "case9 reduction");
   CHECK_NEAR(cabs(E[0]), 1.0566, 5e-5, "|E1|");
