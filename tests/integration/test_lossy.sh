@@ -31,6 +31,17 @@ if [[ -x $BIN/vsm-analyze ]]; then
   check "vsm-analyze gives the same synchronous frequency" \
     approx "$(jget "$TMP/analyze.json" synchronous_frequency)" "$wf" 1e-15
 fi
+# vsm-analyze with phi against a simulation: two equal nodes, so the relative angle is one
+# mode whose frequency depends on phi (2 K cos(d) cos(phi) / M); the simulated decay and
+# frequency after the step must be the least damped mode's
+two=$SRC/tests/data/scenarios/two_lossy.json
+check "two lossy nodes: reference exits 0" "$BIN/vsm-reference" "$two" --out "$TMP/two" --quiet
+if [[ -x $BIN/vsm-analyze && -x /usr/bin/python3 ]]; then
+  "$BIN/vsm-analyze" "$two" --json >"$TMP/two.json"
+  rc=0
+  msg=$(/usr/bin/python3 "$SRC/tests/integration/data/fit_mode.py" "$TMP/two" "$TMP/two.json" 2>&1) || rc=$?
+  check "two lossy nodes: vsm-analyze's least damped mode is the simulated one: $msg" test "$rc" = 0
+fi
 # without allow_imbalance the same ring is refused, naming Omega
 "$BIN/vsm-scenario" "$f" --set allow_imbalance=false --out "$TMP/strict.json" >/dev/null
 rc=0
