@@ -216,7 +216,8 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   plan->theta_final_eq = calloc(n, sizeof *plan->theta_final_eq);
   double *delta = calloc(n, sizeof *delta), *Pf = calloc(n, sizeof *Pf);
   int rc = VSM_ENOMEM;
-  if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->nb_phi || !plan->nb_delay || !plan->theta0 ||
+  if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->nb_phi ||
+      !plan->nb_delay || !plan->theta0 ||
       !plan->P0 || !plan->theta_final_eq || !delta || !Pf) {
     snprintf(err, errlen, "%s: out of memory", s->path);
     goto fail;

@@ -1,7 +1,8 @@
 /* vsm_analysis: small-signal analysis of the network at an equilibrium theta* (pure: no I/O).
  *
  * Linearisation (vsm_model.h, omega_ref constant), with Kc_ij = K_ij cos(theta*_i - theta*_j -
- * phi_ij) (phi_ij the edge's phase shift; with phi != 0, Kc is not symmetric) and a uniform coupling delay tau_c on every link (node i sees theta_j(t - tau_c)):
+ * phi_ij) (phi_ij the edge's phase shift; with phi != 0, Kc is not symmetric) and a uniform
+ * coupling delay tau_c on every link (node i sees theta_j(t - tau_c)):
  *   d(dtheta_i) = domega_i
  *   M_i d(domega_i) = -D_i domega_i - sum_j Kc_ij (dtheta_i(t) - dtheta_j(t - tau_c)) + du_i
  *   du_i = -Kp_i domega_i - Ki_i dz_i,   d(dz_i) = domega_i - dz_i / tau_i   (pi_washout only)

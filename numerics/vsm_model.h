@@ -2,7 +2,7 @@
  * rotating frame, with an optional PI frequency controller with washout (paper, Sec. III-IV):
  *
  *   theta_i' = omega_i
- *   M_i omega_i' = P_i - D_i omega_i - S_i + u_i,     S_i = sum_j K_ij sin(theta_i - theta_j - phi_ij)
+ *   M_i omega_i' = P_i - D_i omega_i - S_i + u_i,   S_i = sum_j K_ij sin(theta_i - theta_j - phi_ij)
  *   z_i' = (omega_i - omega_ref) - z_i / tau_i        (pi_washout only; z stays 0 otherwise)
  *   u_i = -Kp_i (omega_i - omega_ref) - Ki_i z_i      (pi_washout only; u = 0 otherwise)
  *

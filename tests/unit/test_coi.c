@@ -69,7 +69,8 @@ int main(void) {
   CHECK(csv && strncmp(csv, "t,omega_coi,rocof\n", 18) == 0, "coi.csv header");
   size_t rows = 0;
   double maxe_w = 0.0, maxe_r = 0.0, r_at_t0 = NAN, last_w = NAN, last_t = NAN;
-  for (char *line = csv ? strchr(csv, '\n') : NULL; line && line[1]; line = strchr(line + 1, '\n')) {
+  for (char *line = csv ? strchr(csv, '\n') : NULL; line && line[1];
+       line = strchr(line + 1, '\n')) {
     double t, w, r;
     if (sscanf(line + 1, "%lf,%lf,%lf", &t, &w, &r) != 3)
       break;
