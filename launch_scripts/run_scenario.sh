@@ -48,7 +48,7 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --force-size         run even if the outputs are estimated above 10 GB (refused otherwise)
   --quiet              print neither the power-sharing table nor the progress display
   -h, --help           this text
-Outputs: DIR/trajectory.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
+Outputs: DIR/trajectory.csv, DIR/coi.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
 DIR/logs/*.log, DIR/pids (the PIDs this script started).
 Signals: the first Ctrl-C (SIGINT), SIGTERM or SIGHUP asks the coordinator to stop (cleanly,
 with every output written, for an open-ended run; an abort otherwise); a second one aborts the
@@ -137,7 +137,7 @@ if ! mkdir -p "$out/logs" 2>/dev/null || ! [[ -w $out/logs ]]; then
   exit 2
 fi
 note=$out/logs/run_scenario.signal
-rm -f "$out/trajectory.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log "$note"
+rm -f "$out/trajectory.csv" "$out/coi.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log "$note"
 # Each child in its own session: the terminal's and the process group's signals reach only this
 # script. Without job control a background child is never a group leader, so setsid does not
 # fork and $! is the program's PID.
