@@ -19,9 +19,11 @@ function mpc = case39
 %   data sets use this layout. Bus 39 is the equivalent of the rest of the US/Canada
 %   interconnection (H = 500 s, x'_d = 0.006 pu). Pai numbers the machines 1..10 with
 %   machine 1 on bus 39 and machine 10 on bus 30; the rows below are in mpc.gen order.
-%   Uncertain: the number of Pai's table (given above as 3.4 from memory). Every value here
-%   was transcribed from memory, with no copy of the sources at hand: the power flow's small
-%   mismatch checks mpc.bus/gen/branch, but nothing checks the machine data against Pai.
+%   Checked against the Nishikawa-Motter data set itself (Preprocess/test_system_10gen.m in
+%   github.com/fmolnar-notredame/csb_powergrid, whose gen_dyn rows [x'_d H D] are the ones
+%   below; the H of the machine on bus 32 is 35.3 s there) and spot-checked against MATPOWER's
+%   case39.m (bus 39 load, gen Pg/Qg, transformer ratios). Uncertain: the number of Pai's
+%   table (given above as 3.4).
 %   mpc.ref_freq = 60 Hz (New England, North America).
 
 %% MATPOWER Case Format : Version 2
@@ -149,7 +151,7 @@ mpc.branch = [
 mpc.gen_dyn = [
 	0.031	42.0	50;	% bus 30, Pai machine 10
 	0.0697	30.3	50;	% bus 31, machine 2
-	0.0531	35.8	50;	% bus 32, machine 3
+	0.0531	35.3	50;	% bus 32, machine 3
 	0.0436	28.6	50;	% bus 33, machine 4
 	0.132	26.0	50;	% bus 34, machine 5
 	0.05	34.8	50;	% bus 35, machine 6

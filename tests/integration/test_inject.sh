@@ -23,7 +23,13 @@ BG_PIDS+=("$run_pid")
 "$BIN/vsm-monitor" --run 1a2b --csv --timeout 10 >"$TMP/monitor.csv" 2>"$TMP/monitor.err" &
 mon=$!
 BG_PIDS+=("$mon")
-sleep 1.2
+# inject once the run is live: the monitor has streamed a row (start-up takes longer on a loaded
+# machine; a fixed sleep made this test flaky)
+for ((i = 0; i < 200; i++)); do
+  [[ $(wc -l <"$TMP/monitor.csv") -lt 2 ]] || break
+  sleep 0.05
+done
+sleep 0.2
 rc=0; ack=$("$BIN/vsm-inject" --run 1a2b --node 1 --dp 2.0 --timeout 5 2>&1) || rc=$?
 check "inject exits 0 (got $rc): $ack" test "$rc" = 0
 check "the ack says what was applied" contains "$ack" "node 1 dP=+2.000, balanced (+1.333 / -0.667 / -0.667)"
