@@ -272,6 +272,9 @@ if [[ -n $base ]]; then
     got=$(ss -Hlun 2>/dev/null | awk -v lo=$((lo + 2 * base)) -v hi=$((lo + 2 * (base + n_nodes))) \
       '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p <= hi && (p - lo) % 2 == 0) c++} END {print c + 0}')
     ((got < want)) || break
+    dead=0 # a process that already exited will never bind: stop waiting
+    for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null || dead=1; done
+    ((dead == 0)) || break
     sleep 0.05
   done
 fi

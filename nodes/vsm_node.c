@@ -4,6 +4,7 @@
 
 #include <math.h>
 #include <pthread.h>
+#include <sys/resource.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -988,6 +989,12 @@ int vsm_node_run(const vsm_node_opts *o) {
     goto out;
   if (c.dropped)
     VSM_INFO("dropped %llu stray samples", c.dropped);
+  struct rusage ru;
+  if (getrusage(RUSAGE_SELF, &ru) == 0) /* for bench/scale.sh: memory and CPU per node */
+    VSM_INFO("%lld steps; max RSS %.1f MB; CPU %.3f s user + %.3f s system; %llu writes waited",
+             c.steps,
+             (double)ru.ru_maxrss / 1024.0, (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec,
+             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec, c.n_pending_writes);
   publish_join(&c, 2);
   VSM_DEBUG("%llu waits, %.3f s waiting; %llu writes had to wait for acknowledgements", c.n_wait,
             c.t_wait, c.n_pending_writes);

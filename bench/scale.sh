@@ -1,0 +1,130 @@
+#!/usr/bin/env bash
+# scale.sh: how vsmsync scales with the number of generators, as ratios against a DDS round
+# trip measured in the same run. For each network (rings of N = 3 .. 118, all-to-all up to 32)
+# it runs launch_scripts/run_scenario.sh and records start-up (launch to clock start), lockstep
+# microseconds per step, round trips per step (ddsperf's listener round trip, measured before
+# and after the runs), CPU seconds per step (all node processes, lockstep and start-up) and the
+# largest node RSS. Writes bench/results/scale.csv and scale.png (microseconds per step
+# against N x k with the fitted growth law) and prints the table. Prints figures only: it never
+# fails because something is slow (exit 1: a run or ddsperf failed; 2: usage, missing tools).
+#
+#   bench/scale.sh [--quick] [--long] [--domain D] [--out DIR]
+set -euo pipefail
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+repo=$(dirname "$here")
+BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
+prog=scale.sh
+domain=160 out=$here/results quick=0 long=0
+usage() {
+  cat <<EOF
+usage: $prog [--quick] [--long] [--domain D] [--out DIR]
+Scale benchmark: rings of N = 3, 8, 16, 24, 32, 64, 118 and all-to-all of N = 3, 8, 10, 16,
+24, 32, each one distributed run, against ddsperf's listener round trip in the same run.
+  --quick      rings up to 24 and all-to-all up to 10 only
+  --long       also a 10^6-step open run of the paper case: node RSS at its end against a
+               short run's (memory growth with run length)
+  --domain D   DDS domain (default $domain; D and D+1 are used)
+  --out DIR    where scale.csv, scale.png and the run directories go (default bench/results)
+Settings: VSM_BUILD_DIR (now $BUILD_DIR). Takes about 4 minutes on 2 cores (--quick: 1).
+EOF
+}
+while [[ $# -gt 0 ]]; do
+  case $1 in
+    --quick) quick=1; shift ;;
+    --long) long=1; shift ;;
+    --domain) domain=${2:?--domain needs a value}; shift 2 ;;
+    --out) out=${2:?--out needs a value}; shift 2 ;;
+    -h | --help) usage; exit 0 ;;
+    *) echo "$prog: error: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+[[ $domain =~ ^[0-9]+$ ]] && ((domain <= 228)) || { echo "$prog: error: --domain must be in [0, 228] (got '$domain')" >&2; exit 2; }
+command -v ddsperf >/dev/null || { echo "$prog: error: ddsperf not found (apt-get install cyclonedds-tools)" >&2; exit 2; }
+command -v gnuplot >/dev/null || { echo "$prog: error: gnuplot not found (apt-get install gnuplot-nox)" >&2; exit 2; }
+[[ -x $BUILD_DIR/vsm-node ]] || { echo "$prog: error: $BUILD_DIR/vsm-node not found: build first" >&2; exit 2; }
+mkdir -p "$out/scale"
+# shellcheck source=launch_scripts/procs.sh
+source "$repo/launch_scripts/procs.sh"
+bg=()
+trap 'vsm_stop_pids 2 "${bg[@]}"' EXIT
+
+# ddsperf listener round trip (us, p50 of the per-second reports after the first), on loopback
+rtt() {
+  local log=$out/scale/ddsperf-$1.log pong rc=0
+  CYCLONEDDS_URI=file://$repo/launch_scripts/cyclonedds-loopback.xml ddsperf -i "$((domain + 1))" -D 9 pong listener >/dev/null 2>&1 &
+  pong=$!
+  bg+=("$pong")
+  sleep 0.3
+  CYCLONEDDS_URI=file://$repo/launch_scripts/cyclonedds-loopback.xml ddsperf -i "$((domain + 1))" -D 5 ping listener >"$log" 2>&1 || rc=$?
+  kill -TERM "$pong" 2>/dev/null || true
+  wait "$pong" 2>/dev/null || true
+  ((rc == 0)) || { echo "$prog: error: ddsperf ping failed; see $log" >&2; exit 1; }
+  local v
+  v=$(awk '/ 50% / { for (i = 1; i < NF; i++) if ($i == "50%") { v = $(i + 1); sub(/us$/, "", v); if (n++) print 2 * v } }' "$log" |
+    sort -g | awk '{ a[n++] = $1 } END { if (n) print a[int((n - 1) / 2)] }')
+  [[ -n $v ]] || { echo "$prog: error: no ddsperf report in $log" >&2; exit 1; }
+  echo "$v"
+}
+
+echo "$prog: ddsperf listener round trip ..." >&2
+rtt0=$(rtt before)
+configs=("ring 3" "ring 8" "ring 16" "ring 24" "all 3" "all 8" "all 10")
+((quick)) || configs+=("ring 32" "ring 64" "ring 118" "all 16" "all 24" "all 32")
+csv=$out/scale.csv
+echo "topology,n,k,steps,startup_s,us_per_step,rtt_us,round_trips_per_step,cpu_s_per_step,node_rss_mb_max" >"$csv"
+for cfg in "${configs[@]}"; do
+  read -r topo n <<<"$cfg"
+  k=$([[ $topo == ring ]] && echo 2 || echo $((n - 1)))
+  # enough steps for a stable figure, within a few seconds per run
+  steps=$((n * k <= 64 ? 4000 : n * k <= 256 ? 1000 : 300))
+  name=$topo$n dir=$out/scale/$topo$n
+  "$repo/scenarios/make_network.sh" --topology "$topo" --nodes "$n" --steps "$steps" --out "$out/scale/$name.json"
+  echo "$prog: $name ($steps steps) ..." >&2
+  if ! VSM_DOMAIN=$domain "$repo/launch_scripts/run_scenario.sh" "$out/scale/$name.json" --out "$dir" --quiet >"$dir.log" 2>&1; then
+    echo "$prog: error: the $name run failed; see $dir.log and $dir/logs" >&2
+    exit 1
+  fi
+  su=$("$BUILD_DIR/json_get" "$dir/summary.json" startup_seconds)
+  wall=$("$BUILD_DIR/json_get" "$dir/summary.json" wall_seconds)
+  # per node: "N steps; max RSS X MB; CPU U s user + S s system"
+  read -r cpu rss < <(awk '/max RSS/ { for (i = 1; i <= NF; i++) { if ($i == "RSS") r = $(i + 1); if ($i == "CPU") { u = $(i + 1); s = $(i + 4) } }
+                                   cpu += u + s; if (r > rmax) rmax = r }
+                            END { printf "%.6f %.1f\n", cpu, rmax }' "$dir"/logs/node-*.log)
+  awk -v t="$topo" -v n="$n" -v k="$k" -v st="$steps" -v su="$su" -v w="$wall" -v r="$rtt0" -v c="$cpu" -v m="$rss" \
+    'BEGIN { us = 1e6 * w / st; printf "%s,%d,%d,%d,%.3f,%.1f,%.1f,%.1f,%.6f,%.1f\n", t, n, k, st, su, us, r, us / r, c / st, m }' >>"$csv"
+done
+if ((long)); then
+  echo "$prog: 10^6-step open run (paper case) ..." >&2
+  for steps in 2000 1000000; do
+    dir=$out/scale/long$steps
+    VSM_DOMAIN=$domain "$repo/launch_scripts/run_scenario.sh" "$repo/scenarios/paper_pi.json" --t-end "$(awk -v s="$steps" 'BEGIN { print s / 1000 }')" \
+      --force-size --out "$dir" --quiet >"$dir.log" 2>&1 || { echo "$prog: error: the long run failed; see $dir.log" >&2; exit 1; }
+    echo "long run of $steps steps: node RSS $(awk '/max RSS/ { for (i = 1; i <= NF; i++) if ($i == "RSS") printf "%s ", $(i + 1) }' "$dir"/logs/node-*.log)MB"
+  done >"$out/scale_long.txt"
+fi
+rtt1=$(rtt after)
+echo "# ddsperf listener round trip: ${rtt0} us before, ${rtt1} us after the runs ($(date -u +%Y-%m-%dT%H:%MZ), $(git -C "$repo" rev-parse --short HEAD 2>/dev/null || echo '?'))" >>"$csv"
+
+# the figure: us per step against N x k (remote deliveries per exchange round), with the
+# least-squares power law a (N k)^b
+gnuplot <<EOF 2>"$out/scale/gnuplot.log" || echo "$prog: warning: gnuplot failed; see $out/scale/gnuplot.log" >&2
+set datafile separator ","
+set terminal pngcairo size 900,600 noenhanced
+set output "$out/scale.png"
+set logscale xy
+set xlabel "N x k (neighbour samples per exchange round)"
+set ylabel "lockstep time per step (us)"
+set title "vsmsync scale: ring and all-to-all, dt = 1 ms, PI (ddsperf listener RTT ${rtt0} us)"
+set grid
+f(x) = a * x**b
+a = 10; b = 1
+fit f(x) "$csv" every ::1 using (\$2*\$3):6 via a, b
+set key top left
+plot "< grep '^ring' $csv" using (\$2*\$3):6 with points pt 7 ps 1.3 title "ring", \
+     "< grep '^all' $csv" using (\$2*\$3):6 with points pt 5 ps 1.3 title "all-to-all", \
+     f(x) with lines lw 2 title sprintf("fit: %.1f (N k)^{%.2f} us", a, b)
+EOF
+column -s, -t <(grep -v '^#' "$csv")
+tail -1 "$csv"
+((long)) && cat "$out/scale_long.txt"
+echo "$prog: wrote $csv and $out/scale.png" >&2
