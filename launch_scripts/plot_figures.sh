@@ -154,8 +154,8 @@ else
     terminal='set terminal png size 900,560 enhanced'
 fi
 
-# Colour per node (cycled), colour-blind-friendly.
-colours=("#0072B2" "#D55E00" "#009E73" "#CC79A7" "#E69F00" "#56B4E9" "#000000" "#8C564B")
+# Colour per node (cycled; ten, so that the 39-bus case's machines all differ), colour-blind-friendly first.
+colours=("#0072B2" "#D55E00" "#009E73" "#CC79A7" "#E69F00" "#56B4E9" "#000000" "#8C564B" "#B2182B" "#7570B3")
 
 # Quote a string as a gnuplot single-quoted literal ('' escapes ').
 gq() {

@@ -64,7 +64,7 @@ for fc in "${flagcases[@]}"; do
   check "'$fc' exits 2 (got $rc: $msg)" test "$rc" = 2
   check "'$fc' says what is wrong" test -n "$msg"
 done
-for s in run_scenario.sh paper.sh plot_figures.sh delay_sweep.sh make_credentials.sh; do
+for s in run_scenario.sh paper.sh ieee39.sh plot_figures.sh delay_sweep.sh make_credentials.sh; do
   [[ -e $SRC/launch_scripts/$s ]] || continue
   rc=0; "$SRC/launch_scripts/$s" --bogus >/dev/null 2>&1 || rc=$?
   check "$s --bogus exits 2" test "$rc" = 2
