@@ -162,16 +162,16 @@ N=$OUT/natural P=$OUT/pi
   echo "| metric | natural | PI |"
   echo "|---|---|---|"
   row() { echo "| $1 | $2 | $3 |"; }
-  row "peak |ω| over all machines (rad/s)" "$(fmt "$(jv "$N" peak_abs_omega)") at $(fmt "$(jv "$N" t_peak)" %.2f) s" \
+  row "peak ω deviation, any machine (rad/s)" "$(fmt "$(jv "$N" peak_abs_omega)") at $(fmt "$(jv "$N" t_peak)" %.2f) s" \
     "$(fmt "$(jv "$P" peak_abs_omega)") at $(fmt "$(jv "$P" t_peak)" %.2f) s"
   row "settling, 2 % band around ω = 0 (s)" "$(settle0 "$N")" "$(settle0 "$P")"
   row "settling, 2 % band around the final ω (s)" "$(settle_final "$N")" "$(settle_final "$P")"
   row "COI frequency nadir" "$(hz "$(jv "$N" nadir.value)")" "$(hz "$(jv "$P" nadir.value)")"
   row "time of the nadir (s)" "$(fmt "$(jv "$N" nadir.t)" %.2f)" "$(fmt "$(jv "$P" nadir.t)" %.2f)"
-  row "max |RoCoF| (rad/s²)" "$(fmt "$(jv "$N" rocof_max)") at $(fmt "$(jv "$N" t_rocof_max)" %.2f) s" \
+  row "max RoCoF magnitude (rad/s²)" "$(fmt "$(jv "$N" rocof_max)") at $(fmt "$(jv "$N" t_rocof_max)" %.2f) s" \
     "$(fmt "$(jv "$P" rocof_max)") at $(fmt "$(jv "$P" t_rocof_max)" %.2f) s"
   row "final COI frequency" "$(hz "$(jv "$N" omega_coi_final)")" "$(hz "$(jv "$P" omega_coi_final)")"
-  row "max |θ_rel| (rad)" "$(fmt "$(jv "$N" max_abs_theta_rel)")" "$(fmt "$(jv "$P" max_abs_theta_rel)")"
+  row "max θ_rel magnitude (rad)" "$(fmt "$(jv "$N" max_abs_theta_rel)")" "$(fmt "$(jv "$P" max_abs_theta_rel)")"
   row "inter-area mode: damping ratio (small-signal)" "$(inter_area natural)" "$(inter_area pi)"
   row "least damped mode: damping ratio" "$(least natural)" "$(least pi)"
   row "status" "$(jv "$N" status)" "$(jv "$P" status)"
@@ -210,7 +210,7 @@ set xlabel 'Time t (s)'
 set ylabel 'COI frequency deviation ω_{COI} (rad/s)'
 set y2label 'Δf_{COI} (Hz)'
 set link y2 via y/(2*pi) inverse y*2*pi
-set y2tics
+set y2tics format '%.2f'
 set ytics nomirror
 set grid xtics ytics lc rgb "#c4c4c4" lw 1 dt 3
 set key right top

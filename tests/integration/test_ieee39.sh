@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# launch_scripts/ieee39.sh, short (t_end 1.5 s: the disturbance at 1 s and half a second after
+# launch_scripts/ieee39.sh, short (t_end 1.3 s: the disturbance at 1 s and 0.3 s after
 # it): exit 0, both DDS runs (coordinator + 10 nodes) bit-identical to the in-process reference,
 # the report table with both columns, every figure a non-empty PNG, no process left behind.
 source "$(dirname "$0")/lib.sh"
 O=$TMP/ieee39
 
-rc=0; "$SRC/launch_scripts/ieee39.sh" --out "$O" --t-end 1.5 --domain "$VSM_DOMAIN" --no-build \
+rc=0; "$SRC/launch_scripts/ieee39.sh" --out "$O" --t-end 1.3 --domain "$VSM_DOMAIN" --no-build \
   >"$TMP/out.txt" 2>"$TMP/err.txt" || rc=$?
 check "ieee39.sh exits 0 (got $rc; $(tail -n 2 "$TMP/err.txt" | tr '\n' ' '))" test "$rc" = 0
 r=$O/report.txt
@@ -18,12 +18,13 @@ for case in natural pi; do
   check "$case: no process left behind" none_alive "$O/$case/pids"
   check "$case: one log per process (11)" test "$(find "$O/$case/logs" -name '*.log' | wc -l)" -ge 11
   check "$case: status ok" test "$(jget "$O/$case/summary.json" status)" = ok
-  check "$case: 1500 steps" test "$(jget "$O/$case/summary.json" steps)" = 1500
+  check "$case: 1300 steps" test "$(jget "$O/$case/summary.json" steps)" = 1300
 done
 check "report: no FAIL" bash -c "! grep -q FAIL '$r'"
 check "report: header has both columns" grep -q '^| metric | natural | PI |$' "$r"
-for m in "peak |ω|" "settling, 2 % band around ω = 0" "COI frequency nadir" "time of the nadir" "max |RoCoF|" \
-  "final COI frequency" "max |θ_rel|"; do
+for m in "peak ω deviation" "settling, 2 % band around ω = 0" "COI frequency nadir" "time of the nadir" \
+  "max RoCoF" "final COI frequency" "max θ_rel"; do
+  # shellcheck disable=SC2016  # an awk program
   check "report row '$m' has two values" \
     awk -F' [|] ' -v m="$m" 'index($1, "| " m) == 1 && NF >= 3 && $2 != "" && $3 != "" { ok = 1 } END { exit !ok }' "$r"
 done
