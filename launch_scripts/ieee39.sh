@@ -21,8 +21,8 @@
 # Small-signal (vsm-analyze at the post-disturbance point): the inter-area mode (bus 39 against
 # the rest, 0.61 Hz) goes from damping ratio 0.065 to 0.34, the local modes (1.0-1.5 Hz) from
 # 0.04-0.07 to >= 0.20; the fastest PI pole is about -2.1 1/s, far from stiff at dt = 1 ms.
-# Doubling the gains damps the swing further but asks twice the power of every unit for
-# little more nadir.
+# Doubling all three gains (1, 1, 1) leaves the inter-area mode at 0.33 and takes the local
+# modes to 0.32, for twice the control power of every unit.
 # Exit status: 0 ok, 1 a run or check failed, 2 usage error or setup failed.
 set -euo pipefail
 
