@@ -14,7 +14,7 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(dirname "$here")
 BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 prog=scale.sh
-domain=160 out=$here/results quick=0 long=0
+domain=90 out=$here/results quick=0 long=0
 usage() {
   cat <<EOF
 usage: $prog [--quick] [--long] [--domain D] [--out DIR]

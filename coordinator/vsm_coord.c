@@ -979,8 +979,8 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     goto done;
   }
   if (vsm_bus_layout_fallback(c.bus))
-    VSM_WARN("participant index $VSM_DDS_INDEX was taken (another run on domain %u?): using a free "
-             "one and discovering every process instead", (unsigned)o->domain);
+    VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
+             "ephemeral port): using a free one", (unsigned)o->domain);
   announce(&c, 0);
   if (c.final >= 0)
     VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",

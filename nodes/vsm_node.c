@@ -938,8 +938,8 @@ int vsm_node_run(const vsm_node_opts *o) {
     goto out;
   }
   if (vsm_bus_layout_fallback(c.bus))
-    VSM_WARN("participant index $VSM_DDS_INDEX was taken (another run on domain %u?): using a free "
-             "one and discovering every process instead", (unsigned)o->domain);
+    VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
+             "ephemeral port): using a free one", (unsigned)o->domain);
   if ((rc = publish_join(&c, 0)) != VSM_OK) {
     VSM_ERROR("cannot announce node %u: %s", (unsigned)o->id, vsm_strstatus(rc));
     goto out;

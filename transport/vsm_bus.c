@@ -153,7 +153,7 @@ static char *with_trace(char *xml) {
 
 /* The compiled-in loopback configuration, with the launcher's discovery layout if it gave
  * one (VSM_DDS_INDEX, VSM_DDS_PEERS: see vsm_bus.h). NULL with err set on a bad layout. */
-static char *loopback_config(uint32_t domain, char *err, size_t errlen) {
+static char *loopback_config(uint32_t domain, int auto_index, char *err, size_t errlen) {
   const char *ix = getenv("VSM_DDS_INDEX"), *peers = getenv("VSM_DDS_PEERS");
   const int have_ix = ix && *ix, have_peers = peers && *peers;
   if (!have_ix && !have_peers)
@@ -197,7 +197,10 @@ static char *loopback_config(uint32_t domain, char *err, size_t errlen) {
   }
   size_t used = (size_t)(a - vsm_loopback_xml);
   memcpy(xml, vsm_loopback_xml, used);
-  used += (size_t)snprintf(xml + used, cap - used, "<ParticipantIndex>%ld</ParticipantIndex>", index);
+  if (auto_index) /* the fallback: any free index, the same few peers */
+    used += (size_t)snprintf(xml + used, cap - used, "%s", auto_ix);
+  else
+    used += (size_t)snprintf(xml + used, cap - used, "<ParticipantIndex>%ld</ParticipantIndex>", index);
   const char *mid = a + strlen(auto_ix);
   memcpy(xml + used, mid, (size_t)(b - mid));
   used += (size_t)(b - mid);
@@ -217,20 +220,23 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned wr
   *out = bus;
   const char *uri = getenv("CYCLONEDDS_URI");
   if (!uri || !*uri) {
-    char *xml = loopback_config(domain, bus->err, sizeof bus->err);
+    char *xml = loopback_config(domain, 0, bus->err, sizeof bus->err);
     if (!xml)
       return VSM_EINVAL;
     bus->domain_ent = dds_create_domain(domain, xml);
     if (bus->domain_ent >= 0)
       bus->participant = dds_create_participant(domain, NULL, NULL);
     if ((bus->domain_ent < 0 || bus->participant < 0) && strcmp(xml, vsm_loopback_xml) != 0) {
-      /* the launcher's index was taken (another run on this domain got there first): take a
-       * free one and discover everyone instead; everyone answers, so the run still forms */
+      /* the launcher's index was taken (another run on this domain got there first, or on a
+       * domain above 100 some process's ephemeral port): take any free index and keep the
+       * same peers; they answer the discovery we send them, so the run still forms */
       if (bus->domain_ent >= 0)
         dds_delete(bus->domain_ent);
       bus->participant = 0;
       bus->layout_fallback = 1;
-      bus->domain_ent = dds_create_domain(domain, vsm_loopback_xml);
+      char *fb = loopback_config(domain, 1, bus->err, sizeof bus->err);
+      bus->domain_ent = fb ? dds_create_domain(domain, fb) : DDS_RETCODE_ERROR;
+      free(fb);
     }
     free(xml);
     if (bus->domain_ent < 0) {
