@@ -69,6 +69,7 @@ typedef struct {
   long long status_step;
   FILE *progress;            /* NULL: no progress display */
   double startup_seconds;    /* launch to clock start; -1 until the clock starts */
+  int hop;                   /* one exchange round per step (Network published, Config.hop) */
   char sig_msg[512];         /* the last signal handled and who sent it */
   char host[64];             /* for RunInfo */
 } coord_ctx;
@@ -126,6 +127,7 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
     cfg.ref_delay = p->ref_delay;
     cfg.zoh = c->s.zoh ? 1 : 0;
     cfg.realtime = c->o->realtime;
+    cfg.hop = (uint8_t)c->hop;
     cfg.n_nodes = (uint32_t)c->n;
     cfg.dt = c->s.dt;
     cfg.steps = c->s.steps;
@@ -281,6 +283,59 @@ static int claim_run_id(coord_ctx *c, char *err, size_t errlen) {
     k = (size_t)-1;
   }
   free(p);
+  return rc;
+}
+
+/* --- the one-round exchange ----------------------------------------------------------------
+ * Without coupling delays (and not zoh) a node can compute its neighbours' RK4 round A itself
+ * from their States (theta, omega, z, P) and their neighbours' States, so one exchange round
+ * per step suffices: the same arithmetic as the neighbours' own, hence the same bits. The
+ * nodes need every node's parameters and the graph: one Network sample. VSM_EXCHANGE=two-round
+ * keeps the two-round exchange (for comparison). */
+static int one_round_possible(const coord_ctx *c) { return vsm_plan_one_round(&c->s, &c->plan); }
+
+static int publish_network(coord_ctx *c) {
+  const vsm_plan *p = &c->plan;
+  const size_t n = c->n, m = p->nb_off[n];
+  vsm_Network net;
+  memset(&net, 0, sizeof net);
+  net.run = c->run;
+  vsm_NetNode *nodes = calloc(n, sizeof *nodes);
+  uint32_t *off = calloc(n + 1, sizeof *off), *idx = calloc(m + 1, sizeof *idx);
+  double *phi = calloc(m + 1, sizeof *phi);
+  int rc = VSM_ENOMEM;
+  if (nodes && off && idx && phi) {
+    for (size_t i = 0; i < n; i++) {
+      nodes[i].id = c->s.nodes[i].id;
+      nodes[i].M = p->params[i].M;
+      nodes[i].D = p->params[i].D;
+      nodes[i].Kp = p->params[i].Kp;
+      nodes[i].Ki = p->params[i].Ki;
+      nodes[i].tau = p->params[i].tau;
+      nodes[i].controller = p->params[i].ctrl == VSM_CTRL_PI_WASHOUT ? 1 : 0;
+    }
+    for (size_t i = 0; i <= n; i++)
+      off[i] = (uint32_t)p->nb_off[i];
+    for (size_t e = 0; e < m; e++) {
+      idx[e] = (uint32_t)p->nb_idx[e];
+      phi[e] = p->nb_phi ? p->nb_phi[e] : 0.0;
+    }
+    net.nodes._buffer = nodes;
+    net.nodes._length = net.nodes._maximum = (uint32_t)n;
+    net.nb_off._buffer = off;
+    net.nb_off._length = net.nb_off._maximum = (uint32_t)(n + 1);
+    net.nb_idx._buffer = idx;
+    net.nb_idx._length = net.nb_idx._maximum = (uint32_t)m;
+    net.nb_K._buffer = p->nb_K;
+    net.nb_K._length = net.nb_K._maximum = (uint32_t)m;
+    net.nb_phi._buffer = phi;
+    net.nb_phi._length = net.nb_phi._maximum = (uint32_t)m;
+    rc = vsm_bus_write(c->bus, VSM_TOPIC_NETWORK, &net);
+  }
+  free(nodes);
+  free(off);
+  free(idx);
+  free(phi);
   return rc;
 }
 
@@ -964,7 +1019,8 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     snprintf(c.host, sizeof c.host, "?");
   int rc = vsm_bus_open(&c.bus, o->domain,
                         VSM_BIT(VSM_TOPIC_JOIN) | VSM_BIT(VSM_TOPIC_REQUEST) | VSM_BIT(VSM_TOPIC_RUN),
-                        VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY));
+                        VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY) |
+                            VSM_BIT(VSM_TOPIC_NETWORK));
   if (rc == VSM_OK && claim_run_id(&c, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err); /* nothing written: the run that has the id is not touched */
     status = 2;
@@ -981,6 +1037,12 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   if (vsm_bus_layout_fallback(c.bus))
     VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
              "ephemeral port): using a free one", (unsigned)o->domain);
+  c.hop = one_round_possible(&c);
+  if (c.hop && (rc = publish_network(&c)) != VSM_OK) {
+    VSM_ERROR("cannot publish the network for the one-round exchange: %s", vsm_strstatus(rc));
+    goto done;
+  }
+  VSM_DEBUG("exchange: %s", c.hop ? "one round per step (neighbours compute round A)" : "two rounds per step");
   announce(&c, 0);
   if (c.final >= 0)
     VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",

@@ -106,15 +106,31 @@ static int check_scenario(const char *path, const char *replay, int layout) {
   }
   /* --dds-layout: each node's position (1..N, the coordinator is 0) and its neighbours'
    * positions, from which a launcher gives every process its discovery peers */
+  /* With the one-round exchange a node also hears its neighbours' neighbours. */
+  const int hop = vsm_plan_one_round(&s, &plan);
+  unsigned char *peer = calloc(s.n + 1, 1);
   for (size_t i = 0; rc == 0 && i < s.n; i++) {
     printf("%u", s.nodes[i].id);
-    if (layout) {
+    if (layout && peer) {
+      memset(peer, 0, s.n);
+      for (size_t e = plan.nb_off[i]; e < plan.nb_off[i + 1]; e++) {
+        const size_t j = plan.nb_idx[e];
+        peer[j] = 1;
+        for (size_t f = plan.nb_off[j]; hop && f < plan.nb_off[j + 1]; f++)
+          peer[plan.nb_idx[f]] = 1;
+      }
+      peer[i] = 0;
       printf(" %zu ", i + 1);
-      for (size_t e = plan.nb_off[i]; e < plan.nb_off[i + 1]; e++)
-        printf("%s%zu", e > plan.nb_off[i] ? "," : "", plan.nb_idx[e] + 1);
+      int first = 1;
+      for (size_t j = 0; j < s.n; j++)
+        if (peer[j]) {
+          printf("%s%zu", first ? "" : ",", j + 1);
+          first = 0;
+        }
     }
     putchar('\n');
   }
+  free(peer);
   vsm_plan_free(&plan);
   vsm_scenario_free(&s);
   return rc;
@@ -151,8 +167,9 @@ static void usage(FILE *f) {
           "                         stdout)\n"
           "  -c, --check            validate the scenario (and its initial equilibrium), print\n"
           "                         the node ids one per line, and exit (0 valid, 2 invalid)\n"
-          "      --dds-layout       as --check, each line 'ID POS NEIGHBOUR_POS,...' (positions\n"
-          "                         1..N in scenario order): what run_scenario.sh turns into\n"
+          "      --dds-layout       as --check, each line 'ID POS PEER_POS,...' (positions 1..N\n"
+          "                         in scenario order; peers: the neighbours, and with the\n"
+          "                         one-round exchange theirs): what run_scenario.sh turns into\n"
           "                         VSM_DDS_INDEX / VSM_DDS_PEERS (docs/protocol.md, section 9)\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"

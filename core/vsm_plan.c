@@ -368,3 +368,13 @@ void vsm_plan_free(vsm_plan *plan) {
   free(plan->ovr);
   memset(plan, 0, sizeof *plan);
 }
+
+int vsm_plan_one_round(const vsm_scenario *s, const vsm_plan *plan) {
+  const char *ex = getenv("VSM_EXCHANGE");
+  if ((ex && !strcmp(ex, "two-round")) || s->zoh || s->delay.jitter > 0 || s->delay.loss > 0)
+    return 0;
+  for (size_t e = 0; e < plan->nb_off[plan->n]; e++)
+    if (plan->nb_delay[e] != 0)
+      return 0;
+  return 1;
+}

@@ -102,4 +102,10 @@ void vsm_plan_update_final_eq(vsm_plan *plan);
 int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta, double *Omega,
                          vsm_equilibrium_info *info);
 
+/* Whether a run of this plan exchanges one round per step instead of two: no coupling
+ * delays, jitter or loss, not zoh (each node then computes its neighbours' round A from their
+ * and their neighbours' States; docs/protocol.md, section 3), and VSM_EXCHANGE is not
+ * "two-round". */
+int vsm_plan_one_round(const vsm_scenario *s, const vsm_plan *plan);
+
 #endif

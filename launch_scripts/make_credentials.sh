@@ -157,13 +157,13 @@ crit() { # crit publish|subscribe PARTITION TOPIC...
 rules_for() { # the allow rule's criteria for an identity
   case $1 in
     coordinator)
-      crit publish vsm vsm_config vsm_run vsm_reply
+      crit publish vsm vsm_config vsm_run vsm_reply vsm_network
       crit subscribe vsm vsm_join vsm_request vsm_run
       crit publish 'vsm.run.*' vsm_tick vsm_status
       crit subscribe 'vsm.run.*' vsm_report ;;
     node-*)
       crit publish vsm vsm_join
-      crit subscribe vsm vsm_config
+      crit subscribe vsm vsm_config vsm_network
       crit publish 'vsm.run.*' vsm_state vsm_stage vsm_report
       crit subscribe 'vsm.run.*' vsm_tick vsm_state vsm_stage ;;
     injector)

@@ -60,6 +60,36 @@ typedef struct {
   double *dp; /* this node's power increments at this step, in order */
 } tick_slot;
 
+/* The one-round exchange: a copy of the coordinator's Network sample, and per node of the
+ * two-hop neighbourhood its States; per neighbour, what its own round A needs. */
+typedef struct {
+  uint32_t run;
+  size_t n, m;
+  vsm_NetNode *nodes; /* [n] */
+  uint32_t *off, *idx; /* [n+1], [m] */
+  double *K, *phi;     /* [m] */
+} net_copy;
+
+typedef struct {
+  long long step; /* -1 = empty */
+  double theta, omega, z, P;
+} hop_slot;
+
+typedef struct {
+  uint32_t id;
+  int lost;
+  hop_slot *ring;       /* [nb_ring] */
+  vsm_stage_angles a;   /* its a1, a2 at the current step */
+} member_t;
+
+typedef struct {
+  vsm_node_params p;
+  size_t self;          /* its member index */
+  size_t k;             /* its degree */
+  long *nb;             /* [k] member index of each of its neighbours, -1 = this node */
+  const double *K, *phi; /* [k], into net */
+} hopnb_t;
+
 typedef struct {
   const vsm_node_opts *o;
   vsm_bus *bus;
@@ -107,6 +137,16 @@ typedef struct {
   double wref[3];               /* omega_ref at t, t + h/2, t + h of step cur, rad/s */
   vsm_rk4_work w;
   vsm_stage_angles mine;        /* own stage angles of step cur */
+  /* the one-round exchange (Config.hop): every node of the two-hop neighbourhood H */
+  int hop;                      /* 1: this run exchanges one round per step */
+  int have_net;                 /* the Network of our run is here and built */
+  net_copy nets[4];             /* Networks seen before our Config told us the run */
+  size_t n_nets;
+  net_copy net;                 /* ours (owns the arrays hopnb points into) */
+  member_t *mem;                /* [n_mem], sorted by id */
+  size_t n_mem;
+  hopnb_t *hnb;                 /* [k]: each neighbour's round A inputs */
+  double *hbuf1, *hbuf2, *ha3, *ha4; /* scratch [max degree], neighbours' stage-3/4 angles [k] */
   int pending;                  /* PEND_*: a write that would have blocked, for the main thread */
   vsm_State pend_state;
   vsm_Stage pend_stage;
@@ -157,6 +197,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   c->k = cfg->neighbors._length;
   c->ref_delay = (long)cfg->ref_delay;
   c->zoh = cfg->zoh != 0;
+  c->hop = cfg->hop != 0;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
@@ -285,9 +326,15 @@ static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long ste
   return s;
 }
 
+static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double latency);
+
 static void on_state(void *ctx, const void *sample, int alive, double latency) {
   node_ctx *c = ctx;
   const vsm_State *m = sample;
+  if (c->hop) {
+    on_state_hop(c, m, alive, latency);
+    return;
+  }
   int lost = 0;
   nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive, latency);
   if (!s)
@@ -299,6 +346,202 @@ static void on_state(void *ctx, const void *sample, int alive, double latency) {
   s->theta = m->theta;
   s->omega = m->omega;
   s->have_state = 1;
+}
+
+static member_t *find_member(node_ctx *c, uint32_t id) {
+  size_t lo = 0, hi = c->n_mem;
+  while (lo < hi) {
+    const size_t mid = (lo + hi) / 2;
+    if (c->mem[mid].id < id)
+      lo = mid + 1;
+    else
+      hi = mid;
+  }
+  return lo < c->n_mem && c->mem[lo].id == id ? &c->mem[lo] : NULL;
+}
+
+static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double latency) {
+  member_t *mb = find_member(c, m->node);
+  if (!mb)
+    return;
+  if (!alive) {
+    mb->lost = 1;
+    nb_t *nb = find_nb(c, m->node);
+    if (nb)
+      nb->lost = 1;
+    return;
+  }
+  if (m->run != c->run || m->step >= c->cur + c->nb_ring - 2) {
+    c->dropped++;
+    return;
+  }
+  if (m->step < c->cur)
+    return;
+  nb_t *nb = find_nb(c, m->node);
+  if (nb)
+    vsm_histo_add(&nb->lat, latency);
+  hop_slot *s = &mb->ring[m->step & (c->nb_ring - 1)];
+  if (s->step == m->step || !isfinite(m->theta) || !isfinite(m->omega) || !isfinite(m->z) ||
+      !isfinite(m->P)) {
+    c->dropped++;
+    return;
+  }
+  s->step = m->step;
+  s->theta = m->theta;
+  s->omega = m->omega;
+  s->z = m->z;
+  s->P = m->P;
+}
+
+static void net_free(net_copy *n) {
+  free(n->nodes);
+  free(n->off);
+  free(n->idx);
+  free(n->K);
+  free(n->phi);
+  memset(n, 0, sizeof *n);
+}
+
+static int net_dup(net_copy *d, const vsm_Network *s) {
+  memset(d, 0, sizeof *d);
+  d->run = s->run;
+  d->n = s->nodes._length;
+  d->m = s->nb_idx._length;
+  if (s->nb_off._length != d->n + 1 || s->nb_K._length != d->m || s->nb_phi._length != d->m)
+    return VSM_EINVAL;
+  d->nodes = malloc((d->n + 1) * sizeof *d->nodes);
+  d->off = malloc((d->n + 1) * sizeof *d->off);
+  d->idx = malloc((d->m + 1) * sizeof *d->idx);
+  d->K = malloc((d->m + 1) * sizeof *d->K);
+  d->phi = malloc((d->m + 1) * sizeof *d->phi);
+  if (!d->nodes || !d->off || !d->idx || !d->K || !d->phi) {
+    net_free(d);
+    return VSM_ENOMEM;
+  }
+  memcpy(d->nodes, s->nodes._buffer, d->n * sizeof *d->nodes);
+  memcpy(d->off, s->nb_off._buffer, (d->n + 1) * sizeof *d->off);
+  memcpy(d->idx, s->nb_idx._buffer, d->m * sizeof *d->idx);
+  memcpy(d->K, s->nb_K._buffer, d->m * sizeof *d->K);
+  memcpy(d->phi, s->nb_phi._buffer, d->m * sizeof *d->phi);
+  for (size_t i = 0; i < d->n; i++)
+    if (d->off[i] > d->off[i + 1] || d->off[i + 1] > d->m) {
+      net_free(d);
+      return VSM_EINVAL;
+    }
+  for (size_t e = 0; e < d->m; e++)
+    if (d->idx[e] >= d->n) {
+      net_free(d);
+      return VSM_EINVAL;
+    }
+  return VSM_OK;
+}
+
+static int cmp_member(const void *a, const void *b) {
+  const uint32_t x = ((const member_t *)a)->id, y = ((const member_t *)b)->id;
+  return x < y ? -1 : x > y;
+}
+
+/* Our two-hop neighbourhood and each neighbour's round A inputs, from c->net. The Network's
+ * CSR is the coordinator's plan, so each neighbour's list is in its own summation order. */
+static int build_hop(node_ctx *c) {
+  const net_copy *n = &c->net;
+  long self = -1;
+  for (size_t i = 0; i < n->n; i++)
+    if (n->nodes[i].id == c->o->id)
+      self = (long)i;
+  if (self < 0 || n->off[self + 1] - n->off[self] != c->k)
+    return VSM_EINVAL;
+  unsigned char *in = calloc(n->n, 1);
+  if (!in)
+    return VSM_ENOMEM;
+  size_t cnt = 0, maxk = 0;
+  for (uint32_t e = n->off[self]; e < n->off[self + 1]; e++) {
+    const uint32_t j = n->idx[e];
+    if (n->nodes[j].id != c->nb[e - n->off[self]].id) {
+      free(in);
+      return VSM_EINVAL; /* not the Config's neighbour order */
+    }
+    in[j] = 1;
+    const size_t kj = n->off[j + 1] - n->off[j];
+    if (kj > maxk)
+      maxk = kj;
+    for (uint32_t f = n->off[j]; f < n->off[j + 1]; f++)
+      in[n->idx[f]] = 1;
+  }
+  in[self] = 0;
+  for (size_t i = 0; i < n->n; i++)
+    cnt += in[i];
+  c->mem = calloc(cnt + 1, sizeof *c->mem);
+  c->hnb = calloc(c->k + 1, sizeof *c->hnb);
+  c->hbuf1 = calloc(maxk + 1, sizeof(double));
+  c->hbuf2 = calloc(maxk + 1, sizeof(double));
+  c->ha3 = calloc(c->k + 1, sizeof(double));
+  c->ha4 = calloc(c->k + 1, sizeof(double));
+  int rc = c->mem && c->hnb && c->hbuf1 && c->hbuf2 && c->ha3 && c->ha4 ? VSM_OK : VSM_ENOMEM;
+  for (size_t i = 0; rc == VSM_OK && i < n->n; i++) {
+    if (!in[i])
+      continue;
+    member_t *mb = &c->mem[c->n_mem++];
+    mb->id = n->nodes[i].id;
+    mb->ring = malloc((size_t)c->nb_ring * sizeof *mb->ring);
+    if (!mb->ring)
+      rc = VSM_ENOMEM;
+    for (long r = 0; mb->ring && r < c->nb_ring; r++)
+      mb->ring[r].step = -1;
+  }
+  if (rc == VSM_OK)
+    qsort(c->mem, c->n_mem, sizeof *c->mem, cmp_member);
+  for (size_t e = 0; rc == VSM_OK && e < c->k; e++) {
+    const uint32_t j = n->idx[n->off[self] + e];
+    hopnb_t *h = &c->hnb[e];
+    const vsm_NetNode *nj = &n->nodes[j];
+    h->p = (vsm_node_params){nj->M, nj->D, nj->Kp, nj->Ki, nj->tau,
+                             nj->controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE};
+    h->self = (size_t)(find_member(c, nj->id) - c->mem);
+    h->k = n->off[j + 1] - n->off[j];
+    h->K = n->K + n->off[j];
+    h->phi = n->phi + n->off[j];
+    h->nb = calloc(h->k + 1, sizeof *h->nb);
+    if (!h->nb) {
+      rc = VSM_ENOMEM;
+      break;
+    }
+    for (size_t q = 0; q < h->k; q++) {
+      const uint32_t m = n->idx[n->off[j] + q];
+      h->nb[q] = m == (uint32_t)self ? -1 : (long)(find_member(c, n->nodes[m].id) - c->mem);
+    }
+  }
+  free(in);
+  return rc;
+}
+
+static void use_network(node_ctx *c, const net_copy *n) {
+  c->net = *n;
+  if (build_hop(c) != VSM_OK) {
+    c->cfg_rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "the coordinator's Network does not match its Config");
+  }
+  c->have_net = 1;
+}
+
+static void on_network(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  node_ctx *c = ctx;
+  const vsm_Network *nw = sample;
+  if (!alive || c->have_net || (c->o->run && nw->run != c->o->run))
+    return;
+  net_copy cp;
+  if (net_dup(&cp, nw) != VSM_OK)
+    return;
+  if (c->have_cfg && !c->cfg_rejected && c->hop && nw->run == c->run) {
+    use_network(c, &cp);
+    return;
+  }
+  if (c->have_cfg || c->n_nets == sizeof c->nets / sizeof c->nets[0]) {
+    net_free(&cp); /* not ours, or no room: a run of ours is announced at most once */
+    return;
+  }
+  c->nets[c->n_nets++] = cp;
 }
 
 static void on_stage(void *ctx, const void *sample, int alive, double latency) {
@@ -321,8 +564,15 @@ static int drain(node_ctx *c) {
   int rc;
   /* Always drain Config: every node hears every node's answer, and a sample left in a reader
    * would keep the waitset triggered (a busy loop). */
-  if (vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, on_config, c) < 0)
+  if (vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, on_config, c) < 0 ||
+      vsm_bus_take(c->bus, VSM_TOPIC_NETWORK, on_network, c) < 0)
     return VSM_EDDS;
+  if (c->have_cfg && c->hop && !c->have_net) /* a Network that came before our Config */
+    for (size_t k = 0; k < c->n_nets && !c->have_net; k++)
+      if (c->nets[k].run == c->run) {
+        use_network(c, &c->nets[k]);
+        c->nets[k] = c->nets[--c->n_nets];
+      }
   if (!c->joined)
     return VSM_OK;
   if ((rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c)) < 0)
@@ -337,12 +587,12 @@ static int drain(node_ctx *c) {
 
 typedef int (*ready_fn)(node_ctx *c);
 
-static int cfg_ready(node_ctx *c) { return c->have_cfg; }
+static int cfg_ready(node_ctx *c) { return c->have_cfg && (c->cfg_rejected || !c->hop || c->have_net); }
 
 static int wired_ready(node_ctx *c) {
   /* every neighbour reads our State/Stage and we read each neighbour's (the coupling is
    * symmetric); the coordinator reads our Report and writes our Tick */
-  int r, w, k = (int)c->k;
+  int r, w, k = c->hop ? (int)c->n_mem : (int)c->k;
   if (k > 0 && (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < k || w < k))
     return 0;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || r < 1)
@@ -388,7 +638,16 @@ static int have(node_ctx *c, size_t j, int stage) {
   return 1;
 }
 
+static int hop_ready(node_ctx *c) {
+  for (size_t m = 0; m < c->n_mem; m++)
+    if (c->mem[m].ring[c->cur & (c->nb_ring - 1)].step != c->cur)
+      return 0;
+  return 1;
+}
+
 static int states_ready(node_ctx *c) {
+  if (c->hop)
+    return hop_ready(c);
   for (size_t j = 0; j < c->k; j++)
     if (!have(c, j, 0))
       return 0;
@@ -408,6 +667,11 @@ static int end_ready(node_ctx *c) { return c->ended; }
 static void missing_list(node_ctx *c, int stage, char *buf, size_t len) {
   size_t used = 0;
   buf[0] = 0;
+  for (size_t m = 0; c->hop && m < c->n_mem && used + 16 < len; m++)
+    if (c->mem[m].ring[c->cur & (c->nb_ring - 1)].step != c->cur)
+      used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", (unsigned)c->mem[m].id);
+  if (c->hop)
+    return;
   for (size_t j = 0; j < c->k && used + 16 < len; j++)
     if (!have(c, j, stage))
       used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", (unsigned)c->nb[j].id);
@@ -686,6 +950,46 @@ static int begin_step(node_ctx *c) {
   return c->cur == c->steps;
 }
 
+/* One step of the one-round exchange: every neighbour's round A exactly as it computes it
+ * (its states, P and parameters, its neighbours' stage-1/2 angles in its summation order), then
+ * our own round A and B. The same functions on the same doubles, so the same bits as the
+ * neighbour's own computation and as vsm-reference. */
+static void hop_step(node_ctx *c) {
+  const long r = (long)(c->cur & (c->nb_ring - 1));
+  vsm_rk4_angles12(c->y.theta, c->y.omega, c->dt, &c->mine);
+  for (size_t m = 0; m < c->n_mem; m++)
+    vsm_rk4_angles12(c->mem[m].ring[r].theta, c->mem[m].ring[r].omega, c->dt, &c->mem[m].a);
+  for (size_t e = 0; e < c->k; e++) {
+    const hopnb_t *h = &c->hnb[e];
+    const member_t *j = &c->mem[h->self];
+    const hop_slot *js = &j->ring[r];
+    for (size_t q = 0; q < h->k; q++) {
+      const vsm_stage_angles *a = h->nb[q] < 0 ? &c->mine : &c->mem[h->nb[q]].a;
+      c->hbuf1[q] = a->a[0];
+      c->hbuf2[q] = a->a[1];
+    }
+    const double S1 = vsm_coupling_sum_phi(j->a.a[0], h->k, h->K, h->phi, c->hbuf1);
+    const double S2 = vsm_coupling_sum_phi(j->a.a[1], h->k, h->K, h->phi, c->hbuf2);
+    const vsm_node_state yj = {js->theta, js->omega, js->z};
+    vsm_rk4_work w;
+    vsm_stage_angles aj = j->a;
+    vsm_rk4_round_a(&h->p, &yj, js->P, S1, S2, c->wref, c->dt, &w, &aj);
+    c->ha3[e] = aj.a[2];
+    c->ha4[e] = aj.a[3];
+  }
+  /* our own stage 1 and 2 sums, over our neighbours in our summation order */
+  for (size_t e = 0; e < c->k; e++)
+    c->abuf[e] = c->mem[c->hnb[e].self].a.a[0];
+  const double S1 = vsm_coupling_sum_phi(c->mine.a[0], c->k, c->Kbuf, c->phibuf, c->abuf);
+  for (size_t e = 0; e < c->k; e++)
+    c->abuf[e] = c->mem[c->hnb[e].self].a.a[1];
+  const double S2 = vsm_coupling_sum_phi(c->mine.a[1], c->k, c->Kbuf, c->phibuf, c->abuf);
+  vsm_rk4_round_a(&c->p, &c->y, c->P, S1, S2, c->wref, c->dt, &c->w, &c->mine);
+  const double S3 = vsm_coupling_sum_phi(c->mine.a[2], c->k, c->Kbuf, c->phibuf, c->ha3);
+  const double S4 = vsm_coupling_sum_phi(c->mine.a[3], c->k, c->Kbuf, c->phibuf, c->ha4);
+  vsm_rk4_round_b(&c->p, &c->y, c->P, S3, S4, c->wref, c->dt, &c->w, &c->y);
+}
+
 static void advance(node_ctx *c) {
   int rc;
   while (!c->failed && !c->pending) {
@@ -709,7 +1013,7 @@ static void advance(node_ctx *c) {
       break;
     }
     case PH_SEND_STATE: {
-      vsm_State st = {c->run, c->o->id, c->cur, c->y.theta, c->y.omega};
+      vsm_State st = {c->run, c->o->id, c->cur, c->y.theta, c->y.omega, c->y.z, c->P};
       if ((rc = lockstep_write(c, VSM_TOPIC_STATE, &st)) != VSM_OK) {
         fail_step(c, "state", rc);
         return;
@@ -721,6 +1025,13 @@ static void advance(node_ctx *c) {
     case PH_STATES: {
       if (!states_ready(c))
         return;
+      if (c->hop) {
+        hop_step(c);
+        c->cur++;
+        c->phase = PH_TICK;
+        c->progress += 2;
+        break;
+      }
       vsm_rk4_angles12(c->y.theta, c->y.omega, c->dt, &c->mine);
       const double S1 = coupling(c, c->mine.a[0], 0), S2 = coupling(c, c->mine.a[1], 1);
       vsm_rk4_round_a(&c->p, &c->y, c->P, S1, S2, c->wref, c->dt, &c->w, &c->mine);
@@ -848,15 +1159,18 @@ static int integrate(node_ctx *c) {
     }
     /* a neighbour that left may have seen an END (an early end) that has not reached us yet:
      * give the coordinator's word a moment before calling it lost */
-    int lost = -1;
-    for (size_t j = 0; j < c->k && lost < 0; j++)
+    uint32_t lost = 0;
+    for (size_t j = 0; j < c->k && !lost; j++)
       if (c->nb[j].lost)
-        lost = (int)j;
-    if (lost >= 0) {
+        lost = c->nb[j].id;
+    for (size_t m = 0; m < c->n_mem && !lost; m++) /* one-round: a two-hop neighbour too */
+      if (c->mem[m].lost)
+        lost = c->mem[m].id;
+    if (lost) {
       if (lost_since == 0.0)
         lost_since = now;
       if (now - lost_since >= 1.0) {
-        VSM_ERROR("lost neighbour node %u while waiting for %s", (unsigned)c->nb[lost].id,
+        VSM_ERROR("lost neighbour node %u while waiting for %s", (unsigned)lost,
                   phase_what(c, what, sizeof what));
         rc = VSM_ELOST;
         break;
@@ -931,7 +1245,8 @@ int vsm_node_run(const vsm_node_opts *o) {
   c.o = o;
   c.nonce = make_nonce();
   int status = 1, rc;
-  if ((rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
+  if ((rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_NETWORK),
+                         VSM_BIT(VSM_TOPIC_JOIN))) !=
       VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain,
               vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
@@ -956,13 +1271,16 @@ int vsm_node_run(const vsm_node_opts *o) {
   }
   VSM_DEBUG("configured for run %08x: %u nodes, %zu neighbours, %lld steps", (unsigned)c.run,
             (unsigned)c.n_nodes, c.k, c.steps);
-  uint32_t *nb_ids = calloc(c.k + 1, sizeof *nb_ids);
-  for (size_t j = 0; nb_ids && j < c.k; j++)
-    nb_ids[j] = c.nb[j].id;
+  /* the exchange goes only to the nodes that use it: the neighbours, and in the one-round
+   * exchange the two-hop neighbourhood */
+  const size_t n_ex = c.hop ? c.n_mem : c.k;
+  uint32_t *nb_ids = calloc(n_ex + 1, sizeof *nb_ids);
+  for (size_t j = 0; nb_ids && j < n_ex; j++)
+    nb_ids[j] = c.hop ? c.mem[j].id : c.nb[j].id;
   rc = nb_ids ? vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_TICK), VSM_BIT(VSM_TOPIC_REPORT))
               : VSM_ENOMEM;
   if (rc == VSM_OK) /* the neighbour exchange goes only to the neighbours */
-    rc = vsm_bus_route_node(c.bus, c.run, o->id, nb_ids, c.k,
+    rc = vsm_bus_route_node(c.bus, c.run, o->id, nb_ids, n_ex,
                             VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE),
                             VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE));
   free(nb_ids);
@@ -1009,6 +1327,19 @@ out:
   free(c.nb);
   free(c.Kbuf);
   free(c.phibuf);
+  for (size_t m = 0; c.mem && m < c.n_mem; m++)
+    free(c.mem[m].ring);
+  free(c.mem);
+  for (size_t e = 0; c.hnb && e < c.k; e++)
+    free(c.hnb[e].nb);
+  free(c.hnb);
+  free(c.hbuf1);
+  free(c.hbuf2);
+  free(c.ha3);
+  free(c.ha4);
+  net_free(&c.net);
+  for (size_t k = 0; k < c.n_nets; k++)
+    net_free(&c.nets[k]);
   free(c.abuf);
   pthread_cond_destroy(&c.cv);
   pthread_mutex_destroy(&c.mu);

@@ -32,14 +32,15 @@ struct vsm_bus {
 
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
     &vsm_Join_desc,   &vsm_Config_desc,  &vsm_Tick_desc,  &vsm_State_desc, &vsm_Stage_desc,
-    &vsm_Report_desc, &vsm_RunInfo_desc, &vsm_Request_desc, &vsm_Reply_desc, &vsm_Status_desc};
+    &vsm_Report_desc, &vsm_RunInfo_desc, &vsm_Request_desc, &vsm_Reply_desc, &vsm_Status_desc,
+    &vsm_Network_desc};
 static const char *const names[VSM_TOPIC_COUNT] = {
     "vsm_join",   "vsm_config", "vsm_tick",    "vsm_state", "vsm_stage",
-    "vsm_report", "vsm_run",    "vsm_request", "vsm_reply", "vsm_status"};
+    "vsm_report", "vsm_run",    "vsm_request", "vsm_reply", "vsm_status", "vsm_network"};
 
 static int is_handshake(int t) {
   return t == VSM_TOPIC_JOIN || t == VSM_TOPIC_CONFIG || t == VSM_TOPIC_RUN ||
-         t == VSM_TOPIC_REQUEST || t == VSM_TOPIC_REPLY;
+         t == VSM_TOPIC_REQUEST || t == VSM_TOPIC_REPLY || t == VSM_TOPIC_NETWORK;
 }
 
 /* Status: best effort, keep-last 1, so a slow or stopped monitor cannot hold the run back. */

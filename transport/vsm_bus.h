@@ -27,6 +27,7 @@ typedef enum {
   VSM_TOPIC_REQUEST, /* "vsm" partition: run-time changes asked of a coordinator */
   VSM_TOPIC_REPLY,   /* "vsm" partition: the answers */
   VSM_TOPIC_STATUS,  /* run partition: best-effort progress for monitors */
+  VSM_TOPIC_NETWORK, /* "vsm" partition: the whole network, for the one-round exchange */
   VSM_TOPIC_COUNT
 } vsm_topic;
 
@@ -43,7 +44,7 @@ typedef struct vsm_bus vsm_bus;
 #define VSM_BUS_MAX_INDEX 119
 
 /* Open a participant on `domain`, with readers for the topics in read_mask and writers for
- * write_mask among the "vsm" partition's topics (JOIN, CONFIG, RUN, REQUEST, REPLY).
+ * write_mask among the "vsm" partition's topics (JOIN, CONFIG, RUN, REQUEST, REPLY, NETWORK).
  *
  * Discovery layout: with the compiled-in configuration (CYCLONEDDS_URI unset) a participant
  * takes the first free index and sends discovery to all VSM_BUS_MAX_INDEX + 1 ports, so every
