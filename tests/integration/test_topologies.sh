@@ -12,6 +12,11 @@ for scn in ring6_pi good_edges ring24_pi; do
     "$BIN/vsm-compare" "$TMP/$scn/trajectory.csv" "$TMP/ref-$scn/trajectory.csv" --tol 0
   check "$scn: no process left behind" none_alive "$TMP/$scn/pids"
 done
+# The one-round exchange (default for undelayed runs) against the two-round one: the same bits.
+check "ring6_pi, two-round exchange: exits 0" env VSM_EXCHANGE=two-round "$SRC/launch_scripts/run_scenario.sh" \
+  "$SRC/tests/data/scenarios/ring6_pi.json" --out "$TMP/ring6-two" --quiet
+check "ring6_pi: one round and two rounds give the identical trajectory" \
+  cmp "$TMP/ring6-two/trajectory.csv" "$TMP/ring6_pi/trajectory.csv"
 n=$(find "$TMP/ring6_pi/logs" -name 'node-*.log' | wc -l)
 check "ring6_pi: six node processes ran (got $n)" test "$n" = 6
 n=$(find "$TMP/ring24_pi/logs" -name 'node-*.log' | wc -l)
