@@ -14,7 +14,7 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(dirname "$here")
 BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 prog=scale.sh
-domain=90 out=$here/results quick=0 long=0
+domain=90 out=$here/results quick=0 long=0 plot_only=0
 usage() {
   cat <<EOF
 usage: $prog [--quick] [--long] [--domain D] [--out DIR]
@@ -25,6 +25,7 @@ Scale benchmark: rings of N = 3, 8, 16, 24, 32, 64, 118 and all-to-all of N = 3,
                short run's (memory growth with run length)
   --domain D   DDS domain (default $domain; D and D+1 are used)
   --out DIR    where scale.csv, scale.png and the run directories go (default bench/results)
+  --plot-only  draw scale.png again from DIR/scale.csv, run nothing
 Settings: VSM_BUILD_DIR (now $BUILD_DIR). Takes about 4 minutes on 2 cores (--quick: 1).
 EOF
 }
@@ -32,6 +33,7 @@ while [[ $# -gt 0 ]]; do
   case $1 in
     --quick) quick=1; shift ;;
     --long) long=1; shift ;;
+    --plot-only) plot_only=1; shift ;;
     --domain) domain=${2:?--domain needs a value}; shift 2 ;;
     --out) out=${2:?--out needs a value}; shift 2 ;;
     -h | --help) usage; exit 0 ;;
@@ -66,6 +68,38 @@ rtt() {
   echo "$v"
 }
 
+# the figure: us per step against N x k (remote deliveries per exchange round), with the
+# least-squares power law a (N k)^b
+plot() {
+  local rtt_note
+  rtt_note=$(sed -n 's/^# ddsperf listener round trip: \([0-9.]*\) us before.*/\1/p' "$csv")
+  gnuplot <<EOF 2>"$out/scale/gnuplot.log" || echo "$prog: warning: gnuplot failed; see $out/scale/gnuplot.log" >&2
+set datafile separator ","
+set terminal pngcairo size 900,600 noenhanced
+set output "$out/scale.png"
+set logscale xy
+set xlabel "N x k (neighbour samples per exchange round)"
+set ylabel "lockstep time per step (us)"
+set title "vsmsync scale: ring and all-to-all, dt = 1 ms, PI (ddsperf listener RTT ${rtt_note} us)"
+set grid
+fr(x) = ar * x**br
+fa(x) = aa * x**ba
+ar = 50; br = 1; aa = 50; ba = 1
+fit fr(x) "< grep '^ring' $csv" using (\$2*\$3):6 via ar, br
+fit fa(x) "< grep '^all' $csv" using (\$2*\$3):6 via aa, ba
+set key top left
+plot "< grep '^ring' $csv" using (\$2*\$3):6 with points pt 7 ps 1.3 title "ring", \
+     fr(x) with lines lw 2 title sprintf("ring fit: %.1f (N k)^{%.2f} us", ar, br), \
+     "< grep '^all' $csv" using (\$2*\$3):6 with points pt 5 ps 1.3 title "all-to-all", \
+     fa(x) with lines lw 2 title sprintf("all-to-all fit: %.1f (N k)^{%.2f} us", aa, ba)
+EOF
+}
+csv=$out/scale.csv
+if ((plot_only)); then
+  [[ -r $csv ]] || { echo "$prog: error: no $csv to plot" >&2; exit 2; }
+  plot
+  exit 0
+fi
 echo "$prog: ddsperf listener round trip ..." >&2
 rtt0=$(rtt before)
 configs=("ring 3" "ring 8" "ring 16" "ring 24" "all 3" "all 8" "all 10")
@@ -105,25 +139,7 @@ fi
 rtt1=$(rtt after)
 echo "# ddsperf listener round trip: ${rtt0} us before, ${rtt1} us after the runs ($(date -u +%Y-%m-%dT%H:%MZ), $(git -C "$repo" rev-parse --short HEAD 2>/dev/null || echo '?'))" >>"$csv"
 
-# the figure: us per step against N x k (remote deliveries per exchange round), with the
-# least-squares power law a (N k)^b
-gnuplot <<EOF 2>"$out/scale/gnuplot.log" || echo "$prog: warning: gnuplot failed; see $out/scale/gnuplot.log" >&2
-set datafile separator ","
-set terminal pngcairo size 900,600 noenhanced
-set output "$out/scale.png"
-set logscale xy
-set xlabel "N x k (neighbour samples per exchange round)"
-set ylabel "lockstep time per step (us)"
-set title "vsmsync scale: ring and all-to-all, dt = 1 ms, PI (ddsperf listener RTT ${rtt0} us)"
-set grid
-f(x) = a * x**b
-a = 10; b = 1
-fit f(x) "$csv" every ::1 using (\$2*\$3):6 via a, b
-set key top left
-plot "< grep '^ring' $csv" using (\$2*\$3):6 with points pt 7 ps 1.3 title "ring", \
-     "< grep '^all' $csv" using (\$2*\$3):6 with points pt 5 ps 1.3 title "all-to-all", \
-     f(x) with lines lw 2 title sprintf("fit: %.1f (N k)^{%.2f} us", a, b)
-EOF
+plot
 column -s, -t <(grep -v '^#' "$csv")
 tail -1 "$csv"
 ((long)) && cat "$out/scale_long.txt"
