@@ -8,6 +8,14 @@
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 MK=$SRC/scenarios/make_network.sh
+wait_clock() { # wait_clock RUNDIR SECONDS: until the run's coordinator has started the clock
+  local i
+  for ((i = 0; i < $2 * 10; i++)); do
+    grep -qs "the clock starts" "$1/logs/coordinator.log" && return 0
+    sleep 0.1
+  done
+  return 1
+}
 
 # 1. 64 nodes, 100 steps: starts, and is bit-identical to vsm-reference
 "$MK" --topology ring --nodes 64 --steps 100 --out "$TMP/ring64.json"
@@ -39,10 +47,7 @@ check "119 nodes: vsm-coordinator alone refuses too (exit 2, got $rc)" test "$rc
 "$RS" "$TMP/ring64k.json" --out "$TMP/k64" --realtime 1 --quiet >"$TMP/k64.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-for ((i = 0; i < 600; i++)); do
-  grep -qs "the clock starts" "$TMP/k64/logs/coordinator.log" && break
-  sleep 0.1
-done
+wait_clock "$TMP/k64" 60
 sleep 1
 victim=$(sed -n 11p "$TMP/k64/pids") # node 10
 kill -KILL "$victim"
@@ -66,10 +71,7 @@ check "ring64, node 10 killed: no process left behind" none_alive "$TMP/k64/pids
 "$RS" "$TMP/look.json" --out "$TMP/look" --realtime 2 --quiet >"$TMP/look.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-for ((i = 0; i < 300; i++)); do
-  grep -qs "the clock starts" "$TMP/look/logs/coordinator.log" && break
-  sleep 0.1
-done
+wait_clock "$TMP/look" 30
 sleep 0.5
 stalled=$(sed -n 3p "$TMP/look/pids") # node 2
 kill -STOP "$stalled"
