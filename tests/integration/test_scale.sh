@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Scale (issue 8): a 64-node ring starts through the real launch script and equals the
 # in-process solver bit for bit; more nodes than the shipped configuration holds are refused
-# before anything starts; a node killed with -9 in a 64-node run is named and nothing is left
-# behind; and the lockstep that runs in Cyclone's receive thread never deadlocks when a peer
-# stalls and its writes back up (a delayed run with look-ahead, one node stopped and resumed),
-# and gives the same result as the main-thread (waitset) design.
+# before anything starts; a node killed with -9 or stopped with SIGSTOP in a 64-node run is
+# named and nothing is left behind; and the lockstep that runs in Cyclone's receive thread
+# never deadlocks when a peer stalls and its writes back up (a delayed run with look-ahead, one
+# node stopped and resumed), and gives the same result as the main-thread (waitset) design.
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 MK=$SRC/scenarios/make_network.sh
@@ -60,6 +60,22 @@ check "ring64, node 10 killed: summary status aborted" test "$(jget "$TMP/k64/su
 check "ring64, node 10 killed: its neighbours stop with a reason" \
   grep -qE "lost neighbour node 10|node 10 .* was lost" "$TMP/k64/logs/node-9.log"
 check "ring64, node 10 killed: no process left behind" none_alive "$TMP/k64/pids"
+
+# 3b. a node stopped with SIGSTOP in a 64-node run: named (its lease expires), nothing hangs
+"$RS" "$TMP/ring64k.json" --out "$TMP/s64" --realtime 1 --quiet >"$TMP/s64.out" 2>&1 &
+p=$!
+BG_PIDS+=("$p")
+wait_clock "$TMP/s64" 60
+sleep 1
+stopped=$(sed -n 21p "$TMP/s64/pids") # node 20
+kill -STOP "$stopped"
+rc=0
+wait "$p" || rc=$?
+kill -CONT "$stopped" 2>/dev/null || true
+check "ring64, node 20 stopped: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
+check "ring64, node 20 stopped: the coordinator names it: $(jget "$TMP/s64/summary.json" reason)" \
+  contains "$(jget "$TMP/s64/summary.json" reason)" "node 20"
+check "ring64, node 20 stopped: no process left behind" none_alive "$TMP/s64/pids"
 
 # 4. receive-thread lockstep under back-pressure: with a 0.2 s coupling delay every node runs up
 #    to 200 steps ahead of its neighbours; node 2 is stopped for 0.7 s (its readers stop
