@@ -578,7 +578,7 @@ static int drain(node_ctx *c) {
   if ((rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c)) < 0)
     return VSM_EDDS;
   if (c->k > 0 && ((rc = vsm_bus_take(c->bus, VSM_TOPIC_STATE, on_state, c)) < 0 ||
-                   (rc = vsm_bus_take(c->bus, VSM_TOPIC_STAGE, on_stage, c)) < 0))
+                   (!c->hop && (rc = vsm_bus_take(c->bus, VSM_TOPIC_STAGE, on_stage, c)) < 0)))
     return VSM_EDDS;
   return VSM_OK;
 }
@@ -597,7 +597,8 @@ static int wired_ready(node_ctx *c) {
     return 0;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || r < 1)
     return 0;
-  if (k > 0 && (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < k || w < k))
+  if (k > 0 && !c->hop &&
+      (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < k || w < k))
     return 0;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || w < 1)
     return 0;
@@ -1106,7 +1107,7 @@ static int integrate(node_ctx *c) {
   if (c->listener &&
       (vsm_bus_listen(c->bus, VSM_TOPIC_TICK, on_tick_data, c) != VSM_OK ||
        (c->k > 0 && (vsm_bus_listen(c->bus, VSM_TOPIC_STATE, on_state_data, c) != VSM_OK ||
-                     vsm_bus_listen(c->bus, VSM_TOPIC_STAGE, on_stage_data, c) != VSM_OK)))) {
+                     (!c->hop && vsm_bus_listen(c->bus, VSM_TOPIC_STAGE, on_stage_data, c) != VSM_OK))))) {
     VSM_ERROR("cannot attach the lockstep listeners");
     return VSM_EDDS;
   }
@@ -1274,6 +1275,7 @@ int vsm_node_run(const vsm_node_opts *o) {
   /* the exchange goes only to the nodes that use it: the neighbours, and in the one-round
    * exchange the two-hop neighbourhood */
   const size_t n_ex = c.hop ? c.n_mem : c.k;
+  const unsigned ex_mask = VSM_BIT(VSM_TOPIC_STATE) | (c.hop ? 0u : VSM_BIT(VSM_TOPIC_STAGE));
   uint32_t *nb_ids = calloc(n_ex + 1, sizeof *nb_ids);
   for (size_t j = 0; nb_ids && j < n_ex; j++)
     nb_ids[j] = c.hop ? c.mem[j].id : c.nb[j].id;
@@ -1281,8 +1283,7 @@ int vsm_node_run(const vsm_node_opts *o) {
               : VSM_ENOMEM;
   if (rc == VSM_OK) /* the neighbour exchange goes only to the neighbours */
     rc = vsm_bus_route_node(c.bus, c.run, o->id, nb_ids, n_ex,
-                            VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE),
-                            VSM_BIT(VSM_TOPIC_STATE) | VSM_BIT(VSM_TOPIC_STAGE));
+                            ex_mask, ex_mask); /* one round: no Stage endpoints at all */
   free(nb_ids);
   if (rc != VSM_OK) {
     VSM_ERROR("cannot join run %08x: %s", (unsigned)c.run, vsm_strstatus(rc));
