@@ -216,7 +216,7 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
  * (transient-local) RunInfo of other coordinators: a run id announced and not ended is taken.
  * While fewer runs have been heard of than RunInfo writers are matched (a coordinator still
  * starting up), it listens on, up to RUN_PROBE_MAX_S. */
-#define RUN_PROBE_S 0.2 /* loopback discovery of another coordinator takes milliseconds */
+#define RUN_PROBE_S 0.4 /* discovery of another coordinator takes milliseconds, but more under load */
 #define RUN_PROBE_MAX_S 2.0
 
 typedef struct {
