@@ -198,14 +198,14 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
       ns->dropped = j->dropped;
       ns->n_lat = 0;
       free(ns->lat);
-      ns->lat = calloc(j->latency._length + 1, sizeof *ns->lat);
-      for (uint32_t k = 0; ns->lat && k < j->latency._length; k++) {
+      ns->lat = calloc(j->latencies._length + 1, sizeof *ns->lat);
+      for (uint32_t k = 0; ns->lat && k < j->latencies._length; k++) {
         vsm_link_latency *l = &ns->lat[ns->n_lat++];
-        l->from = j->latency._buffer[k].from;
+        l->from = j->latencies._buffer[k].from;
         l->to = j->node;
-        l->count = j->latency._buffer[k].count;
-        l->median = j->latency._buffer[k].median;
-        l->p99 = j->latency._buffer[k].p99;
+        l->count = j->latencies._buffer[k].count;
+        l->median = j->latencies._buffer[k].median;
+        l->p99 = j->latencies._buffer[k].p99;
       }
     }
   }
@@ -239,7 +239,7 @@ static void on_runinfo(void *ctx, const void *sample, int alive, double latency)
     a++;
   if (a == p->n_any && p->n_any < sizeof p->any / sizeof p->any[0])
     p->any[p->n_any++] = ri->run;
-  if (ri->state == 2 || p->n == sizeof p->seen / sizeof p->seen[0])
+  if (ri->run_state == 2 || p->n == sizeof p->seen / sizeof p->seen[0])
     return;
   for (size_t k = 0; k < p->n; k++)
     if (p->seen[k] == ri->run)
@@ -349,7 +349,7 @@ static void announce(coord_ctx *c, int state) {
   ri.n_nodes = (uint32_t)c->n;
   ri.dt = c->s.dt;
   ri.steps = c->final;
-  ri.state = (uint8_t)state;
+  ri.run_state = (uint8_t)state;
   ri.pid = (int32_t)getpid();
   ri.host = c->host;
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_RUN, &ri);
@@ -371,7 +371,7 @@ static void publish_status(coord_ctx *c, int state, double now) {
   st.steps = c->final;
   st.t = (double)r->last_step * c->s.dt;
   st.rate = now > c->t_status ? (double)(r->last_step - c->status_step) / (now - c->t_status) : 0.0;
-  st.state = (uint8_t)state;
+  st.run_state = (uint8_t)state;
   uint32_t n = 0;
   for (size_t i = 0; i < c->n; i++, n++) {
     rows[n].id = c->s.nodes[i].id;
@@ -487,7 +487,7 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
   }
   const long long lim = last_step_limit(c), early = earliest_step(c);
   long long step = early;
-  if (!isfinite(q->value) || !isfinite(q->at) || !isfinite(q->in) || !isfinite(q->duration) ||
+  if (!isfinite(q->value) || !isfinite(q->at) || !isfinite(q->in_s) || !isfinite(q->duration) ||
       q->duration < 0) {
     reply(c, q, 1, "value, at, in and duration must be finite (duration >= 0)", -1, NULL);
     return;
@@ -515,11 +515,11 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
       reply(c, q, 1, why, -1, NULL);
       return;
     }
-  } else if (q->in >= 0) {
-    if (q->in / dt > (double)(lim - c->next_rec) + 0.5) {
+  } else if (q->in_s >= 0) {
+    if (q->in_s / dt > (double)(lim - c->next_rec) + 0.5) {
       step = lim + 1;
     } else {
-      step = c->next_rec + llround(q->in / dt);
+      step = c->next_rec + llround(q->in_s / dt);
       if (step < early)
         step = early;
     }

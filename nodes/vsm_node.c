@@ -853,8 +853,8 @@ static int publish_join(node_ctx *c, int phase) {
       lat[n].p99 = h->count ? vsm_histo_quantile(h, 0.99) : 0.0;
       n++;
     }
-    j.latency._buffer = lat;
-    j.latency._length = j.latency._maximum = n;
+    j.latencies._buffer = lat;
+    j.latencies._length = j.latencies._maximum = n;
     j.dropped = c->dropped;
   }
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_JOIN, &j);

@@ -338,7 +338,7 @@ int main(int argc, char **argv) {
   rq.value = act == ACT_DP ? dp : act == ACT_OMEGA ? omega_ref : 0.0;
   rq.balanced = act == ACT_DP && !unbalanced;
   rq.at = have_at ? at : -1.0;
-  rq.in = have_in ? in : -1.0;
+  rq.in_s = have_in ? in : -1.0;
   rq.duration = have_duration ? duration : 0.0;
   rq.source = source;
   vsm_run_table rt = {0};

@@ -62,7 +62,7 @@ static void on_status(void *ctx, const void *sample, int alive, double latency) 
     return;
   s->t_last = vsm_cli_now();
   const int dup = s->have && (long long)st->step == s->last_step;
-  if (dup && st->state == s->state)
+  if (dup && st->run_state == s->state)
     return;
   if (st->rows._length > s->cap_rows) {
     vsm_StatusRow *r = realloc(s->rows, st->rows._length * sizeof *r);
@@ -81,7 +81,7 @@ static void on_status(void *ctx, const void *sample, int alive, double latency) 
   s->steps = (long long)st->steps;
   s->t = st->t;
   s->rate = st->rate;
-  s->state = st->state;
+  s->state = st->run_state;
   s->last_step = s->step;
   s->fresh = 1;
   if (s->mode == MODE_CSV && !dup)

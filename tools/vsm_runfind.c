@@ -63,7 +63,7 @@ static void on_run(void *ctx, const void *sample, int alive, double latency) {
   snprintf(e->scenario, sizeof e->scenario, "%s", ri->scenario ? ri->scenario : "?");
   e->n_nodes = ri->n_nodes;
   e->steps = (long long)ri->steps;
-  e->state = ri->state;
+  e->state = ri->run_state;
   e->pid = (long)ri->pid;
 }
 
