@@ -70,6 +70,7 @@ typedef struct {
   FILE *progress;            /* NULL: no progress display */
   double startup_seconds;    /* launch to clock start; -1 until the clock starts */
   int hop;                   /* one exchange round per step (Network published, Config.hop) */
+  unsigned long long trace_dropped; /* trace samples an observer was too slow to take */
   char sig_msg[512];         /* the last signal handled and who sent it */
   char host[64];             /* for RunInfo */
 } coord_ctx;
@@ -337,6 +338,15 @@ static int publish_network(coord_ctx *c) {
   free(idx);
   free(phi);
   return rc;
+}
+
+/* The trace topic: the row just written to trajectory.csv, for observers. Never waits (a
+ * stopped observer costs it samples, counted, not time). */
+static void publish_trace(void *ctx, long step, double t, uint32_t node, const double v[7]) {
+  coord_ctx *c = ctx;
+  vsm_Trace tr = {c->run, node, step, t, v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
+  if (vsm_bus_try_write(c->bus, VSM_TOPIC_TRACE, &tr) != VSM_OK)
+    c->trace_dropped++;
 }
 
 /* --- run announcement, status and progress -------------------------------------------- */
@@ -1028,7 +1038,12 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   }
   if (rc == VSM_OK)
     rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT),
-                          VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATUS));
+                          VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATUS) |
+                              VSM_BIT(VSM_TOPIC_TRACE));
+  if (rc == VSM_OK) { /* every recorded row also goes to observers */
+    c.rec.on_row = publish_trace;
+    c.rec.on_row_ctx = &c;
+  }
   if (rc != VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain,
               vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
@@ -1114,6 +1129,8 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   fin.events = &c.events;
   fin.dropped_foreign = c.dropped_foreign;
   fin.dropped_invalid = c.dropped_bad;
+  if (c.trace_dropped)
+    VSM_INFO("%llu trace samples were not written: an observer fell behind", c.trace_dropped);
   if (c.dropped_foreign || c.dropped_bad)
     VSM_INFO("dropped %llu samples of other runs/unknown nodes and %llu out-of-window or invalid",
              c.dropped_foreign, c.dropped_bad);

@@ -142,10 +142,15 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
         diverged = 1;
   }
   if (step % s->output_every == 0 || step == r->final_step || diverged) {
-    for (size_t i = 0; i < n; i++)
+    for (size_t i = 0; i < n; i++) {
+      const double v[7] = {no_neg0(rows[i].theta), no_neg0(rows[i].omega), no_neg0(r->theta_rel[i]),
+                           no_neg0(rows[i].z),     no_neg0(rows[i].u),     no_neg0(rows[i].p_m),
+                           no_neg0(r->pe[i])};
       fprintf(r->csv, "%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, s->nodes[i].id,
-              no_neg0(rows[i].theta), no_neg0(rows[i].omega), no_neg0(r->theta_rel[i]),
-              no_neg0(rows[i].z), no_neg0(rows[i].u), no_neg0(rows[i].p_m), no_neg0(r->pe[i]));
+              v[0], v[1], v[2], v[3], v[4], v[5], v[6]);
+      if (r->on_row)
+        r->on_row(r->on_row_ctx, step, t, s->nodes[i].id, v);
+    }
     fprintf(r->coi, "%.17g,%.17g,%.17g\n", t, no_neg0(w_coi), no_neg0(rocof));
   }
   memcpy(r->last, rows, n * sizeof *rows);

@@ -33,6 +33,10 @@ typedef struct {
   const vsm_plan *plan;
   char *dir;
   FILE *csv;
+  /* called for every row written to trajectory.csv, with exactly its values (DDS runs publish
+   * them on the trace topic); NULL: none */
+  void (*on_row)(void *ctx, long step, double t, uint32_t node, const double v[7]);
+  void *on_row_ctx;
   FILE *coi; /* coi.csv */
   vsm_metrics m;
   double nadir, t_nadir;         /* rad/s, s (NAN before the first sample at t >= t0) */

@@ -159,7 +159,7 @@ rules_for() { # the allow rule's criteria for an identity
     coordinator)
       crit publish vsm vsm_config vsm_run vsm_reply vsm_network
       crit subscribe vsm vsm_join vsm_request vsm_run
-      crit publish 'vsm.run.*' vsm_tick vsm_status
+      crit publish 'vsm.run.*' vsm_tick vsm_status vsm_trace
       crit subscribe 'vsm.run.*' vsm_report ;;
     node-*)
       crit publish vsm vsm_join
@@ -171,7 +171,7 @@ rules_for() { # the allow rule's criteria for an identity
       crit subscribe vsm vsm_run vsm_reply ;;
     monitor)
       crit subscribe vsm vsm_run
-      crit subscribe 'vsm.run.*' vsm_status ;;
+      crit subscribe 'vsm.run.*' vsm_status vsm_trace ;;
   esac
   printf '        <subscribe><topics><topic>vsm_*</topic></topics></subscribe>\n'
 }

@@ -26,7 +26,7 @@ static volatile sig_atomic_t stop_flag; /* SIGINT, SIGTERM */
 
 /* --- the run's status ---------------------------------------------------------------------- */
 
-enum { MODE_TTY, MODE_TEXT, MODE_CSV };
+enum { MODE_TTY, MODE_TEXT, MODE_CSV, MODE_TRACE };
 
 typedef struct {
   uint32_t run;
@@ -43,6 +43,20 @@ typedef struct {
   double t_last;       /* monotonic time of the last Status */
   int oom, out_err;
 } status_ctx;
+
+/* --trace: the trace topic's rows, which are trajectory.csv's rows (same doubles, printed the
+ * same way); keyed by node, so rows come grouped by node within one take: sort by (t, node) to
+ * compare with the file. */
+static void on_trace(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  status_ctx *s = ctx;
+  const vsm_Trace *r = sample;
+  if (!alive || r->run != s->run)
+    return;
+  if (printf("%.17g,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", r->t, (unsigned)r->node,
+             r->theta, r->omega, r->theta_rel, r->z, r->u, r->p_m, r->p_e) < 0)
+    s->out_err = 1;
+}
 
 /* States as trajectory.csv has them (17 significant digits); "+ 0.0" turns -0 into 0. */
 static void csv_rows(status_ctx *s) {
@@ -107,7 +121,7 @@ static void print_table(const status_ctx *s, const vsm_run_ent *e, const char *s
 
 /* Refresh the view with the latest Status. */
 static void refresh(status_ctx *s, const vsm_run_ent *e, const char *scenario, int force) {
-  if (s->mode == MODE_CSV || (!s->fresh && !force))
+  if (s->mode == MODE_CSV || s->mode == MODE_TRACE || (!s->fresh && !force))
     return;
   if (s->mode == MODE_TTY) {
     fputs("\033[H\033[2J", stdout);
@@ -145,7 +159,9 @@ static int monitor(vsm_bus *bus, status_ctx *s, vsm_run_table *rt, uint32_t want
     return rc == VSM_RUNFIND_STOPPED ? 0 : 1; /* interrupted: detach quietly */
   snprintf(scenario, sizeof scenario, "%s", vsm_run_table_find(rt, s->run)->scenario);
   const long pid = vsm_run_table_find(rt, s->run)->pid;
-  rc = vsm_bus_join_run(bus, s->run, VSM_BIT(VSM_TOPIC_STATUS), 0);
+  rc = vsm_bus_join_run(bus, s->run,
+                        VSM_BIT(VSM_TOPIC_STATUS) | (s->mode == MODE_TRACE ? VSM_BIT(VSM_TOPIC_TRACE) : 0u),
+                        0);
   if (rc != VSM_OK) {
     VSM_ERROR("cannot subscribe to the status of run %08x: %s", (unsigned)s->run,
               vsm_strstatus(rc));
@@ -153,6 +169,8 @@ static int monitor(vsm_bus *bus, status_ctx *s, vsm_run_table *rt, uint32_t want
   }
   if (s->mode == MODE_CSV)
     printf("t,node,omega,theta_rel,u,p_e,rate\n");
+  else if (s->mode == MODE_TRACE)
+    printf("t,node,theta,omega,theta_rel,z,u,p_m,p_e\n");
   else if (s->mode == MODE_TTY)
     refresh(s, vsm_run_table_find(rt, s->run), scenario, 1);
   if ((rc = flush_out(s)) != 0)
@@ -165,6 +183,8 @@ static int monitor(vsm_bus *bus, status_ctx *s, vsm_run_table *rt, uint32_t want
   const char *why = NULL;  /* how the run ended */
   for (;;) {
     rc = vsm_bus_take(bus, VSM_TOPIC_STATUS, on_status, s);
+    if (rc >= 0 && s->mode == MODE_TRACE)
+      rc = vsm_bus_take(bus, VSM_TOPIC_TRACE, on_trace, s);
     if (rc >= 0)
       rc = vsm_run_table_take(bus, rt);
     if (rc < 0 || s->oom) {
@@ -241,7 +261,7 @@ static int monitor(vsm_bus *bus, status_ctx *s, vsm_run_table *rt, uint32_t want
   else
     snprintf(line, sizeof line, "run %08x ended before any status arrived%s", (unsigned)s->run,
              why);
-  if (s->mode == MODE_CSV) {
+  if (s->mode == MODE_CSV || s->mode == MODE_TRACE) {
     VSM_INFO("%s", line);
   } else {
     printf("%s\n", line);
@@ -255,7 +275,8 @@ static int monitor(vsm_bus *bus, status_ctx *s, vsm_run_table *rt, uint32_t want
 
 static void usage(FILE *f) {
   fprintf(f,
-          "usage: vsm-monitor [--run RUN_ID] [--domain D] [--csv] [--interval S] [--timeout S]\n"
+          "usage: vsm-monitor [--run RUN_ID] [--domain D] [--csv | --trace] [--interval S]\n"
+          "                   [--timeout S]\n"
           "Show the progress and the node states of a running co-simulation, read from the\n"
           "coordinator's best-effort status samples (a monitor cannot slow the run down).\n"
           "  -r, --run RUN_ID   the run (hex, as the coordinator prints); default: the only one\n"
@@ -264,13 +285,17 @@ static void usage(FILE *f) {
           "  -c, --csv          stream t,node,omega,theta_rel,u,p_e,rate: one row per node per\n"
           "                     status sample (default: a table, redrawn in place on a terminal,\n"
           "                     appended at each refresh otherwise)\n"
+          "  -T, --trace        stream the trace topic: the rows of trajectory.csv bit for bit\n"
+          "                     (t,node,theta,omega,theta_rel,z,u,p_m,p_e), the last %d per node\n"
+          "                     from before the monitor started included; grouped by node within\n"
+          "                     a batch (sort by t, node to compare with the file)\n"
           "  -i, --interval S   seconds between table refreshes, in [0.01, 60] (default 0.25)\n"
           "  -t, --timeout S    seconds to wait for a run to appear, in [0.1, 3600] (default 10)\n"
           "  -h, --help         this text\n"
           "It stops when the run ends, when interrupted (SIGINT, SIGTERM), or when a run that is\n"
           "announced as running sends no status for %g s.\n"
           "Exit status: 0 run ended or interrupted, 1 no run or no status, 2 usage error.\n",
-          STALL_TIMEOUT);
+          VSM_TRACE_DEPTH, STALL_TIMEOUT);
 }
 
 int main(int argc, char **argv) {
@@ -278,15 +303,16 @@ int main(int argc, char **argv) {
   static const struct option opts[] = {{"run", required_argument, NULL, 'r'},
                                        {"domain", required_argument, NULL, 'd'},
                                        {"csv", no_argument, NULL, 'c'},
+                                       {"trace", no_argument, NULL, 'T'},
                                        {"interval", required_argument, NULL, 'i'},
                                        {"timeout", required_argument, NULL, 't'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
   uint32_t domain = 0, want = 0;
   double interval = 0.25, timeout = 10.0;
-  int csv = 0;
+  int csv = 0, trace = 0;
   char err[1024];
-  vsm_cli_flags fl = {.shortopts = ":r:d:ci:t:h",
+  vsm_cli_flags fl = {.shortopts = ":r:d:cTi:t:h",
                       .longopts = opts,
                       .run = &want,
                       .domain = &domain,
@@ -295,6 +321,7 @@ int main(int argc, char **argv) {
   while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
     case 'c': csv = 1; break;
+    case 'T': trace = 1; break;
     case 'i':
       if (vsm_cli_double(optarg, 0.01, 60.0, &interval) != 0) {
         VSM_ERROR("--interval must be a number of seconds in [0.01, 60] (got '%s')", optarg);
@@ -306,6 +333,10 @@ int main(int argc, char **argv) {
     }
   }
 
+  if (csv && trace) {
+    VSM_ERROR("--csv and --trace exclude each other (see --help)");
+    return 2;
+  }
   vsm_runfind_catch_signals(&stop_flag);
   signal(SIGPIPE, SIG_IGN); /* a closed pipe (| head) shows up as EPIPE: stop quietly */
 
@@ -320,7 +351,7 @@ int main(int argc, char **argv) {
   vsm_run_table rt = {0};
   status_ctx s;
   memset(&s, 0, sizeof s);
-  s.mode = csv ? MODE_CSV : isatty(STDOUT_FILENO) ? MODE_TTY : MODE_TEXT;
+  s.mode = trace ? MODE_TRACE : csv ? MODE_CSV : isatty(STDOUT_FILENO) ? MODE_TTY : MODE_TEXT;
   s.last_step = -1;
   const int status = monitor(bus, &s, &rt, want, domain, timeout, interval);
   vsm_bus_close(bus);

@@ -33,10 +33,10 @@ struct vsm_bus {
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
     &vsm_Join_desc,   &vsm_Config_desc,  &vsm_Tick_desc,  &vsm_State_desc, &vsm_Stage_desc,
     &vsm_Report_desc, &vsm_RunInfo_desc, &vsm_Request_desc, &vsm_Reply_desc, &vsm_Status_desc,
-    &vsm_Network_desc};
+    &vsm_Network_desc, &vsm_Trace_desc};
 static const char *const names[VSM_TOPIC_COUNT] = {
     "vsm_join",   "vsm_config", "vsm_tick",    "vsm_state", "vsm_stage",
-    "vsm_report", "vsm_run",    "vsm_request", "vsm_reply", "vsm_status", "vsm_network"};
+    "vsm_report", "vsm_run",    "vsm_request", "vsm_reply", "vsm_status", "vsm_network", "vsm_trace"};
 
 static int is_handshake(int t) {
   return t == VSM_TOPIC_JOIN || t == VSM_TOPIC_CONFIG || t == VSM_TOPIC_RUN ||
@@ -44,6 +44,21 @@ static int is_handshake(int t) {
 }
 
 /* Status: best effort, keep-last 1, so a slow or stopped monitor cannot hold the run back. */
+/* Trace: reliable and transient-local with the last VSM_TRACE_DEPTH rows per node, so a late
+ * observer gets the recent history; max_blocking_time 0 and vsm_bus_try_write, so a slow or
+ * stopped observer costs it samples, never the coordinator time. */
+static dds_qos_t *qos_trace(void) {
+  dds_qos_t *q = dds_create_qos();
+  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, 0);
+  dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
+  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, VSM_TRACE_DEPTH);
+  /* Cyclone keeps a transient-local writer's history for late readers per the durability
+   * service's history (default: keep-last 1), not the writer's own */
+  dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, VSM_TRACE_DEPTH, DDS_LENGTH_UNLIMITED,
+                              DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+  return q;
+}
+
 static dds_qos_t *qos_status(void) {
   dds_qos_t *q = dds_create_qos();
   dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
@@ -278,13 +293,15 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
   int rc = partitioned(bus, 1, parts, &bus->pubr, &bus->subr);
   if (rc != VSM_OK)
     return rc;
-  dds_qos_t *ql = qos_lockstep(), *qs = qos_status();
+  dds_qos_t *ql = qos_lockstep(), *qs = qos_status(), *qt = qos_trace();
   for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++)
     if (!is_handshake(t))
-      rc = endpoints(bus, t, bus->subr, bus->pubr, t == VSM_TOPIC_STATUS ? qs : ql,
+      rc = endpoints(bus, t, bus->subr, bus->pubr,
+                     t == VSM_TOPIC_STATUS ? qs : t == VSM_TOPIC_TRACE ? qt : ql,
                      (read_mask & VSM_BIT(t)) != 0, (write_mask & VSM_BIT(t)) != 0);
   dds_delete_qos(ql);
   dds_delete_qos(qs);
+  dds_delete_qos(qt);
   return rc;
 }
 

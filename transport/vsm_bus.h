@@ -28,6 +28,7 @@ typedef enum {
   VSM_TOPIC_REPLY,   /* "vsm" partition: the answers */
   VSM_TOPIC_STATUS,  /* run partition: best-effort progress for monitors */
   VSM_TOPIC_NETWORK, /* "vsm" partition: the whole network, for the one-round exchange */
+  VSM_TOPIC_TRACE,   /* run partition: the trajectory rows, for observers */
   VSM_TOPIC_COUNT
 } vsm_topic;
 
@@ -37,6 +38,8 @@ typedef enum {
  * and steps per Tick sample. A node's buffers are sized from the window. */
 #define VSM_TICK_WINDOW 128
 #define VSM_TICK_BATCH 32
+/* Trace samples kept per node for observers that match late (transient-local, keep-last). */
+#define VSM_TRACE_DEPTH 256
 
 typedef struct vsm_bus vsm_bus;
 

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# The trace topic (issue 12): observers read a run on vsm_trace without taking part in it. A
+# late observer (started mid-run) gets the rows of trajectory.csv bit for bit from the first
+# step (transient-local history), and an observer that stops reading (SIGSTOP) cannot stop or
+# change the run.
+source "$(dirname "$0")/lib.sh"
+RS=$SRC/launch_scripts/run_scenario.sh
+scn=$SRC/tests/data/scenarios/short_pi.json
+sorted() { { head -1 "$1"; tail -n +2 "$1" | sort -t, -k1,1g -k2,2n; }; }
+
+# 1. a late observer
+"$RS" "$scn" --out "$TMP/late" --run 7ace --realtime 2 --quiet >"$TMP/late.out" 2>&1 &
+p=$!
+BG_PIDS+=("$p")
+for ((i = 0; i < 300; i++)); do
+  grep -qs "the clock starts" "$TMP/late/logs/coordinator.log" && break
+  sleep 0.1
+done
+sleep 0.5 # the run is well under way
+rc=0
+"$BIN/vsm-monitor" --run 7ace --trace --timeout 10 >"$TMP/trace.csv" 2>"$TMP/trace.err" || rc=$?
+check "the trace observer exits 0 when the run ends (got $rc)" test "$rc" = 0
+rc=0; wait "$p" || rc=$?
+check "the observed run exits 0 (got $rc)" test "$rc" = 0
+check "trace header is trajectory.csv's" test "$(head -1 "$TMP/trace.csv")" = "$(head -1 "$TMP/late/trajectory.csv")"
+sorted "$TMP/trace.csv" >"$TMP/trace.sorted"
+check "a late observer got every row from t = 0, bit for bit ($(grep -c . "$TMP/trace.sorted") lines)" \
+  cmp "$TMP/trace.sorted" "$TMP/late/trajectory.csv"
+
+# 2. an observer that stops reading cannot hold the run back
+"$BIN/vsm-reference" "$scn" --out "$TMP/ref" --quiet
+"$RS" "$scn" --out "$TMP/stop" --run 57e9 --quiet >"$TMP/stop.out" 2>&1 &
+p=$!
+BG_PIDS+=("$p")
+"$BIN/vsm-monitor" --run 57e9 --trace --timeout 10 >"$TMP/stopped.csv" 2>/dev/null &
+mon=$!
+BG_PIDS+=("$mon")
+for ((i = 0; i < 200; i++)); do
+  [[ $(wc -l <"$TMP/stopped.csv") -lt 2 ]] || break
+  sleep 0.05
+done
+kill -STOP "$mon"
+rc=0; wait "$p" || rc=$?
+check "with a stopped trace reader the run exits 0 (got $rc)" test "$rc" = 0
+check "and equals the in-process solver exactly" \
+  "$BIN/vsm-compare" "$TMP/stop/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
+kill -CONT "$mon" 2>/dev/null || true
+kill -TERM "$mon" 2>/dev/null || true
+wait "$mon" 2>/dev/null || true
+check "no process left behind" none_alive "$TMP/stop/pids"
+finish
