@@ -293,8 +293,6 @@ static int claim_run_id(coord_ctx *c, char *err, size_t errlen) {
  * per step suffices: the same arithmetic as the neighbours' own, hence the same bits. The
  * nodes need every node's parameters and the graph: one Network sample. VSM_EXCHANGE=two-round
  * keeps the two-round exchange (for comparison). */
-static int one_round_possible(const coord_ctx *c) { return vsm_plan_one_round(&c->s, &c->plan); }
-
 static int publish_network(coord_ctx *c) {
   const vsm_plan *p = &c->plan;
   const size_t n = c->n, m = p->nb_off[n];
@@ -1052,7 +1050,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   if (vsm_bus_layout_fallback(c.bus))
     VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
              "ephemeral port): using a free one", (unsigned)o->domain);
-  c.hop = one_round_possible(&c);
+  c.hop = vsm_plan_one_round(&c.s, &c.plan);
   if (c.hop && (rc = publish_network(&c)) != VSM_OK) {
     VSM_ERROR("cannot publish the network for the one-round exchange: %s", vsm_strstatus(rc));
     goto done;

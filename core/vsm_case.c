@@ -3,6 +3,7 @@
  * network is checked (bus numbers, statuses, dynamic data, connectivity); the first problem
  * found is the one reported, with its line. */
 #include "vsm_case.h"
+#include "vsm_cli.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -70,42 +71,13 @@ static char *dupstr(const char *s) {
   return d;
 }
 
-/* Read a whole file, NUL-terminated. */
-static char *slurp(const char *path, size_t *len, int *too_big) {
-  *too_big = 0;
-  FILE *f = fopen(path, "rb");
-  if (!f)
-    return NULL;
-  size_t cap = 1 << 16, n = 0;
-  char *buf = malloc(cap);
-  for (size_t r; buf && (r = fread(buf + n, 1, cap - n - 1, f)) > 0;) {
-    n += r;
-    if (n > CASE_MAX_FILE) {
-      *too_big = 1;
-      free(buf);
-      buf = NULL;
-      break;
-    }
-    if (n + 1 == cap) {
-      char *q = realloc(buf, cap *= 2);
-      if (!q) {
-        free(buf);
-        buf = NULL;
-      } else {
-        buf = q;
-      }
-    }
-  }
-  int bad = ferror(f);
-  fclose(f);
-  if (buf && bad) {
-    free(buf);
-    return NULL;
-  }
-  if (buf)
-    buf[n] = 0;
-  *len = n;
-  return buf;
+/* A case or dynamic-data file's text, or NULL with the reason in err ("FILE: ..."). */
+static char *case_text(const char *path, size_t *len, char *err, size_t errlen) {
+  char why[256];
+  char *text = vsm_cli_read_file(path, CASE_MAX_FILE, len, why, sizeof why);
+  if (!text)
+    say(err, errlen, path, 0, "%s", why);
+  return text;
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -581,15 +553,9 @@ fail:
 int vsm_case_load(const char *path, vsm_case *c, char *err, size_t errlen) {
   memset(c, 0, sizeof *c);
   size_t len = 0;
-  int big = 0;
-  char *text = slurp(path, &len, &big);
-  if (!text) {
-    if (big)
-      say(err, errlen, path, 0, "larger than %u bytes", CASE_MAX_FILE);
-    else
-      say(err, errlen, path, 0, "cannot read: %s", errno ? strerror(errno) : "read error");
+  char *text = case_text(path, &len, err, errlen);
+  if (!text)
     return VSM_EIO;
-  }
   int rc = vsm_case_parse(text, len, path, c, err, errlen);
   free(text);
   return rc;
@@ -763,15 +729,9 @@ fail:
 int vsm_case_dyn_load(const char *path, vsm_case_dyn *d, char *err, size_t errlen) {
   memset(d, 0, sizeof *d);
   size_t len = 0;
-  int big = 0;
-  char *text = slurp(path, &len, &big);
-  if (!text) {
-    if (big)
-      say(err, errlen, path, 0, "larger than %u bytes", CASE_MAX_FILE);
-    else
-      say(err, errlen, path, 0, "cannot read: %s", errno ? strerror(errno) : "read error");
+  char *text = case_text(path, &len, err, errlen);
+  if (!text)
     return VSM_EIO;
-  }
   int rc = vsm_case_dyn_parse(text, len, path, d, err, errlen);
   free(text);
   return rc;

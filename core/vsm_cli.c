@@ -208,3 +208,44 @@ uint64_t vsm_cli_random64(void) {
   }
   return v ? v : 1;
 }
+
+char *vsm_cli_read_file(const char *path, size_t max_bytes, size_t *len, char *err, size_t errlen) {
+  errno = 0;
+  FILE *f = fopen(path, "rb");
+  if (!f) {
+    snprintf(err, errlen, "cannot read: %s", errno ? strerror(errno) : "open failed");
+    return NULL;
+  }
+  size_t cap = 1 << 16, n = 0;
+  char *buf = malloc(cap);
+  int big = 0;
+  for (size_t r; buf && (r = fread(buf + n, 1, cap - n - 1, f)) > 0;) {
+    n += r;
+    if (n > max_bytes) {
+      big = 1;
+      break;
+    }
+    if (n + 1 == cap) {
+      char *q = realloc(buf, cap *= 2);
+      if (!q)
+        free(buf);
+      buf = q;
+    }
+  }
+  const int bad = ferror(f);
+  fclose(f);
+  if (!buf || big || bad) {
+    if (!buf)
+      snprintf(err, errlen, "out of memory");
+    else if (big)
+      snprintf(err, errlen, "larger than %zu bytes", max_bytes);
+    else
+      snprintf(err, errlen, "cannot read: read error");
+    free(buf);
+    return NULL;
+  }
+  buf[n] = 0;
+  if (len)
+    *len = n;
+  return buf;
+}

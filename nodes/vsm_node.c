@@ -230,7 +230,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   }
   for (long r = 0; r < c->tick_ring; r++)
     c->ticks[r].step = -1;
-  for (size_t j = 0; j < c->k; j++) {
+  for (size_t j = 0; !c->hop && j < c->k; j++) { /* one round: the members' rings instead */
     c->nb[j].ring = calloc((size_t)c->nb_ring, sizeof(nb_slot));
     if (!c->nb[j].ring) {
       c->cfg_rejected = 1;
@@ -767,10 +767,10 @@ static int drain_shared(node_ctx *c) {
   return rc;
 }
 
+/* The waits outside the lockstep (integrate() has its own): the Config, wiring up, the END. */
 static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *what) {
-  const double start = vsm_cli_now(), deadline = start + timeout;
+  const double deadline = vsm_cli_now() + timeout;
   double lost_since = 0.0;
-  int flushed = 0;
   for (;;) {
     if (drain_shared(c) != VSM_OK) {
       VSM_ERROR("DDS read failed while waiting for %s", what);
@@ -806,19 +806,9 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
       VSM_ERROR("interrupted while waiting for %s", what);
       return VSM_EINTR;
     }
-    const double now = vsm_cli_now();
-    if (!flushed && c->joined && (ready == tick_ready || now - start > 0.25)) {
-      flushed = 1;
-      if (flush_report(c) != VSM_OK)
-        return VSM_EDDS;
-    }
-    double rem = deadline - now;
+    const double rem = deadline - vsm_cli_now();
     if (rem <= 0) {
-      char miss[256] = "";
-      if (ready == states_ready || ready == stages_ready)
-        missing_list(c, ready == stages_ready, miss, sizeof miss);
-      VSM_ERROR("timed out after %.1f s waiting for %s%s%s", timeout, what,
-                miss[0] ? " from node(s) " : "", miss);
+      VSM_ERROR("timed out after %.1f s waiting for %s", timeout, what);
       return VSM_ETIMEOUT;
     }
     const double tw = vsm_cli_now();

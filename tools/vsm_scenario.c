@@ -10,33 +10,10 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
-
-static char *read_file(const char *path) {
-  FILE *f = fopen(path, "rb");
-  if (!f)
-    return NULL;
-  size_t cap = 1 << 16, n = 0;
-  char *buf = malloc(cap);
-  for (size_t r; buf && (r = fread(buf + n, 1, cap - n - 1, f)) > 0;) {
-    n += r;
-    if (n + 1 == cap) {
-      char *q = realloc(buf, cap *= 2);
-      if (!q) {
-        free(buf);
-        buf = NULL;
-      } else {
-        buf = q;
-      }
-    }
-  }
-  fclose(f);
-  if (buf)
-    buf[n] = 0;
-  return buf;
-}
 
 /* Set root[path] = value; returns 0 or -1 with a message. */
 static int set_path(cJSON *root, const char *assign) {
@@ -135,9 +112,10 @@ int main(int argc, char **argv) {
     return 2;
   }
   const char *in = argv[optind];
-  char *text = read_file(in);
+  char why[256];
+  char *text = vsm_cli_read_file(in, 16u << 20, NULL, why, sizeof why); /* the loader's limit */
   if (!text) {
-    VSM_ERROR("%s: cannot read", in);
+    VSM_ERROR("%s: %s", in, why);
     return 2;
   }
   cJSON *root = cJSON_Parse(text);
