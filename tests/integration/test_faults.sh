@@ -109,11 +109,16 @@ rc=0; wait "${np[1]}" || rc=$?
 check "the stuck node exits when told to (got $rc)" test "$rc" != 0
 
 # 4. a rogue publisher in the run's partition: dropped, counted, never used
-"$RS" "$scn" --out "$TMP/rg" --run 9d --realtime 2 --quiet >"$TMP/rg.out" 2>&1 &
+"$RS" "$scn" --out "$TMP/rg" --run 9d --realtime 1 --quiet >"$TMP/rg.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-sleep 1.0 # the coordinator listens 0.4 s for its run id before it subscribes
-"$BIN/rogue" -r 9d -d "$VSM_DOMAIN" -t 1.5 -n 2 >"$TMP/rogue.out" 2>&1 &
+# once the clock runs (a fixed sleep was too short on a loaded, sanitized build), for 2.5 s of
+# the 4 s paced run
+for ((i = 0; i < 300; i++)); do
+  grep -qs "the clock starts" "$TMP/rg/logs/coordinator.log" && break
+  sleep 0.1
+done
+"$BIN/rogue" -r 9d -d "$VSM_DOMAIN" -t 2.5 -n 2 >"$TMP/rogue.out" 2>&1 &
 BG_PIDS+=($!)
 wait_run "$p"
 check "run with a rogue beside it exits 0 (got $rc)" test "$rc" = 0

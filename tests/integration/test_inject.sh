@@ -7,7 +7,8 @@
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 base=$TMP/quiet.json
-"$BIN/vsm-scenario" "$SRC/tests/data/scenarios/short_pi.json" --set 'disturbances=[]' --set name='"quiet"' --out "$base"
+"$BIN/vsm-scenario" "$SRC/tests/data/scenarios/short_pi.json" --set 'disturbances=[]' --set name='"quiet"' \
+  --set t_end=8 --out "$base" # long enough that a slow machine's requests still land in the paced run
 
 # 1. no coordinator: bounded wait, exit 1
 rc=0; msg=$("$BIN/vsm-inject" --node 1 --dp 1 --timeout 1 2>&1) || rc=$?
