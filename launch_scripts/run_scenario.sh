@@ -270,12 +270,13 @@ if [[ -n $base ]]; then
   want=$((n_nodes + 1)) t_lock=$((SECONDS + 10 + n_nodes / 10))
   while ((SECONDS < t_lock)); do
     got=$(ss -Hlun 2>/dev/null | awk -v lo=$((lo + 2 * base)) -v hi=$((lo + 2 * (base + n_nodes))) \
-      '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p <= hi && (p - lo) % 2 == 0) c++} END {print c + 0}')
+      '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p <= hi && (p - lo) % 2 == 0) c++} END {print c + 0}') ||
+      got=0 # a Ctrl-C kills ss and awk too: the trap, not set -e, decides
     ((got < want)) || break
     dead=0 # a process that already exited will never bind: stop waiting
     for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null || dead=1; done
     ((dead == 0)) || break
-    sleep 0.05
+    sleep 0.05 || true
   done
 fi
 flock -u "$lock_fd" 2>/dev/null || true

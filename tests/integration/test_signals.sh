@@ -52,6 +52,7 @@ if command -v script >/dev/null; then
   { wait_clock "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
     timeout 60 script -qec "'$RS' '$SC' --t-end inf --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty.out" 2>&1 || rc=$?
   check "Ctrl-C on a terminal, open-ended: exit 0 (got $rc)" test "$rc" = 0
+  [[ $rc == 0 ]] || sed 's/^/  | /' "$TMP/pty.out" # what the script said
   check "status ok (got $(jget "$out/summary.json" status))" test "$(jget "$out/summary.json" status)" = ok
   r=$(jget "$out/summary.json" reason)
   check "the reason names the signal and the script: $r" contains "$r" "SIGINT to run_scenario.sh (pid"
@@ -66,6 +67,7 @@ if command -v script >/dev/null; then
   { wait_clock "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
     timeout 60 script -qec "'$RS' '$SC' --t-end 60 --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty-fixed.out" 2>&1 || rc=$?
   check "Ctrl-C on a terminal, fixed t_end: exit 130 (got $rc)" test "$rc" = 130
+  [[ $rc == 130 ]] || sed 's/^/  | /' "$TMP/pty-fixed.out"
   check "status aborted" test "$(jget "$out/summary.json" status)" = aborted
   r=$(jget "$out/summary.json" reason)
   check "reason: $r" grep -qE '^interrupted: SIGINT to run_scenario.sh \(pid [0-9]+\), forwarded as SIGTERM$' <<<"$r"
