@@ -23,7 +23,8 @@ pkg_check_modules(CJSON REQUIRED IMPORTED_TARGET libcjson)
 
 # --- numerics: the equations; libm + GSL only, no DDS, no I/O -------------------------------
 add_library(vsm_numerics STATIC
-  numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_rk4.c numerics/vsm_network.c
+  numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_law.c numerics/vsm_law_vsm.c
+  numerics/vsm_law_droop.c numerics/vsm_law_dvoc.c numerics/vsm_law_sg.c numerics/vsm_rk4.c numerics/vsm_network.c
   numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c
   numerics/vsm_histo.c numerics/vsm_analysis.c numerics/vsm_grid.c)
 target_include_directories(vsm_numerics PUBLIC numerics)

@@ -97,6 +97,17 @@ static uint32_t random_run_id(void) {
 
 /* --- handshake ---------------------------------------------------------------------------- */
 
+/* A node's law on the wire (Config.law, NetNode.law). */
+static void law_to_wire(const vsm_node_params *p, vsm_LawParams *w) {
+  w->type = (uint8_t)p->law;
+  w->mp = p->mp;
+  w->tau_f = p->tau_f;
+  w->eta = p->eta;
+  w->v_set = p->v_set;
+  w->R = p->R;
+  w->T_g = p->T_g;
+}
+
 static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *reject) {
   vsm_Config cfg;
   memset(&cfg, 0, sizeof cfg);
@@ -132,7 +143,9 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
     cfg.n_nodes = (uint32_t)c->n;
     cfg.dt = c->s.dt;
     cfg.steps = c->s.steps;
-    cfg.controller = c->s.controller == VSM_CTRL_PI_WASHOUT ? 1 : 0;
+    cfg.controller = p->params[i].ctrl == VSM_CTRL_PI_WASHOUT ? 1 : 0;
+    law_to_wire(&p->params[i], &cfg.law);
+    cfg.rounds = vsm_plan_algebraic(p) ? 4 : 2;
     cfg.M = p->params[i].M;
     cfg.D = p->params[i].D;
     cfg.P0 = p->P0[i];
@@ -312,6 +325,7 @@ static int publish_network(coord_ctx *c) {
       nodes[i].Ki = p->params[i].Ki;
       nodes[i].tau = p->params[i].tau;
       nodes[i].controller = p->params[i].ctrl == VSM_CTRL_PI_WASHOUT ? 1 : 0;
+      law_to_wire(&p->params[i], &nodes[i].law);
     }
     for (size_t i = 0; i <= n; i++)
       off[i] = (uint32_t)p->nb_off[i];

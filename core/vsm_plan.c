@@ -1,6 +1,8 @@
 /* vsm_plan: derived run data shared by the coordinator and the reference; see vsm_plan.h. */
 #include "vsm_plan.h"
 
+#include "vsm_law.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -126,6 +128,13 @@ void vsm_plan_trim(vsm_plan *plan, long last_step) {
   plan->n_ev = w;
 }
 
+/* The reference at the run's last step (the steady state the run heads for). */
+static double final_ref(const vsm_plan *plan) {
+  double w[3];
+  vsm_plan_omega_ref(plan, plan->s->steps > 0 ? plan->s->steps : 0, w);
+  return w[0];
+}
+
 void vsm_plan_update_final_eq(vsm_plan *plan) {
   double *Pf = malloc(plan->n * sizeof *Pf);
   if (!Pf) {
@@ -137,7 +146,8 @@ void vsm_plan_update_final_eq(vsm_plan *plan) {
     Pf[plan->ev[e].node] += plan->ev[e].dP;
   vsm_equilibrium_info info;
   plan->have_final_eq =
-      vsm_plan_equilibrium(plan, Pf, plan->theta_final_eq, &plan->Omega_final, &info) == VSM_OK;
+      vsm_plan_equilibrium(plan, Pf, final_ref(plan), plan->theta_final_eq, &plan->Omega_final,
+                           &info) == VSM_OK;
   if (!plan->have_final_eq)
     plan->Omega_final = NAN;
   free(Pf);
@@ -153,25 +163,26 @@ void vsm_plan_links(const vsm_plan *plan, vsm_link *out) {
                     plan->nb_delay[e], s->delay.jitter, s->dt, s->delay.loss);
 }
 
-int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta, double *Omega,
-                         vsm_equilibrium_info *info) {
+int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double omega_ref,
+                         double *theta, double *Omega, vsm_equilibrium_info *info) {
   const vsm_scenario *s = plan->s;
-  double *D = malloc(s->n * sizeof *D), *M = malloc(s->n * sizeof *M), Om = 0.0;
-  if (!D || !M) {
+  double *D = malloc(s->n * sizeof *D), *Pe = malloc(s->n * sizeof *Pe), Om = 0.0;
+  if (!D || !Pe) {
     free(D);
-    free(M);
+    free(Pe);
     return VSM_ENOMEM;
   }
   for (size_t i = 0; i < s->n; i++) {
-    D[i] = s->nodes[i].D;
-    M[i] = s->nodes[i].M;
+    double gamma;
+    vsm_law_steady(&plan->params[i], &D[i], &gamma);
+    Pe[i] = gamma != 0.0 ? P[i] + gamma * omega_ref : P[i];
   }
-  int rc = vsm_equilibrium_solve_sync(s->n, M, D, P, s->K, s->lossy ? s->phi : NULL, EQ_TOL,
-                                      theta, &Om, info);
+  int rc = vsm_equilibrium_solve_sync(s->n, plan->coi_w, D, Pe, s->K, s->lossy ? s->phi : NULL,
+                                      EQ_TOL, theta, &Om, info);
   if (Omega)
     *Omega = Om;
   free(D);
-  free(M);
+  free(Pe);
   return rc;
 }
 
@@ -272,12 +283,13 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   plan->nb_phi = calloc(ne + 1, sizeof *plan->nb_phi);
   plan->nb_delay = calloc(ne + 1, sizeof *plan->nb_delay);
   plan->theta0 = calloc(n, sizeof *plan->theta0);
+  plan->coi_w = calloc(n, sizeof *plan->coi_w);
   plan->P0 = calloc(n, sizeof *plan->P0);
   plan->theta_final_eq = calloc(n, sizeof *plan->theta_final_eq);
   double *delta = calloc(n, sizeof *delta), *Pf = calloc(n, sizeof *Pf);
   int rc = VSM_ENOMEM;
   if (!plan->params || !plan->nb_off || !plan->nb_idx || !plan->nb_K || !plan->nb_phi ||
-      !plan->nb_delay || !plan->theta0 ||
+      !plan->nb_delay || !plan->theta0 || !plan->coi_w ||
       !plan->P0 || !plan->theta_final_eq || !delta || !Pf) {
     snprintf(err, errlen, "%s: out of memory", s->path);
     goto fail;
@@ -299,6 +311,11 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
       }
   }
   plan->nb_off[n] = e;
+  double wsum = 0.0;
+  for (size_t i = 0; i < n; i++)
+    wsum += plan->coi_w[i] = vsm_law_inertia(&plan->params[i]);
+  for (size_t i = 0; i < n && !(wsum > 0.0); i++)
+    plan->coi_w[i] = 1.0; /* no inertia anywhere (dvoc, algebraic droop): the plain mean */
   plan->ref_delay = s->delay.reference_steps;
   if (s->delay.jitter > 0.0 || s->delay.loss > 0.0)
     plan->has_delay = true;
@@ -306,7 +323,9 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   rc = check_islands(plan, err, errlen);
   if (rc != VSM_OK)
     goto fail;
-  rc = vsm_plan_equilibrium(plan, plan->P0, plan->theta0, &plan->Omega0, &plan->eq0);
+  /* the nodes start at rest (omega = z = 0), before the reference acts: the balance of the
+   * base powers alone */
+  rc = vsm_plan_equilibrium(plan, plan->P0, 0.0, plan->theta0, &plan->Omega0, &plan->eq0);
   if (rc != VSM_OK) {
     describe_nosync(plan, &plan->eq0, "base powers (initial angles)", err, errlen);
     goto fail;
@@ -362,6 +381,7 @@ void vsm_plan_free(vsm_plan *plan) {
   free(plan->nb_phi);
   free(plan->nb_delay);
   free(plan->theta0);
+  free(plan->coi_w);
   free(plan->P0);
   free(plan->theta_final_eq);
   free(plan->ev);
@@ -369,9 +389,17 @@ void vsm_plan_free(vsm_plan *plan) {
   memset(plan, 0, sizeof *plan);
 }
 
+int vsm_plan_algebraic(const vsm_plan *plan) {
+  for (size_t i = 0; i < plan->n; i++)
+    if (vsm_law_is_algebraic(&plan->params[i]))
+      return 1;
+  return 0;
+}
+
 int vsm_plan_one_round(const vsm_scenario *s, const vsm_plan *plan) {
   const char *ex = getenv("VSM_EXCHANGE");
-  if ((ex && !strcmp(ex, "two-round")) || s->zoh || s->delay.jitter > 0 || s->delay.loss > 0)
+  if ((ex && !strcmp(ex, "two-round")) || s->zoh || s->delay.jitter > 0 || s->delay.loss > 0 ||
+      vsm_plan_algebraic(plan))
     return 0;
   for (size_t e = 0; e < plan->nb_off[plan->n]; e++)
     if (plan->nb_delay[e] != 0)

@@ -42,6 +42,8 @@ typedef struct {
   bool has_delay;          /* any link delay, jitter or loss (else the exact coupling) */
   long ref_delay;          /* reference delay, steps */
   double *theta0;          /* [n] initial angles, rad */
+  double *coi_w;           /* [n] centre-of-inertia weights: each law's inertia (vsm, sg: M;
+                              droop: tau_f / mp; dvoc: 0), all 1 when they sum to 0 */
   double *P0;              /* [n] base powers, pu */
   vsm_equilibrium_info eq0;
   double Omega0;          /* synchronous frequency of the base powers, rad/s */
@@ -98,14 +100,21 @@ void vsm_plan_update_final_eq(vsm_plan *plan);
 /* Largest |Omega| (rad/s) of the base powers accepted without allow_imbalance. */
 #define VSM_PLAN_OMEGA_TOL 1e-4
 
-/* Solve the synchronous state for powers P[n]: angles theta[n] and *Omega (may be NULL). */
-int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double *theta, double *Omega,
-                         vsm_equilibrium_info *info);
+/* Solve the synchronous state for powers P[n] under the reference omega_ref: angles theta[n]
+ * and *Omega (may be NULL). Each node's law and controller set its steady sensitivity
+ * (vsm_law_steady: P_e,i = P_i - alpha_i Omega + gamma_i omega_ref): alpha_i takes the place
+ * of D_i in vsm_equilibrium_solve_sync, P_i + gamma_i omega_ref that of P_i, and the COI
+ * weights coi_w that of M. */
+int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double omega_ref,
+                         double *theta, double *Omega, vsm_equilibrium_info *info);
 
 /* Whether a run of this plan exchanges one round per step instead of two: no coupling
  * delays, jitter or loss, not zoh (each node then computes its neighbours' round A from their
  * and their neighbours' States; docs/protocol.md, section 3), and VSM_EXCHANGE is not
  * "two-round". */
 int vsm_plan_one_round(const vsm_scenario *s, const vsm_plan *plan);
+/* Whether some node's law is algebraic (droop with tau_f = 0, dvoc): then every RK4 stage's
+ * angle is exchanged (four rounds per step) and no one-round exchange. */
+int vsm_plan_algebraic(const vsm_plan *plan);
 
 #endif

@@ -1,6 +1,8 @@
 /* vsm_recorder: trajectory CSV, metrics and summary JSON; see vsm_recorder.h. */
 #include "vsm_recorder.h"
 
+#include "vsm_law.h"
+
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <math.h>
@@ -79,6 +81,7 @@ int vsm_recorder_open(vsm_recorder *r, const vsm_plan *plan, const char *dir, ch
   }
   fputs("t,omega_coi,rocof\n", r->coi);
   r->nadir = r->t_nadir = r->rocof_max = r->t_rocof_max = r->omega_coi = NAN;
+  r->prev_step = -1;
   return VSM_OK;
 }
 
@@ -92,8 +95,8 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
   const size_t n = pl->n;
   double num = 0.0, den = 0.0;
   for (size_t i = 0; i < n; i++) {
-    num += s->nodes[i].M * rows[i].theta;
-    den += s->nodes[i].M;
+    num += pl->coi_w[i] * rows[i].theta;
+    den += pl->coi_w[i];
   }
   const double coi = num / den;
   for (size_t i = 0; i < n; i++) {
@@ -106,16 +109,24 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
     r->omega[i] = rows[i].omega;
   }
   const double t = (double)step * s->dt;
-  /* the COI frequency and its derivative from the right-hand side (vsm_model_rhs's omega'
-   * expression with the sample's p_m, p_e and u) */
+  /* the COI frequency and its derivative from the right-hand side (each law's omega' with the
+   * sample's p_m, p_e and u); where a weighted node's omega is algebraic, from the difference
+   * with the previous sample */
   double wnum = 0.0, dnum = 0.0;
   for (size_t i = 0; i < n; i++) {
-    const vsm_node_params *q = &pl->params[i];
-    const double domega = (rows[i].p_m - q->D * rows[i].omega - r->pe[i] + rows[i].u) / q->M;
-    wnum += q->M * rows[i].omega;
-    dnum += q->M * domega;
+    const double w = pl->coi_w[i];
+    wnum += w * rows[i].omega;
+    if (w != 0.0)
+      dnum += w * vsm_law_accel(&pl->params[i], rows[i].omega, rows[i].p_m, r->pe[i], rows[i].u);
   }
-  const double w_coi = wnum / den, rocof = dnum / den;
+  const double w_coi = wnum / den;
+  double rocof = dnum / den;
+  if (isnan(rocof))
+    rocof = r->prev_step >= 0 && step > r->prev_step
+                ? (w_coi - r->prev_w_coi) / ((double)(step - r->prev_step) * s->dt)
+                : 0.0;
+  r->prev_step = step;
+  r->prev_w_coi = w_coi;
   r->omega_coi = w_coi;
   if (t >= pl->t_first) {
     /* first sample, then strictly larger moduli: the earliest time of the extreme */
@@ -232,8 +243,8 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
      * is not fully tracked) */
     double num = 0.0, den = 0.0, wref[3];
     for (size_t i = 0; i < pl->n; i++) {
-      num += s->nodes[i].M * r->last[i].omega;
-      den += s->nodes[i].M;
+      num += pl->coi_w[i] * r->last[i].omega;
+      den += pl->coi_w[i];
     }
     vsm_plan_omega_ref(pl, r->last_step, wref);
     cJSON_AddNumberToObject(j, "omega_ref_final", wref[0]);
@@ -245,6 +256,7 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
     cJSON *o = cJSON_CreateObject();
     const vsm_sample *x = &r->last[i];
     cJSON_AddNumberToObject(o, "id", s->nodes[i].id);
+    cJSON_AddStringToObject(o, "type", vsm_law_name(pl->params[i].law));
     cJSON_AddItemToObject(o, "p_m", num_or_null(x->p_m));
     cJSON_AddItemToObject(o, "u", num_or_null(x->u));
     cJSON_AddItemToObject(o, "p_e", num_or_null(r->pe[i]));

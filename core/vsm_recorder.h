@@ -42,6 +42,8 @@ typedef struct {
   double nadir, t_nadir;         /* rad/s, s (NAN before the first sample at t >= t0) */
   double rocof_max, t_rocof_max; /* rad/s^2 (largest |rocof|), s */
   double omega_coi;              /* rad/s, at the last pushed step */
+  long prev_step;                /* the previous pushed step (-1: none), for a rocof by difference */
+  double prev_w_coi;             /* its COI frequency */
   double *theta_rel, *omega, *pe, *nbuf; /* [n] scratch (nbuf: max degree) */
   vsm_sample *last;                      /* [n] last pushed sample */
   long last_step;                        /* -1 before the first push */

@@ -3,6 +3,7 @@
 
 #include <stdlib.h>
 
+#include "vsm_law.h"
 #include "vsm_network.h"
 #include "vsm_status.h"
 
@@ -17,7 +18,7 @@ int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec) {
     return VSM_ENOMEM;
   }
   for (size_t i = 0; i < n; i++)
-    y0[i].theta = plan->theta0[i];
+    vsm_law_rest(&plan->params[i], plan->P0[i], plan->theta0[i], &y0[i]);
   vsm_network net;
   int rc = vsm_network_init(&net, n, s->dt, plan->params, plan->nb_off, plan->nb_idx,
                             plan->nb_K, y0, plan->P0);
@@ -45,16 +46,16 @@ int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec) {
       vsm_plan_omega_ref(plan, 0, wref);
       wref[1] = wref[2] = wref[0];
     }
+    vsm_network_begin(&net, wref); /* stage 1: every node's frequency at this step */
     for (size_t i = 0; i < n; i++) {
       rows[i].theta = net.y[i].theta;
-      rows[i].omega = net.y[i].omega;
       rows[i].z = net.y[i].z;
-      rows[i].u = vsm_model_u(&plan->params[i], &net.y[i], wref[0]);
-      rows[i].p_m = net.P[i];
+      vsm_law_report(&plan->params[i], &net.y[i], net.P[i], vsm_network_frequency(&net, i),
+                     wref[0], &rows[i].omega, &rows[i].u, &rows[i].p_m);
     }
     rc = vsm_recorder_push(rec, step, rows);
     if (step < s->steps)
-      vsm_network_step(&net, wref);
+      vsm_network_finish(&net, wref);
   }
   vsm_network_free(&net);
   free(links);

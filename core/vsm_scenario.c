@@ -13,6 +13,8 @@
  * equilibrium solver once lines have losses). */
 #include "vsm_scenario.h"
 
+#include "vsm_law.h"
+
 #include <cjson/cJSON.h>
 #include <ctype.h>
 #include <errno.h>
@@ -347,7 +349,7 @@ static long lookup_id(const vsm_scn_id_entry *tab, size_t n, unsigned id) {
 static const char *const top_keys[] = {"name", "dt", "t_end", "output_interval", "controller",
                                        "omega_ref", "nodes", "coupling", "disturbances",
                                        "allow_imbalance", "delay", "coupling_mode", NULL};
-static const char *const node_keys[] = {"id", "M", "D", "P", "Kp", "Ki", "tau", NULL};
+static const char *const node_keys[] = {"id", "type", "controller", "P", "Kp", "Ki", "tau", NULL}; /* and the law's */
 static const char *const coupling_keys[] = {"all_to_all", "edges", "phi", NULL};
 static const char *const edge_keys[] = {"i", "j", "K", "phi", NULL};
 static const char *const dist_keys[] = {"t", "node", "dP", "balanced", NULL};
@@ -378,31 +380,106 @@ static int controller_gain(vsm_scn_ctx *c, const cJSON *o, const char *where, co
   return VSM_OK;
 }
 
+/* A key that is a parameter of some law: which law's (the first), else NULL. */
+static const vsm_law *law_of_key(const char *key) {
+  for (int k = 0; k < VSM_N_LAWS; k++)
+    for (const vsm_law_param *q = vsm_law_get((vsm_law_id)k)->params; q->key; q++)
+      if (!strcmp(q->key, key))
+        return vsm_law_get((vsm_law_id)k);
+  return NULL;
+}
+
+static int parse_controller(vsm_scn_ctx *c, const cJSON *v, const char *path, vsm_controller *out) {
+  char q[128];
+  if (!cJSON_IsString(v) || !v->valuestring)
+    return scn_fail(c, "%s must be a string (got %s)", path, type_name(v));
+  if (strcmp(v->valuestring, "none") == 0)
+    *out = VSM_CTRL_NONE;
+  else if (strcmp(v->valuestring, "pi_washout") == 0)
+    *out = VSM_CTRL_PI_WASHOUT;
+  else
+    return scn_fail(c, "%s must be \"none\" or \"pi_washout\" (got %s)", path,
+                    fmt_str(q, v->valuestring));
+  return VSM_OK;
+}
+
 static int parse_node(vsm_scn_ctx *c, const cJSON *o, size_t i, vsm_controller ctrl,
                       vsm_scn_node *nd) {
-  char where[48], path[96], g[32];
+  char where[48], path[96], g[32], q[128];
   snprintf(where, sizeof where, "nodes[%zu]", i);
   if (!cJSON_IsObject(o))
     return scn_fail(c, "%s must be an object (got %s)", where, type_name(o));
-  int rc = check_keys(c, o, where, node_keys);
+  /* the law first: it says which keys the node takes */
+  const cJSON *tv = cJSON_GetObjectItemCaseSensitive(o, "type");
+  const vsm_law *law = &vsm_law_vsm;
+  nd->law = VSM_LAW_VSM;
+  if (tv) {
+    join_path(path, sizeof path, where, "type");
+    if (!cJSON_IsString(tv) || !tv->valuestring)
+      return scn_fail(c, "%s must be a string (got %s)", path, type_name(tv));
+    if (!(law = vsm_law_find(tv->valuestring, &nd->law)))
+      return scn_fail(c, "%s must be \"vsm\", \"droop\", \"dvoc\" or \"sg\" (got %s)", path,
+                      fmt_str(q, tv->valuestring));
+  }
+  const char *keys[24];
+  size_t nk = 0;
+  for (const char *const *k = node_keys; *k; k++)
+    keys[nk++] = *k;
+  for (const vsm_law_param *lp = law->params; lp->key && nk < 23; lp++)
+    keys[nk++] = lp->key;
+  keys[nk] = NULL;
+  for (const cJSON *it = o->child; it; it = it->next) { /* another law's key: say whose */
+    const char *const *k = keys;
+    while (*k && (!it->string || strcmp(*k, it->string)))
+      k++;
+    const vsm_law *other = it->string && !*k ? law_of_key(it->string) : NULL;
+    if (other) {
+      char list[96] = "";
+      size_t used = 0;
+      for (const vsm_law_param *lp = law->params; lp->key && used + 16 < sizeof list; lp++)
+        used += (size_t)snprintf(list + used, sizeof list - used, "%s%s", used ? ", " : "", lp->key);
+      join_path(path, sizeof path, where, it->string);
+      return scn_fail(c, "%s is not a parameter of type \"%s\" (a %s node takes %s)", path,
+                      law->name, law->name, list);
+    }
+  }
+  int rc = check_keys(c, o, where, keys);
   if (rc)
     return rc;
   if ((rc = need_id(c, o, where, "id", &nd->id)))
     return rc;
-  if ((rc = need_number(c, o, where, "M", &nd->M)))
-    return rc;
-  if (!(nd->M > 0.0)) {
-    join_path(path, sizeof path, where, "M");
-    return scn_fail(c, "%s must be > 0 (got %s)", path, fmt_num(g, nd->M));
+  vsm_node_params prm;
+  memset(&prm, 0, sizeof prm);
+  for (const vsm_law_param *lp = law->params; lp->key; lp++) {
+    double v = 0.0;
+    bool present;
+    if ((rc = get_number(c, o, where, lp->key, &v, &present)))
+      return rc;
+    join_path(path, sizeof path, where, lp->key);
+    if (!present)
+      return scn_fail(c, "%s: missing required key \"%s\" (a %s node takes it)", where, lp->key,
+                      law->name);
+    if (lp->strict ? !(v > 0.0) : !(v >= 0.0))
+      return scn_fail(c, "%s must be %s 0 (got %s)", path, lp->strict ? ">" : ">=", fmt_num(g, v));
+    memcpy((char *)&prm + lp->offset, &v, sizeof v);
   }
-  if ((rc = need_number(c, o, where, "D", &nd->D)))
-    return rc;
-  if (!(nd->D >= 0.0)) {
-    join_path(path, sizeof path, where, "D");
-    return scn_fail(c, "%s must be >= 0 (got %s)", path, fmt_num(g, nd->D));
-  }
+  nd->M = prm.M;
+  nd->D = prm.D;
+  nd->mp = prm.mp;
+  nd->tau_f = prm.tau_f;
+  nd->eta = prm.eta;
+  nd->v_set = prm.v_set;
+  nd->R = prm.R;
+  nd->T_g = prm.T_g;
   if ((rc = need_number(c, o, where, "P", &nd->P)))
     return rc;
+  const cJSON *cv = cJSON_GetObjectItemCaseSensitive(o, "controller");
+  if (cv) { /* this node's own controller instead of the scenario's */
+    join_path(path, sizeof path, where, "controller");
+    if ((rc = parse_controller(c, cv, path, &ctrl)))
+      return rc;
+  }
+  nd->ctrl = ctrl;
   nd->Kp = 0.0;
   nd->Ki = 0.0;
   nd->tau = 1.0;
@@ -950,15 +1027,8 @@ static int parse_header(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
   const cJSON *ctrl = cJSON_GetObjectItemCaseSensitive(root, "controller");
   if (!ctrl)
     return fail_missing(c, "", "controller");
-  if (!cJSON_IsString(ctrl) || !ctrl->valuestring)
-    return scn_fail(c, "controller must be a string (got %s)", type_name(ctrl));
-  if (strcmp(ctrl->valuestring, "none") == 0)
-    s->controller = VSM_CTRL_NONE;
-  else if (strcmp(ctrl->valuestring, "pi_washout") == 0)
-    s->controller = VSM_CTRL_PI_WASHOUT;
-  else
-    return scn_fail(c, "controller must be \"none\" or \"pi_washout\" (got %s)",
-                    fmt_str(q, ctrl->valuestring));
+  if ((rc = parse_controller(c, ctrl, "controller", &s->controller)))
+    return rc;
 
   const cJSON *mode = cJSON_GetObjectItemCaseSensitive(root, "coupling_mode");
   s->zoh = false;
@@ -1190,5 +1260,12 @@ void vsm_scenario_node_params(const vsm_scenario *s, size_t i, vsm_node_params *
   p->Kp = s->nodes[i].Kp;
   p->Ki = s->nodes[i].Ki;
   p->tau = s->nodes[i].tau;
-  p->ctrl = s->controller;
+  p->ctrl = s->nodes[i].ctrl;
+  p->law = s->nodes[i].law;
+  p->mp = s->nodes[i].mp;
+  p->tau_f = s->nodes[i].tau_f;
+  p->eta = s->nodes[i].eta;
+  p->v_set = s->nodes[i].v_set;
+  p->R = s->nodes[i].R;
+  p->T_g = s->nodes[i].T_g;
 }

@@ -6,8 +6,11 @@
  * Schema (README.md documents it for users):
  *   name (string), dt (> 0), t_end (>= dt, a whole number of steps), output_interval (a whole
  *   number of steps), controller ("none" | "pi_washout"), omega_ref (number, default 0),
- *   nodes: [{id (positive integer, unique), M (> 0), D (>= 0), P, Kp, Ki (>= 0), tau (> 0)}],
- *     Kp, Ki, tau required when controller is pi_washout, optional (ignored) otherwise;
+ *   nodes: [{id (positive integer, unique), type ("vsm" default | "droop" | "dvoc" | "sg"),
+ *     the type's keys (vsm: M > 0, D >= 0; droop: mp > 0, tau_f >= 0; dvoc: eta > 0,
+ *     v_set > 0; sg: M > 0, D >= 0, R > 0, T_g > 0; another type's key is refused), P,
+ *     controller (overrides the scenario's), Kp, Ki (>= 0), tau (> 0)}],
+ *     Kp, Ki, tau required when the node's controller is pi_washout, optional (ignored) otherwise;
  *   coupling: {"all_to_all": K0, "phi": x} | {"edges": [{"i", "j", "K", "phi"}]} (symmetric,
  *     K > 0, no self loops, no duplicates; phi rad, default 0, |phi| < pi/2: the coupling is
  *     K_ij sin(theta_i - theta_j - phi_ij), phi_ij = phi_ji);
@@ -43,6 +46,11 @@ typedef struct {
   double Kp;   /* proportional gain, pu s/rad (0 when controller is none) */
   double Ki;   /* integral gain, pu/rad (0 when controller is none) */
   double tau;  /* washout time constant, s (1 when controller is none) */
+  vsm_controller ctrl; /* its controller: its own "controller" key, else the scenario's */
+  vsm_law_id law;      /* "type" (default "vsm"); M, D are 0 for laws without them */
+  double mp, tau_f;    /* droop */
+  double eta, v_set;   /* dvoc */
+  double R, T_g;       /* sg (with M, D) */
 } vsm_scn_node;
 
 typedef struct {

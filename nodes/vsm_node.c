@@ -15,6 +15,7 @@
 #include "vsm_cli.h"
 #include "vsm_delay.h"
 #include "vsm_histo.h"
+#include "vsm_law.h"
 #include "vsm_log.h"
 #include "vsm_rk4.h"
 #include "vsm_status.h"
@@ -37,7 +38,8 @@ enum { PEND_NONE, PEND_STATE, PEND_STAGE, PEND_REPORT };              /* a write
 typedef struct {
   long long step; /* step this slot holds, -1 = empty */
   int have_state, have_stage;
-  double theta, omega, a3, a4;
+  unsigned parts; /* the four-round exchange: bit 2, 3, 4 set when that stage's angle is here */
+  double theta, omega, a2, a3, a4;
 } nb_slot;
 
 typedef struct {
@@ -72,7 +74,7 @@ typedef struct {
 
 typedef struct {
   long long step; /* -1 = empty */
-  double theta, omega, z, P;
+  double theta, omega, z, P, p_m;
 } hop_slot;
 
 typedef struct {
@@ -99,6 +101,10 @@ typedef struct {
   int have_cfg, cfg_rejected;
   int joined; /* run partition readers exist */
   int zoh;    /* coupling_mode zoh: neighbours' step-start angles at every stage, no Stage */
+  int alg_fleet; /* Config.rounds 4: some law is algebraic: every stage angle is exchanged
+                    (unless zoh) and a row is complete only after stage 1 */
+  int staged;    /* integrate stage by stage (alg_fleet or zoh), not in rounds A and B */
+  int stage;     /* staged: the RK4 stage (0..3) whose angles are awaited */
   char reason[256];
   uint32_t n_nodes;
   double dt, step_timeout;
@@ -164,6 +170,17 @@ static nb_t *find_nb(node_ctx *c, uint32_t id) {
   return NULL;
 }
 
+/* The law of a Config or NetNode (M, D, the controller are the caller's). */
+static void law_from_wire(const vsm_LawParams *w, vsm_node_params *p) {
+  p->law = w->type < VSM_N_LAWS ? (vsm_law_id)w->type : VSM_LAW_VSM;
+  p->mp = w->mp;
+  p->tau_f = w->tau_f;
+  p->eta = w->eta;
+  p->v_set = w->v_set;
+  p->R = w->R;
+  p->T_g = w->T_g;
+}
+
 /* --- sample handlers ---------------------------------------------------------------------- */
 
 static void on_config(void *ctx, const void *sample, int alive, double latency) {
@@ -192,12 +209,15 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   c->p.Ki = cfg->Ki;
   c->p.tau = cfg->tau;
   c->p.ctrl = cfg->controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE;
+  law_from_wire(&cfg->law, &c->p);
   c->P = cfg->P0;
   c->theta0 = cfg->theta0;
   c->k = cfg->neighbors._length;
   c->ref_delay = (long)cfg->ref_delay;
   c->zoh = cfg->zoh != 0;
   c->hop = cfg->hop != 0;
+  c->alg_fleet = cfg->rounds == 4;
+  c->staged = c->alg_fleet || c->zoh;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
@@ -322,6 +342,7 @@ static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long ste
   if (s->step != step) {
     s->step = step;
     s->have_state = s->have_stage = 0;
+    s->parts = 0;
   }
   return s;
 }
@@ -382,7 +403,7 @@ static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double late
     vsm_histo_add(&nb->lat, latency);
   hop_slot *s = &mb->ring[m->step & (c->nb_ring - 1)];
   if (s->step == m->step || !isfinite(m->theta) || !isfinite(m->omega) || !isfinite(m->z) ||
-      !isfinite(m->P)) {
+      !isfinite(m->P) || !isfinite(m->p_m)) {
     c->dropped++;
     return;
   }
@@ -391,6 +412,7 @@ static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double late
   s->omega = m->omega;
   s->z = m->z;
   s->P = m->P;
+  s->p_m = m->p_m;
 }
 
 static void net_free(net_copy *n) {
@@ -495,8 +517,9 @@ static int build_hop(node_ctx *c) {
     const uint32_t j = n->idx[n->off[self] + e];
     hopnb_t *h = &c->hnb[e];
     const vsm_NetNode *nj = &n->nodes[j];
-    h->p = (vsm_node_params){nj->M, nj->D, nj->Kp, nj->Ki, nj->tau,
-                             nj->controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE};
+    h->p = (vsm_node_params){.M = nj->M, .D = nj->D, .Kp = nj->Kp, .Ki = nj->Ki, .tau = nj->tau,
+                             .ctrl = nj->controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE};
+    law_from_wire(&nj->law, &h->p);
     h->self = (size_t)(find_member(c, nj->id) - c->mem);
     h->k = n->off[j + 1] - n->off[j];
     h->K = n->K + n->off[j];
@@ -551,7 +574,20 @@ static void on_stage(void *ctx, const void *sample, int alive, double latency) {
   nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive, latency);
   if (!s)
     return;
-  if (!isfinite(m->a3) || !isfinite(m->a4) || s->have_stage) {
+  if (!isfinite(m->a3) || !isfinite(m->a4)) {
+    c->dropped++;
+    return;
+  }
+  if (m->part >= 2 && m->part <= 4) { /* the four-round exchange: one stage angle */
+    if (!c->alg_fleet || (s->parts >> m->part & 1u)) {
+      c->dropped++;
+      return;
+    }
+    *(m->part == 2 ? &s->a2 : m->part == 3 ? &s->a3 : &s->a4) = m->a3;
+    s->parts |= 1u << m->part;
+    return;
+  }
+  if (m->part != 0 || c->alg_fleet || s->have_stage) {
     c->dropped++;
     return;
   }
@@ -616,25 +652,29 @@ static const nb_slot *src_slot(const node_ctx *c, size_t j) {
   return nb->src < 0 ? NULL : &nb->ring[nb->src & (c->nb_ring - 1)];
 }
 
-/* Whether the sample neighbour j's link selected is here. An older sample (not this step's)
- * is copied out of the ring the first time it is complete, and held from then on. */
-static int have(node_ctx *c, size_t j, int stage) {
+/* Whether neighbour j's stage-s angle (s = 0..3) of the sample its link selected is here. An
+ * older sample (not this step's) is copied out of the ring the first time it is complete, and
+ * held from then on. */
+static int have(node_ctx *c, size_t j, int s) {
   nb_t *nb = &c->nb[j];
   if (nb->src < 0 || (nb->src != c->cur && nb->held_step == nb->src))
     return 1;
-  const nb_slot *s = src_slot(c, j);
-  if (s->step != nb->src)
+  const nb_slot *sl = src_slot(c, j);
+  if (sl->step != nb->src)
     return 0;
-  if (nb->src == c->cur)
-    return (stage && !c->zoh) ? s->have_stage : s->have_state;
-  if (!s->have_state || (!c->zoh && !s->have_stage))
+  if (nb->src == c->cur) {
+    if (s == 0 || c->zoh || (s == 1 && !c->alg_fleet))
+      return sl->have_state;
+    return c->alg_fleet ? (int)(sl->parts >> (s + 1) & 1u) : sl->have_stage;
+  }
+  if (!sl->have_state || (!c->zoh && (c->alg_fleet ? (sl->parts & 0x1cu) != 0x1cu : !sl->have_stage)))
     return 0;
   vsm_stage_angles a;
-  vsm_rk4_angles12(s->theta, s->omega, c->dt, &a);
+  vsm_rk4_angles12(sl->theta, sl->omega, c->dt, &a);
   nb->held[0] = a.a[0];
-  nb->held[1] = c->zoh ? a.a[0] : a.a[1];
-  nb->held[2] = c->zoh ? a.a[0] : s->a3;
-  nb->held[3] = c->zoh ? a.a[0] : s->a4;
+  nb->held[1] = c->zoh ? a.a[0] : c->alg_fleet ? sl->a2 : a.a[1];
+  nb->held[2] = c->zoh ? a.a[0] : sl->a3;
+  nb->held[3] = c->zoh ? a.a[0] : sl->a4;
   nb->held_step = nb->src;
   return 1;
 }
@@ -646,26 +686,21 @@ static int hop_ready(node_ctx *c) {
   return 1;
 }
 
-static int states_ready(node_ctx *c) {
-  if (c->hop)
-    return hop_ready(c);
+/* Every neighbour's stage-s angle is here. */
+static int stage_ready(node_ctx *c, int s) {
   for (size_t j = 0; j < c->k; j++)
-    if (!have(c, j, 0))
+    if (!have(c, j, s))
       return 0;
   return 1;
 }
 
-static int stages_ready(node_ctx *c) {
-  for (size_t j = 0; j < c->k; j++)
-    if (!have(c, j, 1))
-      return 0;
-  return 1;
-}
+static int states_ready(node_ctx *c) { return c->hop ? hop_ready(c) : stage_ready(c, 0); }
 
 static int end_ready(node_ctx *c) { return c->ended; }
 
-/* Neighbours whose data for the current step is missing, for the timeout message. */
-static void missing_list(node_ctx *c, int stage, char *buf, size_t len) {
+/* Neighbours whose data of stage s (0..3) for the current step is missing, for the timeout
+ * message. */
+static void missing_list(node_ctx *c, int s, char *buf, size_t len) {
   size_t used = 0;
   buf[0] = 0;
   for (size_t m = 0; c->hop && m < c->n_mem && used + 16 < len; m++)
@@ -674,7 +709,7 @@ static void missing_list(node_ctx *c, int stage, char *buf, size_t len) {
   if (c->hop)
     return;
   for (size_t j = 0; j < c->k && used + 16 < len; j++)
-    if (!have(c, j, stage))
+    if (!have(c, j, s))
       used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", (unsigned)c->nb[j].id);
 }
 
@@ -868,6 +903,10 @@ static double coupling(node_ctx *c, double theta_i, int stage) {
     switch (stage) {
     case 0: c->abuf[j] = s->theta; break;
     case 1: {
+      if (c->alg_fleet) {
+        c->abuf[j] = s->a2;
+        break;
+      }
       vsm_stage_angles a;
       vsm_rk4_angles12(s->theta, s->omega, c->dt, &a);
       c->abuf[j] = a.a[1];
@@ -912,6 +951,24 @@ static void fail_step(node_ctx *c, const char *what, int rc) {
   }
 }
 
+/* The row of step cur for the coordinator, with the frequency at the step's start (omega, or
+ * an algebraic law's value at the stage-1 coupling). Returns 1 when the run's last step is
+ * done (the row is the last). */
+static int add_row(node_ctx *c, double freq) {
+  if (c->n_report == 0)
+    c->report_first = c->cur;
+  vsm_Row *row = &c->report[c->n_report++];
+  row->theta = c->y.theta;
+  row->z = c->y.z;
+  vsm_law_report(&c->p, &c->y, c->P, freq, c->wref[0], &row->omega, &row->u, &row->p_m);
+  int rc;
+  if ((c->n_report == REPORT_BLOCK || c->cur == c->steps) && (rc = flush_report(c)) != VSM_OK) {
+    fail_step(c, "the report", rc);
+    return 1;
+  }
+  return c->cur == c->steps;
+}
+
 /* Start step cur: its grant is here. Returns 0 to go on, 1 when the run's last step is done. */
 static int begin_step(node_ctx *c) {
   const tick_slot *t = &c->ticks[c->cur & (c->tick_ring - 1)];
@@ -925,20 +982,43 @@ static int begin_step(node_ctx *c) {
     c->wref[0] = c->wref[1] = c->wref[2] = c->ticks[0].wref[0];
   for (size_t j = 0; j < c->k; j++)
     c->nb[j].src = vsm_link_advance(&c->nb[j].link, (long)c->cur);
-  if (c->n_report == 0)
-    c->report_first = c->cur;
-  vsm_Row *row = &c->report[c->n_report++];
-  row->theta = c->y.theta;
-  row->omega = c->y.omega;
-  row->z = c->y.z;
-  row->u = vsm_model_u(&c->p, &c->y, c->wref[0]);
-  row->p_m = c->P;
-  int rc;
-  if ((c->n_report == REPORT_BLOCK || c->cur == c->steps) && (rc = flush_report(c)) != VSM_OK) {
-    fail_step(c, "the report", rc);
-    return 1;
+  /* with an algebraic law in the run the row waits for stage 1 (and the last step exchanges
+   * its states for it); otherwise the frequency is omega itself */
+  return c->alg_fleet ? 0 : add_row(c, c->y.omega);
+}
+
+/* One RK4 stage of the staged integration (an algebraic law in the run, or zoh), once every
+ * neighbour's stage-s angle is here: the stage, our next stage angle out (four-round
+ * exchange), or the end of the step. */
+static void staged_stage(node_ctx *c) {
+  const int s = c->stage;
+  if (s == 0) {
+    vsm_rk4_begin(&c->y, &c->w);
+    c->mine.a[0] = c->y.theta;
   }
-  return c->cur == c->steps;
+  const double S = coupling(c, c->mine.a[s], s);
+  const double a = vsm_rk4_stage(&c->p, &c->y, c->P, S, c->wref, c->dt, s, &c->w);
+  c->progress++;
+  if (s == 0 && c->alg_fleet && add_row(c, c->w.k[0].theta)) {
+    c->phase = PH_DONE;
+    return;
+  }
+  if (s < 3) {
+    c->mine.a[s + 1] = a;
+    c->stage = s + 1;
+    c->phase = PH_STAGES;
+    if (!c->zoh) {
+      vsm_Stage sg = {c->run, c->o->id, c->cur, a, a, (uint8_t)(s + 2)};
+      int rc = lockstep_write(c, VSM_TOPIC_STAGE, &sg);
+      if (rc != VSM_OK)
+        fail_step(c, "stage angles", rc);
+    }
+    return;
+  }
+  vsm_rk4_finish(&c->y, c->dt, &c->w, &c->y);
+  c->cur++;
+  c->stage = 0;
+  c->phase = PH_TICK;
 }
 
 /* One step of the one-round exchange: every neighbour's round A exactly as it computes it
@@ -961,7 +1041,7 @@ static void hop_step(node_ctx *c) {
     }
     const double S1 = vsm_coupling_sum_phi(j->a.a[0], h->k, h->K, h->phi, c->hbuf1);
     const double S2 = vsm_coupling_sum_phi(j->a.a[1], h->k, h->K, h->phi, c->hbuf2);
-    const vsm_node_state yj = {js->theta, js->omega, js->z};
+    const vsm_node_state yj = {js->theta, js->omega, js->z, js->p_m};
     vsm_rk4_work w;
     vsm_stage_angles aj = j->a;
     vsm_rk4_round_a(&h->p, &yj, js->P, S1, S2, c->wref, c->dt, &w, &aj);
@@ -1004,7 +1084,7 @@ static void advance(node_ctx *c) {
       break;
     }
     case PH_SEND_STATE: {
-      vsm_State st = {c->run, c->o->id, c->cur, c->y.theta, c->y.omega, c->y.z, c->P};
+      vsm_State st = {c->run, c->o->id, c->cur, c->y.theta, c->y.omega, c->y.z, c->P, c->y.pm};
       if ((rc = lockstep_write(c, VSM_TOPIC_STATE, &st)) != VSM_OK) {
         fail_step(c, "state", rc);
         return;
@@ -1023,13 +1103,17 @@ static void advance(node_ctx *c) {
         c->progress += 2;
         break;
       }
+      if (c->staged) {
+        staged_stage(c);
+        break;
+      }
       vsm_rk4_angles12(c->y.theta, c->y.omega, c->dt, &c->mine);
       const double S1 = coupling(c, c->mine.a[0], 0), S2 = coupling(c, c->mine.a[1], 1);
       vsm_rk4_round_a(&c->p, &c->y, c->P, S1, S2, c->wref, c->dt, &c->w, &c->mine);
       c->phase = PH_STAGES;
       c->progress++;
       if (!c->zoh) {
-        vsm_Stage sg = {c->run, c->o->id, c->cur, c->mine.a[2], c->mine.a[3]};
+        vsm_Stage sg = {c->run, c->o->id, c->cur, c->mine.a[2], c->mine.a[3], 0};
         if ((rc = lockstep_write(c, VSM_TOPIC_STAGE, &sg)) != VSM_OK) {
           fail_step(c, "stage angles", rc);
           return;
@@ -1038,8 +1122,12 @@ static void advance(node_ctx *c) {
       break;
     }
     case PH_STAGES: {
-      if (!stages_ready(c))
+      if (!stage_ready(c, c->staged ? c->stage : 2))
         return;
+      if (c->staged) {
+        staged_stage(c);
+        break;
+      }
       const double S3 = coupling(c, c->mine.a[2], 2), S4 = coupling(c, c->mine.a[3], 3);
       vsm_rk4_round_b(&c->p, &c->y, c->P, S3, S4, c->wref, c->dt, &c->w, &c->y);
       c->cur++;
@@ -1089,7 +1177,8 @@ static int listener_safe(const node_ctx *c) {
 /* Run the lockstep to the last step. 0: done (wait for END), 1: the coordinator ended the run
  * early, negative: failed (logged). */
 static int integrate(node_ctx *c) {
-  c->y = (vsm_node_state){c->theta0, 0.0, 0.0};
+  vsm_law_rest(&c->p, c->P, c->theta0, &c->y);
+  c->stage = 0;
   c->cur = 0;
   c->phase = PH_TICK;
   const char *drive = getenv("VSM_NODE_DRIVE");
@@ -1194,7 +1283,7 @@ static int integrate(node_ctx *c) {
     if (c->phase != PH_STALLED && now - since > limit) {
       char miss[256] = "";
       if (c->phase == PH_STATES || c->phase == PH_STAGES)
-        missing_list(c, c->phase == PH_STAGES, miss, sizeof miss);
+        missing_list(c, c->phase == PH_STATES ? 0 : c->staged ? c->stage : 2, miss, sizeof miss);
       VSM_ERROR("timed out after %.1f s waiting for %s%s%s", limit, phase_what(c, what, sizeof what),
                 miss[0] ? " from node(s) " : "", miss);
       rc = VSM_ETIMEOUT;

@@ -4,6 +4,8 @@
 
 #include <math.h>
 
+#include "vsm_law.h"
+
 double vsm_model_u(const vsm_node_params *p, const vsm_node_state *y, double omega_ref) {
   if (p->ctrl != VSM_CTRL_PI_WASHOUT)
     return 0.0;
@@ -12,11 +14,9 @@ double vsm_model_u(const vsm_node_params *p, const vsm_node_state *y, double ome
 
 void vsm_model_rhs(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
                    double omega_ref, vsm_node_state *dydt) {
-  double u = vsm_model_u(p, y, omega_ref);
-  dydt->theta = y->omega;
-  dydt->omega = (P - p->D * y->omega - S + u) / p->M;
-  if (p->ctrl == VSM_CTRL_PI_WASHOUT)
-    dydt->z = (y->omega - omega_ref) - y->z / p->tau;
+  vsm_law_get(p->law)->rates(p, y, P, S, omega_ref, dydt);
+  if (p->ctrl == VSM_CTRL_PI_WASHOUT) /* on the frequency, whether a state or algebraic */
+    dydt->z = (dydt->theta - omega_ref) - y->z / p->tau;
   else
     dydt->z = 0.0;
 }

@@ -102,36 +102,52 @@ static double stage_sum(vsm_network *net, size_t i, int s, double theta_i) {
                               net->nb_phi ? net->nb_phi + net->nb_off[i] : NULL, net->nbuf);
 }
 
-void vsm_network_step(vsm_network *net, const double omega_ref[3]) {
+/* Stage s of every node, once every node's stage-s angle is in net->ang: an exact RK4 stage
+ * of the whole network, for every law (the four-round exchange does the same per node). */
+static void network_stage(vsm_network *net, const double omega_ref[3], int s) {
   const size_t n = net->n;
-  const double h = net->h;
-  for (size_t i = 0; i < n; i++)
-    vsm_rk4_angles12(net->y[i].theta, net->y[i].omega, h, &net->ang[i]);
+  for (size_t i = 0; i < n; i++) {
+    const double S = stage_sum(net, i, s, net->ang[i].a[s]);
+    const double a = vsm_rk4_stage(&net->p[i], &net->y[i], net->P[i], S, omega_ref, net->h, s,
+                                   &net->w[i]);
+    if (s < 3)
+      net->ang[i].a[s + 1] = a; /* read by the others only at stage s + 1 */
+  }
+}
+
+void vsm_network_begin(vsm_network *net, const double omega_ref[3]) {
+  const size_t n = net->n;
+  for (size_t i = 0; i < n; i++) {
+    vsm_rk4_begin(&net->y[i], &net->w[i]);
+    net->ang[i].a[0] = net->y[i].theta;
+  }
   if (net->links) {
     for (size_t e = 0; e < net->nb_off[n]; e++)
       net->src[e] = vsm_link_advance(&net->links[e], net->step);
     hold_samples(net);
   }
-  for (size_t i = 0; i < n; i++) {
-    double S1 = stage_sum(net, i, 0, net->ang[i].a[0]);
-    double S2 = stage_sum(net, i, 1, net->ang[i].a[1]);
-    vsm_stage_angles mine;
-    vsm_rk4_round_a(&net->p[i], &net->y[i], net->P[i], S1, S2, omega_ref, h, &net->w[i], &mine);
-    net->ang[i].a[2] = mine.a[2]; /* a[0], a[1] are unchanged: same expressions */
-    net->ang[i].a[3] = mine.a[3];
-  }
-  for (size_t i = 0; i < n; i++) {
-    double S3 = stage_sum(net, i, 2, net->ang[i].a[2]);
-    double S4 = stage_sum(net, i, 3, net->ang[i].a[3]);
-    vsm_rk4_round_b(&net->p[i], &net->y[i], net->P[i], S3, S4, omega_ref, h, &net->w[i],
-                    &net->y[i]);
-  }
+  network_stage(net, omega_ref, 0);
+}
+
+void vsm_network_finish(vsm_network *net, const double omega_ref[3]) {
+  const size_t n = net->n;
+  for (int s = 1; s < 4; s++)
+    network_stage(net, omega_ref, s);
+  for (size_t i = 0; i < n; i++)
+    vsm_rk4_finish(&net->y[i], net->h, &net->w[i], &net->y[i]);
   if (net->hist)
     for (size_t j = 0; j < n; j++)
       memcpy(&net->hist[((size_t)j * (size_t)net->R + (size_t)(net->step & (net->R - 1))) * 4],
              net->ang[j].a, 4 * sizeof(double));
   net->step++;
 }
+
+void vsm_network_step(vsm_network *net, const double omega_ref[3]) {
+  vsm_network_begin(net, omega_ref);
+  vsm_network_finish(net, omega_ref);
+}
+
+double vsm_network_frequency(const vsm_network *net, size_t i) { return net->w[i].k[0].theta; }
 
 double vsm_network_pe(const vsm_network *net, size_t i) {
   size_t k = 0;

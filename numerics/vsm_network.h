@@ -1,7 +1,7 @@
 /* vsm_network: the whole network advanced in one process, the in-process reference solver.
  *
- * It calls exactly the per-node functions of vsm_rk4 that each node process calls (round A for
- * every node, then round B for every node), with neighbours' stage angles summed in the same
+ * It calls exactly the per-node functions of vsm_rk4 that each node process calls (stage by
+ * stage for every node), with neighbours' stage angles summed in the same
  * order, so a distributed run reproduces it bit for bit. Adjacency is given in CSR form: the
  * neighbours of node i are nb_idx[nb_off[i] .. nb_off[i+1]) with weights nb_K. With links
  * (vsm_network_set_links) node i couples to the stage angles of the sample of neighbour j that
@@ -49,8 +49,17 @@ int vsm_network_init(vsm_network *net, size_t n, double h, const vsm_node_params
 /* Use delayed links, one per CSR edge e (receiver i, sender nb_idx[e]); copied. */
 int vsm_network_set_links(vsm_network *net, const vsm_link *links);
 
-/* Advance every node one step with the reference omega_ref[0..2] at t, t+h/2, t+h. */
+/* Advance every node one step with the reference omega_ref[0..2] at t, t+h/2, t+h:
+ * vsm_network_begin (the delayed links' samples of this step, and RK4 stage 1 of every node:
+ * from then on vsm_network_frequency holds each node's frequency at the step's start), then
+ * vsm_network_finish (stages 2 to 4). The four stages run over all nodes in turn, which is
+ * exact for every law; with laws where theta' = omega it is the two rounds' arithmetic. */
 void vsm_network_step(vsm_network *net, const double omega_ref[3]);
+void vsm_network_begin(vsm_network *net, const double omega_ref[3]);
+void vsm_network_finish(vsm_network *net, const double omega_ref[3]);
+/* Node i's frequency at the start of the step (after vsm_network_begin), rad/s: its omega, or
+ * for an algebraic law the value its law gives at the stage-1 coupling. */
+double vsm_network_frequency(const vsm_network *net, size_t i);
 
 /* Coupling sum S_i = p_e of node i at the current angles, pu. */
 double vsm_network_pe(const vsm_network *net, size_t i);

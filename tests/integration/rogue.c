@@ -68,9 +68,9 @@ int main(int argc, char **argv) {
     };
     for (size_t k = 0; k < sizeof reps / sizeof reps[0]; k++)
       sent += vsm_bus_write(bus, VSM_TOPIC_REPORT, &reps[k]) == VSM_OK;
-    vsm_State sts[] = {{run + 1, (uint32_t)node, 10, 0.3, 0.1, 0.0, 0.0},
-                       {run, (uint32_t)node, 1000000000, 0.3, 0.1, 0.0, 0.0},
-                       {run, (uint32_t)node, 50, NAN, 0.0, 0.0, 0.0}};
+    vsm_State sts[] = {{run + 1, (uint32_t)node, 10, 0.3, 0.1, 0.0, 0.0, 0.0},
+                       {run, (uint32_t)node, 1000000000, 0.3, 0.1, 0.0, 0.0, 0.0},
+                       {run, (uint32_t)node, 50, NAN, 0.0, 0.0, 0.0, 0.0}};
     for (size_t k = 0; k < sizeof sts / sizeof sts[0]; k++)
       sent += vsm_bus_write(bus, VSM_TOPIC_STATE, &sts[k]) == VSM_OK;
     double wref[3] = {0.5, 0.5, 0.5};

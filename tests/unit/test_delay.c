@@ -426,7 +426,7 @@ static int run_paper(vsm_controller ctrl, double h, double T, double t_dist, con
   paper_params(ctrl, p);
   vsm_node_state y0[N];
   for (int i = 0; i < N; i++)
-    y0[i] = (vsm_node_state){th_eq[i], 0.0, 0.0};
+    y0[i] = (vsm_node_state){th_eq[i], 0.0, 0.0, 0.0};
   vsm_network net;
   if (vsm_network_init(&net, N, h, p, nb_off, nb_idx, nb_K, y0, pP0) != VSM_OK) {
     CHECK(0, "vsm_network_init failed");
@@ -588,7 +588,7 @@ static int run_full_history(vsm_controller ctrl, double h, double T, double t_di
   vsm_node_state y[N];
   double P[N];
   for (int i = 0; i < N; i++) {
-    y[i] = (vsm_node_state){th_eq[i], 0.0, 0.0};
+    y[i] = (vsm_node_state){th_eq[i], 0.0, 0.0, 0.0};
     P[i] = pP0[i];
   }
   const double wref[3] = {0.0, 0.0, 0.0};
@@ -709,7 +709,7 @@ static void two_node_run(long d, double h, double *mid, double *last, double *an
   static const size_t off[N2 + 1] = {0, 1, 2}, idx[N2] = {1, 0};
   static const double Kc[N2] = {1.0, 1.0};
   const double eps = 0.01, T = 60.0, P0[N2] = {0.0, 0.0};
-  const vsm_node_state y0[N2] = {{eps, 0.0, 0.0}, {-eps, 0.0, 0.0}};
+  const vsm_node_state y0[N2] = {{eps, 0.0, 0.0, 0.0}, {-eps, 0.0, 0.0, 0.0}};
   *mid = *last = *antisym = NAN;
   vsm_network net;
   if (vsm_network_init(&net, N2, h, p, off, idx, Kc, y0, P0) != VSM_OK) {

@@ -97,7 +97,7 @@ static void test_signs(void) {
   const vsm_node_params pp[2] = {p, p};
   const size_t off[3] = {0, 1, 2}, idx[2] = {1, 0};
   const double KK[2] = {K, K};
-  const vsm_node_state y0[2] = {{a, 0.0, 0.0}, {b, 0.0, 0.0}};
+  const vsm_node_state y0[2] = {{a, 0.0, 0.0, 0.0}, {b, 0.0, 0.0, 0.0}};
   const double P0[2] = {0.0, 0.0};
   vsm_network net;
   CHECK(vsm_network_init(&net, 2, 0.01, pp, off, idx, KK, y0, P0) == VSM_OK, "network init");
@@ -111,7 +111,7 @@ static void test_isolated_steady_state(void) {
   const vsm_node_params p = {.M = 2.0, .D = 3.0, .Kp = 8.0, .Ki = 4.0, .tau = 1.0,
                              .ctrl = VSM_CTRL_PI_WASHOUT};
   const double P = 0.6, h = 1e-3, wref[3] = {0.0, 0.0, 0.0};
-  vsm_node_state y = {0.0, 0.0, 0.0};
+  vsm_node_state y = {0.0, 0.0, 0.0, 0.0};
   /* linear system, eigenvalues -1.5 and -5 (s^2 + 6.5 s + 7.5): by t = 30 the transient is
    * e^-45 of the step */
   for (int k = 0; k < 30000; k++) {
@@ -130,7 +130,7 @@ static void test_isolated_steady_state(void) {
   /* without the controller the same node settles at P/D */
   vsm_node_params q = p;
   q.ctrl = VSM_CTRL_NONE;
-  y = (vsm_node_state){0.0, 0.0, 0.0};
+  y = (vsm_node_state){0.0, 0.0, 0.0, 0.0};
   for (int k = 0; k < 30000; k++) { /* rate D/M = 1.5 */
     vsm_rk4_work w;
     vsm_stage_angles ang;
@@ -157,7 +157,7 @@ static void test_network_washout(void) {
   CHECK(vsm_equilibrium_solve(N, M, P, Kfull, 1e-13, th, NULL) == VSM_OK, "equilibrium");
   vsm_node_state y0[N];
   for (int i = 0; i < N; i++)
-    y0[i] = (vsm_node_state){th[i], 0.0, 0.0};
+    y0[i] = (vsm_node_state){th[i], 0.0, 0.0, 0.0};
   const double h = 1e-3, wref[3] = {0.0, 0.0, 0.0};
   vsm_network net;
   CHECK(vsm_network_init(&net, N, h, p, off, idx, nbK, y0, P) == VSM_OK, "network init");

@@ -188,8 +188,8 @@ static void test_simulation(void) {
   vsm_node_params p[N5];
   vsm_node_state y0[N5];
   for (int i = 0; i < N5; i++) {
-    p[i] = (vsm_node_params){M5[i], D5[i], 0, 0, 1.0, VSM_CTRL_NONE};
-    y0[i] = (vsm_node_state){th[i], Om, 0.0};
+    p[i] = (vsm_node_params){.M = M5[i], .D = D5[i], .tau = 1.0, .ctrl = VSM_CTRL_NONE};
+    y0[i] = (vsm_node_state){th[i], Om, 0.0, 0.0};
   }
   const double wref[3] = {0, 0, 0}, h = 0.01;
   vsm_network net;
@@ -243,7 +243,7 @@ static void test_simulation(void) {
   const double eps = 1e-3;
   for (int i = 0; i < N5; i++)
     y0[i] = (vsm_node_state){th[i] + eps * vr[(size_t)i * dim + km],
-                             Om + eps * vr[(size_t)(N5 + i) * dim + km], 0.0};
+                             Om + eps * vr[(size_t)(N5 + i) * dim + km], 0.0, 0.0};
   const double hs = 0.002;
   CHECK(vsm_network_init(&net, N5, hs, p, c.off, c.idx, c.K, y0, P5) == VSM_OK, "init");
   net.nb_phi = c.phi;
@@ -286,7 +286,7 @@ static void test_two_node_modes(void) {
   double M[2] = {Mm, Mm}, D[2] = {Dd, Dd}, P[2] = {0.6, -0.6}, K[4] = {0, K0, K0, 0};
   double phi[4] = {0, ph, ph, 0}, th[2], Om;
   CHECK(vsm_equilibrium_solve_sync(2, M, D, P, K, phi, 1e-13, th, &Om, NULL) == VSM_OK, "solve");
-  vsm_node_params p[2] = {{Mm, Dd, 0, 0, 1, VSM_CTRL_NONE}, {Mm, Dd, 0, 0, 1, VSM_CTRL_NONE}};
+  vsm_node_params p[2] = {{.M = Mm, .D = Dd, .tau = 1, .ctrl = VSM_CTRL_NONE}, {.M = Mm, .D = Dd, .tau = 1, .ctrl = VSM_CTRL_NONE}};
   double A0[16], A1[16], A[16];
   CHECK(vsm_analysis_linearise_phi(2, p, K, phi, th, A0, A1) == VSM_OK, "linearise");
   for (int k = 0; k < 16; k++)

@@ -44,7 +44,7 @@ static double run(double dt, double ref_delay, int old_rule, int ramp, double *a
   }
   vsm_node_state y0[3];
   for (int i = 0; i < 3; i++)
-    y0[i] = (vsm_node_state){pl.theta0[i], 0.0, 0.0};
+    y0[i] = (vsm_node_state){pl.theta0[i], 0.0, 0.0, 0.0};
   vsm_network net;
   vsm_network_init(&net, 3, dt, pl.params, pl.nb_off, pl.nb_idx, pl.nb_K, y0, pl.P0);
   size_t k = 0;

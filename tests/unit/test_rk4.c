@@ -36,7 +36,7 @@ static void single_node(double M, double D, double P, double h, long steps, doub
                         double *omega) {
   const vsm_node_params p = {.M = M, .D = D, .ctrl = VSM_CTRL_NONE};
   const double wref[3] = {0.0, 0.0, 0.0};
-  vsm_node_state y = {0.0, 0.0, 0.0};
+  vsm_node_state y = {0.0, 0.0, 0.0, 0.0};
   for (long k = 0; k < steps; k++) {
     vsm_rk4_work w;
     vsm_stage_angles ang;
@@ -119,7 +119,7 @@ static void run_network(vsm_controller ctrl, double h, double T, long stride,
   paper_params(ctrl, p);
   vsm_node_state y0[N];
   for (int i = 0; i < N; i++)
-    y0[i] = (vsm_node_state){th_eq[i], 0.0, 0.0};
+    y0[i] = (vsm_node_state){th_eq[i], 0.0, 0.0, 0.0};
   vsm_network net;
   if (vsm_network_init(&net, N, h, p, nb_off, nb_idx, nb_K, y0, pP0) != VSM_OK) {
     CHECK(0, "vsm_network_init failed");
@@ -271,7 +271,7 @@ static void test_central_equivalence(vsm_controller ctrl, double h, int with_ref
   vsm_node_state y0[N];
   double Y[L], P[N];
   for (int i = 0; i < N; i++) {
-    y0[i] = (vsm_node_state){th_eq[i], 0.0, 0.0};
+    y0[i] = (vsm_node_state){th_eq[i], 0.0, 0.0, 0.0};
     Y[3 * i] = th_eq[i];
     Y[3 * i + 1] = Y[3 * i + 2] = 0.0;
     P[i] = pP0[i];
@@ -342,7 +342,7 @@ static void test_split_sensitivity(void) {
   vsm_stage_angles ang[N];
   vsm_rk4_work w[N];
   for (int i = 0; i < N; i++) {
-    y[i] = (vsm_node_state){th_eq[i], 0.1 * (i + 1), 0.0}; /* nonzero omega: stages differ */
+    y[i] = (vsm_node_state){th_eq[i], 0.1 * (i + 1), 0.0, 0.0}; /* nonzero omega: stages differ */
     vsm_rk4_angles12(y[i].theta, y[i].omega, h, &ang[i]);
   }
   for (int i = 0; i < N; i++) {

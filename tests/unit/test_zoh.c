@@ -27,8 +27,8 @@ static double run(int zoh, vsm_controller ctrl, double h, double T) {
   vsm_node_params p[N];
   vsm_node_state y0[N];
   for (int i = 0; i < N; i++) {
-    p[i] = (vsm_node_params){M[i], D[i], Kp[i], Ki[i], 1.0, ctrl};
-    y0[i] = (vsm_node_state){th[i], 0.0, 0.0};
+    p[i] = (vsm_node_params){.M = M[i], .D = D[i], .Kp = Kp[i], .Ki = Ki[i], .tau = 1.0, .ctrl = ctrl};
+    y0[i] = (vsm_node_state){th[i], 0.0, 0.0, 0.0};
   }
   vsm_network net;
   if (vsm_network_init(&net, N, h, p, off, idx, Kv, y0, P) != 0)

@@ -1,0 +1,59 @@
+/* vsm_law: the table of grid-forming laws and what every caller needs of them; see vsm_law.h. */
+#include "vsm_law.h"
+
+#include <string.h>
+
+static const vsm_law *const laws[VSM_N_LAWS] = {&vsm_law_vsm, &vsm_law_droop, &vsm_law_dvoc,
+                                                &vsm_law_sg};
+
+const vsm_law *vsm_law_get(vsm_law_id id) {
+  return (unsigned)id < VSM_N_LAWS ? laws[id] : laws[VSM_LAW_VSM];
+}
+
+const vsm_law *vsm_law_find(const char *name, vsm_law_id *id) {
+  for (int k = 0; name && k < VSM_N_LAWS; k++)
+    if (!strcmp(laws[k]->name, name)) {
+      if (id)
+        *id = (vsm_law_id)k;
+      return laws[k];
+    }
+  return NULL;
+}
+
+const char *vsm_law_name(vsm_law_id id) { return vsm_law_get(id)->name; }
+
+int vsm_law_is_algebraic(const vsm_node_params *p) { return vsm_law_get(p->law)->algebraic(p); }
+
+void vsm_law_steady(const vsm_node_params *p, double *alpha, double *gamma) {
+  vsm_law_get(p->law)->steady(p, alpha, gamma);
+}
+
+double vsm_law_inertia(const vsm_node_params *p) { return vsm_law_get(p->law)->inertia(p); }
+
+void vsm_law_rest(const vsm_node_params *p, double P, double theta, vsm_node_state *y) {
+  vsm_law_get(p->law)->rest(p, P, theta, y);
+}
+
+double vsm_law_accel(const vsm_node_params *p, double omega, double p_m, double p_e, double u) {
+  return vsm_law_get(p->law)->accel(p, omega, p_m, p_e, u);
+}
+
+double vsm_law_p_m(const vsm_node_params *p, const vsm_node_state *y, double P) {
+  return vsm_law_get(p->law)->p_m(y, P);
+}
+
+double vsm_law_omega(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
+                     double omega_ref) {
+  vsm_node_state d;
+  vsm_law_get(p->law)->rates(p, y, P, S, omega_ref, &d);
+  return d.theta;
+}
+
+void vsm_law_report(const vsm_node_params *p, const vsm_node_state *y, double P, double freq,
+                    double omega_ref, double *omega, double *u, double *p_m) {
+  vsm_node_state at = *y;
+  at.omega = freq;
+  *omega = freq;
+  *u = vsm_model_u(p, &at, omega_ref);
+  *p_m = vsm_law_p_m(p, y, P);
+}

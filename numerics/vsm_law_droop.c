@@ -1,0 +1,54 @@
+/* vsm_law_droop: frequency droop with a power-measurement filter,
+ *   tau_f w' = -w + mp (P - P_e + u);   tau_f = 0: w = mp (P - P_e + u) (algebraic),
+ * with the PI solved for w in closed form: w = mp (P - P_e + Kp w_ref - Ki z) / (1 + mp Kp). */
+#include <math.h>
+#include <stddef.h>
+
+#include "vsm_law.h"
+
+static int algebraic(const vsm_node_params *p) { return !(p->tau_f > 0.0); }
+
+static void rates(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
+                  double omega_ref, vsm_node_state *dydt) {
+  dydt->pm = 0.0;
+  if (p->tau_f > 0.0) {
+    const double u = vsm_model_u(p, y, omega_ref);
+    dydt->theta = y->omega;
+    dydt->omega = (-y->omega + p->mp * (P - S + u)) / p->tau_f;
+    return;
+  }
+  dydt->theta = p->ctrl == VSM_CTRL_PI_WASHOUT
+                    ? p->mp * (P - S + p->Kp * omega_ref - p->Ki * y->z) / (1.0 + p->mp * p->Kp)
+                    : p->mp * (P - S);
+  dydt->omega = 0.0;
+}
+
+static void steady(const vsm_node_params *p, double *alpha, double *gamma) {
+  *alpha = 1.0 / p->mp;
+  *gamma = 0.0;
+}
+
+/* tau_f omega' + omega = mp (...) is M_eq omega' + D_eq omega = (...) with M_eq = tau_f / mp */
+static double inertia(const vsm_node_params *p) { return p->tau_f / p->mp; }
+
+static void rest(const vsm_node_params *p, double P, double theta, vsm_node_state *y) {
+  (void)p;
+  (void)P;
+  *y = (vsm_node_state){theta, 0.0, 0.0, 0.0};
+}
+
+static double p_m(const vsm_node_state *y, double P) {
+  (void)y;
+  return P;
+}
+
+static double accel(const vsm_node_params *p, double omega, double p_m, double p_e, double u) {
+  return p->tau_f > 0.0 ? (-omega + p->mp * (p_m - p_e + u)) / p->tau_f : NAN;
+}
+
+static const vsm_law_param params[] = {
+    {"mp", offsetof(vsm_node_params, mp), 1, "rad/s per pu"},
+    {"tau_f", offsetof(vsm_node_params, tau_f), 0, "s"},
+    {NULL, 0, 0, NULL}};
+
+const vsm_law vsm_law_droop = {"droop", params, algebraic, rates, steady, inertia, rest, p_m, accel};

@@ -1,0 +1,62 @@
+/* vsm_law_dvoc: the phase dynamics of dispatchable virtual oscillator control at constant
+ * amplitude, w = w_c + (eta / v_set^2) (P - P_e + u), where w_c is the broadcast reference as
+ * this node receives it: the one law in which the reference enters primary control directly.
+ * With the PI solved for w in closed form: w = w_c + g (P - P_e - Ki z) / (1 + g Kp). */
+#include <math.h>
+#include <stddef.h>
+
+#include "vsm_law.h"
+
+static int algebraic(const vsm_node_params *p) {
+  (void)p;
+  return 1;
+}
+
+static void rates(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
+                  double omega_ref, vsm_node_state *dydt) {
+  const double g = p->eta / (p->v_set * p->v_set);
+  dydt->theta = p->ctrl == VSM_CTRL_PI_WASHOUT
+                    ? omega_ref + g * (P - S - p->Ki * y->z) / (1.0 + g * p->Kp)
+                    : omega_ref + g * (P - S);
+  dydt->omega = 0.0;
+  dydt->pm = 0.0;
+}
+
+/* Omega = w_c + g (P - P_e): P_e = P - Omega / g + w_c / g */
+static void steady(const vsm_node_params *p, double *alpha, double *gamma) {
+  const double g = p->eta / (p->v_set * p->v_set);
+  *alpha = 1.0 / g;
+  *gamma = 1.0 / g;
+}
+
+static double inertia(const vsm_node_params *p) {
+  (void)p;
+  return 0.0;
+}
+
+static void rest(const vsm_node_params *p, double P, double theta, vsm_node_state *y) {
+  (void)p;
+  (void)P;
+  *y = (vsm_node_state){theta, 0.0, 0.0, 0.0};
+}
+
+static double p_m(const vsm_node_state *y, double P) {
+  (void)y;
+  return P;
+}
+
+static double accel(const vsm_node_params *p, double omega, double p_m, double p_e, double u) {
+  (void)p;
+  (void)omega;
+  (void)p_m;
+  (void)p_e;
+  (void)u;
+  return NAN;
+}
+
+static const vsm_law_param params[] = {
+    {"eta", offsetof(vsm_node_params, eta), 1, "rad/s per pu at v_set = 1"},
+    {"v_set", offsetof(vsm_node_params, v_set), 1, "pu"},
+    {NULL, 0, 0, NULL}};
+
+const vsm_law vsm_law_dvoc = {"dvoc", params, algebraic, rates, steady, inertia, rest, p_m, accel};

@@ -1,0 +1,47 @@
+/* vsm_law_vsm: the virtual synchronous machine (the paper's model), M w' + D w = P - P_e + u. */
+#include <stddef.h>
+
+#include "vsm_law.h"
+
+static int algebraic(const vsm_node_params *p) {
+  (void)p;
+  return 0;
+}
+
+static void rates(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
+                  double omega_ref, vsm_node_state *dydt) {
+  const double u = vsm_model_u(p, y, omega_ref);
+  dydt->theta = y->omega;
+  dydt->omega = (P - p->D * y->omega - S + u) / p->M;
+  dydt->pm = 0.0;
+}
+
+static void steady(const vsm_node_params *p, double *alpha, double *gamma) {
+  *alpha = p->D;
+  *gamma = 0.0;
+}
+
+static double inertia(const vsm_node_params *p) { return p->M; }
+
+static void rest(const vsm_node_params *p, double P, double theta, vsm_node_state *y) {
+  (void)p;
+  (void)P;
+  *y = (vsm_node_state){theta, 0.0, 0.0, 0.0};
+}
+
+static double p_m(const vsm_node_state *y, double P) {
+  (void)y;
+  return P;
+}
+
+/* the row's p_m is P */
+static double accel(const vsm_node_params *p, double omega, double p_m, double p_e, double u) {
+  return (p_m - p->D * omega - p_e + u) / p->M;
+}
+
+static const vsm_law_param params[] = {
+    {"M", offsetof(vsm_node_params, M), 1, "pu s^2/rad"},
+    {"D", offsetof(vsm_node_params, D), 0, "pu s/rad"},
+    {NULL, 0, 0, NULL}};
+
+const vsm_law vsm_law_vsm = {"vsm", params, algebraic, rates, steady, inertia, rest, p_m, accel};
