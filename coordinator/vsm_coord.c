@@ -70,6 +70,7 @@ typedef struct {
   FILE *progress;            /* NULL: no progress display */
   double startup_seconds;    /* launch to clock start; -1 until the clock starts */
   int hop;                   /* one exchange round per step (Network published, Config.hop) */
+  const char *exchange;      /* summary.json "exchange": one-round, two-round, four-round, zoh */
   unsigned long long trace_dropped; /* trace samples an observer was too slow to take */
   char sig_msg[512];         /* the last signal handled and who sent it */
   char host[64];             /* for RunInfo */
@@ -1069,7 +1070,11 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_ERROR("cannot publish the network for the one-round exchange: %s", vsm_strstatus(rc));
     goto done;
   }
-  VSM_DEBUG("exchange: %s", c.hop ? "one round per step (neighbours compute round A)" : "two rounds per step");
+  c.exchange = c.hop                     ? "one-round"
+               : c.s.zoh                   ? "zoh"
+               : vsm_plan_algebraic(&c.plan) ? "four-round"
+                                           : "two-round";
+  VSM_DEBUG("exchange: %s", c.exchange);
   announce(&c, 0);
   if (c.final >= 0)
     VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",
@@ -1084,6 +1089,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   const double wall = c.t_run_start > 0 ? vsm_cli_now() - c.t_run_start : 0.0;
   show_progress(&c, vsm_cli_now(), 1);
   vsm_recorder_final fin = {.mode = "dds",
+                            .exchange = c.exchange,
                             .status = "ok",
                             .wall_seconds = wall,
                             .startup_seconds = c.startup_seconds,

@@ -198,6 +198,8 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   cJSON_AddStringToObject(j, "scenario_file", s->path);
   cJSON_AddStringToObject(j, "controller", s->controller == VSM_CTRL_PI_WASHOUT ? "pi_washout" : "none");
   cJSON_AddStringToObject(j, "mode", fin->mode);
+  if (fin->exchange)
+    cJSON_AddStringToObject(j, "exchange", fin->exchange);
   cJSON_AddStringToObject(j, "status", fin->status);
   if (fin->reason)
     cJSON_AddStringToObject(j, "reason", fin->reason);

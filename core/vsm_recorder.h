@@ -61,6 +61,8 @@ typedef struct {
 
 typedef struct {
   const char *mode;   /* "dds" or "reference" */
+  const char *exchange; /* dds: how the neighbours exchange per step ("one-round", "two-round",
+                           "four-round" with an algebraic law, "zoh"); NULL: not written */
   const char *status; /* "ok", "aborted", "unstable" */
   const char *reason; /* NULL when ok */
   double wall_seconds;    /* s: the lockstep (DDS: clock start to the last step), or the solve */
