@@ -371,13 +371,18 @@ void vsm_recorder_print_table(const vsm_recorder *r, FILE *out) {
   const vsm_scenario *s = pl->s;
   if (r->last_step < 0)
     return;
-  const int pi = s->controller == VSM_CTRL_PI_WASHOUT;
+  int pi = 0, typed = 0; /* a PI anywhere (per-node controllers), a law other than vsm */
+  for (size_t i = 0; i < pl->n; i++) {
+    pi |= pl->params[i].ctrl == VSM_CTRL_PI_WASHOUT;
+    typed |= pl->params[i].law != VSM_LAW_VSM;
+  }
   fprintf(out, "Steady-state power sharing at t = %.3f s: %s (%s)\n", (double)r->last_step * s->dt,
           s->name, pi ? "reference-tracking PI with washout" : "natural, no reference");
+  const char *osc = typed ? "Osc.  Type " : "Osc.";
   if (pi)
-    fprintf(out, "%-6s %12s %14s %12s %12s\n", "Osc.", "P_m (pu)", "u (pu)", "P_e (pu)", "Error");
+    fprintf(out, "%-*s %12s %14s %12s %12s\n", typed ? 11 : 6, osc, "P_m (pu)", "u (pu)", "P_e (pu)", "Error");
   else
-    fprintf(out, "%-6s %12s %12s %12s\n", "Osc.", "P_m (pu)", "P_e (pu)", "Error");
+    fprintf(out, "%-*s %12s %12s %12s\n", typed ? 11 : 6, osc, "P_m (pu)", "P_e (pu)", "Error");
   double sm = 0.0, se = 0.0, su = 0.0;
   for (size_t i = 0; i < pl->n; i++) {
     const vsm_sample *x = &r->last[i];
@@ -385,15 +390,20 @@ void vsm_recorder_print_table(const vsm_recorder *r, FILE *out) {
     sm += x->p_m;
     se += r->pe[i];
     su += x->u;
-    if (pi)
-      fprintf(out, "%-6u %12.5f %14.3e %12.5f %12.1e\n", s->nodes[i].id, x->p_m, x->u, r->pe[i], e);
+    char who[32];
+    if (typed)
+      snprintf(who, sizeof who, "%-5u %-5s", s->nodes[i].id, vsm_law_name(pl->params[i].law));
     else
-      fprintf(out, "%-6u %12.5f %12.5f %12.1e\n", s->nodes[i].id, x->p_m, r->pe[i], e);
+      snprintf(who, sizeof who, "%u", s->nodes[i].id);
+    if (pi)
+      fprintf(out, "%-*s %12.5f %14.3e %12.5f %12.1e\n", typed ? 11 : 6, who, x->p_m, x->u, r->pe[i], e);
+    else
+      fprintf(out, "%-*s %12.5f %12.5f %12.1e\n", typed ? 11 : 6, who, x->p_m, r->pe[i], e);
   }
   if (pi)
-    fprintf(out, "%-6s %12.5f %14.3e %12.5f %12s\n", "Total", sm + 0.0, su, se + 0.0, "---");
+    fprintf(out, "%-*s %12.5f %14.3e %12.5f %12s\n", typed ? 11 : 6, "Total", sm + 0.0, su, se + 0.0, "---");
   else
-    fprintf(out, "%-6s %12.5f %12.5f %12s\n", "Total", sm + 0.0, se + 0.0, "---");
+    fprintf(out, "%-*s %12.5f %12.5f %12s\n", typed ? 11 : 6, "Total", sm + 0.0, se + 0.0, "---");
 }
 
 void vsm_recorder_free(vsm_recorder *r) {
