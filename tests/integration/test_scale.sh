@@ -2,7 +2,7 @@
 # Scale (issue 8): a 64-node ring starts through the real launch script and equals the
 # in-process solver bit for bit; more nodes than the shipped configuration holds are refused
 # before anything starts; a node killed with -9 or stopped with SIGSTOP in a 64-node run is
-# named and nothing is left behind; and the lockstep that runs in Cyclone's receive thread
+# named, the coordinator killed with -9 is noticed by all 64 nodes, and nothing is left behind; and the lockstep that runs in Cyclone's receive thread
 # never deadlocks when a peer stalls and its writes back up (a delayed run with look-ahead, one
 # node stopped and resumed), and gives the same result as the main-thread (waitset) design.
 source "$(dirname "$0")/lib.sh"
@@ -76,6 +76,23 @@ check "ring64, node 20 stopped: run_scenario.sh exits non-zero (got $rc)" test "
 check "ring64, node 20 stopped: the coordinator names it: $(jget "$TMP/s64/summary.json" reason)" \
   contains "$(jget "$TMP/s64/summary.json" reason)" "node 20"
 check "ring64, node 20 stopped: no process left behind" none_alive "$TMP/s64/pids"
+
+# 3c. the coordinator killed with -9 in a 64-node run: every node notices and exits non-zero
+"$RS" "$TMP/ring64k.json" --out "$TMP/c64" --realtime 1 --quiet >"$TMP/c64.out" 2>&1 &
+p=$!
+BG_PIDS+=("$p")
+wait_clock "$TMP/c64" 60
+sleep 1
+kill -KILL "$(sed -n 1p "$TMP/c64/pids")"
+t0=$SECONDS
+rc=0
+wait "$p" || rc=$?
+el=$((SECONDS - t0))
+check "ring64, coordinator killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
+check "ring64, coordinator killed: the run ended within a few seconds ($el s)" test "$el" -le 10
+lost=$(grep -l "lost the coordinator" "$TMP"/c64/logs/node-*.log | wc -l)
+check "ring64, coordinator killed: every node says it lost the coordinator ($lost of 64)" test "$lost" = 64
+check "ring64, coordinator killed: no process left behind" none_alive "$TMP/c64/pids"
 
 # 4. receive-thread lockstep under back-pressure: with a 0.2 s coupling delay every node runs up
 #    to 200 steps ahead of its neighbours; node 2 is stopped for 0.7 s (its readers stop
