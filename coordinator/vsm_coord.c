@@ -1025,14 +1025,22 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   c.run = o->run ? o->run : random_run_id();
   if (gethostname(c.host, sizeof c.host - 1) != 0)
     snprintf(c.host, sizeof c.host, "?");
-  int rc = vsm_bus_open(&c.bus, o->domain,
-                        VSM_BIT(VSM_TOPIC_JOIN) | VSM_BIT(VSM_TOPIC_REQUEST) | VSM_BIT(VSM_TOPIC_RUN),
-                        VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY) |
-                            VSM_BIT(VSM_TOPIC_NETWORK));
+  const unsigned rmask = VSM_BIT(VSM_TOPIC_JOIN) | VSM_BIT(VSM_TOPIC_REQUEST) | VSM_BIT(VSM_TOPIC_RUN),
+                 wmask = VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY) |
+                         VSM_BIT(VSM_TOPIC_NETWORK);
+  char pname[64];
+  const uint32_t named = c.run;
+  snprintf(pname, sizeof pname, "vsm-coordinator run %08x", (unsigned)named);
+  int rc = vsm_bus_open(&c.bus, o->domain, pname, rmask, wmask);
   if (rc == VSM_OK && claim_run_id(&c, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err); /* nothing written: the run that has the id is not touched */
     status = 2;
     goto done;
+  }
+  if (rc == VSM_OK && c.run != named) { /* a random id was taken and drawn again: so is the name */
+    vsm_bus_close(c.bus);
+    snprintf(pname, sizeof pname, "vsm-coordinator run %08x", (unsigned)c.run);
+    rc = vsm_bus_open(&c.bus, o->domain, pname, rmask, wmask);
   }
   if (rc == VSM_OK)
     rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT),

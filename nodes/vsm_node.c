@@ -1236,7 +1236,11 @@ int vsm_node_run(const vsm_node_opts *o) {
   c.o = o;
   c.nonce = make_nonce();
   int status = 1, rc;
-  if ((rc = vsm_bus_open(&c.bus, o->domain, VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_NETWORK),
+  char name[64]; /* the run is known here only with --run, and the name cannot change later */
+  const int nl = snprintf(name, sizeof name, "vsm-node %u", (unsigned)o->id);
+  if (o->run)
+    snprintf(name + nl, sizeof name - (size_t)nl, " run %08x", (unsigned)o->run);
+  if ((rc = vsm_bus_open(&c.bus, o->domain, name, VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_NETWORK),
                          VSM_BIT(VSM_TOPIC_JOIN))) !=
       VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain,

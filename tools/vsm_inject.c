@@ -320,7 +320,7 @@ int main(int argc, char **argv) {
   vsm_runfind_catch_signals(&stop_flag);
 
   vsm_bus *bus = NULL;
-  int rc = vsm_bus_open(&bus, domain, VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY),
+  int rc = vsm_bus_open(&bus, domain, "vsm-inject", VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY),
                         VSM_BIT(VSM_TOPIC_REQUEST));
   if (rc != VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)domain,

@@ -341,7 +341,7 @@ int main(int argc, char **argv) {
   signal(SIGPIPE, SIG_IGN); /* a closed pipe (| head) shows up as EPIPE: stop quietly */
 
   vsm_bus *bus = NULL;
-  int rc = vsm_bus_open(&bus, domain, VSM_BIT(VSM_TOPIC_RUN), 0);
+  int rc = vsm_bus_open(&bus, domain, "vsm-monitor", VSM_BIT(VSM_TOPIC_RUN), 0);
   if (rc != VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)domain,
               vsm_bus_error(bus) ? vsm_bus_error(bus) : vsm_strstatus(rc));

@@ -229,19 +229,25 @@ static char *loopback_config(uint32_t domain, int auto_index, char *err, size_t 
   return with_trace(xml);
 }
 
-int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned write_mask) {
+int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read_mask,
+                 unsigned write_mask) {
   vsm_bus *bus = calloc(1, sizeof *bus);
   if (!bus)
     return VSM_ENOMEM;
   *out = bus;
+  dds_qos_t *pq = dds_create_qos(); /* the participant's: its name */
+  if (name && *name)
+    dds_qset_entity_name(pq, name);
   const char *uri = getenv("CYCLONEDDS_URI");
   if (!uri || !*uri) {
     char *xml = loopback_config(domain, 0, bus->err, sizeof bus->err);
-    if (!xml)
+    if (!xml) {
+      dds_delete_qos(pq);
       return VSM_EINVAL;
+    }
     bus->domain_ent = dds_create_domain(domain, xml);
     if (bus->domain_ent >= 0)
-      bus->participant = dds_create_participant(domain, NULL, NULL);
+      bus->participant = dds_create_participant(domain, pq, NULL);
     if ((bus->domain_ent < 0 || bus->participant < 0) && strcmp(xml, vsm_loopback_xml) != 0) {
       /* the launcher's index was taken (another run on this domain got there first, or on a
        * domain above 100 some process's ephemeral port): take any free index and keep the
@@ -256,13 +262,15 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned wr
     }
     free(xml);
     if (bus->domain_ent < 0) {
+      dds_delete_qos(pq);
       snprintf(bus->err, sizeof bus->err, "cannot create DDS domain %u: %s", (unsigned)domain,
                dds_strretcode(bus->domain_ent));
       return fail(bus, bus->domain_ent);
     }
   }
   if (bus->participant <= 0)
-    bus->participant = dds_create_participant(domain, NULL, NULL);
+    bus->participant = dds_create_participant(domain, pq, NULL);
+  dds_delete_qos(pq);
   if (bus->participant < 0)
     return fail(bus, bus->participant);
   bus->ws = dds_create_waitset(bus->participant);

@@ -48,6 +48,9 @@ typedef struct vsm_bus vsm_bus;
 
 /* Open a participant on `domain`, with readers for the topics in read_mask and writers for
  * write_mask among the "vsm" partition's topics (JOIN, CONFIG, RUN, REQUEST, REPLY, NETWORK).
+ * `name` (NULL: none) is the participant's entity name, sent in discovery so that traces,
+ * Wireshark and other DDS tools show who is who ("vsm-node 3 run 1a2b3c4d"); it cannot change
+ * once the participant exists (Cyclone: an immutable policy).
  *
  * Discovery layout: with the compiled-in configuration (CYCLONEDDS_URI unset) a participant
  * takes the first free index and sends discovery to all VSM_BUS_MAX_INDEX + 1 ports, so every
@@ -57,7 +60,8 @@ typedef struct vsm_bus vsm_bus;
  * every node; "*" for every index: the coordinator, so that it also finds tools started before
  * it at once), so discovery costs O(N k) pairs. Tools keep the automatic layout; they reach
  * everyone, and everyone answers them. */
-int vsm_bus_open(vsm_bus **bus, uint32_t domain, unsigned read_mask, unsigned write_mask);
+int vsm_bus_open(vsm_bus **bus, uint32_t domain, const char *name, unsigned read_mask,
+                 unsigned write_mask);
 
 /* Nodes one domain holds with the shipped configuration: participant indices 0..119 are the
  * nodes, the coordinator and at least one tool. */

@@ -45,7 +45,7 @@ int main(int argc, char **argv) {
     return 2;
   }
   vsm_bus *bus = NULL;
-  int rc = vsm_bus_open(&bus, (uint32_t)domain, 0, 0);
+  int rc = vsm_bus_open(&bus, (uint32_t)domain, "rogue", 0, 0);
   if (rc == VSM_OK)
     rc = vsm_bus_join_run(bus, run, 0, VSM_BIT(VSM_TOPIC_REPORT) | VSM_BIT(VSM_TOPIC_TICK));
   if (rc == VSM_OK) /* publish States where node `node`'s neighbours listen */
