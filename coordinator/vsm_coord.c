@@ -28,7 +28,18 @@ typedef struct {
   size_t n_lat;
   vsm_link_latency *lat; /* [n_lat] incoming links, reported when leaving */
   unsigned long long dropped;
+  vsm_guid guid; /* its participant (from its hello), to tell its endpoints from strangers' */
+  int have_guid;
 } node_slot;
+
+/* A reader or writer on a lockstep topic that is not the coordinator's or an accepted node's. */
+typedef struct {
+  vsm_guid endpoint;
+  const char *topic; /* static (vsm_bus) */
+  int reader;
+  char participant[128]; /* name, or the GUID when it has none */
+  char guid[VSM_GUID_STRLEN];
+} foreign_ep;
 
 typedef struct {
   long long step; /* -1 = empty */
@@ -71,6 +82,10 @@ typedef struct {
   double startup_seconds;    /* launch to clock start; -1 until the clock starts */
   int hop;                   /* one exchange round per step (Network published, Config.hop) */
   unsigned long long trace_dropped; /* trace samples an observer was too slow to take */
+  int watching;              /* vsm_bus_watch_run is on: foreign endpoints are noticed */
+  vsm_guid self;             /* our own participant */
+  foreign_ep *foreign;       /* every foreign endpoint seen, in order */
+  size_t n_foreign, cap_foreign;
   char sig_msg[512];         /* the last signal handled and who sent it */
   char host[64];             /* for RunInfo */
 } coord_ctx;
@@ -188,6 +203,11 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
     } else if (!ns->nonce) {
       ns->nonce = j->nonce;
       ns->pid = j->pid;
+      /* its endpoints in the run are made after our Config, so known as its before they appear */
+      ns->have_guid = vsm_bus_sample_origin(c->bus, &ns->guid) == VSM_OK;
+      if (!ns->have_guid)
+        VSM_WARN("node %u (pid %d): its participant is not known, so its endpoints will count as "
+                 "foreign", (unsigned)j->node, (int)j->pid);
       VSM_DEBUG("node %u joined (pid %d)", (unsigned)j->node, (int)j->pid);
       send_config(c, j, idx, NULL);
     }
@@ -685,7 +705,53 @@ static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, 
   return vsm_bus_write(c->bus, VSM_TOPIC_TICK, &t);
 }
 
+/* --- foreign endpoints ---------------------------------------------------------------------
+ * A reader or writer on a lockstep topic (Tick, State, Stage, Report) that meets this run's
+ * partitions and is not ours or an accepted node's: a reliable reader there that stops reading
+ * holds its writers back (docs/protocol.md, "Reading a run from your own program"). It is named
+ * once (log and summary.json) as soon as discovery shows it; the run goes on. */
+static int is_member(const coord_ctx *c, const vsm_guid *g) {
+  if (!memcmp(g->v, c->self.v, sizeof g->v))
+    return 1;
+  for (size_t i = 0; i < c->n; i++)
+    if (c->nodes[i].have_guid && !memcmp(g->v, c->nodes[i].guid.v, sizeof g->v))
+      return 1;
+  return 0;
+}
+
+static void on_endpoint(void *ctx, const vsm_bus_endpoint *e) {
+  coord_ctx *c = ctx;
+  if (is_member(c, &e->participant))
+    return;
+  for (size_t k = 0; k < c->n_foreign; k++)
+    if (!memcmp(c->foreign[k].endpoint.v, e->endpoint.v, sizeof e->endpoint.v))
+      return; /* seen (a QoS change) */
+  if (c->n_foreign == c->cap_foreign) {
+    const size_t nc = c->cap_foreign ? 2 * c->cap_foreign : 8;
+    foreign_ep *f = realloc(c->foreign, nc * sizeof *f);
+    if (!f)
+      return;
+    c->foreign = f;
+    c->cap_foreign = nc;
+  }
+  foreign_ep *f = &c->foreign[c->n_foreign++];
+  f->endpoint = e->endpoint;
+  f->topic = e->topic_name;
+  f->reader = e->reader;
+  vsm_bus_guid_str(&e->participant, f->guid);
+  snprintf(f->participant, sizeof f->participant, "%s", e->name[0] ? e->name : f->guid);
+  char who[200];
+  if (e->name[0])
+    snprintf(who, sizeof who, "\"%s\" (guid %s)", e->name, f->guid);
+  else
+    snprintf(who, sizeof who, "%s (no name)", f->guid);
+  VSM_WARN("foreign %s on %s (partition \"%s\") of participant %s: not a member of run %08x",
+           e->reader ? "reader" : "writer", e->topic_name, e->partition, who, (unsigned)c->run);
+}
+
 static int drain(coord_ctx *c) {
+  if (c->watching && vsm_bus_take_endpoints(c->bus, on_endpoint, c) < 0)
+    return VSM_EDDS;
   if (vsm_bus_take(c->bus, VSM_TOPIC_JOIN, on_join, c) < 0 ||
       vsm_bus_take(c->bus, VSM_TOPIC_REQUEST, on_request, c) < 0)
     return VSM_EDDS;
@@ -937,6 +1003,7 @@ static void teardown(coord_ctx *c) {
   free(c->ids_sorted);
   free(c->idx_sorted);
   free(c->evbuf);
+  free(c->foreign);
 }
 
 int vsm_coord_run(const vsm_coord_opts *o) {
@@ -1059,6 +1126,13 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
              "ephemeral port): using a free one", (unsigned)o->domain);
   c.hop = vsm_plan_one_round(&c.s, &c.plan);
+  /* the lockstep topics this run has (the one-round exchange has no Stage), for strangers */
+  const unsigned steptopics = VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATE) |
+                              VSM_BIT(VSM_TOPIC_REPORT) | (c.hop ? 0u : VSM_BIT(VSM_TOPIC_STAGE));
+  c.watching = vsm_bus_self(c.bus, &c.self) == VSM_OK &&
+               vsm_bus_watch_run(c.bus, c.run, steptopics, c.ids_sorted, c.n) == VSM_OK;
+  if (!c.watching)
+    VSM_WARN("cannot watch discovery: foreign endpoints on the lockstep topics go unnoticed");
   if (c.hop && (rc = publish_network(&c)) != VSM_OK) {
     VSM_ERROR("cannot publish the network for the one-round exchange: %s", vsm_strstatus(rc));
     goto done;
@@ -1135,6 +1209,17 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   fin.events = &c.events;
   fin.dropped_foreign = c.dropped_foreign;
   fin.dropped_invalid = c.dropped_bad;
+  vsm_foreign_endpoint *fe = calloc(c.n_foreign + 1, sizeof *fe);
+  for (size_t k = 0; fe && k < c.n_foreign; k++, fin.n_foreign++) {
+    fe[k].topic = c.foreign[k].topic;
+    fe[k].kind = c.foreign[k].reader ? "reader" : "writer";
+    fe[k].participant = c.foreign[k].participant;
+    fe[k].guid = c.foreign[k].guid;
+  }
+  fin.foreign = fe;
+  if (c.n_foreign)
+    VSM_WARN("%zu foreign endpoint(s) on the run's lockstep topics (summary.json: foreign_endpoints)",
+             c.n_foreign);
   if (c.trace_dropped)
     VSM_INFO("%llu trace samples were not written: an observer fell behind", c.trace_dropped);
   if (c.dropped_foreign || c.dropped_bad)
@@ -1155,6 +1240,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     rc = VSM_EIO;
   }
   free(lat);
+  free(fe);
   publish_status(&c, 2, vsm_cli_now());
   announce(&c, 2);
   if (ended && rc != VSM_EIO) {

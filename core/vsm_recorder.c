@@ -293,6 +293,16 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
     cJSON *dr = cJSON_AddObjectToObject(j, "dropped");
     cJSON_AddNumberToObject(dr, "foreign", (double)fin->dropped_foreign);
     cJSON_AddNumberToObject(dr, "invalid", (double)fin->dropped_invalid);
+    cJSON *fe = cJSON_AddArrayToObject(j, "foreign_endpoints");
+    for (size_t k = 0; k < fin->n_foreign; k++) {
+      const vsm_foreign_endpoint *f = &fin->foreign[k];
+      cJSON *o = cJSON_CreateObject();
+      cJSON_AddStringToObject(o, "topic", f->topic);
+      cJSON_AddStringToObject(o, "kind", f->kind);
+      cJSON_AddStringToObject(o, "participant", f->participant);
+      cJSON_AddStringToObject(o, "guid", f->guid);
+      cJSON_AddItemToArray(fe, o);
+    }
   }
   if (fin->events) {
     cJSON *ev = cJSON_AddArrayToObject(j, "events");

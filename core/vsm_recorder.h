@@ -57,6 +57,14 @@ typedef struct {
   double median, p99;  /* s */
 } vsm_link_latency;
 
+/* A reader or writer on a lockstep topic that does not belong to the run (DDS runs). */
+typedef struct {
+  const char *topic;       /* "vsm_state", ... */
+  const char *kind;        /* "reader" or "writer" */
+  const char *participant; /* its participant's name, or its GUID if it has no name */
+  const char *guid;        /* the participant's GUID */
+} vsm_foreign_endpoint;
+
 typedef struct {
   const char *mode;   /* "dds" or "reference" */
   const char *status; /* "ok", "aborted", "unstable" */
@@ -67,6 +75,8 @@ typedef struct {
   size_t n_latency;
   const vsm_link_latency *latency; /* observed real message latency per link (DDS runs) */
   unsigned long long dropped_foreign, dropped_invalid; /* samples dropped and not used */
+  size_t n_foreign;
+  const vsm_foreign_endpoint *foreign; /* DDS runs: foreign endpoints seen on lockstep topics */
   const struct vsm_event_log_s *events; /* applied events (NULL: none listed) */
 } vsm_recorder_final;
 

@@ -3,6 +3,7 @@
 #include "vsm_bus.h"
 
 #include <dds/dds.h>
+#include <fnmatch.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -28,7 +29,20 @@ struct vsm_bus {
   char err[256]; /* why vsm_bus_open failed, when it knows more than a status */
   listen_cb cb[VSM_TOPIC_COUNT];
   int layout_fallback; /* VSM_DDS_INDEX was taken: automatic index, full discovery */
+  /* vsm_bus_watch_run: the builtin discovery readers (participants, writers, readers) */
+  dds_entity_t bt_part, bt_ep[2], bt_cond[2];
+  uint32_t watch_run;
+  unsigned watch_topics;
+  uint32_t *watch_ids;
+  size_t n_watch;
 };
+
+/* The sample a vsm_bus_take callback is being given, for vsm_bus_sample_origin (per thread:
+ * listeners take in Cyclone's threads). */
+static _Thread_local struct {
+  dds_entity_t reader;
+  dds_instance_handle_t writer;
+} taking;
 
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
     &vsm_Join_desc,   &vsm_Config_desc,  &vsm_Tick_desc,  &vsm_State_desc, &vsm_Stage_desc,
@@ -381,6 +395,8 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
     const dds_time_t now = n > 0 ? dds_time() : 0;
     for (int i = 0; i < n; i++) {
       const double lat = 1e-9 * (double)(now - info[i].source_timestamp);
+      taking.reader = bus->reader[t];
+      taking.writer = info[i].publication_handle;
       if (info[i].valid_data)
         fn(ctx, buf[i], 1, lat);
       /* a writer that went away: its instance is not alive, whether or not a last valid
@@ -388,6 +404,7 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
       if (info[i].instance_state != DDS_IST_ALIVE)
         fn(ctx, buf[i], 0, lat);
     }
+    taking.reader = 0;
     if (n > 0)
       dds_return_loan(bus->reader[t], buf, n);
     total += n;
@@ -422,8 +439,8 @@ int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg) 
 int vsm_bus_wait(vsm_bus *bus, double timeout) {
   if (timeout < 0)
     timeout = 0;
-  dds_attach_t trig[VSM_TOPIC_COUNT + 1];
-  int rc = dds_waitset_wait(bus->ws, trig, VSM_TOPIC_COUNT + 1, (dds_duration_t)(timeout * 1e9));
+  dds_attach_t trig[VSM_TOPIC_COUNT + 3]; /* the readers, and the discovery readers */
+  int rc = dds_waitset_wait(bus->ws, trig, VSM_TOPIC_COUNT + 3, (dds_duration_t)(timeout * 1e9));
   if (rc < 0)
     return fail(bus, rc);
   return rc > 0 ? 1 : 0;
@@ -465,9 +482,197 @@ int vsm_bus_layout_fallback(const vsm_bus *bus) { return bus && bus->layout_fall
 
 const char *vsm_bus_error(const vsm_bus *bus) { return bus && bus->err[0] ? bus->err : NULL; }
 
+/* --- who is who ----------------------------------------------------------------------------- */
+
+void vsm_bus_guid_str(const vsm_guid *g, char buf[VSM_GUID_STRLEN]) {
+  const unsigned char *v = g->v;
+  snprintf(buf, VSM_GUID_STRLEN, "%02x%02x%02x%02x:%02x%02x%02x%02x:%02x%02x%02x%02x:%02x%02x%02x%02x",
+           v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12], v[13],
+           v[14], v[15]);
+}
+
+int vsm_bus_self(vsm_bus *bus, vsm_guid *g) {
+  dds_guid_t x;
+  int rc = dds_get_guid(bus->participant, &x);
+  if (rc < 0)
+    return fail(bus, rc);
+  memcpy(g->v, x.v, sizeof g->v);
+  return VSM_OK;
+}
+
+int vsm_bus_sample_origin(vsm_bus *bus, vsm_guid *g) {
+  (void)bus;
+  if (!taking.reader)
+    return VSM_EINVAL;
+  dds_builtintopic_endpoint_t *e = dds_get_matched_publication_data(taking.reader, taking.writer);
+  if (!e)
+    return VSM_EINVAL;
+  memcpy(g->v, e->participant_key.v, sizeof g->v);
+  dds_builtintopic_free_endpoint(e);
+  return VSM_OK;
+}
+
+int vsm_bus_watch_run(vsm_bus *bus, uint32_t run, unsigned topics, const uint32_t *ids, size_t n) {
+  bus->watch_ids = calloc(n + 1, sizeof *bus->watch_ids);
+  if (!bus->watch_ids)
+    return VSM_ENOMEM;
+  memcpy(bus->watch_ids, ids, n * sizeof *ids);
+  bus->n_watch = n;
+  bus->watch_run = run;
+  bus->watch_topics = topics;
+  bus->bt_part = dds_create_reader(bus->participant, DDS_BUILTIN_TOPIC_DCPSPARTICIPANT, NULL, NULL);
+  if (bus->bt_part < 0)
+    return fail(bus, bus->bt_part);
+  const dds_entity_t bt[2] = {DDS_BUILTIN_TOPIC_DCPSPUBLICATION, DDS_BUILTIN_TOPIC_DCPSSUBSCRIPTION};
+  for (int k = 0; k < 2; k++) {
+    bus->bt_ep[k] = dds_create_reader(bus->participant, bt[k], NULL, NULL);
+    if (bus->bt_ep[k] < 0)
+      return fail(bus, bus->bt_ep[k]);
+    bus->bt_cond[k] = dds_create_readcondition(bus->bt_ep[k], DDS_ANY_STATE);
+    if (bus->bt_cond[k] < 0)
+      return fail(bus, bus->bt_cond[k]);
+    int rc = dds_waitset_attach(bus->ws, bus->bt_cond[k], VSM_TOPIC_COUNT + 1 + k);
+    if (rc < 0)
+      return fail(bus, rc);
+  }
+  return VSM_OK;
+}
+
+/* Partition name p, or pattern p (Cyclone's wildcards, * and ?), meets `name`. */
+static int partition_meets(const char *p, const char *name) {
+  return strcmp(p, name) == 0 || (strpbrk(p, "*?") && fnmatch(p, name, 0) == 0);
+}
+
+/* The partition by which an endpoint on lockstep topic t with partitions ps[np] meets the
+ * watched run's endpoints of t, or NULL. */
+static const char *run_partition(const vsm_bus *bus, int t, uint32_t np, char **ps) {
+  static const char *const dflt[] = {""}; /* no partition QoS: the default partition */
+  const char *const *parts = np ? (const char *const *)ps : dflt;
+  char name[48];
+  for (uint32_t k = 0; k < (np ? np : 1); k++) {
+    if (t == VSM_TOPIC_TICK || t == VSM_TOPIC_REPORT) {
+      snprintf(name, sizeof name, "vsm.run.%08x", (unsigned)bus->watch_run);
+      if (partition_meets(parts[k], name))
+        return parts[k];
+      continue;
+    }
+    for (size_t j = 0; j < bus->n_watch; j++) { /* State, Stage: the nodes' own partitions */
+      snprintf(name, sizeof name, "vsm.run.%08x.n%u", (unsigned)bus->watch_run,
+               (unsigned)bus->watch_ids[j]);
+      if (partition_meets(parts[k], name))
+        return parts[k];
+    }
+  }
+  return NULL;
+}
+
+/* Remote text goes into one-line logs: control characters become '?'. */
+static void printable(char *s) {
+  for (; *s; s++)
+    if ((unsigned char)*s < 0x20 || *s == 0x7f)
+      *s = '?';
+}
+
+/* The entity name of the participant of e, "" when it has none (or is not known yet). */
+static void participant_name(vsm_bus *bus, const dds_builtintopic_endpoint_t *e, char *buf,
+                             size_t len) {
+  buf[0] = 0;
+  dds_builtintopic_participant_t key;
+  memset(&key, 0, sizeof key);
+  key.key = e->participant_key;
+  const dds_instance_handle_t ih = dds_lookup_instance(bus->bt_part, &key);
+  void *s[1] = {NULL};
+  dds_sample_info_t si;
+  const int n = ih ? dds_read_instance(bus->bt_part, s, &si, 1, 1, ih) : 0;
+  if (n <= 0)
+    return;
+  char *nm = NULL;
+  if (si.valid_data && dds_qget_entity_name(((const dds_builtintopic_participant_t *)s[0])->qos, &nm) && nm) {
+    snprintf(buf, len, "%s", nm);
+    printable(buf);
+  }
+  dds_free(nm);
+  dds_return_loan(bus->bt_part, s, n);
+}
+
+/* Would endpoint e (a reader if reader) match one of the watched run's lockstep endpoints?
+ * Returns the topic, or -1. Same topic and type, a partition that meets, and the QoS that a
+ * reliable, volatile, keep-all endpoint accepts: a reader must not ask for durability, a
+ * writer must be reliable. */
+static int run_topic(const vsm_bus *bus, const dds_builtintopic_endpoint_t *e, int reader,
+                     char *partition, size_t len) {
+  int t = -1;
+  for (int k = VSM_TOPIC_TICK; k <= VSM_TOPIC_REPORT; k++) /* the lockstep topics */
+    if ((bus->watch_topics & VSM_BIT(k)) && e->topic_name && strcmp(e->topic_name, names[k]) == 0)
+      t = k;
+  if (t < 0 || !e->type_name || strcmp(e->type_name, descs[t]->m_typename) != 0)
+    return -1;
+  if (reader) {
+    dds_durability_kind_t d;
+    if (dds_qget_durability(e->qos, &d) && d != DDS_DURABILITY_VOLATILE)
+      return -1;
+  } else {
+    dds_reliability_kind_t r;
+    dds_duration_t mbt;
+    if (dds_qget_reliability(e->qos, &r, &mbt) && r != DDS_RELIABILITY_RELIABLE)
+      return -1;
+  }
+  uint32_t np = 0;
+  char **ps = NULL;
+  if (!dds_qget_partition(e->qos, &np, &ps))
+    np = 0;
+  const char *p = run_partition(bus, t, np, ps);
+  if (p) {
+    snprintf(partition, len, "%s", p);
+    printable(partition);
+  }
+  for (uint32_t k = 0; k < np; k++)
+    dds_free(ps[k]);
+  dds_free(ps);
+  return p ? t : -1;
+}
+
+int vsm_bus_take_endpoints(vsm_bus *bus, void (*fn)(void *ctx, const vsm_bus_endpoint *e),
+                           void *ctx) {
+  if (!bus->bt_part)
+    return VSM_EINVAL;
+  int total = 0;
+  for (int k = 0; k < 2; k++) { /* 0: writers (DCPSPublication), 1: readers */
+    for (;;) {
+      void *buf[MAX_TAKE] = {NULL};
+      dds_sample_info_t info[MAX_TAKE];
+      int n = dds_take(bus->bt_ep[k], buf, info, MAX_TAKE, MAX_TAKE);
+      if (n < 0)
+        return fail(bus, n);
+      for (int i = 0; i < n; i++) {
+        const dds_builtintopic_endpoint_t *e = buf[i];
+        char part[256];
+        int t;
+        if (!info[i].valid_data || info[i].instance_state != DDS_IST_ALIVE ||
+            (t = run_topic(bus, e, k, part, sizeof part)) < 0)
+          continue;
+        char name[128];
+        participant_name(bus, e, name, sizeof name);
+        vsm_bus_endpoint ep = {.topic = (vsm_topic)t, .topic_name = names[t], .reader = k,
+                               .name = name, .partition = part};
+        memcpy(ep.endpoint.v, e->key.v, sizeof ep.endpoint.v);
+        memcpy(ep.participant.v, e->participant_key.v, sizeof ep.participant.v);
+        fn(ctx, &ep);
+        total++;
+      }
+      if (n > 0)
+        dds_return_loan(bus->bt_ep[k], buf, n);
+      if (n < MAX_TAKE)
+        break;
+    }
+  }
+  return total;
+}
+
 void vsm_bus_close(vsm_bus *bus) {
   if (!bus)
     return;
+  free(bus->watch_ids);
   if (bus->participant > 0)
     dds_delete(bus->participant);
   if (bus->domain_ent > 0)

@@ -124,6 +124,51 @@ int vsm_bus_wait(vsm_bus *bus, double timeout);
  * of t (-1 where we have no such endpoint). */
 int vsm_bus_matched(vsm_bus *bus, vsm_topic t, int *readers, int *writers);
 
+/* --- who is who: participants and foreign endpoints ---------------------------------------- */
+
+/* A participant's or endpoint's GUID, as DDS discovery names it. */
+typedef struct {
+  unsigned char v[16];
+} vsm_guid;
+
+#define VSM_GUID_STRLEN 36 /* "xxxxxxxx:xxxxxxxx:xxxxxxxx:xxxxxxxx" and the NUL */
+
+/* The GUID as four groups of 8 hex digits (Cyclone's trace writes the same groups without
+ * leading zeros). */
+void vsm_bus_guid_str(const vsm_guid *g, char buf[VSM_GUID_STRLEN]);
+
+/* This process's participant. */
+int vsm_bus_self(vsm_bus *bus, vsm_guid *g);
+
+/* Only inside a vsm_bus_take callback: the participant whose writer wrote the sample passed
+ * (VSM_OK), or VSM_EINVAL if that writer is gone already. */
+int vsm_bus_sample_origin(vsm_bus *bus, vsm_guid *g);
+
+/* A reader or writer somewhere on the domain that would match one of run `run`'s lockstep
+ * endpoints (vsm_bus_watch_run). */
+typedef struct {
+  vsm_topic topic;
+  const char *topic_name; /* its DDS name, "vsm_state" */
+  int reader;            /* 1: a reader, 0: a writer */
+  vsm_guid endpoint, participant;
+  const char *name;      /* the participant's entity name, "" if it has none or is unknown */
+  const char *partition; /* the partition (or pattern) by which it matches */
+} vsm_bus_endpoint;
+
+/* Watch discovery for readers and writers that match run `run`'s lockstep endpoints of the
+ * topics in `topics` (a mask of TICK, STATE, STAGE, REPORT: those the run has): Tick and Report
+ * in "vsm.run.<run>", State and Stage in "vsm.run.<run>.n<id>" for the node ids given (an exact
+ * partition name or a pattern such as "vsm.run.*"), with the same type name and QoS that match
+ * (a volatile reader, a reliable writer). Discovery data arrives only when endpoints appear, so
+ * this costs nothing per step; vsm_bus_wait returns when some arrives. */
+int vsm_bus_watch_run(vsm_bus *bus, uint32_t run, unsigned topics, const uint32_t *ids, size_t n);
+
+/* Call fn for each such endpoint discovered since the last call (this process's own and its
+ * peers' too: the caller knows who belongs to the run). Returns how many, or a negative
+ * status. */
+int vsm_bus_take_endpoints(vsm_bus *bus, void (*fn)(void *ctx, const vsm_bus_endpoint *e),
+                           void *ctx);
+
 void vsm_bus_close(vsm_bus *bus);
 
 #endif

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Faults never hang a run, never mix it, and are named: a node killed with -9, the coordinator
-# killed, a node stalled with SIGSTOP, a rogue publisher on the same domain, and a busy
-# machine (the result must stay bit-identical under load).
+# killed, a node stalled with SIGSTOP, a rogue publisher on the same domain (its samples
+# dropped, its writers named as foreign endpoints), and a busy machine (the result must stay
+# bit-identical under load).
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 scn=$SRC/tests/data/scenarios/short_pi.json
@@ -125,6 +126,13 @@ check "run with a rogue beside it exits 0 (got $rc)" test "$rc" = 0
 check "and is unharmed: identical to the reference" "$BIN/vsm-compare" "$TMP/rg/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
 check "the coordinator counted foreign samples ($(jget "$TMP/rg/summary.json" dropped.foreign))" lt 0 "$(jget "$TMP/rg/summary.json" dropped.foreign)"
 check "and invalid ones ($(jget "$TMP/rg/summary.json" dropped.invalid))" lt 0 "$(jget "$TMP/rg/summary.json" dropped.invalid)"
+fe=$(jget "$TMP/rg/summary.json" foreign_endpoints)
+missing=""
+for t in vsm_report vsm_tick vsm_state; do
+  contains "$fe" "{\"topic\":\"$t\",\"kind\":\"writer\",\"participant\":\"rogue\"" || missing+=" $t"
+done
+check "the rogue's writers are named as foreign endpoints (missing:${missing:- none}): $fe" test -z "$missing"
+check "(one warning each)" test "$(grep -c 'warning: foreign writer on vsm_.* of participant "rogue"' "$TMP/rg/logs/coordinator.log")" = 3
 
 # 5. determinism under load: a CPU hog on both cores, same bits
 hogs=()

@@ -2,7 +2,9 @@
 # DDS Security (docs/security.md): make_credentials.sh makes a CA, identities, signed governance
 # and permissions; run_scenario.sh --secure gives the plain run's trajectory bit for bit; a
 # participant without credentials, or with credentials from another CA, can neither join, read
-# (RunInfo, Status, State) nor inject, while the injector identity can inject and stop, and the
+# (RunInfo, Status, State: its State reader never matches, so the run names no such foreign
+# endpoint, while a plain run names the same reader, and a secure run one with a node's
+# identity) nor inject, while the injector identity can inject and stop, and the
 # monitor identity can watch but not read States or inject; on the wire (a capture on lo) the
 # scenario name and the run partition appear in a plain run's traffic and not in a secure one's.
 source "$(dirname "$0")/lib.sh"
@@ -84,6 +86,8 @@ plain_cap_rc=$cap_rc
 wait "$pp" || true
 check "a plain probe reads a plain run: $(tr '\n' ' ' <"$TMP/probe-plain.out")" \
   test "$(awk '$2 > 0' "$TMP/probe-plain.out" | wc -l)" = 3
+check "and the plain run names the probe's State reader a foreign endpoint" \
+  contains "$(jget "$TMP/plain/summary.json" foreign_endpoints)" '"topic":"vsm_state","kind":"reader"'
 check "secure run exits 0" captured "$TMP/secure.cap" "$RS" "$sc" --out "$TMP/secure" --run 5e2 --quiet --secure "$A"
 secure_cap_rc=$cap_rc
 check "secure run == plain run, bit for bit" cmp "$TMP/plain/trajectory.csv" "$TMP/secure/trajectory.csv"
@@ -129,6 +133,7 @@ bg node_other CYCLONEDDS_URI="$(uri "$O/node-1")" "$BIN/vsm-node" --domain "$D" 
 bg probe_plain "$PROBE" listen --domain "$D" --run 5e3 --seconds 3
 bg probe_other CYCLONEDDS_URI="$(uri "$O/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 3
 bg probe_mon CYCLONEDDS_URI="$(uri "$A/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 3
+bg probe_node CYCLONEDDS_URI="$(uri "$A/node-1")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 3
 bg inj_ok CYCLONEDDS_URI="$(uri "$A/injector")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 2 --dp 0.5 --timeout 10
 status_of() { local v="pid_$1"; rc=0; wait "${!v}" || rc=$?; } # sets rc
 out() { grep -v '^[0-9.]* \[' "$TMP/$1.out" | tail -n 1; } # the tool's last line, not Cyclone's
@@ -147,7 +152,7 @@ check "(no coordinator's configuration)" grep -q "waiting for a coordinator's co
 status_of node_other
 check "a node with another CA's identity cannot join (exit 1, got $rc): $(out node_other)" test "$rc" = 1
 check "(no coordinator's configuration)" grep -q "waiting for a coordinator's configuration" "$TMP/node_other.out"
-for p in probe_plain probe_other probe_mon; do status_of "$p"; done
+for p in probe_plain probe_other probe_mon probe_node; do status_of "$p"; done
 got() { awk -v t="$2" '$1 == t { print $2 }' "$TMP/$1.out"; }
 check "a probe without credentials reads nothing: $(grep ^vsm_ "$TMP/probe_plain.out" | tr '\n' ' ')" \
   test "$(got probe_plain vsm_run) $(got probe_plain vsm_status) $(got probe_plain vsm_state)" = "0 0 0"
@@ -156,6 +161,8 @@ check "a probe by the outsider reads nothing: $(grep ^vsm_ "$TMP/probe_other.out
 check "the monitor identity reads RunInfo and Status: $(grep ^vsm_ "$TMP/probe_mon.out" | tr '\n' ' ')" \
   test "$(got probe_mon vsm_run)" -gt 0 -a "$(got probe_mon vsm_status)" -gt 0
 check "but may not read States" test "$(got probe_mon vsm_state)" = refused
+check "a probe with a node's identity may read States: $(grep ^vsm_ "$TMP/probe_node.out" | tr '\n' ' ')" \
+  test "$(got probe_node vsm_state)" -gt 0
 status_of inj_ok
 check "inject with the injector identity is applied (exit 0, got $rc): $(out inj_ok)" test "$rc" = 0
 rc=0; msg=$(CYCLONEDDS_URI=$(uri "$A/injector") "$BIN/vsm-inject" --domain "$D" --run 5e3 --stop --timeout 10 2>&1) || rc=$?
@@ -171,5 +178,8 @@ check "events.csv: the injector's step, nobody else's" \
 check "the secure paced run replays bit for bit in process" \
   "$BIN/vsm-reference" "$sc" --replay "$ev" --out "$TMP/replay" --quiet
 check "(compare)" cmp "$TMP/paced/trajectory.csv" "$TMP/replay/trajectory.csv"
+fe=$(jget "$TMP/paced/summary.json" foreign_endpoints)
+check "the node identity's State reader is a foreign endpoint, the outsiders' never matched: $fe" \
+  bash -c '[[ $1 =~ ^\[\{\"topic\":\"vsm_state\",\"kind\":\"reader\",[^]{}]*\}\]$ ]]' _ "$fe"
 check "no process left behind" none_alive "$TMP/paced/pids"
 finish
