@@ -25,6 +25,14 @@ target_link_libraries(security_probe PRIVATE vsm_transport CycloneDDS::ddsc) # v
 add_dependencies(security_probe vsm_transport) # generates vsm_loopback_xml.h
 set_target_properties(security_probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+# fastdds_trace_reader: a Fast DDS client for test_fastdds.sh, built here when Fast DDS and
+# fastddsgen are installed at configure time (otherwise the test builds tests/foreign itself).
+find_package(fastrtps QUIET)
+find_program(VSM_FASTDDSGEN fastddsgen)
+if(fastrtps_FOUND AND VSM_FASTDDSGEN)
+  add_subdirectory(foreign)
+endif()
+
 add_executable(rogue integration/rogue.c)
 target_link_libraries(rogue PRIVATE vsm_transport)
 set_target_properties(rogue PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
