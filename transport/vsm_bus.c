@@ -382,35 +382,54 @@ int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample) {
   return rc;
 }
 
-int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
-  if (!bus->reader[t])
-    return VSM_EINVAL;
+/* Take every available sample of reader rd, MAX_TAKE at a time, calling each(arg, sample,
+ * info, now) for every one (now: the time of its batch's take). Returns how many, or a
+ * negative status. */
+typedef void (*take_fn)(void *arg, const void *sample, const dds_sample_info_t *info, dds_time_t now);
+static int take_all(vsm_bus *bus, dds_entity_t rd, take_fn each, void *arg) {
   int total = 0;
   for (;;) {
     void *buf[MAX_TAKE] = {NULL};
     dds_sample_info_t info[MAX_TAKE];
-    int n = dds_take(bus->reader[t], buf, info, MAX_TAKE, MAX_TAKE);
+    int n = dds_take(rd, buf, info, MAX_TAKE, MAX_TAKE);
     if (n < 0)
       return fail(bus, n);
     const dds_time_t now = n > 0 ? dds_time() : 0;
-    for (int i = 0; i < n; i++) {
-      const double lat = 1e-9 * (double)(now - info[i].source_timestamp);
-      taking.reader = bus->reader[t];
-      taking.writer = info[i].publication_handle;
-      if (info[i].valid_data)
-        fn(ctx, buf[i], 1, lat);
-      /* a writer that went away: its instance is not alive, whether or not a last valid
-       * sample came with that news */
-      if (info[i].instance_state != DDS_IST_ALIVE)
-        fn(ctx, buf[i], 0, lat);
-    }
-    taking.reader = 0;
+    for (int i = 0; i < n; i++)
+      each(arg, buf[i], &info[i], now);
     if (n > 0)
-      dds_return_loan(bus->reader[t], buf, n);
+      dds_return_loan(rd, buf, n);
     total += n;
     if (n < MAX_TAKE)
       return total;
   }
+}
+
+typedef struct {
+  dds_entity_t reader;
+  vsm_bus_fn fn;
+  void *ctx;
+} take_user;
+
+static void take_one(void *arg, const void *sample, const dds_sample_info_t *info, dds_time_t now) {
+  const take_user *u = arg;
+  const double lat = 1e-9 * (double)(now - info->source_timestamp);
+  taking.reader = u->reader;
+  taking.writer = info->publication_handle;
+  if (info->valid_data)
+    u->fn(u->ctx, sample, 1, lat);
+  /* a writer that went away: its instance is not alive, whether or not a last valid sample
+   * came with that news */
+  if (info->instance_state != DDS_IST_ALIVE)
+    u->fn(u->ctx, sample, 0, lat);
+  taking.reader = 0;
+}
+
+int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
+  if (!bus->reader[t])
+    return VSM_EINVAL;
+  take_user u = {bus->reader[t], fn, ctx};
+  return take_all(bus, bus->reader[t], take_one, &u);
 }
 
 static void on_data(dds_entity_t reader, void *arg) {
@@ -632,41 +651,43 @@ static int run_topic(const vsm_bus *bus, const dds_builtintopic_endpoint_t *e, i
   return p ? t : -1;
 }
 
+typedef struct {
+  vsm_bus *bus;
+  int reader; /* the builtin topic taken: 0 writers (DCPSPublication), 1 readers */
+  void (*fn)(void *ctx, const vsm_bus_endpoint *e);
+  void *ctx;
+  int found;
+} take_ep;
+
+static void take_endpoint(void *arg, const void *sample, const dds_sample_info_t *info, dds_time_t now) {
+  (void)now;
+  take_ep *u = arg;
+  const dds_builtintopic_endpoint_t *e = sample;
+  char part[256], name[128];
+  int t;
+  if (!info->valid_data || info->instance_state != DDS_IST_ALIVE ||
+      (t = run_topic(u->bus, e, u->reader, part, sizeof part)) < 0)
+    return;
+  participant_name(u->bus, e, name, sizeof name);
+  vsm_bus_endpoint ep = {.topic = (vsm_topic)t, .topic_name = names[t], .reader = u->reader,
+                         .name = name, .partition = part};
+  memcpy(ep.endpoint.v, e->key.v, sizeof ep.endpoint.v);
+  memcpy(ep.participant.v, e->participant_key.v, sizeof ep.participant.v);
+  u->fn(u->ctx, &ep);
+  u->found++;
+}
+
 int vsm_bus_take_endpoints(vsm_bus *bus, void (*fn)(void *ctx, const vsm_bus_endpoint *e),
                            void *ctx) {
   if (!bus->bt_part)
     return VSM_EINVAL;
-  int total = 0;
-  for (int k = 0; k < 2; k++) { /* 0: writers (DCPSPublication), 1: readers */
-    for (;;) {
-      void *buf[MAX_TAKE] = {NULL};
-      dds_sample_info_t info[MAX_TAKE];
-      int n = dds_take(bus->bt_ep[k], buf, info, MAX_TAKE, MAX_TAKE);
-      if (n < 0)
-        return fail(bus, n);
-      for (int i = 0; i < n; i++) {
-        const dds_builtintopic_endpoint_t *e = buf[i];
-        char part[256];
-        int t;
-        if (!info[i].valid_data || info[i].instance_state != DDS_IST_ALIVE ||
-            (t = run_topic(bus, e, k, part, sizeof part)) < 0)
-          continue;
-        char name[128];
-        participant_name(bus, e, name, sizeof name);
-        vsm_bus_endpoint ep = {.topic = (vsm_topic)t, .topic_name = names[t], .reader = k,
-                               .name = name, .partition = part};
-        memcpy(ep.endpoint.v, e->key.v, sizeof ep.endpoint.v);
-        memcpy(ep.participant.v, e->participant_key.v, sizeof ep.participant.v);
-        fn(ctx, &ep);
-        total++;
-      }
-      if (n > 0)
-        dds_return_loan(bus->bt_ep[k], buf, n);
-      if (n < MAX_TAKE)
-        break;
-    }
+  take_ep u = {bus, 0, fn, ctx, 0};
+  for (u.reader = 0; u.reader < 2; u.reader++) {
+    const int rc = take_all(bus, bus->bt_ep[u.reader], take_endpoint, &u);
+    if (rc < 0)
+      return rc;
   }
-  return total;
+  return u.found;
 }
 
 void vsm_bus_close(vsm_bus *bus) {
