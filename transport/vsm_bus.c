@@ -3,6 +3,7 @@
 #include "vsm_bus.h"
 
 #include <dds/dds.h>
+#include <fnmatch.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -28,7 +29,20 @@ struct vsm_bus {
   char err[256]; /* why vsm_bus_open failed, when it knows more than a status */
   listen_cb cb[VSM_TOPIC_COUNT];
   int layout_fallback; /* VSM_DDS_INDEX was taken: automatic index, full discovery */
+  /* vsm_bus_watch_run: the builtin discovery readers (participants, writers, readers) */
+  dds_entity_t bt_part, bt_ep[2], bt_cond[2];
+  uint32_t watch_run;
+  unsigned watch_topics;
+  uint32_t *watch_ids;
+  size_t n_watch;
 };
+
+/* The sample a vsm_bus_take callback is being given, for vsm_bus_sample_origin (per thread:
+ * listeners take in Cyclone's threads). */
+static _Thread_local struct {
+  dds_entity_t reader;
+  dds_instance_handle_t writer;
+} taking;
 
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
     &vsm_Join_desc,   &vsm_Config_desc,  &vsm_Tick_desc,  &vsm_State_desc, &vsm_Stage_desc,
@@ -229,19 +243,25 @@ static char *loopback_config(uint32_t domain, int auto_index, char *err, size_t 
   return with_trace(xml);
 }
 
-int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned write_mask) {
+int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read_mask,
+                 unsigned write_mask) {
   vsm_bus *bus = calloc(1, sizeof *bus);
   if (!bus)
     return VSM_ENOMEM;
   *out = bus;
+  dds_qos_t *pq = dds_create_qos(); /* the participant's: its name */
+  if (name && *name)
+    dds_qset_entity_name(pq, name);
   const char *uri = getenv("CYCLONEDDS_URI");
   if (!uri || !*uri) {
     char *xml = loopback_config(domain, 0, bus->err, sizeof bus->err);
-    if (!xml)
+    if (!xml) {
+      dds_delete_qos(pq);
       return VSM_EINVAL;
+    }
     bus->domain_ent = dds_create_domain(domain, xml);
     if (bus->domain_ent >= 0)
-      bus->participant = dds_create_participant(domain, NULL, NULL);
+      bus->participant = dds_create_participant(domain, pq, NULL);
     if ((bus->domain_ent < 0 || bus->participant < 0) && strcmp(xml, vsm_loopback_xml) != 0) {
       /* the launcher's index was taken (another run on this domain got there first, or on a
        * domain above 100 some process's ephemeral port): take any free index and keep the
@@ -256,13 +276,15 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, unsigned read_mask, unsigned wr
     }
     free(xml);
     if (bus->domain_ent < 0) {
+      dds_delete_qos(pq);
       snprintf(bus->err, sizeof bus->err, "cannot create DDS domain %u: %s", (unsigned)domain,
                dds_strretcode(bus->domain_ent));
       return fail(bus, bus->domain_ent);
     }
   }
   if (bus->participant <= 0)
-    bus->participant = dds_create_participant(domain, NULL, NULL);
+    bus->participant = dds_create_participant(domain, pq, NULL);
+  dds_delete_qos(pq);
   if (bus->participant < 0)
     return fail(bus, bus->participant);
   bus->ws = dds_create_waitset(bus->participant);
@@ -360,32 +382,54 @@ int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample) {
   return rc;
 }
 
-int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
-  if (!bus->reader[t])
-    return VSM_EINVAL;
+/* Take every available sample of reader rd, MAX_TAKE at a time, calling each(arg, sample,
+ * info, now) for every one (now: the time of its batch's take). Returns how many, or a
+ * negative status. */
+typedef void (*take_fn)(void *arg, const void *sample, const dds_sample_info_t *info, dds_time_t now);
+static int take_all(vsm_bus *bus, dds_entity_t rd, take_fn each, void *arg) {
   int total = 0;
   for (;;) {
     void *buf[MAX_TAKE] = {NULL};
     dds_sample_info_t info[MAX_TAKE];
-    int n = dds_take(bus->reader[t], buf, info, MAX_TAKE, MAX_TAKE);
+    int n = dds_take(rd, buf, info, MAX_TAKE, MAX_TAKE);
     if (n < 0)
       return fail(bus, n);
     const dds_time_t now = n > 0 ? dds_time() : 0;
-    for (int i = 0; i < n; i++) {
-      const double lat = 1e-9 * (double)(now - info[i].source_timestamp);
-      if (info[i].valid_data)
-        fn(ctx, buf[i], 1, lat);
-      /* a writer that went away: its instance is not alive, whether or not a last valid
-       * sample came with that news */
-      if (info[i].instance_state != DDS_IST_ALIVE)
-        fn(ctx, buf[i], 0, lat);
-    }
+    for (int i = 0; i < n; i++)
+      each(arg, buf[i], &info[i], now);
     if (n > 0)
-      dds_return_loan(bus->reader[t], buf, n);
+      dds_return_loan(rd, buf, n);
     total += n;
     if (n < MAX_TAKE)
       return total;
   }
+}
+
+typedef struct {
+  dds_entity_t reader;
+  vsm_bus_fn fn;
+  void *ctx;
+} take_user;
+
+static void take_one(void *arg, const void *sample, const dds_sample_info_t *info, dds_time_t now) {
+  const take_user *u = arg;
+  const double lat = 1e-9 * (double)(now - info->source_timestamp);
+  taking.reader = u->reader;
+  taking.writer = info->publication_handle;
+  if (info->valid_data)
+    u->fn(u->ctx, sample, 1, lat);
+  /* a writer that went away: its instance is not alive, whether or not a last valid sample
+   * came with that news */
+  if (info->instance_state != DDS_IST_ALIVE)
+    u->fn(u->ctx, sample, 0, lat);
+  taking.reader = 0;
+}
+
+int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
+  if (!bus->reader[t])
+    return VSM_EINVAL;
+  take_user u = {bus->reader[t], fn, ctx};
+  return take_all(bus, bus->reader[t], take_one, &u);
 }
 
 static void on_data(dds_entity_t reader, void *arg) {
@@ -414,8 +458,8 @@ int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg) 
 int vsm_bus_wait(vsm_bus *bus, double timeout) {
   if (timeout < 0)
     timeout = 0;
-  dds_attach_t trig[VSM_TOPIC_COUNT + 1];
-  int rc = dds_waitset_wait(bus->ws, trig, VSM_TOPIC_COUNT + 1, (dds_duration_t)(timeout * 1e9));
+  dds_attach_t trig[VSM_TOPIC_COUNT + 3]; /* the readers, and the discovery readers */
+  int rc = dds_waitset_wait(bus->ws, trig, VSM_TOPIC_COUNT + 3, (dds_duration_t)(timeout * 1e9));
   if (rc < 0)
     return fail(bus, rc);
   return rc > 0 ? 1 : 0;
@@ -457,9 +501,199 @@ int vsm_bus_layout_fallback(const vsm_bus *bus) { return bus && bus->layout_fall
 
 const char *vsm_bus_error(const vsm_bus *bus) { return bus && bus->err[0] ? bus->err : NULL; }
 
+/* --- who is who ----------------------------------------------------------------------------- */
+
+void vsm_bus_guid_str(const vsm_guid *g, char buf[VSM_GUID_STRLEN]) {
+  const unsigned char *v = g->v;
+  snprintf(buf, VSM_GUID_STRLEN, "%02x%02x%02x%02x:%02x%02x%02x%02x:%02x%02x%02x%02x:%02x%02x%02x%02x",
+           v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12], v[13],
+           v[14], v[15]);
+}
+
+int vsm_bus_self(vsm_bus *bus, vsm_guid *g) {
+  dds_guid_t x;
+  int rc = dds_get_guid(bus->participant, &x);
+  if (rc < 0)
+    return fail(bus, rc);
+  memcpy(g->v, x.v, sizeof g->v);
+  return VSM_OK;
+}
+
+int vsm_bus_sample_origin(vsm_bus *bus, vsm_guid *g) {
+  (void)bus;
+  if (!taking.reader)
+    return VSM_EINVAL;
+  dds_builtintopic_endpoint_t *e = dds_get_matched_publication_data(taking.reader, taking.writer);
+  if (!e)
+    return VSM_EINVAL;
+  memcpy(g->v, e->participant_key.v, sizeof g->v);
+  dds_builtintopic_free_endpoint(e);
+  return VSM_OK;
+}
+
+int vsm_bus_watch_run(vsm_bus *bus, uint32_t run, unsigned topics, const uint32_t *ids, size_t n) {
+  bus->watch_ids = calloc(n + 1, sizeof *bus->watch_ids);
+  if (!bus->watch_ids)
+    return VSM_ENOMEM;
+  memcpy(bus->watch_ids, ids, n * sizeof *ids);
+  bus->n_watch = n;
+  bus->watch_run = run;
+  bus->watch_topics = topics;
+  bus->bt_part = dds_create_reader(bus->participant, DDS_BUILTIN_TOPIC_DCPSPARTICIPANT, NULL, NULL);
+  if (bus->bt_part < 0)
+    return fail(bus, bus->bt_part);
+  const dds_entity_t bt[2] = {DDS_BUILTIN_TOPIC_DCPSPUBLICATION, DDS_BUILTIN_TOPIC_DCPSSUBSCRIPTION};
+  for (int k = 0; k < 2; k++) {
+    bus->bt_ep[k] = dds_create_reader(bus->participant, bt[k], NULL, NULL);
+    if (bus->bt_ep[k] < 0)
+      return fail(bus, bus->bt_ep[k]);
+    bus->bt_cond[k] = dds_create_readcondition(bus->bt_ep[k], DDS_ANY_STATE);
+    if (bus->bt_cond[k] < 0)
+      return fail(bus, bus->bt_cond[k]);
+    int rc = dds_waitset_attach(bus->ws, bus->bt_cond[k], VSM_TOPIC_COUNT + 1 + k);
+    if (rc < 0)
+      return fail(bus, rc);
+  }
+  return VSM_OK;
+}
+
+/* Partition name p, or pattern p (Cyclone's wildcards, * and ?), meets `name`. */
+static int partition_meets(const char *p, const char *name) {
+  return strcmp(p, name) == 0 || (strpbrk(p, "*?") && fnmatch(p, name, 0) == 0);
+}
+
+/* The partition by which an endpoint on lockstep topic t with partitions ps[np] meets the
+ * watched run's endpoints of t, or NULL. */
+static const char *run_partition(const vsm_bus *bus, int t, uint32_t np, char **ps) {
+  static const char *const dflt[] = {""}; /* no partition QoS: the default partition */
+  const char *const *parts = np ? (const char *const *)ps : dflt;
+  char name[48];
+  for (uint32_t k = 0; k < (np ? np : 1); k++) {
+    if (t == VSM_TOPIC_TICK || t == VSM_TOPIC_REPORT) {
+      snprintf(name, sizeof name, "vsm.run.%08x", (unsigned)bus->watch_run);
+      if (partition_meets(parts[k], name))
+        return parts[k];
+      continue;
+    }
+    for (size_t j = 0; j < bus->n_watch; j++) { /* State, Stage: the nodes' own partitions */
+      snprintf(name, sizeof name, "vsm.run.%08x.n%u", (unsigned)bus->watch_run,
+               (unsigned)bus->watch_ids[j]);
+      if (partition_meets(parts[k], name))
+        return parts[k];
+    }
+  }
+  return NULL;
+}
+
+/* Remote text goes into one-line logs: control characters become '?'. */
+static void printable(char *s) {
+  for (; *s; s++)
+    if ((unsigned char)*s < 0x20 || *s == 0x7f)
+      *s = '?';
+}
+
+/* The entity name of the participant of e, "" when it has none (or is not known yet). */
+static void participant_name(vsm_bus *bus, const dds_builtintopic_endpoint_t *e, char *buf,
+                             size_t len) {
+  buf[0] = 0;
+  dds_builtintopic_participant_t key;
+  memset(&key, 0, sizeof key);
+  key.key = e->participant_key;
+  const dds_instance_handle_t ih = dds_lookup_instance(bus->bt_part, &key);
+  void *s[1] = {NULL};
+  dds_sample_info_t si;
+  const int n = ih ? dds_read_instance(bus->bt_part, s, &si, 1, 1, ih) : 0;
+  if (n <= 0)
+    return;
+  char *nm = NULL;
+  if (si.valid_data && dds_qget_entity_name(((const dds_builtintopic_participant_t *)s[0])->qos, &nm) && nm) {
+    snprintf(buf, len, "%s", nm);
+    printable(buf);
+  }
+  dds_free(nm);
+  dds_return_loan(bus->bt_part, s, n);
+}
+
+/* Would endpoint e (a reader if reader) match one of the watched run's lockstep endpoints?
+ * Returns the topic, or -1. Same topic and type, a partition that meets, and the QoS that a
+ * reliable, volatile, keep-all endpoint accepts: a reader must not ask for durability, a
+ * writer must be reliable. */
+static int run_topic(const vsm_bus *bus, const dds_builtintopic_endpoint_t *e, int reader,
+                     char *partition, size_t len) {
+  int t = -1;
+  for (int k = VSM_TOPIC_TICK; k <= VSM_TOPIC_REPORT; k++) /* the lockstep topics */
+    if ((bus->watch_topics & VSM_BIT(k)) && e->topic_name && strcmp(e->topic_name, names[k]) == 0)
+      t = k;
+  if (t < 0 || !e->type_name || strcmp(e->type_name, descs[t]->m_typename) != 0)
+    return -1;
+  if (reader) {
+    dds_durability_kind_t d;
+    if (dds_qget_durability(e->qos, &d) && d != DDS_DURABILITY_VOLATILE)
+      return -1;
+  } else {
+    dds_reliability_kind_t r;
+    dds_duration_t mbt;
+    if (dds_qget_reliability(e->qos, &r, &mbt) && r != DDS_RELIABILITY_RELIABLE)
+      return -1;
+  }
+  uint32_t np = 0;
+  char **ps = NULL;
+  if (!dds_qget_partition(e->qos, &np, &ps))
+    np = 0;
+  const char *p = run_partition(bus, t, np, ps);
+  if (p) {
+    snprintf(partition, len, "%s", p);
+    printable(partition);
+  }
+  for (uint32_t k = 0; k < np; k++)
+    dds_free(ps[k]);
+  dds_free(ps);
+  return p ? t : -1;
+}
+
+typedef struct {
+  vsm_bus *bus;
+  int reader; /* the builtin topic taken: 0 writers (DCPSPublication), 1 readers */
+  void (*fn)(void *ctx, const vsm_bus_endpoint *e);
+  void *ctx;
+  int found;
+} take_ep;
+
+static void take_endpoint(void *arg, const void *sample, const dds_sample_info_t *info, dds_time_t now) {
+  (void)now;
+  take_ep *u = arg;
+  const dds_builtintopic_endpoint_t *e = sample;
+  char part[256], name[128];
+  int t;
+  if (!info->valid_data || info->instance_state != DDS_IST_ALIVE ||
+      (t = run_topic(u->bus, e, u->reader, part, sizeof part)) < 0)
+    return;
+  participant_name(u->bus, e, name, sizeof name);
+  vsm_bus_endpoint ep = {.topic = (vsm_topic)t, .topic_name = names[t], .reader = u->reader,
+                         .name = name, .partition = part};
+  memcpy(ep.endpoint.v, e->key.v, sizeof ep.endpoint.v);
+  memcpy(ep.participant.v, e->participant_key.v, sizeof ep.participant.v);
+  u->fn(u->ctx, &ep);
+  u->found++;
+}
+
+int vsm_bus_take_endpoints(vsm_bus *bus, void (*fn)(void *ctx, const vsm_bus_endpoint *e),
+                           void *ctx) {
+  if (!bus->bt_part)
+    return VSM_EINVAL;
+  take_ep u = {bus, 0, fn, ctx, 0};
+  for (u.reader = 0; u.reader < 2; u.reader++) {
+    const int rc = take_all(bus, bus->bt_ep[u.reader], take_endpoint, &u);
+    if (rc < 0)
+      return rc;
+  }
+  return u.found;
+}
+
 void vsm_bus_close(vsm_bus *bus) {
   if (!bus)
     return;
+  free(bus->watch_ids);
   if (bus->participant > 0)
     dds_delete(bus->participant);
   if (bus->domain_ent > 0)
