@@ -82,7 +82,7 @@ is_num() { [[ $1 =~ ^[+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]]; }
 while [[ $# -gt 0 ]]; do
   case $1 in
     --out | --domain | --jobs | --t-end | --tau-f | --build)
-      [[ $# -ge 2 && -n $2 ]] || die_usage "$1 needs a value"
+      [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "$1 needs a value"
       case $1 in
         --out) OUT=$2 ;;
         --domain) DOMAIN=$2 ;;
@@ -130,10 +130,10 @@ done
 command -v gnuplot >/dev/null 2>&1 || die_setup "gnuplot is not installed (apt-get install gnuplot-nox)"
 export VSM_BUILD_DIR=$BUILD_DIR
 B=$BUILD_DIR
-if ! mkdir -p "$OUT/scenarios" 2>/dev/null || ! [[ -w $OUT/scenarios ]]; then
+if ! mkdir -p -- "$OUT/scenarios" 2>/dev/null || ! [[ -w $OUT/scenarios ]]; then
   die_setup "cannot create $OUT/scenarios (--out $OUT): not writable"
 fi
-OUT=$(cd "$OUT" && pwd)
+OUT=$(cd -- "$OUT" && pwd)
 
 # --- scenarios -------------------------------------------------------------------------------
 # the droop nodes (array indices) of each fleet, for --tau-f
