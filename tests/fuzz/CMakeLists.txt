@@ -12,11 +12,13 @@ endif()
 get_filename_component(VSM_FUZZ_SRC ${CMAKE_CURRENT_SOURCE_DIR}/../.. ABSOLUTE)
 set(VSM_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
     -fno-omit-frame-pointer)
+# the laws (nodes[].type): every numerics/vsm_law*.c, so a new law needs no edit here
+file(GLOB VSM_FUZZ_LAWS CONFIGURE_DEPENDS ${VSM_FUZZ_SRC}/numerics/vsm_law*.c)
 add_executable(fuzz_scenario
   ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_scenario.c
   ${VSM_FUZZ_SRC}/core/vsm_scenario.c ${VSM_FUZZ_SRC}/core/vsm_plan.c
   ${VSM_FUZZ_SRC}/core/vsm_events.c
-  ${VSM_FUZZ_SRC}/numerics/vsm_status.c ${VSM_FUZZ_SRC}/numerics/vsm_model.c
+  ${VSM_FUZZ_SRC}/numerics/vsm_status.c ${VSM_FUZZ_SRC}/numerics/vsm_model.c ${VSM_FUZZ_LAWS}
   ${VSM_FUZZ_SRC}/numerics/vsm_rk4.c ${VSM_FUZZ_SRC}/numerics/vsm_network.c
   ${VSM_FUZZ_SRC}/numerics/vsm_equilibrium.c ${VSM_FUZZ_SRC}/numerics/vsm_metrics.c
   ${VSM_FUZZ_SRC}/numerics/vsm_delay.c ${VSM_FUZZ_SRC}/numerics/vsm_histo.c)

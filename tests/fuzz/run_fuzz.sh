@@ -69,10 +69,13 @@ case "$target" in
     crash_dir="$src/tests/data/fuzz/crashers"
     dict="$here/scenario.dict"
     seed_globs=("$src"/scenarios/*.json "$src"/tests/data/scenarios/*.json)
+    # the laws (nodes[].type): every numerics/vsm_law*.c, so a new law needs no edit here
+    laws=()
+    for f in "$src"/numerics/vsm_law*.c; do laws+=("numerics/${f##*/}"); done
     sources=(core/vsm_scenario.c core/vsm_plan.c core/vsm_events.c
-      numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_rk4.c numerics/vsm_network.c
-      numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c numerics/vsm_histo.c
-      tests/fuzz/fuzz_scenario.c)
+      numerics/vsm_status.c numerics/vsm_model.c "${laws[@]}" numerics/vsm_rk4.c
+      numerics/vsm_network.c numerics/vsm_equilibrium.c numerics/vsm_metrics.c
+      numerics/vsm_delay.c numerics/vsm_histo.c tests/fuzz/fuzz_scenario.c)
     ;;
   case)
     bin="$build/fuzz_case"
