@@ -6,7 +6,8 @@
  * reader and the replay). For every input:
  *   1. vsm_scenario_parse() on the JSON part: it must return VSM_OK, VSM_EINVAL or VSM_ENOMEM;
  *      on error with one non-empty line "<label>: ..." and the struct left zeroed, on success
- *      with no message and a scenario that keeps every invariant vsm_scenario.h promises;
+ *      with no message and a scenario that keeps every invariant vsm_scenario.h promises (a
+ *      node's parameters by its type, from vsm_law.h's parameter tables);
  *   2. when it parsed and n <= FZ_MAX_PLAN_N: vsm_plan_build() (the equilibrium solver). An
  *      accepted equilibrium is checked independently (finite angles, power residual, gauge);
  *      the reference schedule is sampled; the delayed links are set up; the scenario's own
@@ -30,6 +31,7 @@
 #include <unistd.h>
 
 #include "vsm_events.h"
+#include "vsm_law.h"
 #include "vsm_plan.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
@@ -141,6 +143,52 @@ static int fz_is_zero(const void *p, size_t n) {
   return 1;
 }
 
+/* Whether key is one of law's parameters. */
+static int fz_law_has(const vsm_law *law, const char *key) {
+  for (const vsm_law_param *q = law->params; q->key; q++)
+    if (strcmp(q->key, key) == 0)
+      return 1;
+  return 0;
+}
+
+/* Node i by its type (nodes[].type): a known law whose name finds it again; its model
+ * parameters are the node's; every key of its law (vsm_law.h's table) is finite and > 0 or
+ * >= 0 as the table says; every other law's key is 0 (M, D are 0 for laws without them); the
+ * controller is none or pi_washout, with Kp = Ki = 0 and tau = 1 when none. */
+static void fz_check_node_law(fz_ctx *c, const vsm_scenario *s, size_t i) {
+  const vsm_scn_node *d = &s->nodes[i];
+  FZ_REQUIRE(c, (unsigned)d->law < VSM_N_LAWS, "nodes[%zu]: law %d", i, (int)d->law);
+  if (c->bad)
+    return;
+  const vsm_law *own = vsm_law_get(d->law);
+  vsm_law_id back = VSM_N_LAWS;
+  FZ_REQUIRE(c, vsm_law_find(vsm_law_name(d->law), &back) == own && back == d->law,
+             "nodes[%zu]: type \"%s\" does not find its law", i, vsm_law_name(d->law));
+  vsm_node_params p;
+  vsm_scenario_node_params(s, i, &p);
+  FZ_REQUIRE(c, p.law == d->law && p.ctrl == d->ctrl && p.M == d->M && p.D == d->D &&
+                    p.Kp == d->Kp && p.Ki == d->Ki && p.tau == d->tau && p.mp == d->mp &&
+                    p.tau_f == d->tau_f && p.eta == d->eta && p.v_set == d->v_set &&
+                    p.R == d->R && p.T_g == d->T_g,
+             "nodes[%zu]: vsm_scenario_node_params differs from the node", i);
+  for (int k = 0; k < VSM_N_LAWS && !c->bad; k++)
+    for (const vsm_law_param *q = vsm_law_get((vsm_law_id)k)->params; q->key && !c->bad; q++) {
+      double v;
+      memcpy(&v, (const char *)&p + q->offset, sizeof v);
+      if (fz_law_has(own, q->key))
+        FZ_REQUIRE(c, isfinite(v) && (q->strict ? v > 0.0 : v >= 0.0),
+                   "nodes[%zu].%s %g accepted on a %s node (must be %s 0)", i, q->key, v,
+                   own->name, q->strict ? ">" : ">=");
+      else
+        FZ_REQUIRE(c, v == 0.0, "nodes[%zu].%s %g on a %s node (not its key: must be 0)", i,
+                   q->key, v, own->name);
+    }
+  FZ_REQUIRE(c, d->ctrl == VSM_CTRL_NONE || d->ctrl == VSM_CTRL_PI_WASHOUT,
+             "nodes[%zu]: controller %d", i, (int)d->ctrl);
+  FZ_REQUIRE(c, d->ctrl != VSM_CTRL_NONE || (d->Kp == 0.0 && d->Ki == 0.0 && d->tau == 1.0),
+             "nodes[%zu]: controller none with Kp %g, Ki %g, tau %g", i, d->Kp, d->Ki, d->tau);
+}
+
 /* Everything vsm_scenario.h promises about a validated scenario. */
 static void fz_check_scenario(fz_ctx *c, const vsm_scenario *s) {
   FZ_REQUIRE(c, s->path && strcmp(s->path, FZ_LABEL) == 0, "scenario: path is not the label");
@@ -158,8 +206,7 @@ static void fz_check_scenario(fz_ctx *c, const vsm_scenario *s) {
   for (size_t i = 0; i < n; i++) {
     const vsm_scn_node *d = &s->nodes[i];
     FZ_REQUIRE(c, d->id >= 1, "nodes[%zu].id 0", i);
-    FZ_REQUIRE(c, d->M > 0.0 && isfinite(d->M), "nodes[%zu].M %g", i, d->M);
-    FZ_REQUIRE(c, d->D >= 0.0 && isfinite(d->D), "nodes[%zu].D %g", i, d->D);
+    fz_check_node_law(c, s, i); /* M, D and the other laws' keys, by type */
     FZ_REQUIRE(c, isfinite(d->P), "nodes[%zu].P %g", i, d->P);
     FZ_REQUIRE(c, d->Kp >= 0.0 && isfinite(d->Kp), "nodes[%zu].Kp %g", i, d->Kp);
     FZ_REQUIRE(c, d->Ki >= 0.0 && isfinite(d->Ki), "nodes[%zu].Ki %g", i, d->Ki);
@@ -215,23 +262,52 @@ static void fz_check_scenario(fz_ctx *c, const vsm_scenario *s) {
   }
 }
 
-/* An accepted equilibrium, recomputed here: drift-corrected powers as vsm_plan.h describes. */
-static void fz_check_equilibrium(fz_ctx *c, const vsm_scenario *s, const double *P,
-                                 const double *theta, double ws, const char *what) {
+/* An accepted equilibrium, recomputed here: drift-corrected powers as vsm_plan.h describes,
+ * P_e,i = P_i + gamma_i omega_ref - alpha_i Omega with each node's law's steady sensitivity
+ * (vsm_law_steady: vsm D, droop 1/mp, dvoc v_set^2/eta with the reference, sg D + 1/R), in
+ * the gauge of the plan's COI weights. */
+static void fz_check_equilibrium(fz_ctx *c, const vsm_plan *pl, const double *P,
+                                 double omega_ref, const double *theta, double ws,
+                                 const char *what) {
+  const vsm_scenario *s = pl->s;
   const size_t n = s->n;
-  double g = 0.0;
+  double g = 0.0, gabs = 0.0;
   FZ_REQUIRE(c, isfinite(ws), "%s: Omega = %g accepted", what, ws);
   for (size_t i = 0; i < n && !c->bad; i++) {
     FZ_REQUIRE(c, isfinite(theta[i]), "%s: theta[%zu] = %g accepted", what, i, theta[i]);
-    double pe = P[i] - s->nodes[i].D * ws, sum = 0.0;
+    double alpha, gamma;
+    vsm_law_steady(&pl->params[i], &alpha, &gamma);
+    double pe = P[i] + (gamma != 0.0 ? gamma * omega_ref : 0.0) - alpha * ws, sum = 0.0;
     for (size_t j = 0; j < n; j++)
       if (s->K[i * n + j] != 0.0)
         sum += s->K[i * n + j] * sin(theta[i] - theta[j] - s->phi[i * n + j]);
     FZ_REQUIRE(c, fabs(pe - sum) <= FZ_EQ_TOL, "%s: power residual %g at node %zu accepted", what,
                pe - sum, i);
-    g += s->nodes[i].M * theta[i];
+    g += pl->coi_w[i] * theta[i];
+    gabs += fabs(pl->coi_w[i] * theta[i]);
   }
-  FZ_REQUIRE(c, fabs(g) <= FZ_EQ_TOL, "%s: COI gauge %g accepted", what, g);
+  /* the gauge is imposed by subtracting the weighted mean: exact up to rounding of the sum */
+  FZ_REQUIRE(c, fabs(g) <= FZ_EQ_TOL * (1.0 + gabs), "%s: COI gauge %g accepted", what, g);
+}
+
+/* The COI weights: each law's inertia (vsm, sg: M; droop: tau_f / mp; dvoc: 0), all 1 when
+ * they sum to 0; and the plan is algebraic exactly when some node's law is. */
+static void fz_check_weights(fz_ctx *c, const vsm_plan *pl) {
+  const size_t n = pl->n;
+  double wsum = 0.0;
+  int any_alg = 0;
+  for (size_t i = 0; i < n; i++) {
+    wsum += vsm_law_inertia(&pl->params[i]);
+    any_alg |= vsm_law_is_algebraic(&pl->params[i]) != 0;
+  }
+  for (size_t i = 0; i < n && !c->bad; i++) {
+    double w = vsm_law_inertia(&pl->params[i]);
+    FZ_REQUIRE(c, isfinite(pl->coi_w[i]) && pl->coi_w[i] >= 0.0 &&
+                      pl->coi_w[i] == (wsum > 0.0 ? w : 1.0),
+               "plan: coi_w[%zu] = %g (law inertia %g, sum %g)", i, pl->coi_w[i], w, wsum);
+  }
+  FZ_REQUIRE(c, (vsm_plan_algebraic(pl) != 0) == any_alg, "plan: algebraic %d, laws say %d",
+             vsm_plan_algebraic(pl), any_alg);
 }
 
 static void fz_check_plan(fz_ctx *c, const vsm_scenario *s, const vsm_plan *pl) {
@@ -250,7 +326,8 @@ static void fz_check_plan(fz_ctx *c, const vsm_scenario *s, const vsm_plan *pl) 
                  "plan: CSR edge %zu of node %zu", e, i);
       FZ_REQUIRE(c, pl->nb_delay[e] >= 0, "plan: negative link delay %ld", pl->nb_delay[e]);
     }
-  fz_check_equilibrium(c, s, pl->P0, pl->theta0, pl->Omega0, "initial equilibrium");
+  fz_check_weights(c, pl);
+  fz_check_equilibrium(c, pl, pl->P0, 0.0, pl->theta0, pl->Omega0, "initial equilibrium");
   FZ_REQUIRE(c, s->allow_imbalance || fabs(pl->Omega0) <= VSM_PLAN_OMEGA_TOL,
              "Omega %g accepted without allow_imbalance", pl->Omega0);
   FZ_REQUIRE(c, pl->eq0.lambda2 > 1e-9, "initial equilibrium: lambda2 %g accepted",
@@ -261,7 +338,10 @@ static void fz_check_plan(fz_ctx *c, const vsm_scenario *s, const vsm_plan *pl) 
       memcpy(Pf, pl->P0, n * sizeof *Pf);
       for (size_t e = 0; e < pl->n_ev; e++)
         Pf[pl->ev[e].node] += pl->ev[e].dP;
-      fz_check_equilibrium(c, s, Pf, pl->theta_final_eq, pl->Omega_final, "final equilibrium");
+      double wf[3];
+      vsm_plan_omega_ref(pl, s->steps, wf); /* the reference the run heads for */
+      fz_check_equilibrium(c, pl, Pf, wf[0], pl->theta_final_eq, pl->Omega_final,
+                           "final equilibrium");
       free(Pf);
     }
   }
