@@ -61,7 +61,7 @@ is_num() { [[ $1 =~ ^[+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]]; }
 while [[ $# -gt 0 ]]; do
   case $1 in
     --out | --kp | --ki | --tau | --domain | --t-end)
-      [[ $# -ge 2 && -n $2 ]] || die_usage "$1 needs a value"
+      [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "$1 needs a value"
       case $1 in
         --out) OUT=$2 ;;
         --kp) KP=$2 ;;
