@@ -9,9 +9,11 @@
 #include <gsl/gsl_matrix.h>
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "vsm_law.h"
 #include "vsm_status.h"
 
 #ifndef M_PI
@@ -33,15 +35,31 @@ vsm_mode vsm_mode_of(double re, double im) {
   return m;
 }
 
-size_t vsm_analysis_dim(size_t n, const vsm_node_params *p) {
+/* A node the analysis can take: a known law and controller. */
+static int node_ok(const vsm_node_params *q) {
+  return (unsigned)q->law < VSM_N_LAWS &&
+         (q->ctrl == VSM_CTRL_NONE || q->ctrl == VSM_CTRL_PI_WASHOUT);
+}
+
+size_t vsm_analysis_states(size_t n, const vsm_node_params *p, vsm_analysis_state *out) {
   if (n == 0 || !p)
     return 0;
-  for (size_t i = 1; i < n; i++)
-    if (p[i].ctrl != p[0].ctrl)
+  for (size_t i = 0; i < n; i++)
+    if (!node_ok(&p[i]))
       return 0;
-  if (p[0].ctrl == VSM_CTRL_PI_WASHOUT)
-    return 3 * n;
-  return p[0].ctrl == VSM_CTRL_NONE ? 2 * n : 0;
+  size_t c = 0;
+  for (int k = 0; k < VSM_N_X; k++) /* in blocks of one component, each in node order */
+    for (size_t i = 0; i < n; i++)
+      if (vsm_law_states(&p[i]) & VSM_X_BIT(k)) {
+        if (out)
+          out[c] = (vsm_analysis_state){i, k};
+        c++;
+      }
+  return c;
+}
+
+size_t vsm_analysis_dim(size_t n, const vsm_node_params *p) {
+  return vsm_analysis_states(n, p, NULL);
 }
 
 int vsm_analysis_linearise(size_t n, const vsm_node_params *p, const double *K,
@@ -49,19 +67,46 @@ int vsm_analysis_linearise(size_t n, const vsm_node_params *p, const double *K,
   return vsm_analysis_linearise_phi(n, p, K, NULL, theta, A0, A1);
 }
 
+/* Every key of the node's law (finite, > 0 or >= 0 as the law says) and, under the PI, its
+ * gains and washout. */
+static int params_ok(const vsm_node_params *q) {
+  for (const vsm_law_param *k = vsm_law_get(q->law)->params; k->key; k++) {
+    double v = *(const double *)((const char *)q + k->offset);
+    if (!isfinite(v) || (k->strict ? !(v > 0.0) : v < 0.0))
+      return 0;
+  }
+  if (q->ctrl == VSM_CTRL_PI_WASHOUT &&
+      (!isfinite(q->Kp) || q->Kp < 0.0 || !isfinite(q->Ki) || q->Ki < 0.0 ||
+       !isfinite(q->tau) || !(q->tau > 0.0)))
+    return 0;
+  return 1;
+}
+
+/* Component k (VSM_X_*) of a node's state. */
+static double *comp(vsm_node_state *y, int k) {
+  switch (k) {
+  case VSM_X_THETA: return &y->theta;
+  case VSM_X_OMEGA: return &y->omega;
+  case VSM_X_Z: return &y->z;
+  default: return &y->pm;
+  }
+}
+
+/* Node i's rows of A (A0 or A1) from its tangent d at column c. */
+static void put_rows(size_t dim, const size_t *idx, size_t i, vsm_node_state *d, size_t c,
+                     double *A) {
+  for (int r = 0; r < VSM_N_X; r++)
+    if (idx[i * VSM_N_X + r] != SIZE_MAX)
+      A[idx[i * VSM_N_X + r] * dim + c] = *comp(d, r);
+}
+
 int vsm_analysis_linearise_phi(size_t n, const vsm_node_params *p, const double *K,
                                const double *phi, const double *theta, double *A0, double *A1) {
   size_t dim = vsm_analysis_dim(n, p);
   if (dim == 0 || !K || !theta || !A0 || !A1)
     return VSM_EINVAL;
-  int pi = p[0].ctrl == VSM_CTRL_PI_WASHOUT;
   for (size_t i = 0; i < n; i++) {
-    const vsm_node_params *q = &p[i];
-    if (!isfinite(theta[i]) || !isfinite(q->M) || !(q->M > 0.0) || !isfinite(q->D) ||
-        q->D < 0.0)
-      return VSM_EINVAL;
-    if (pi && (!isfinite(q->Kp) || q->Kp < 0.0 || !isfinite(q->Ki) || q->Ki < 0.0 ||
-               !isfinite(q->tau) || !(q->tau > 0.0)))
+    if (!isfinite(theta[i]) || !params_ok(&p[i]))
       return VSM_EINVAL;
     for (size_t j = 0; j < n; j++) {
       double k = K[i * n + j];
@@ -71,28 +116,49 @@ int vsm_analysis_linearise_phi(size_t n, const vsm_node_params *p, const double 
         return VSM_EINVAL;
     }
   }
+  vsm_analysis_state *st = malloc(dim * sizeof *st);
+  size_t *idx = malloc(n * VSM_N_X * sizeof *idx); /* node, component -> state index */
+  if (!st || !idx) {
+    free(st);
+    free(idx);
+    return VSM_ENOMEM;
+  }
+  vsm_analysis_states(n, p, st);
+  for (size_t k = 0; k < n * VSM_N_X; k++)
+    idx[k] = SIZE_MAX;
+  for (size_t c = 0; c < dim; c++)
+    idx[st[c].node * VSM_N_X + (size_t)st[c].kind] = c;
   memset(A0, 0, dim * dim * sizeof *A0);
   memset(A1, 0, dim * dim * sizeof *A1);
+  /* Node i's rates depend on the network only through S_i: dS_i = sum_j Kc_ij (dtheta_i -
+   * dtheta_j(t - tau_c)). Column by column, the tangent of its rates (vsm_law_tangent). */
+  const vsm_node_state zero = {0.0, 0.0, 0.0, 0.0};
+  vsm_node_state dy, d;
   for (size_t i = 0; i < n; i++) {
     const vsm_node_params *q = &p[i];
-    size_t th = i, om = n + i, z = 2 * n + i;
     double ksum = 0.0;
     for (size_t j = 0; j < n; j++) {
       if (j == i || K[i * n + j] == 0.0)
         continue;
       double kc = K[i * n + j] * cos(theta[i] - theta[j] - (phi ? phi[i * n + j] : 0.0));
       ksum += kc;
-      A1[om * dim + j] = kc / q->M; /* neighbour angle, delayed */
+      vsm_law_tangent(q, &zero, -kc, 0.0, &d); /* neighbour angle, delayed */
+      put_rows(dim, idx, i, &d, idx[j * VSM_N_X + VSM_X_THETA], A1);
     }
-    A0[th * dim + om] = 1.0;
-    A0[om * dim + th] = -ksum / q->M; /* own angle, undelayed */
-    A0[om * dim + om] = -(q->D + (pi ? q->Kp : 0.0)) / q->M;
-    if (pi) {
-      A0[om * dim + z] = -q->Ki / q->M;
-      A0[z * dim + om] = 1.0;
-      A0[z * dim + z] = -1.0 / q->tau;
+    vsm_law_tangent(q, &zero, ksum, 0.0, &d); /* own angle, undelayed */
+    put_rows(dim, idx, i, &d, idx[i * VSM_N_X + VSM_X_THETA], A0);
+    for (int k = VSM_X_THETA + 1; k < VSM_N_X; k++) { /* its other states */
+      size_t c = idx[i * VSM_N_X + k];
+      if (c == SIZE_MAX)
+        continue;
+      dy = zero;
+      *comp(&dy, k) = 1.0;
+      vsm_law_tangent(q, &dy, 0.0, 0.0, &d);
+      put_rows(dim, idx, i, &d, c, A0);
     }
   }
+  free(idx);
+  free(st);
   return VSM_OK;
 }
 

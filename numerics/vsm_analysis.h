@@ -1,18 +1,28 @@
 /* vsm_analysis: small-signal analysis of the network at an equilibrium theta* (pure: no I/O).
  *
- * Linearisation (vsm_model.h, omega_ref constant), with Kc_ij = K_ij cos(theta*_i - theta*_j -
- * phi_ij) (phi_ij the edge's phase shift; with phi != 0, Kc is not symmetric) and a uniform
- * coupling delay tau_c on every link (node i sees theta_j(t - tau_c)):
+ * Every node follows its own law (vsm_law.h) and controller; its rates depend on the network
+ * only through its coupling S_i = sum_j K_ij sin(theta_i - theta_j - phi_ij). Linearised
+ * (omega_ref constant), with Kc_ij = K_ij cos(theta*_i - theta*_j - phi_ij) (with phi != 0 Kc
+ * is not symmetric) and a uniform coupling delay tau_c on every link (node i sees
+ * theta_j(t - tau_c)):
+ *   dS_i = sum_j Kc_ij (dtheta_i(t) - dtheta_j(t - tau_c))
+ * and node i's rows are the derivative of its rates (vsm_law_tangent: analytic, one law at a
+ * time, no branch on the type here) along its own states and along dS_i. For the vsm law:
  *   d(dtheta_i) = domega_i
  *   M_i d(domega_i) = -D_i domega_i - sum_j Kc_ij (dtheta_i(t) - dtheta_j(t - tau_c)) + du_i
  *   du_i = -Kp_i domega_i - Ki_i dz_i,   d(dz_i) = domega_i - dz_i / tau_i   (pi_washout only)
- * i.e. x' = A0 x(t) + A1 x(t - tau_c): A1 holds only the neighbour-angle terms +Kc_ij / M_i,
- * A0 everything else (the -sum_j Kc_ij dtheta_i term is undelayed). States in blocks:
- *   x = (dtheta_0..dtheta_{n-1}, domega_0..domega_{n-1} [, dz_0..dz_{n-1}])
- * so dim = 2n (controller none; Kp, Ki, tau are ignored) or 3n (pi_washout, every node).
- * Without delay the system matrix is A = A0 + A1. A uniform angle shift is an equilibrium, so
- * A (and the delayed characteristic equation, for every tau) has one rotational zero root;
- * it carries no dynamics and is left out of the modes, the roots and the spectral abscissa.
+ * Where omega is algebraic (droop with tau_f = 0, dvoc) it is eliminated exactly: the angle's
+ * row is d(dtheta_i) = domega_i(dS_i, dz_i), a first-order row that holds the neighbours'
+ * (delayed) angles itself; a governor (sg) adds its p_m. So x' = A0 x(t) + A1 x(t - tau_c): A1
+ * holds only the neighbour-angle terms (the -sum_j Kc_ij dtheta_i term is undelayed), A0
+ * everything else. The states, in blocks of one component (vsm_analysis_states):
+ *   x = (dtheta of every node, domega of the nodes where it is a state, dz of the nodes under
+ *        pi_washout, dp_m of the governors), each block in node order,
+ * so a fleet of vsm nodes has 2n states (controller none) or 3n (pi_washout) in the order
+ * theta_0..theta_{n-1}, omega_0.., z_0... Without delay the system
+ * matrix is A = A0 + A1. A uniform angle shift is an equilibrium, so A (and the delayed
+ * characteristic equation, for every tau) has one rotational zero root; it carries no
+ * dynamics and is left out of the modes, the roots and the spectral abscissa.
  *
  * Delayed roots: the characteristic equation det(Delta(s)) = 0, Delta(s) = sI - A0 - A1 e^{-s tau},
  * has infinitely many roots; the rightmost ones are the eigenvalues of the infinitesimal
@@ -40,6 +50,7 @@
 
 #include <stddef.h>
 
+#include "vsm_law.h"
 #include "vsm_model.h"
 
 #define VSM_DDE_CHEB_DEFAULT 32 /* Chebyshev collocation degree (nodes - 1) */
@@ -68,16 +79,27 @@ typedef struct {
   int evaluations;  /* spectral abscissae computed */
 } vsm_critical_delay;
 
+/* One state of the linearised system: its node and which of the node's components. */
+typedef struct {
+  size_t node; /* node index */
+  int kind;    /* VSM_X_THETA, VSM_X_OMEGA, VSM_X_Z or VSM_X_PM (vsm_law.h) */
+} vsm_analysis_state;
+
 /* Fill a mode from an eigenvalue. */
 vsm_mode vsm_mode_of(double re, double im);
 
-/* State dimension for n nodes: 2n when every node is controller none, 3n when every node is
- * pi_washout; 0 when n == 0, p is NULL or the controllers are mixed. */
+/* The states of the linearisation of nodes p[n], in their order (see the top): out[dim] (may
+ * be NULL); returns dim, 0 when n == 0, p is NULL or a node has an unknown law or controller. */
+size_t vsm_analysis_states(size_t n, const vsm_node_params *p, vsm_analysis_state *out);
+
+/* State dimension for n nodes: the number of vsm_analysis_states (every node's theta, its
+ * law's states, z under pi_washout: 2n for vsm nodes without the PI, 3n with it). */
 size_t vsm_analysis_dim(size_t n, const vsm_node_params *p);
 
 /* Linearise at theta[n] (K[n*n] symmetric, row-major, zero diagonal). A0 and A1 receive
- * dim*dim row-major matrices (dim from vsm_analysis_dim). VSM_EINVAL on bad input (mixed
- * controllers, M <= 0, D/Kp/Ki < 0, tau <= 0 with pi_washout, asymmetric K, non-finite). */
+ * dim*dim row-major matrices (dim from vsm_analysis_dim). VSM_EINVAL on bad input (a law's
+ * key not finite or out of its range, e.g. M <= 0 or D < 0; Kp/Ki < 0 or tau <= 0 under
+ * pi_washout; asymmetric K, non-finite), VSM_ENOMEM. */
 int vsm_analysis_linearise(size_t n, const vsm_node_params *p, const double *K,
                            const double *theta, double *A0, double *A1);
 

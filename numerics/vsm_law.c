@@ -57,3 +57,29 @@ void vsm_law_report(const vsm_node_params *p, const vsm_node_state *y, double P,
   *u = vsm_model_u(p, &at, omega_ref);
   *p_m = vsm_law_p_m(p, y, P);
 }
+
+unsigned vsm_law_states(const vsm_node_params *p) {
+  return VSM_X_BIT(VSM_X_THETA) | vsm_law_get(p->law)->states(p) |
+         (p->ctrl == VSM_CTRL_PI_WASHOUT ? VSM_X_BIT(VSM_X_Z) : 0u);
+}
+
+const char *vsm_law_state_name(int k) {
+  static const char *const names[VSM_N_X] = {"theta", "omega", "z", "p_m"};
+  return k >= 0 && k < VSM_N_X ? names[k] : NULL;
+}
+
+double vsm_law_du(const vsm_node_params *p, const vsm_node_state *dy, double dref) {
+  if (p->ctrl != VSM_CTRL_PI_WASHOUT)
+    return 0.0;
+  return -p->Kp * (dy->omega - dref) - p->Ki * dy->z;
+}
+
+/* as vsm_model_rhs: the law's rates, then the shared controller state */
+void vsm_law_tangent(const vsm_node_params *p, const vsm_node_state *dy, double dS, double dref,
+                     vsm_node_state *d) {
+  vsm_law_get(p->law)->tangent(p, dy, dS, dref, d);
+  if (p->ctrl == VSM_CTRL_PI_WASHOUT)
+    d->z = (d->theta - dref) - dy->z / p->tau;
+  else
+    d->z = 0.0;
+}

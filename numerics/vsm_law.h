@@ -15,14 +15,25 @@
  * distributed step exchanges every stage's angle (four rounds, vsm_rk4.h).
  *
  * Adding a law is adding a file numerics/vsm_law_<name>.c with its vsm_law and an entry in
- * vsm_law.c's table: the integrator, the equilibrium, the node process and the scenario
- * parser use only this interface. */
+ * vsm_law.c's table: the integrator, the equilibrium, the node process, the scenario parser
+ * and the small-signal analysis (vsm_analysis.h) use only this interface.
+ *
+ * For the analysis a law names its states (`states`: theta always, z with the PI, and its own:
+ * omega where it is not algebraic, the governor's p_m) and gives the analytic derivative of
+ * its rates (`tangent`). Every law here is affine in its states, the coupling S and omega_ref
+ * (the one nonlinearity, sin in S, belongs to the network), so the derivative holds at every
+ * operating point; a law that is not would need the point passed to `tangent`. */
 #ifndef VSM_LAW_H
 #define VSM_LAW_H
 
 #include <stddef.h>
 
 #include "vsm_model.h"
+
+/* The components of a node's state, the fields of vsm_node_state in order; a state mask has
+ * bit VSM_X_BIT(k) set for each component k that is a state. */
+enum { VSM_X_THETA = 0, VSM_X_OMEGA = 1, VSM_X_Z = 2, VSM_X_PM = 3, VSM_N_X = 4 };
+#define VSM_X_BIT(k) (1u << (k))
 
 /* A scenario key of a law: nodes[].<key>, stored at params + offset (a double). */
 typedef struct {
@@ -53,6 +64,16 @@ typedef struct {
   /* omega' from what trajectory.csv reports (omega, the p_m column, p_e, u); NAN where omega
    * is algebraic (its rate is not a function of the row) */
   double (*accel)(const vsm_node_params *p, double omega, double p_m, double p_e, double u);
+  /* its own states besides theta and the controller's z: VSM_X_BIT(VSM_X_OMEGA) where omega
+   * is not algebraic (so exactly when `algebraic` is 0), VSM_X_BIT(VSM_X_PM) for a governor */
+  unsigned (*states)(const vsm_node_params *p);
+  /* the derivative of `rates` along the direction (dy, dS, dref) of (y, S, omega_ref):
+   * d->theta (the frequency), d->omega and d->pm as `rates` fills them (0 where they are not
+   * states); the caller fills d->z. Components of dy that are not states are ignored. It
+   * mirrors `rates` operation by operation, so the analysis' matrices for the vsm law are
+   * the same numbers as when it was written out by hand. */
+  void (*tangent)(const vsm_node_params *p, const vsm_node_state *dy, double dS, double dref,
+                  vsm_node_state *d);
 } vsm_law;
 
 extern const vsm_law vsm_law_vsm, vsm_law_droop, vsm_law_dvoc, vsm_law_sg;
@@ -89,5 +110,20 @@ double vsm_law_omega(const vsm_node_params *p, const vsm_node_state *y, double P
  * effort at that frequency and the p_m column. */
 void vsm_law_report(const vsm_node_params *p, const vsm_node_state *y, double P, double freq,
                     double omega_ref, double *omega, double *u, double *p_m);
+
+/* --- the linearisation (vsm_analysis) ----------------------------------------------------- */
+
+/* The state components of node p (a mask of VSM_X_BIT): theta, its law's states, and z under
+ * pi_washout. */
+unsigned vsm_law_states(const vsm_node_params *p);
+/* "theta", "omega", "z", "p_m" for component k (NULL out of range). */
+const char *vsm_law_state_name(int k);
+/* The derivative of vsm_model_rhs along (dy, dS, dref): the law's tangent and the
+ * controller's z' = (theta' - omega_ref) - z / tau (d->z = 0 without the PI). */
+void vsm_law_tangent(const vsm_node_params *p, const vsm_node_state *dy, double dS, double dref,
+                     vsm_node_state *d);
+/* The tangent of the controller's u = -Kp (omega - omega_ref) - Ki z (0 without the PI), for
+ * the laws' tangents: dy->omega the direction of the frequency. */
+double vsm_law_du(const vsm_node_params *p, const vsm_node_state *dy, double dref);
 
 #endif

@@ -46,9 +46,29 @@ static double accel(const vsm_node_params *p, double omega, double p_m, double p
   return p->tau_f > 0.0 ? (-omega + p->mp * (p_m - p_e + u)) / p->tau_f : NAN;
 }
 
+static unsigned states(const vsm_node_params *p) {
+  return p->tau_f > 0.0 ? VSM_X_BIT(VSM_X_OMEGA) : 0u;
+}
+
+static void tangent(const vsm_node_params *p, const vsm_node_state *dy, double dS, double dref,
+                    vsm_node_state *d) {
+  d->pm = 0.0;
+  if (p->tau_f > 0.0) {
+    const double du = vsm_law_du(p, dy, dref);
+    d->theta = dy->omega;
+    d->omega = (-dy->omega + p->mp * (-dS + du)) / p->tau_f;
+    return;
+  }
+  d->theta = p->ctrl == VSM_CTRL_PI_WASHOUT
+                 ? p->mp * (-dS + p->Kp * dref - p->Ki * dy->z) / (1.0 + p->mp * p->Kp)
+                 : p->mp * -dS;
+  d->omega = 0.0;
+}
+
 static const vsm_law_param params[] = {
     {"mp", offsetof(vsm_node_params, mp), 1, "rad/s per pu"},
     {"tau_f", offsetof(vsm_node_params, tau_f), 0, "s"},
     {NULL, 0, 0, NULL}};
 
-const vsm_law vsm_law_droop = {"droop", params, algebraic, rates, steady, inertia, rest, p_m, accel};
+const vsm_law vsm_law_droop = {"droop", params, algebraic, rates, steady, inertia, rest, p_m, accel,
+                                states, tangent};

@@ -54,9 +54,24 @@ static double accel(const vsm_node_params *p, double omega, double p_m, double p
   return NAN;
 }
 
+static unsigned states(const vsm_node_params *p) {
+  (void)p;
+  return 0u;
+}
+
+static void tangent(const vsm_node_params *p, const vsm_node_state *dy, double dS, double dref,
+                    vsm_node_state *d) {
+  const double g = p->eta / (p->v_set * p->v_set);
+  d->theta = p->ctrl == VSM_CTRL_PI_WASHOUT ? dref + g * (-dS - p->Ki * dy->z) / (1.0 + g * p->Kp)
+                                            : dref + g * -dS;
+  d->omega = 0.0;
+  d->pm = 0.0;
+}
+
 static const vsm_law_param params[] = {
     {"eta", offsetof(vsm_node_params, eta), 1, "rad/s per pu at v_set = 1"},
     {"v_set", offsetof(vsm_node_params, v_set), 1, "pu"},
     {NULL, 0, 0, NULL}};
 
-const vsm_law vsm_law_dvoc = {"dvoc", params, algebraic, rates, steady, inertia, rest, p_m, accel};
+const vsm_law vsm_law_dvoc = {"dvoc", params, algebraic, rates, steady, inertia, rest, p_m, accel,
+                               states, tangent};

@@ -43,6 +43,19 @@ static double accel(const vsm_node_params *p, double omega, double p_m, double p
   return (p_m - p->D * omega - p_e) / p->M;
 }
 
+static unsigned states(const vsm_node_params *p) {
+  (void)p;
+  return VSM_X_BIT(VSM_X_OMEGA) | VSM_X_BIT(VSM_X_PM);
+}
+
+static void tangent(const vsm_node_params *p, const vsm_node_state *dy, double dS, double dref,
+                    vsm_node_state *d) {
+  const double du = vsm_law_du(p, dy, dref);
+  d->theta = dy->omega;
+  d->omega = (dy->pm - p->D * dy->omega - dS) / p->M;
+  d->pm = (du - dy->pm - dy->omega / p->R) / p->T_g;
+}
+
 static const vsm_law_param params[] = {
     {"M", offsetof(vsm_node_params, M), 1, "pu s^2/rad"},
     {"D", offsetof(vsm_node_params, D), 0, "pu s/rad"},
@@ -50,4 +63,5 @@ static const vsm_law_param params[] = {
     {"T_g", offsetof(vsm_node_params, T_g), 1, "s"},
     {NULL, 0, 0, NULL}};
 
-const vsm_law vsm_law_sg = {"sg", params, algebraic, rates, steady, inertia, rest, p_m, accel};
+const vsm_law vsm_law_sg = {"sg", params, algebraic, rates, steady, inertia, rest, p_m, accel,
+                             states, tangent};

@@ -39,9 +39,23 @@ static double accel(const vsm_node_params *p, double omega, double p_m, double p
   return (p_m - p->D * omega - p_e + u) / p->M;
 }
 
+static unsigned states(const vsm_node_params *p) {
+  (void)p;
+  return VSM_X_BIT(VSM_X_OMEGA);
+}
+
+static void tangent(const vsm_node_params *p, const vsm_node_state *dy, double dS, double dref,
+                    vsm_node_state *d) {
+  const double du = vsm_law_du(p, dy, dref);
+  d->theta = dy->omega;
+  d->omega = (-p->D * dy->omega - dS + du) / p->M;
+  d->pm = 0.0;
+}
+
 static const vsm_law_param params[] = {
     {"M", offsetof(vsm_node_params, M), 1, "pu s^2/rad"},
     {"D", offsetof(vsm_node_params, D), 0, "pu s/rad"},
     {NULL, 0, 0, NULL}};
 
-const vsm_law vsm_law_vsm = {"vsm", params, algebraic, rates, steady, inertia, rest, p_m, accel};
+const vsm_law vsm_law_vsm = {"vsm", params, algebraic, rates, steady, inertia, rest, p_m, accel,
+                              states, tangent};

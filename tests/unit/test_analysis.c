@@ -20,6 +20,7 @@
 static void set_params(vsm_node_params *p, size_t n, const double *M, const double *D,
                        const double *Kp, const double *Ki, vsm_controller ctrl) {
   for (size_t i = 0; i < n; i++) {
+    p[i] = (vsm_node_params){0}; /* the vsm law; the other laws' keys unused */
     p[i].M = M[i];
     p[i].D = D[i];
     p[i].Kp = Kp ? Kp[i] : 0.0;
@@ -352,8 +353,17 @@ static void test_invalid(void) {
   vsm_node_params p[2];
   set_params(p, 2, M, D, NULL, NULL, VSM_CTRL_NONE);
   p[1].ctrl = VSM_CTRL_PI_WASHOUT;
-  CHECK(vsm_analysis_dim(2, p) == 0, "mixed controllers");
-  CHECK(vsm_analysis_linearise(2, p, K, th, A0, A1) == VSM_EINVAL, "mixed: EINVAL");
+  /* a node's own controller (issue 11): z only where it is pi_washout */
+  CHECK(vsm_analysis_dim(2, p) == 5, "mixed controllers: theta0 theta1 omega0 omega1 z1");
+  CHECK(vsm_analysis_linearise(2, p, K, th, A0, A1) == VSM_OK, "mixed controllers linearise");
+  CHECK(A0[4 * 5 + 3] == 1.0 && A0[4 * 5 + 4] == -1.0 && A0[4 * 5 + 2] == 0.0,
+        "z1' = omega1 - z1 / tau");
+  p[1].law = VSM_N_LAWS;
+  CHECK(vsm_analysis_dim(2, p) == 0, "unknown law");
+  CHECK(vsm_analysis_linearise(2, p, K, th, A0, A1) == VSM_EINVAL, "unknown law: EINVAL");
+  p[1].law = VSM_LAW_VSM;
+  p[1].ctrl = (vsm_controller)7;
+  CHECK(vsm_analysis_dim(2, p) == 0, "unknown controller");
   set_params(p, 2, M, D, NULL, NULL, VSM_CTRL_PI_WASHOUT);
   CHECK(vsm_analysis_dim(2, p) == 6, "PI dim");
   p[0].tau = 0.0;
