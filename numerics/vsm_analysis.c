@@ -335,6 +335,67 @@ int vsm_analysis_modes(size_t dim, const double *A, vsm_mode *modes, size_t *cou
   return rc;
 }
 
+int vsm_analysis_participation(size_t dim, const double *A, const vsm_mode *modes,
+                               size_t count, double *pf) {
+  if (dim == 0 || !A || (count > 0 && (!modes || !pf)) || count > dim)
+    return VSM_EINVAL;
+  double *buf = malloc((2 * dim + 2 * dim * dim) * sizeof *buf);
+  char *used = calloc(dim, 1);
+  gsl_matrix_complex *V = gsl_matrix_complex_alloc(dim, dim);
+  gsl_matrix_complex *W = gsl_matrix_complex_alloc(dim, dim);
+  gsl_permutation *perm = gsl_permutation_alloc(dim);
+  int rc = VSM_ENOMEM;
+  if (!buf || !used || !V || !W || !perm)
+    goto out;
+  double *re = buf, *im = buf + dim, *vr = buf + 2 * dim, *vi = vr + dim * dim;
+  if ((rc = vsm_analysis_eig(dim, A, re, im, vr, vi)) != VSM_OK)
+    goto out;
+  for (size_t r = 0; r < dim; r++)
+    for (size_t c = 0; c < dim; c++)
+      gsl_matrix_complex_set(V, r, c, gsl_complex_rect(vr[r * dim + c], vi[r * dim + c]));
+  int signum;
+  gsl_linalg_complex_LU_decomp(V, perm, &signum);
+  rc = VSM_ENOCONV; /* a defective A: no basis of eigenvectors */
+  for (size_t k = 0; k < dim; k++)
+    if (!(gsl_complex_abs(gsl_matrix_complex_get(V, k, k)) > 1e-14))
+      goto out;
+  if (gsl_linalg_complex_LU_invert(V, perm, W) != 0)
+    goto out;
+  /* V after LU is not needed again; its eigenvectors are still in vr, vi */
+  for (size_t k = 0; k < count; k++) {
+    size_t e = SIZE_MAX;
+    double best = INFINITY;
+    for (size_t c = 0; c < dim; c++) {
+      double dist = hypot(re[c] - modes[k].re, im[c] - modes[k].im);
+      if (!used[c] && dist < best)
+        best = dist, e = c;
+    }
+    used[e] = 1;
+    double sum = 0.0;
+    for (size_t st = 0; st < dim; st++) {
+      gsl_complex v = gsl_complex_rect(vr[st * dim + e], vi[st * dim + e]);
+      double a = gsl_complex_abs(gsl_complex_mul(v, gsl_matrix_complex_get(W, e, st)));
+      pf[k * dim + st] = a;
+      sum += a;
+    }
+    if (!(sum > 0.0) || !isfinite(sum))
+      goto out;
+    for (size_t st = 0; st < dim; st++)
+      pf[k * dim + st] /= sum;
+  }
+  rc = VSM_OK;
+out:
+  if (perm)
+    gsl_permutation_free(perm);
+  if (W)
+    gsl_matrix_complex_free(W);
+  if (V)
+    gsl_matrix_complex_free(V);
+  free(used);
+  free(buf);
+  return rc;
+}
+
 /* ---- delayed characteristic roots ----------------------------------------------------- */
 
 /* Delta(s) = s I - A0 - A1 e^{-s tau} into D; Delta'(s) = I + tau A1 e^{-s tau} into Dp. */

@@ -123,6 +123,15 @@ int vsm_analysis_eig(size_t dim, const double *A, double *re, double *im, double
  * oscillatory mode, the one with the largest real part (*least = 0 when *count = 0). */
 int vsm_analysis_modes(size_t dim, const double *A, vsm_mode *modes, size_t *count, size_t *least);
 
+/* Participation factors of count modes of A (eigenvalues of A, e.g. from vsm_analysis_modes;
+ * each is matched to the nearest eigenvalue not matched yet): pf[k*dim + s] = |v_s w_s| /
+ * sum_r |v_r w_r| for mode k, v its right and w its left eigenvector (a row of V^{-1}). A
+ * mode's factors sum to 1 and say how much each state takes part in it (for a repeated
+ * eigenvalue the split among its copies is arbitrary). VSM_ENOCONV when the eigenvectors are
+ * (nearly) dependent, A defective. */
+int vsm_analysis_participation(size_t dim, const double *A, const vsm_mode *modes,
+                               size_t count, double *pf);
+
 /* Index of the least damped of count modes, by the rule above. */
 size_t vsm_least_damped(const vsm_mode *modes, size_t count);
 

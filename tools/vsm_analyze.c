@@ -1,7 +1,9 @@
 /* vsm-analyze: small-signal analysis of a scenario's network at its post-disturbance
- * equilibrium: the modes (eigenvalues, damping ratios, frequencies), the least damped mode,
- * the rightmost characteristic roots with the scenario's coupling delay and the critical
- * uniform coupling delay. No DDS, no run: the numbers come from vsm_analysis. */
+ * equilibrium: the modes (eigenvalues, damping ratios, frequencies, the states that take part
+ * most), the least damped mode, the stability verdict, the rightmost characteristic roots with
+ * the scenario's coupling delay and the critical uniform coupling delay. Every node type
+ * (vsm_law.h) and mixed fleets: each node contributes its law's states, labelled by kind and
+ * node id (theta1, omega1, z1, p_m4). No DDS, no run: the numbers come from vsm_analysis. */
 #include <cjson/cJSON.h>
 #include <getopt.h>
 #include <gsl/gsl_errno.h>
@@ -12,6 +14,7 @@
 
 #include "vsm_analysis.h"
 #include "vsm_cli.h"
+#include "vsm_law.h"
 #include "vsm_log.h"
 #include "vsm_plan.h"
 #include "vsm_scenario.h"
@@ -23,16 +26,23 @@
 
 #define MAX_DELAY_LIMIT 20.0 /* s: the collocation stays cheap and resolved below this */
 #define N_DELAYED_ROOTS 6    /* delayed roots shown, one per conjugate pair */
+#define N_DOMINANT 3         /* states listed per mode, at most */
+#define DOMINANT_MIN 0.1     /* ... each with at least this participation (the largest always) */
 
 static void usage(FILE *f) {
   fprintf(f,
           "usage: vsm-analyze SCENARIO.json [--json] [--max-delay S]\n"
           "Small-signal analysis at the post-disturbance equilibrium (the state the network\n"
           "settles to after all disturbances): the modes of the linearised network with their\n"
-          "damping ratios and frequencies, the least damped mode, the rightmost characteristic\n"
-          "roots with the scenario's coupling delay (delay.coupling, when > 0) and the critical\n"
-          "coupling delay: the smallest delay, uniform on every link, at which a mode becomes\n"
-          "unstable, with its crossing frequency.\n"
+          "damping ratios and frequencies and the states that take part most in each\n"
+          "(participation factors), the least damped mode, the stability verdict, the\n"
+          "rightmost characteristic roots with the scenario's coupling delay (delay.coupling,\n"
+          "when > 0) and the critical coupling delay: the smallest delay, uniform on every link,\n"
+          "at which a mode becomes unstable, with its crossing frequency.\n"
+          "States: every node's angle theta, its omega where the law has it as a state (vsm,\n"
+          "sg, droop with tau_f > 0; droop with tau_f = 0 and dvoc have an algebraic omega,\n"
+          "eliminated exactly: a first-order angle row), z under pi_washout and the governor's\n"
+          "p_m (sg), labelled kind and node id: theta1, omega1, z1, p_m4.\n"
           "  -j, --json          print one JSON object instead of the tables\n"
           "  -d, --max-delay S   search the critical delay up to S seconds (default 2.0,\n"
           "                      0 < S <= %g)\n"
@@ -49,28 +59,13 @@ static void usage(FILE *f) {
           MAX_DELAY_LIMIT);
 }
 
-static cJSON *mode_json(const vsm_mode *m) {
-  cJSON *o = cJSON_CreateObject();
-  cJSON_AddNumberToObject(o, "re", m->re);
-  cJSON_AddNumberToObject(o, "im", m->im);
-  if (isfinite(m->damping))
-    cJSON_AddNumberToObject(o, "damping", m->damping);
-  else
-    cJSON_AddNullToObject(o, "damping");
-  cJSON_AddNumberToObject(o, "freq_hz", m->freq_hz);
-  return o;
-}
-
-static void print_mode_row(size_t k, const vsm_mode *m, const char *mark) {
-  printf("  %3zu  %14.9f  %+14.9f  %9.5f  %10.5f%s\n", k + 1, m->re, m->im, m->damping,
-         m->freq_hz, mark);
-}
-
 typedef struct {
   const vsm_scenario *s;
   const vsm_plan *plan;
   size_t dim;
+  const vsm_analysis_state *st; /* [dim] */
   const vsm_mode *modes;
+  const double *pf; /* [n_modes * dim] participation factors, NULL if not available */
   size_t n_modes, least;
   double coupling; /* the scenario's coupling delay, s (0: none) */
   const vsm_dde_root *roots;
@@ -80,31 +75,128 @@ typedef struct {
   const vsm_critical_delay *cd;
 } report;
 
+/* "omega3": the state's kind and its node's id */
+static void state_label(const report *r, size_t c, char *buf, size_t len) {
+  snprintf(buf, len, "%s%u", vsm_law_state_name(r->st[c].kind), r->s->nodes[r->st[c].node].id);
+}
+
+/* The states of mode k with the largest participation, largest first: at most N_DOMINANT,
+ * each at least DOMINANT_MIN except the first. Returns how many (0 without factors). */
+static size_t dominant(const report *r, size_t k, size_t *out) {
+  if (!r->pf)
+    return 0;
+  const double *f = r->pf + k * r->dim;
+  size_t c = 0;
+  while (c < N_DOMINANT && c < r->dim) {
+    size_t best = SIZE_MAX;
+    for (size_t j = 0; j < r->dim; j++) {
+      int taken = 0;
+      for (size_t q = 0; q < c; q++)
+        taken |= out[q] == j;
+      if (!taken && (best == SIZE_MAX || f[j] > f[best]))
+        best = j;
+    }
+    if (c > 0 && f[best] < DOMINANT_MIN)
+      break;
+    out[c++] = best;
+  }
+  return c;
+}
+
+/* k: the mode's index in r->modes (for its participation), SIZE_MAX for none */
+static cJSON *mode_json(const report *r, const vsm_mode *m, size_t k) {
+  cJSON *o = cJSON_CreateObject();
+  cJSON_AddNumberToObject(o, "re", m->re);
+  cJSON_AddNumberToObject(o, "im", m->im);
+  if (isfinite(m->damping))
+    cJSON_AddNumberToObject(o, "damping", m->damping);
+  else
+    cJSON_AddNullToObject(o, "damping");
+  cJSON_AddNumberToObject(o, "freq_hz", m->freq_hz);
+  if (k != SIZE_MAX && r->pf) {
+    size_t idx[N_DOMINANT], c = dominant(r, k, idx);
+    cJSON *da = cJSON_AddArrayToObject(o, "dominant");
+    for (size_t q = 0; q < c; q++) {
+      char lab[64];
+      state_label(r, idx[q], lab, sizeof lab);
+      cJSON *e = cJSON_CreateObject();
+      cJSON_AddStringToObject(e, "state", lab);
+      cJSON_AddNumberToObject(e, "node", r->s->nodes[r->st[idx[q]].node].id);
+      cJSON_AddStringToObject(e, "kind", vsm_law_state_name(r->st[idx[q]].kind));
+      cJSON_AddNumberToObject(e, "participation", r->pf[k * r->dim + idx[q]]);
+      cJSON_AddItemToArray(da, e);
+    }
+  }
+  return o;
+}
+
+/* k as for mode_json */
+static void print_mode_row(const report *r, size_t row, const vsm_mode *m, size_t k,
+                           const char *mark) {
+  printf("  %3zu  %14.9f  %+14.9f  %9.5f  %10.5f", row + 1, m->re, m->im, m->damping,
+         m->freq_hz);
+  size_t idx[N_DOMINANT], c = k != SIZE_MAX ? dominant(r, k, idx) : 0;
+  for (size_t q = 0; q < c; q++) {
+    char lab[64];
+    state_label(r, idx[q], lab, sizeof lab);
+    printf("%s%s %.0f%%", q ? ", " : "  ", lab, 100.0 * r->pf[k * r->dim + idx[q]]);
+  }
+  printf("%s\n", mark);
+}
+
+static const char *ctrl_name(vsm_controller c) {
+  return c == VSM_CTRL_PI_WASHOUT ? "pi_washout" : "none";
+}
+
 static int print_json(const report *r) {
   cJSON *o = cJSON_CreateObject();
   if (!o)
     return VSM_ENOMEM;
   cJSON_AddStringToObject(o, "scenario", r->s->name);
-  cJSON_AddStringToObject(o, "controller",
-                          r->s->controller == VSM_CTRL_PI_WASHOUT ? "pi_washout" : "none");
+  cJSON_AddStringToObject(o, "controller", ctrl_name(r->s->controller));
   cJSON_AddNumberToObject(o, "states", (double)r->dim);
+  cJSON *sl = cJSON_AddArrayToObject(o, "state_labels");
+  char lab[64];
+  for (size_t c = 0; c < r->dim; c++) {
+    state_label(r, c, lab, sizeof lab);
+    cJSON_AddItemToArray(sl, cJSON_CreateString(lab));
+  }
+  cJSON *na = cJSON_AddArrayToObject(o, "nodes");
+  for (size_t i = 0; i < r->s->n; i++) {
+    const vsm_node_params *q = &r->plan->params[i];
+    cJSON *e = cJSON_CreateObject();
+    cJSON_AddNumberToObject(e, "id", r->s->nodes[i].id);
+    cJSON_AddStringToObject(e, "type", vsm_law_name(q->law));
+    cJSON_AddStringToObject(e, "controller", ctrl_name(q->ctrl));
+    cJSON_AddBoolToObject(e, "algebraic", vsm_law_is_algebraic(q));
+    cJSON *ss = cJSON_AddArrayToObject(e, "states");
+    for (size_t c = 0; c < r->dim; c++)
+      if (r->st[c].node == i) {
+        state_label(r, c, lab, sizeof lab);
+        cJSON_AddItemToArray(ss, cJSON_CreateString(lab));
+      }
+    cJSON_AddItemToArray(na, e);
+  }
   cJSON *eq = cJSON_AddArrayToObject(o, "equilibrium");
   for (size_t i = 0; i < r->s->n; i++)
     cJSON_AddItemToArray(eq, cJSON_CreateNumber(r->plan->theta_final_eq[i]));
   cJSON_AddNumberToObject(o, "synchronous_frequency", r->plan->Omega_final);
   cJSON *ma = cJSON_AddArrayToObject(o, "modes");
   for (size_t k = 0; k < r->n_modes; k++)
-    cJSON_AddItemToArray(ma, mode_json(&r->modes[k]));
-  cJSON_AddItemToObject(o, "least_damped", mode_json(&r->modes[r->least]));
+    cJSON_AddItemToArray(ma, mode_json(r, &r->modes[k], k));
+  cJSON_AddItemToObject(o, "least_damped", mode_json(r, &r->modes[r->least], r->least));
+  cJSON_AddNumberToObject(o, "spectral_abscissa", r->modes[0].re);
+  cJSON_AddBoolToObject(o, "stable", r->modes[0].re < 0.0);
   cJSON_AddNumberToObject(o, "coupling_delay", r->coupling);
   if (r->coupling > 0.0) {
     cJSON *da = cJSON_AddArrayToObject(o, "delayed_roots");
     for (size_t k = 0; k < r->n_roots; k++) {
-      cJSON *m = mode_json(&r->roots[k].mode);
+      cJSON *m = mode_json(r, &r->roots[k].mode, SIZE_MAX);
       cJSON_AddBoolToObject(m, "polished", r->roots[k].polished);
       cJSON_AddItemToArray(da, m);
     }
     cJSON_AddNumberToObject(o, "delayed_abscissa", r->alpha_delay);
+    cJSON_AddBoolToObject(o, "stable_with_delay", r->alpha_delay < 0.0);
   }
   cJSON_AddNumberToObject(o, "max_delay", r->max_delay);
   cJSON *cd = cJSON_AddObjectToObject(o, "critical_delay");
@@ -126,21 +218,35 @@ static int print_json(const report *r) {
 
 static void print_text(const report *r) {
   const vsm_scenario *s = r->s;
-  printf("%s: controller %s, %zu nodes, %zu states\n", s->name,
-         s->controller == VSM_CTRL_PI_WASHOUT ? "pi_washout" : "none", s->n, r->dim);
+  printf("%s: controller %s, %zu nodes, %zu states\n", s->name, ctrl_name(s->controller), s->n,
+         r->dim);
+  printf("nodes (type, controller, states):\n");
+  for (size_t i = 0; i < s->n; i++) {
+    const vsm_node_params *q = &r->plan->params[i];
+    printf("  node %-4u  %-6s  %-10s ", s->nodes[i].id, vsm_law_name(q->law), ctrl_name(q->ctrl));
+    char lab[64];
+    for (size_t c = 0; c < r->dim; c++)
+      if (r->st[c].node == i) {
+        state_label(r, c, lab, sizeof lab);
+        printf(" %s", lab);
+      }
+    printf("%s\n", vsm_law_is_algebraic(q) ? "  (omega algebraic, eliminated)" : "");
+  }
   printf("post-disturbance equilibrium (rad, centre-of-inertia gauge):");
   for (size_t i = 0; i < s->n; i++)
     printf(" node %u %.6f%s", s->nodes[i].id, r->plan->theta_final_eq[i],
            i + 1 < s->n ? "," : "\n");
   printf("synchronous frequency Omega = %.9g rad/s\n", r->plan->Omega_final);
   printf("\nmodes without delay (rotational zero mode left out):\n");
-  printf("  %3s  %14s  %14s  %9s  %10s\n", "#", "re (1/s)", "im (rad/s)", "damping",
-         "freq (Hz)");
+  printf("  %3s  %14s  %14s  %9s  %10s%s\n", "#", "re (1/s)", "im (rad/s)", "damping",
+         "freq (Hz)", r->pf ? "  states taking part most (participation)" : "");
   for (size_t k = 0; k < r->n_modes; k++)
-    print_mode_row(k, &r->modes[k], k == r->least ? "  <- least damped" : "");
+    print_mode_row(r, k, &r->modes[k], k, k == r->least ? "  <- least damped" : "");
   const vsm_mode *l = &r->modes[r->least];
   printf("least damped mode: %.6f %s %.6fj 1/s, damping ratio %.4f, %.4f Hz\n", l->re,
          l->im != 0.0 ? "+-" : "+", fabs(l->im), l->damping, l->freq_hz);
+  printf("stability without delay: %s (spectral abscissa %.6g 1/s)\n",
+         r->modes[0].re < 0.0 ? "stable" : "unstable", r->modes[0].re);
   if (r->coupling > 0.0) {
     printf("\nrightmost characteristic roots with the coupling delay %g s (one per conjugate "
            "pair):\n",
@@ -148,7 +254,8 @@ static void print_text(const report *r) {
     printf("  %3s  %14s  %14s  %9s  %10s\n", "#", "re (1/s)", "im (rad/s)", "damping",
            "freq (Hz)");
     for (size_t k = 0; k < r->n_roots; k++)
-      print_mode_row(k, &r->roots[k].mode, r->roots[k].polished ? "" : "  (not polished)");
+      print_mode_row(r, k, &r->roots[k].mode, SIZE_MAX,
+                     r->roots[k].polished ? "" : "  (not polished)");
     printf("spectral abscissa with the delay: %.6g 1/s (%s)\n", r->alpha_delay,
            r->alpha_delay < 0.0 ? "stable" : "unstable");
   }
@@ -205,8 +312,9 @@ int main(int argc, char **argv) {
     return 2;
   }
   int status = 1;
-  double *A0 = NULL, *A1 = NULL, *A = NULL;
+  double *A0 = NULL, *A1 = NULL, *A = NULL, *pf = NULL;
   vsm_mode *modes = NULL;
+  vsm_analysis_state *st = NULL;
   if (!plan.have_final_eq) {
     VSM_ERROR("%s: no post-disturbance equilibrium exists (the powers after the disturbances "
               "exceed what the coupling can carry), so there is nothing to linearise",
@@ -216,14 +324,16 @@ int main(int argc, char **argv) {
   }
   size_t dim = vsm_analysis_dim(s.n, plan.params);
   if (dim == 0) {
-    VSM_ERROR("%s: cannot linearise (inconsistent controllers)", s.path);
+    VSM_ERROR("%s: cannot linearise (unknown node type or controller)", s.path);
     goto done;
   }
   A0 = malloc(dim * dim * sizeof *A0);
   A1 = malloc(dim * dim * sizeof *A1);
   A = malloc(dim * dim * sizeof *A);
   modes = malloc(dim * sizeof *modes);
-  if (!A0 || !A1 || !A || !modes) {
+  st = malloc(dim * sizeof *st);
+  pf = malloc(dim * dim * sizeof *pf);
+  if (!A0 || !A1 || !A || !modes || !st || !pf) {
     VSM_ERROR("out of memory");
     goto done;
   }
@@ -235,11 +345,21 @@ int main(int argc, char **argv) {
   }
   for (size_t k = 0; k < dim * dim; k++)
     A[k] = A0[k] + A1[k];
-  report r = {&s, &plan, dim, modes, 0, 0, s.delay.coupling, NULL, 0, -INFINITY, max_delay,
-              NULL};
+  vsm_analysis_states(s.n, plan.params, st);
+  report r = {&s, &plan, dim, st, modes, NULL, 0, 0, s.delay.coupling, NULL, 0, -INFINITY,
+              max_delay, NULL};
   rc = vsm_analysis_modes(dim, A, modes, &r.n_modes, &r.least);
   if (rc != VSM_OK || r.n_modes == 0) {
     VSM_ERROR("%s: eigenvalue computation failed: %s", s.path, vsm_strstatus(rc));
+    goto done;
+  }
+  rc = vsm_analysis_participation(dim, A, modes, r.n_modes, pf);
+  if (rc == VSM_OK)
+    r.pf = pf;
+  else if (rc == VSM_ENOCONV)
+    VSM_WARN("%s: no participation factors (the eigenvectors are nearly dependent)", s.path);
+  else {
+    VSM_ERROR("%s: participation factors failed: %s", s.path, vsm_strstatus(rc));
     goto done;
   }
   if (s.delay.n_links > 0 || s.delay.jitter > 0.0 || s.delay.loss > 0.0 ||
@@ -274,6 +394,8 @@ int main(int argc, char **argv) {
   }
   status = 0;
 done:
+  free(pf);
+  free(st);
   free(modes);
   free(A);
   free(A1);

@@ -348,6 +348,48 @@ static void test_window(void) {
   CHECK_NEAR(cd.tau, tp, 2e-7, "window start (coarse grid)");
 }
 
+/* Participation factors: a 2x2 closed form (p = (lambda1 - d) / (lambda1 - lambda2) of state
+ * 1 in mode 1), a triangular matrix (each mode on its own state), sums of 1 and conjugate
+ * pairs alike on the paper case. */
+static void test_participation(void) {
+  const double A[4] = {-1.0, 2.0, 0.5, -3.0}, l1 = -2.0 + sqrt(2.0), l2 = -2.0 - sqrt(2.0);
+  vsm_mode m[2];
+  size_t cnt;
+  double pf[4];
+  CHECK(vsm_analysis_modes(2, A, m, &cnt, NULL) == VSM_OK && cnt == 2, "2x2 modes");
+  CHECK(vsm_analysis_participation(2, A, m, 2, pf) == VSM_OK, "2x2 participation");
+  const double p11 = (l1 + 3.0) / (l1 - l2);
+  CHECK_NEAR(m[0].re, l1, 1e-14, "2x2 lambda1");
+  CHECK_NEAR(pf[0], p11, 1e-13, "2x2: state 1 in mode 1");
+  CHECK_NEAR(pf[1], 1.0 - p11, 1e-13, "2x2: state 2 in mode 1");
+  CHECK_NEAR(pf[2], 1.0 - p11, 1e-13, "2x2: state 1 in mode 2");
+  const double T[9] = {-1, 3, 0.5, 0, -2, 4, 0, 0, -5};
+  vsm_mode mt[3];
+  double pt[9];
+  CHECK(vsm_analysis_modes(3, T, mt, &cnt, NULL) == VSM_OK && cnt == 3, "triangular modes");
+  CHECK(vsm_analysis_participation(3, T, mt, 3, pt) == VSM_OK, "triangular participation");
+  for (int k = 0; k < 3; k++) /* mode k (sorted: -1, -2, -5) sits on state k alone */
+    for (int st = 0; st < 3; st++)
+      CHECK_NEAR(pt[k * 3 + st], k == st ? 1.0 : 0.0, 1e-14, "triangular: own state");
+  double A0[81], A1[81], S[81], p9[81];
+  size_t dim;
+  vsm_mode mp[9];
+  paper_system(1, A0, A1, &dim);
+  sum_matrix(dim, A0, A1, S);
+  CHECK(vsm_analysis_modes(dim, S, mp, &cnt, NULL) == VSM_OK, "paper modes");
+  CHECK(vsm_analysis_participation(dim, S, mp, cnt, p9) == VSM_OK, "paper participation");
+  for (size_t k = 0; k < cnt; k++) {
+    double sum = 0.0;
+    for (size_t st = 0; st < dim; st++)
+      sum += p9[k * dim + st];
+    CHECK_NEAR(sum, 1.0, 1e-12, "participation sums to 1");
+    if (k > 0 && mp[k].im < 0.0)
+      for (size_t st = 0; st < dim; st++)
+        CHECK_NEAR(p9[k * dim + st], p9[(k - 1) * dim + st], 1e-12, "conjugates alike");
+  }
+  CHECK(vsm_analysis_participation(2, A, m, 3, pf) == VSM_EINVAL, "more modes than states");
+}
+
 static void test_invalid(void) {
   double M[2] = {1, 1}, D[2] = {1, 1}, K[4] = {0, 1, 1, 0}, th[2] = {0, 0}, A0[36], A1[36];
   vsm_node_params p[2];
@@ -394,6 +436,7 @@ int main(void) {
   test_paper();
   test_scalar();
   test_window();
+  test_participation();
   test_invalid();
   return vsm_test_done();
 }

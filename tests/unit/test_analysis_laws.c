@@ -8,7 +8,8 @@
  *       critical delay of the numerical matrices;
  *   (c) closed forms: two equal nodes of each law, whose relative angle (and common motion)
  *       obey their own low-order equations, e.g. -2 mp K cos(d*) for droop with tau_f = 0;
- *       the delayed first-order pair s + a (1 +- e^{-s tau}) = 0 (Lambert W);
+ *       the delayed first-order pair s + a (1 +- e^{-s tau}) = 0 (Lambert W); the
+ *       participation factors of equal nodes are alike;
  *   (d) simulations (the in-process reference solver, vsm_network): after a small angle kick
  *       the slowest mode's decay rate and frequency, for a first-order fleet and for a fleet
  *       with governors.
@@ -470,6 +471,17 @@ static void test_closed_forms(void) {
     const double q1[3] = {D + 1 / R, M + D * Tg, M * Tg};
     check_poly("sg pair, relative (governor)", q, 3, m, cnt);
     check_poly("sg pair, common (governor)", q1, 2, m, cnt);
+    /* equal nodes: every mode has both nodes' states alike (theta1 theta2 omega1 omega2 p_m1
+     * p_m2), and the governor's p_m takes part */
+    double pf[36], asym = 0.0, pm = 0.0;
+    CHECK(vsm_analysis_participation(6, f.A, m, cnt, pf) == VSM_OK, "sg pair: participation");
+    for (size_t k = 0; k < cnt; k++)
+      for (int st = 0; st < 6; st += 2) {
+        asym = fmax(asym, fabs(pf[k * 6 + st] - pf[k * 6 + st + 1]));
+        pm = fmax(pm, st == 4 ? pf[k * 6 + st] : 0.0);
+      }
+    CHECK(asym < 1e-9 && pm > 0.1, "sg pair: symmetric participation (%.3g), p_m up to %.3g",
+          asym, pm);
     fleet_free(&f);
   }
 }
