@@ -82,22 +82,12 @@ static int params_ok(const vsm_node_params *q) {
   return 1;
 }
 
-/* Component k (VSM_X_*) of a node's state. */
-static double *comp(vsm_node_state *y, int k) {
-  switch (k) {
-  case VSM_X_THETA: return &y->theta;
-  case VSM_X_OMEGA: return &y->omega;
-  case VSM_X_Z: return &y->z;
-  default: return &y->pm;
-  }
-}
-
 /* Node i's rows of A (A0 or A1) from its tangent d at column c. */
 static void put_rows(size_t dim, const size_t *idx, size_t i, vsm_node_state *d, size_t c,
                      double *A) {
   for (int r = 0; r < VSM_N_X; r++)
     if (idx[i * VSM_N_X + r] != SIZE_MAX)
-      A[idx[i * VSM_N_X + r] * dim + c] = *comp(d, r);
+      A[idx[i * VSM_N_X + r] * dim + c] = *vsm_law_component(d, r);
 }
 
 int vsm_analysis_linearise_phi(size_t n, const vsm_node_params *p, const double *K,
@@ -152,7 +142,7 @@ int vsm_analysis_linearise_phi(size_t n, const vsm_node_params *p, const double 
       if (c == SIZE_MAX)
         continue;
       dy = zero;
-      *comp(&dy, k) = 1.0;
+      *vsm_law_component(&dy, k) = 1.0;
       vsm_law_tangent(q, &dy, 0.0, 0.0, &d);
       put_rows(dim, idx, i, &d, c, A0);
     }

@@ -63,6 +63,15 @@ unsigned vsm_law_states(const vsm_node_params *p) {
          (p->ctrl == VSM_CTRL_PI_WASHOUT ? VSM_X_BIT(VSM_X_Z) : 0u);
 }
 
+double *vsm_law_component(vsm_node_state *y, int k) {
+  switch (k) {
+  case VSM_X_THETA: return &y->theta;
+  case VSM_X_OMEGA: return &y->omega;
+  case VSM_X_Z: return &y->z;
+  default: return &y->pm;
+  }
+}
+
 const char *vsm_law_state_name(int k) {
   static const char *const names[VSM_N_X] = {"theta", "omega", "z", "p_m"};
   return k >= 0 && k < VSM_N_X ? names[k] : NULL;

@@ -116,6 +116,8 @@ void vsm_law_report(const vsm_node_params *p, const vsm_node_state *y, double P,
 /* The state components of node p (a mask of VSM_X_BIT): theta, its law's states, and z under
  * pi_washout. */
 unsigned vsm_law_states(const vsm_node_params *p);
+/* Component k (VSM_X_THETA..VSM_X_PM) of a state. */
+double *vsm_law_component(vsm_node_state *y, int k);
 /* "theta", "omega", "z", "p_m" for component k (NULL out of range). */
 const char *vsm_law_state_name(int k);
 /* The derivative of vsm_model_rhs along (dy, dS, dref): the law's tangent and the

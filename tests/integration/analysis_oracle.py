@@ -41,6 +41,8 @@ try:
 except ImportError:  # the test skips
     sys.exit(77)
 
+from law_oracle import network  # the scenario's network, as law_oracle reads it
+
 OK = True
 
 
@@ -73,21 +75,7 @@ def main():
     scn, an = json.load(open(args[0])), json.load(open(args[1]))
     nodes = scn["nodes"]
     n = len(nodes)
-    ids = [nd["id"] for nd in nodes]
-    pos = {i: k for k, i in enumerate(ids)}
-    K = np.zeros((n, n))
-    PHI = np.zeros((n, n))
-    cp = scn["coupling"]
-    if "all_to_all" in cp:
-        K[:] = cp["all_to_all"]
-        np.fill_diagonal(K, 0.0)
-        PHI[:] = cp.get("phi", 0.0)
-        np.fill_diagonal(PHI, 0.0)
-    else:
-        for e in cp["edges"]:
-            a, b = pos[e["i"]], pos[e["j"]]
-            K[a, b] = K[b, a] = e["K"]
-            PHI[a, b] = PHI[b, a] = e.get("phi", 0.0)
+    ids, pos, K, PHI = network(scn)
     P = np.array([float(nd["P"]) for nd in nodes])
     for d in scn.get("disturbances", []):
         P[pos[d["node"]]] += d["dP"]

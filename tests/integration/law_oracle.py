@@ -32,6 +32,28 @@ except ImportError:  # the test skips
     sys.exit(77)
 
 
+def network(s):
+    """The scenario's node ids, their indices, K and phi (dense, zero diagonal)."""
+    nodes = s["nodes"]
+    n = len(nodes)
+    ids = [nd["id"] for nd in nodes]
+    pos = {i: k for k, i in enumerate(ids)}
+    K = np.zeros((n, n))
+    PHI = np.zeros((n, n))
+    cp = s["coupling"]
+    if "all_to_all" in cp:
+        K[:] = cp["all_to_all"]
+        PHI[:] = cp.get("phi", 0.0)
+        np.fill_diagonal(K, 0.0)
+        np.fill_diagonal(PHI, 0.0)
+    else:
+        for e in cp["edges"]:
+            a, b = pos[e["i"]], pos[e["j"]]
+            K[a, b] = K[b, a] = e["K"]
+            PHI[a, b] = PHI[b, a] = e.get("phi", 0.0)
+    return ids, pos, K, PHI
+
+
 def main():
     args = sys.argv[1:]
     scn, traj = args[0], args[1]
@@ -44,20 +66,7 @@ def main():
     s = json.load(open(scn))
     nodes = s["nodes"]
     n = len(nodes)
-    ids = [nd["id"] for nd in nodes]
-    pos = {i: k for k, i in enumerate(ids)}
-    K = np.zeros((n, n))
-    PHI = np.zeros((n, n))
-    cp = s["coupling"]
-    if "all_to_all" in cp:
-        K[:] = cp["all_to_all"]
-        np.fill_diagonal(K, 0.0)
-        PHI[:] = cp.get("phi", 0.0)
-    else:
-        for e in cp["edges"]:
-            a, b = pos[e["i"]], pos[e["j"]]
-            K[a, b] = K[b, a] = e["K"]
-            PHI[a, b] = PHI[b, a] = e.get("phi", 0.0)
+    ids, pos, K, PHI = network(s)
     dt = s["dt"]
     t_end = s["t_end"]
     ref = s.get("omega_ref", 0.0)

@@ -46,13 +46,6 @@ static const vsm_node_params LAWS[] = {
      .T_g = 0.6}};
 #define N_LAWS (sizeof LAWS / sizeof LAWS[0])
 
-static double *field(vsm_node_state *y, int k) {
-  return k == VSM_X_THETA ? &y->theta
-         : k == VSM_X_OMEGA ? &y->omega
-         : k == VSM_X_Z     ? &y->z
-                            : &y->pm;
-}
-
 static void test_tangent(void) {
   const vsm_node_state y = {.theta = 0.1, .omega = 0.05, .z = -0.02, .pm = 0.7};
   const double P = 0.6, S = 0.4, wr = 0.01, h = 1e-5;
@@ -73,9 +66,9 @@ static void test_tangent(void) {
         vsm_node_state dy = {0, 0, 0, 0}, yp = y, ym = y, fp, fm, d;
         double dS = 0.0, dref = 0.0;
         if (dir < VSM_N_X) {
-          *field(&dy, dir) = 1.0;
-          *field(&yp, dir) += h;
-          *field(&ym, dir) -= h;
+          *vsm_law_component(&dy, dir) = 1.0;
+          *vsm_law_component(&yp, dir) += h;
+          *vsm_law_component(&ym, dir) -= h;
         }
         dS = dir == VSM_N_X ? 1.0 : 0.0;
         dref = dir == VSM_N_X + 1 ? 1.0 : 0.0;
@@ -85,12 +78,12 @@ static void test_tangent(void) {
         for (int r = 0; r < VSM_N_X; r++) {
           if (!(mask & VSM_X_BIT(r)))
             continue;
-          double fd = (*field(&fp, r) - *field(&fm, r)) / (2 * h);
-          CHECK(fabs(*field(&d, r) - fd) <= 1e-9 * fmax(1.0, fabs(fd)),
+          double fd = (*vsm_law_component(&fp, r) - *vsm_law_component(&fm, r)) / (2 * h);
+          CHECK(fabs(*vsm_law_component(&d, r) - fd) <= 1e-9 * fmax(1.0, fabs(fd)),
                 "%s %s: d %s' / d %s: tangent %.12g, central difference %.12g", name,
                 pi ? "pi" : "none", vsm_law_state_name(r),
                 dir < VSM_N_X ? vsm_law_state_name(dir) : dir == VSM_N_X ? "S" : "omega_ref",
-                *field(&d, r), fd);
+                *vsm_law_component(&d, r), fd);
         }
       }
     }
@@ -154,7 +147,7 @@ static void fleet_rhs(const fleet *f, const double *x, const double *seen, doubl
   const size_t n = f->s.n;
   vsm_node_state *y = calloc(n, sizeof *y), d;
   for (size_t c = 0; c < f->dim; c++)
-    *field(&y[f->st[c].node], f->st[c].kind) = x[c];
+    *vsm_law_component(&y[f->st[c].node], f->st[c].kind) = x[c];
   for (size_t c = 0; c < f->dim; c++) {
     size_t i = f->st[c].node;
     double S = 0.0;
@@ -162,7 +155,7 @@ static void fleet_rhs(const fleet *f, const double *x, const double *seen, doubl
       if (j != i && f->s.K[i * n + j] != 0.0)
         S += f->s.K[i * n + j] * sin(y[i].theta - seen[j] - f->s.phi[i * n + j]);
     vsm_model_rhs(&f->pl.params[i], &y[i], f->pl.P0[i], S, f->s.omega_ref, &d);
-    out[c] = *field(&d, f->st[c].kind);
+    out[c] = *vsm_law_component(&d, f->st[c].kind);
   }
   free(y);
 }
@@ -554,30 +547,35 @@ static void check_sim(const char *what, const fleet *f, size_t a, size_t b, doub
 }
 
 static void test_simulation(void) {
-  fleet f;
-  /* first-order: droop (tau_f 0) and dvoc nodes, one droop with the PI */
-  const char *first =
-      HDR "\"nodes\":["
-          "{\"id\":1,\"type\":\"droop\",\"mp\":0.5,\"tau_f\":0,\"P\":0.4},"
-          "{\"id\":2,\"type\":\"dvoc\",\"eta\":0.4,\"v_set\":1,\"P\":-0.1},"
-          "{\"id\":3,\"type\":\"droop\",\"mp\":0.3,\"tau_f\":0,\"P\":-0.3,"
-          "\"controller\":\"pi_washout\",\"Kp\":2,\"Ki\":1,\"tau\":1},"
-          "{\"id\":4,\"type\":\"dvoc\",\"eta\":0.2,\"v_set\":1,\"P\":0.0}],"
-          "\"coupling\":{\"edges\":[{\"i\":1,\"j\":2,\"K\":1.5},{\"i\":2,\"j\":3,\"K\":2},"
-          "{\"i\":3,\"j\":4,\"K\":0.6},{\"i\":4,\"j\":1,\"K\":2.5}]}}";
-  if (fleet_load(first, &f) == VSM_OK) {
-    check_sim("first-order fleet", &f, 0, 2, 30.0);
-    fleet_free(&f);
-  }
-  /* governors: two synchronous machines and a well damped vsm */
-  const char *gov =
-      HDR "\"nodes\":["
-          "{\"id\":1,\"type\":\"sg\",\"M\":3,\"D\":0.5,\"R\":0.3,\"T_g\":1.5,\"P\":0.5},"
-          "{\"id\":2,\"type\":\"sg\",\"M\":2,\"D\":0.4,\"R\":0.5,\"T_g\":1.0,\"P\":-0.2},"
-          "{\"id\":3,\"type\":\"vsm\",\"M\":1.5,\"D\":4,\"P\":-0.3}],"
-          "\"coupling\":{\"all_to_all\":3}}";
-  if (fleet_load(gov, &f) == VSM_OK) {
-    check_sim("governor fleet", &f, 0, 2, 40.0);
+  static const struct {
+    const char *what, *nodes, *coupling;
+    size_t a, b; /* the relative angle theta_a - theta_b */
+    double T;    /* s */
+  } runs[] = {
+      /* first-order: droop (tau_f 0) and dvoc nodes, one droop with the PI */
+      {"first-order fleet",
+       "{\"id\":1,\"type\":\"droop\",\"mp\":0.5,\"tau_f\":0,\"P\":0.4},"
+       "{\"id\":2,\"type\":\"dvoc\",\"eta\":0.4,\"v_set\":1,\"P\":-0.1},"
+       "{\"id\":3,\"type\":\"droop\",\"mp\":0.3,\"tau_f\":0,\"P\":-0.3,"
+       "\"controller\":\"pi_washout\",\"Kp\":2,\"Ki\":1,\"tau\":1},"
+       "{\"id\":4,\"type\":\"dvoc\",\"eta\":0.2,\"v_set\":1,\"P\":0.0}",
+       "{\"edges\":[{\"i\":1,\"j\":2,\"K\":1.5},{\"i\":2,\"j\":3,\"K\":2},"
+       "{\"i\":3,\"j\":4,\"K\":0.6},{\"i\":4,\"j\":1,\"K\":2.5}]}",
+       0, 2, 30.0},
+      /* governors: two synchronous machines and a well damped vsm */
+      {"governor fleet",
+       "{\"id\":1,\"type\":\"sg\",\"M\":3,\"D\":0.5,\"R\":0.3,\"T_g\":1.5,\"P\":0.5},"
+       "{\"id\":2,\"type\":\"sg\",\"M\":2,\"D\":0.4,\"R\":0.5,\"T_g\":1.0,\"P\":-0.2},"
+       "{\"id\":3,\"type\":\"vsm\",\"M\":1.5,\"D\":4,\"P\":-0.3}",
+       "{\"all_to_all\":3}", 0, 2, 40.0}};
+  for (size_t k = 0; k < sizeof runs / sizeof runs[0]; k++) {
+    char txt[2048];
+    fleet f;
+    snprintf(txt, sizeof txt, HDR "\"nodes\":[%s],\"coupling\":%s}", runs[k].nodes,
+             runs[k].coupling);
+    if (fleet_load(txt, &f) != VSM_OK)
+      continue;
+    check_sim(runs[k].what, &f, runs[k].a, runs[k].b, runs[k].T);
     fleet_free(&f);
   }
 }
