@@ -47,6 +47,9 @@ static void usage(FILE *f) {
           "  -d, --max-delay S   search the critical delay up to S seconds (default 2.0,\n"
           "                      0 < S <= %g)\n"
           "  -h, --help          this text\n"
+          "Participation of a state in a mode: |v_s w_s| (right and left eigenvectors),\n"
+          "normalised to sum 1 over the states; shown when >= %g %%, up to %d (for a repeated\n"
+          "eigenvalue the split among its copies is arbitrary).\n"
           "Notes: the rotational zero mode (a common angle shift) is left out. The linear\n"
           "analysis treats omega_ref as constant (its schedule does not enter) and models one\n"
           "uniform delay on every coupling link (theta_j(t - tau) seen by node i); per-link\n"
@@ -56,7 +59,7 @@ static void usage(FILE *f) {
           "frequency Omega (printed); the modes are those of the deviations from that motion.\n"
           "Exit status: 0 success, 1 analysis failure, 2 usage error, invalid scenario or no\n"
           "post-disturbance equilibrium.\n",
-          MAX_DELAY_LIMIT);
+          MAX_DELAY_LIMIT, 100.0 * DOMINANT_MIN, N_DOMINANT);
 }
 
 typedef struct {
