@@ -226,7 +226,7 @@ static void print_text(const report *r) {
   printf("nodes (type, controller, states):\n");
   for (size_t i = 0; i < s->n; i++) {
     const vsm_node_params *q = &r->plan->params[i];
-    printf("  node %-4u  %-6s  %-10s ", s->nodes[i].id, vsm_law_name(q->law), ctrl_name(q->ctrl));
+    printf("  node %-3u  %-6s %-10s ", s->nodes[i].id, vsm_law_name(q->law), ctrl_name(q->ctrl));
     char lab[64];
     for (size_t c = 0; c < r->dim; c++)
       if (r->st[c].node == i) {
