@@ -20,6 +20,7 @@
 static void set_params(vsm_node_params *p, size_t n, const double *M, const double *D,
                        const double *Kp, const double *Ki, vsm_controller ctrl) {
   for (size_t i = 0; i < n; i++) {
+    p[i] = (vsm_node_params){0}; /* the vsm law; the other laws' keys unused */
     p[i].M = M[i];
     p[i].D = D[i];
     p[i].Kp = Kp ? Kp[i] : 0.0;
@@ -347,13 +348,64 @@ static void test_window(void) {
   CHECK_NEAR(cd.tau, tp, 2e-7, "window start (coarse grid)");
 }
 
+/* Participation factors: a 2x2 closed form (p = (lambda1 - d) / (lambda1 - lambda2) of state
+ * 1 in mode 1), a triangular matrix (each mode on its own state), sums of 1 and conjugate
+ * pairs alike on the paper case. */
+static void test_participation(void) {
+  const double A[4] = {-1.0, 2.0, 0.5, -3.0}, l1 = -2.0 + sqrt(2.0), l2 = -2.0 - sqrt(2.0);
+  vsm_mode m[2];
+  size_t cnt;
+  double pf[4];
+  CHECK(vsm_analysis_modes(2, A, m, &cnt, NULL) == VSM_OK && cnt == 2, "2x2 modes");
+  CHECK(vsm_analysis_participation(2, A, m, 2, pf) == VSM_OK, "2x2 participation");
+  const double p11 = (l1 + 3.0) / (l1 - l2);
+  CHECK_NEAR(m[0].re, l1, 1e-14, "2x2 lambda1");
+  CHECK_NEAR(pf[0], p11, 1e-13, "2x2: state 1 in mode 1");
+  CHECK_NEAR(pf[1], 1.0 - p11, 1e-13, "2x2: state 2 in mode 1");
+  CHECK_NEAR(pf[2], 1.0 - p11, 1e-13, "2x2: state 1 in mode 2");
+  const double T[9] = {-1, 3, 0.5, 0, -2, 4, 0, 0, -5};
+  vsm_mode mt[3];
+  double pt[9];
+  CHECK(vsm_analysis_modes(3, T, mt, &cnt, NULL) == VSM_OK && cnt == 3, "triangular modes");
+  CHECK(vsm_analysis_participation(3, T, mt, 3, pt) == VSM_OK, "triangular participation");
+  for (int k = 0; k < 3; k++) /* mode k (sorted: -1, -2, -5) sits on state k alone */
+    for (int st = 0; st < 3; st++)
+      CHECK_NEAR(pt[k * 3 + st], k == st ? 1.0 : 0.0, 1e-14, "triangular: own state");
+  double A0[81], A1[81], S[81], p9[81];
+  size_t dim;
+  vsm_mode mp[9];
+  paper_system(1, A0, A1, &dim);
+  sum_matrix(dim, A0, A1, S);
+  CHECK(vsm_analysis_modes(dim, S, mp, &cnt, NULL) == VSM_OK, "paper modes");
+  CHECK(vsm_analysis_participation(dim, S, mp, cnt, p9) == VSM_OK, "paper participation");
+  for (size_t k = 0; k < cnt; k++) {
+    double sum = 0.0;
+    for (size_t st = 0; st < dim; st++)
+      sum += p9[k * dim + st];
+    CHECK_NEAR(sum, 1.0, 1e-12, "participation sums to 1");
+    if (k > 0 && mp[k].im < 0.0)
+      for (size_t st = 0; st < dim; st++)
+        CHECK_NEAR(p9[k * dim + st], p9[(k - 1) * dim + st], 1e-12, "conjugates alike");
+  }
+  CHECK(vsm_analysis_participation(2, A, m, 3, pf) == VSM_EINVAL, "more modes than states");
+}
+
 static void test_invalid(void) {
   double M[2] = {1, 1}, D[2] = {1, 1}, K[4] = {0, 1, 1, 0}, th[2] = {0, 0}, A0[36], A1[36];
   vsm_node_params p[2];
   set_params(p, 2, M, D, NULL, NULL, VSM_CTRL_NONE);
   p[1].ctrl = VSM_CTRL_PI_WASHOUT;
-  CHECK(vsm_analysis_dim(2, p) == 0, "mixed controllers");
-  CHECK(vsm_analysis_linearise(2, p, K, th, A0, A1) == VSM_EINVAL, "mixed: EINVAL");
+  /* a node's own controller (issue 11): z only where it is pi_washout */
+  CHECK(vsm_analysis_dim(2, p) == 5, "mixed controllers: theta0 theta1 omega0 omega1 z1");
+  CHECK(vsm_analysis_linearise(2, p, K, th, A0, A1) == VSM_OK, "mixed controllers linearise");
+  CHECK(A0[4 * 5 + 3] == 1.0 && A0[4 * 5 + 4] == -1.0 && A0[4 * 5 + 2] == 0.0,
+        "z1' = omega1 - z1 / tau");
+  p[1].law = VSM_N_LAWS;
+  CHECK(vsm_analysis_dim(2, p) == 0, "unknown law");
+  CHECK(vsm_analysis_linearise(2, p, K, th, A0, A1) == VSM_EINVAL, "unknown law: EINVAL");
+  p[1].law = VSM_LAW_VSM;
+  p[1].ctrl = (vsm_controller)7;
+  CHECK(vsm_analysis_dim(2, p) == 0, "unknown controller");
   set_params(p, 2, M, D, NULL, NULL, VSM_CTRL_PI_WASHOUT);
   CHECK(vsm_analysis_dim(2, p) == 6, "PI dim");
   p[0].tau = 0.0;
@@ -384,6 +436,7 @@ int main(void) {
   test_paper();
   test_scalar();
   test_window();
+  test_participation();
   test_invalid();
   return vsm_test_done();
 }
