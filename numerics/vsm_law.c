@@ -6,6 +6,27 @@
 static const vsm_law *const laws[VSM_N_LAWS] = {&vsm_law_vsm, &vsm_law_droop, &vsm_law_dvoc,
                                                 &vsm_law_sg};
 
+int vsm_law_never(const vsm_node_params *p) {
+  (void)p;
+  return 0;
+}
+
+int vsm_law_always(const vsm_node_params *p) {
+  (void)p;
+  return 1;
+}
+
+void vsm_law_rest_plain(const vsm_node_params *p, double P, double theta, vsm_node_state *y) {
+  (void)p;
+  (void)P;
+  *y = (vsm_node_state){theta, 0.0, 0.0, 0.0};
+}
+
+double vsm_law_p_m_setpoint(const vsm_node_state *y, double P) {
+  (void)y;
+  return P;
+}
+
 const vsm_law *vsm_law_get(vsm_law_id id) {
   return (unsigned)id < VSM_N_LAWS ? laws[id] : laws[VSM_LAW_VSM];
 }

@@ -78,6 +78,13 @@ typedef struct {
 
 extern const vsm_law vsm_law_vsm, vsm_law_droop, vsm_law_dvoc, vsm_law_sg;
 
+/* Entries a law may share: never / always algebraic; at rest: theta, every other state 0; the
+ * p_m column is the set-point P. */
+int vsm_law_never(const vsm_node_params *p);
+int vsm_law_always(const vsm_node_params *p);
+void vsm_law_rest_plain(const vsm_node_params *p, double P, double theta, vsm_node_state *y);
+double vsm_law_p_m_setpoint(const vsm_node_state *y, double P);
+
 /* The law with this id (VSM_LAW_VSM for anything out of range). */
 const vsm_law *vsm_law_get(vsm_law_id id);
 /* The law named `name`, or NULL. */

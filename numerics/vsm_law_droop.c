@@ -31,17 +31,6 @@ static void steady(const vsm_node_params *p, double *alpha, double *gamma) {
 /* tau_f omega' + omega = mp (...) is M_eq omega' + D_eq omega = (...) with M_eq = tau_f / mp */
 static double inertia(const vsm_node_params *p) { return p->tau_f / p->mp; }
 
-static void rest(const vsm_node_params *p, double P, double theta, vsm_node_state *y) {
-  (void)p;
-  (void)P;
-  *y = (vsm_node_state){theta, 0.0, 0.0, 0.0};
-}
-
-static double p_m(const vsm_node_state *y, double P) {
-  (void)y;
-  return P;
-}
-
 static double accel(const vsm_node_params *p, double omega, double p_m, double p_e, double u) {
   return p->tau_f > 0.0 ? (-omega + p->mp * (p_m - p_e + u)) / p->tau_f : NAN;
 }
@@ -70,5 +59,5 @@ static const vsm_law_param params[] = {
     {"tau_f", offsetof(vsm_node_params, tau_f), 0, "s"},
     {NULL, 0, 0, NULL}};
 
-const vsm_law vsm_law_droop = {"droop", params, algebraic, rates, steady, inertia, rest, p_m, accel,
-                                states, tangent};
+const vsm_law vsm_law_droop = {"droop", params, algebraic, rates, steady, inertia,
+    vsm_law_rest_plain, vsm_law_p_m_setpoint, accel, states, tangent};

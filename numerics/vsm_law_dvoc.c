@@ -7,11 +7,6 @@
 
 #include "vsm_law.h"
 
-static int algebraic(const vsm_node_params *p) {
-  (void)p;
-  return 1;
-}
-
 static void rates(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
                   double omega_ref, vsm_node_state *dydt) {
   const double g = p->eta / (p->v_set * p->v_set);
@@ -32,17 +27,6 @@ static void steady(const vsm_node_params *p, double *alpha, double *gamma) {
 static double inertia(const vsm_node_params *p) {
   (void)p;
   return 0.0;
-}
-
-static void rest(const vsm_node_params *p, double P, double theta, vsm_node_state *y) {
-  (void)p;
-  (void)P;
-  *y = (vsm_node_state){theta, 0.0, 0.0, 0.0};
-}
-
-static double p_m(const vsm_node_state *y, double P) {
-  (void)y;
-  return P;
 }
 
 static double accel(const vsm_node_params *p, double omega, double p_m, double p_e, double u) {
@@ -73,5 +57,5 @@ static const vsm_law_param params[] = {
     {"v_set", offsetof(vsm_node_params, v_set), 1, "pu"},
     {NULL, 0, 0, NULL}};
 
-const vsm_law vsm_law_dvoc = {"dvoc", params, algebraic, rates, steady, inertia, rest, p_m, accel,
-                               states, tangent};
+const vsm_law vsm_law_dvoc = {"dvoc", params, vsm_law_always, rates, steady, inertia,
+    vsm_law_rest_plain, vsm_law_p_m_setpoint, accel, states, tangent};

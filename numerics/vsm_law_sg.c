@@ -5,11 +5,6 @@
 
 #include "vsm_law.h"
 
-static int algebraic(const vsm_node_params *p) {
-  (void)p;
-  return 0;
-}
-
 static void rates(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
                   double omega_ref, vsm_node_state *dydt) {
   const double u = vsm_model_u(p, y, omega_ref);
@@ -63,5 +58,5 @@ static const vsm_law_param params[] = {
     {"T_g", offsetof(vsm_node_params, T_g), 1, "s"},
     {NULL, 0, 0, NULL}};
 
-const vsm_law vsm_law_sg = {"sg", params, algebraic, rates, steady, inertia, rest, p_m, accel,
-                             states, tangent};
+const vsm_law vsm_law_sg = {"sg", params, vsm_law_never, rates, steady, inertia,
+    rest, p_m, accel, states, tangent};

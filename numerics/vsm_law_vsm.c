@@ -3,11 +3,6 @@
 
 #include "vsm_law.h"
 
-static int algebraic(const vsm_node_params *p) {
-  (void)p;
-  return 0;
-}
-
 static void rates(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
                   double omega_ref, vsm_node_state *dydt) {
   const double u = vsm_model_u(p, y, omega_ref);
@@ -22,17 +17,6 @@ static void steady(const vsm_node_params *p, double *alpha, double *gamma) {
 }
 
 static double inertia(const vsm_node_params *p) { return p->M; }
-
-static void rest(const vsm_node_params *p, double P, double theta, vsm_node_state *y) {
-  (void)p;
-  (void)P;
-  *y = (vsm_node_state){theta, 0.0, 0.0, 0.0};
-}
-
-static double p_m(const vsm_node_state *y, double P) {
-  (void)y;
-  return P;
-}
 
 /* the row's p_m is P */
 static double accel(const vsm_node_params *p, double omega, double p_m, double p_e, double u) {
@@ -57,5 +41,5 @@ static const vsm_law_param params[] = {
     {"D", offsetof(vsm_node_params, D), 0, "pu s/rad"},
     {NULL, 0, 0, NULL}};
 
-const vsm_law vsm_law_vsm = {"vsm", params, algebraic, rates, steady, inertia, rest, p_m, accel,
-                              states, tangent};
+const vsm_law vsm_law_vsm = {"vsm", params, vsm_law_never, rates, steady, inertia,
+    vsm_law_rest_plain, vsm_law_p_m_setpoint, accel, states, tangent};

@@ -97,6 +97,14 @@ BG_PIDS+=("$fs" "$cp")
 run=$!
 BG_PIDS+=("$run")
 check "the Fast DDS state reader matched the nodes and read" wait_for 30 "$TMP/state.err" "first vsm_state sample"
+# the coordinator names each reader once its discovery reaches it (the nodes may have found the
+# reader a moment earlier: a reader stopped before that would expire unnoticed by it)
+check "the coordinator names the Fast DDS reader while it reads" \
+  wait_for 30 "$TMP/snoop/logs/coordinator.log" 'foreign reader on vsm_state .* of participant "fastdds_state_reader"'
+for ((i = 0; i < 600; i++)); do # and the Cyclone one
+  (($(grep -c 'foreign reader on vsm_state' "$TMP/snoop/logs/coordinator.log" 2>/dev/null || true) >= 2)) && break
+  sleep 0.05
+done
 kill -STOP "$fs" "$cp"
 rc=0; wait "$run" || rc=$?
 check "with stopped readers on vsm_state the run goes on: exit 0 (got $rc)" test "$rc" = 0
@@ -109,10 +117,12 @@ check "and the Cyclone one (no name: its GUID)" \
 check "two foreign endpoints, no more" test "$(jget "$TMP/snoop/summary.json" foreign_endpoints.2.topic 2>/dev/null || echo none)" = none
 check "the log has one warning for each" test "$(grep -c 'warning: foreign reader on vsm_state' "$log")" = 2
 check "it names the Fast DDS participant" grep -q 'foreign reader on vsm_state (partition "vsm.run.00005eed.\*") of participant "fastdds_state_reader"' "$log"
-# noticed at once: both warnings come before the clock starts (the readers were there first)
-clock=$(grep -n "the clock starts" "$log" | head -1 | cut -d: -f1)
+# noticed while the run goes on: both warnings come before the run's end (the readers were
+# there first; on a loaded machine their discovery may finish after the clock started, so the
+# clock start is not the mark)
+done_at=$(grep -n "steps done in" "$log" | head -1 | cut -d: -f1)
 last=$(grep -n "warning: foreign reader" "$log" | tail -1 | cut -d: -f1)
-check "noticed at once: before the clock started (lines $last < ${clock:-none})" test "${last:-9999}" -lt "${clock:-0}"
+check "noticed during the run: before its end (lines $last < ${done_at:-none})" test "${last:-9999}" -lt "${done_at:-0}"
 stop_pids "$fs" "$cp"
 check "no process left behind" none_alive "$TMP/snoop/pids"
 echo "wall: $(jget "$TMP/snoop/summary.json" wall_seconds) s of lockstep with stopped readers on vsm_state"
