@@ -187,7 +187,12 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   (void)latency;
   node_ctx *c = ctx;
   const vsm_Config *cfg = sample;
-  if (!alive || c->have_cfg || cfg->node != c->o->id || cfg->nonce != c->nonce)
+  if (!alive) { /* the writer of our Config is gone: the coordinator, before any Tick matched */
+    if (c->have_cfg && cfg->node == c->o->id && cfg->nonce == c->nonce)
+      c->coord_lost = 1;
+    return;
+  }
+  if (c->have_cfg || cfg->node != c->o->id || cfg->nonce != c->nonce)
     return;
   if (c->o->run && cfg->run != c->o->run)
     return;

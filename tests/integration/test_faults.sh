@@ -16,6 +16,16 @@ wait_for_file() { # wait_for_file FILE SECONDS
   for ((i = 0; i < $2 * 10; i++)); do [[ -s $1 ]] && return 0; sleep 0.1; done
   return 1
 }
+# wait_clock DIR: until the run's clock runs (its coordinator says so), at most 60 s: "mid-run"
+# must not become "during start-up" on a loaded, sanitized build
+wait_clock() {
+  local i
+  for ((i = 0; i < 600; i++)); do
+    grep -qs "the clock starts" "$1/logs/coordinator.log" && return 0
+    sleep 0.1
+  done
+  return 1
+}
 # elapsed DIR: wait for the launch script (PID $1), return its status in $rc and the time in $el
 wait_run() {
   local t0=$SECONDS
@@ -29,7 +39,8 @@ wait_run() {
 p=$!
 BG_PIDS+=("$p")
 wait_for_file "$TMP/k9/pids" 10
-sleep 1.5
+wait_clock "$TMP/k9" || true
+sleep 0.5
 victim=$(pid_of "$TMP/k9" 3) # node 2
 kill -KILL "$victim"
 t_kill=$(date +%s.%N)
@@ -56,7 +67,8 @@ check "no process left behind" none_alive "$TMP/k9/pids"
 p=$!
 BG_PIDS+=("$p")
 wait_for_file "$TMP/kc/pids" 10
-sleep 1.5
+wait_clock "$TMP/kc" || true
+sleep 0.5
 kill -KILL "$(pid_of "$TMP/kc" 1)"
 wait_run "$p"
 check "coordinator killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
@@ -66,12 +78,38 @@ for i in 1 2 3; do
 done
 check "no process left behind" none_alive "$TMP/kc/pids"
 
+# 2b. the coordinator killed before the clock starts (one node never comes): the configured
+# nodes notice its Config writer go, not only a Tick's
+"$BIN/vsm-coordinator" "$scn" --out "$TMP/kb" --run 9f --start-timeout 60 --quiet >/dev/null 2>"$TMP/kb.log" &
+cp=$!
+BG_PIDS+=("$cp")
+np=()
+for i in 1 2; do
+  "$BIN/vsm-node" --id "$i" --run 9f --start-timeout 60 --verbose 2>"$TMP/kb-$i.log" &
+  np+=($!)
+  BG_PIDS+=($!)
+done
+for ((i = 0; i < 300; i++)); do # both have their Config
+  grep -qs "configured for run" "$TMP/kb-1.log" && grep -qs "configured for run" "$TMP/kb-2.log" && break
+  sleep 0.1
+done
+sleep 0.5
+kill -KILL "$cp"
+t0=$SECONDS
+for i in 0 1; do
+  rc=0; wait "${np[$i]}" || rc=$?
+  check "coordinator killed before the start: node $((i + 1)) exits 1 (got $rc)" test "$rc" = 1
+  check "and says it lost the coordinator: $(tail -n 1 "$TMP/kb-$((i + 1)).log")" grep -q "lost the coordinator" "$TMP/kb-$((i + 1)).log"
+done
+check "they noticed within a few seconds ($((SECONDS - t0)) s, not the 60 s start timeout)" test $((SECONDS - t0)) -le 8
+
 # 3. a node stalled with SIGSTOP: named, nothing waits forever
 "$RS" "$scn" --out "$TMP/st" --run 9c --realtime 1 --step-timeout 2 --quiet >"$TMP/st.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
 wait_for_file "$TMP/st/pids" 10
-sleep 1.5
+wait_clock "$TMP/st" || true
+sleep 0.5
 stalled=$(pid_of "$TMP/st" 4) # node 3
 kill -STOP "$stalled"
 wait_run "$p"

@@ -77,12 +77,15 @@ captured() {
 }
 
 # 2. plain run (with a probe reading it: the probe's positive control) and secure run, captured
-"$PROBE" listen --domain "$D" --run 5e1 --seconds 6 >"$TMP/probe-plain.out" 2>/dev/null &
+# (the probe reads until the run is over: a fixed window was too short for a sanitized build's
+# start-up)
+"$PROBE" listen --domain "$D" --run 5e1 --seconds 120 >"$TMP/probe-plain.out" 2>/dev/null &
 pp=$!
 BG_PIDS+=("$pp")
 sleep 0.3
 check "plain run exits 0" captured "$TMP/plain.cap" "$RS" "$sc" --out "$TMP/plain" --run 5e1 --quiet
 plain_cap_rc=$cap_rc
+kill -TERM "$pp" 2>/dev/null || true
 wait "$pp" || true
 check "a plain probe reads a plain run: $(tr '\n' ' ' <"$TMP/probe-plain.out")" \
   test "$(awk '$2 > 0' "$TMP/probe-plain.out" | wc -l)" = 3
