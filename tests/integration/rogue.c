@@ -55,6 +55,15 @@ int main(int argc, char **argv) {
     vsm_bus_close(bus);
     return 1;
   }
+  /* publish once the run's coordinator reads our Reports (a sample written before the match
+   * reaches nobody: on a loaded machine discovery can take longer than DURATION), at most 20 s */
+  for (double t_match = vsm_cli_now() + 20.0; vsm_cli_now() < t_match;) {
+    int r = 0, w = 0;
+    if (vsm_bus_matched(bus, VSM_TOPIC_REPORT, &r, &w) == VSM_OK && r > 0)
+      break;
+    struct timespec ts = {0, 20 * 1000 * 1000};
+    nanosleep(&ts, NULL);
+  }
   const double end = vsm_cli_now() + duration;
   unsigned long sent = 0;
   vsm_Row row = {0.1, 0.2, 0.0, 0.0, 0.0}, bad = {NAN, INFINITY, 0.0, 0.0, 0.0};
