@@ -412,12 +412,13 @@ static int parse_node(vsm_scn_ctx *c, const cJSON *o, size_t i, vsm_controller c
   /* the law first: it says which keys the node takes */
   const cJSON *tv = cJSON_GetObjectItemCaseSensitive(o, "type");
   const vsm_law *law = &vsm_law_vsm;
-  nd->law = VSM_LAW_VSM;
+  vsm_node_params *prm = &nd->prm;
+  memset(prm, 0, sizeof *prm); /* VSM_LAW_VSM */
   if (tv) {
     join_path(path, sizeof path, where, "type");
     if (!cJSON_IsString(tv) || !tv->valuestring)
       return scn_fail(c, "%s must be a string (got %s)", path, type_name(tv));
-    if (!(law = vsm_law_find(tv->valuestring, &nd->law)))
+    if (!(law = vsm_law_find(tv->valuestring, &prm->law)))
       return scn_fail(c, "%s must be \"vsm\", \"droop\", \"dvoc\" or \"sg\" (got %s)", path,
                       fmt_str(q, tv->valuestring));
   }
@@ -448,8 +449,6 @@ static int parse_node(vsm_scn_ctx *c, const cJSON *o, size_t i, vsm_controller c
     return rc;
   if ((rc = need_id(c, o, where, "id", &nd->id)))
     return rc;
-  vsm_node_params prm;
-  memset(&prm, 0, sizeof prm);
   for (const vsm_law_param *lp = law->params; lp->key; lp++) {
     double v = 0.0;
     bool present;
@@ -461,16 +460,8 @@ static int parse_node(vsm_scn_ctx *c, const cJSON *o, size_t i, vsm_controller c
                       law->name);
     if (lp->strict ? !(v > 0.0) : !(v >= 0.0))
       return scn_fail(c, "%s must be %s 0 (got %s)", path, lp->strict ? ">" : ">=", fmt_num(g, v));
-    memcpy((char *)&prm + lp->offset, &v, sizeof v);
+    memcpy((char *)prm + lp->offset, &v, sizeof v);
   }
-  nd->M = prm.M;
-  nd->D = prm.D;
-  nd->mp = prm.mp;
-  nd->tau_f = prm.tau_f;
-  nd->eta = prm.eta;
-  nd->v_set = prm.v_set;
-  nd->R = prm.R;
-  nd->T_g = prm.T_g;
   if ((rc = need_number(c, o, where, "P", &nd->P)))
     return rc;
   const cJSON *cv = cJSON_GetObjectItemCaseSensitive(o, "controller");
@@ -479,15 +470,13 @@ static int parse_node(vsm_scn_ctx *c, const cJSON *o, size_t i, vsm_controller c
     if ((rc = parse_controller(c, cv, path, &ctrl)))
       return rc;
   }
-  nd->ctrl = ctrl;
-  nd->Kp = 0.0;
-  nd->Ki = 0.0;
-  nd->tau = 1.0;
-  if ((rc = controller_gain(c, o, where, "Kp", ctrl, false, &nd->Kp)))
+  prm->ctrl = ctrl;
+  prm->tau = 1.0;
+  if ((rc = controller_gain(c, o, where, "Kp", ctrl, false, &prm->Kp)))
     return rc;
-  if ((rc = controller_gain(c, o, where, "Ki", ctrl, false, &nd->Ki)))
+  if ((rc = controller_gain(c, o, where, "Ki", ctrl, false, &prm->Ki)))
     return rc;
-  return controller_gain(c, o, where, "tau", ctrl, true, &nd->tau);
+  return controller_gain(c, o, where, "tau", ctrl, true, &prm->tau);
 }
 
 /* nodes: fills s->n, s->nodes and the sorted id table *tab_out (caller frees). */
@@ -1252,20 +1241,9 @@ long vsm_scenario_index_of(const vsm_scenario *s, unsigned id) {
 }
 
 void vsm_scenario_node_params(const vsm_scenario *s, size_t i, vsm_node_params *p) {
-  memset(p, 0, sizeof *p);
-  if (!s || i >= s->n)
+  if (!s || i >= s->n) {
+    memset(p, 0, sizeof *p);
     return;
-  p->M = s->nodes[i].M;
-  p->D = s->nodes[i].D;
-  p->Kp = s->nodes[i].Kp;
-  p->Ki = s->nodes[i].Ki;
-  p->tau = s->nodes[i].tau;
-  p->ctrl = s->nodes[i].ctrl;
-  p->law = s->nodes[i].law;
-  p->mp = s->nodes[i].mp;
-  p->tau_f = s->nodes[i].tau_f;
-  p->eta = s->nodes[i].eta;
-  p->v_set = s->nodes[i].v_set;
-  p->R = s->nodes[i].R;
-  p->T_g = s->nodes[i].T_g;
+  }
+  *p = s->nodes[i].prm;
 }

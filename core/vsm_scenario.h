@@ -40,17 +40,11 @@
 
 typedef struct {
   unsigned id; /* user-visible node id, positive */
-  double M;    /* inertia, pu s^2/rad */
-  double D;    /* damping, pu s/rad */
   double P;    /* base mechanical power, pu */
-  double Kp;   /* proportional gain, pu s/rad (0 when controller is none) */
-  double Ki;   /* integral gain, pu/rad (0 when controller is none) */
-  double tau;  /* washout time constant, s (1 when controller is none) */
-  vsm_controller ctrl; /* its controller: its own "controller" key, else the scenario's */
-  vsm_law_id law;      /* "type" (default "vsm"); M, D are 0 for laws without them */
-  double mp, tau_f;    /* droop */
-  double eta, v_set;   /* dvoc */
-  double R, T_g;       /* sg (with M, D) */
+  /* the model: law ("type", default vsm) and its keys (M, D are 0 for laws without them), its
+   * controller (its own "controller" key, else the scenario's) with Kp, Ki (0) and tau (1)
+   * when that is none */
+  vsm_node_params prm;
 } vsm_scn_node;
 
 typedef struct {

@@ -103,7 +103,6 @@ typedef struct {
   int zoh;    /* coupling_mode zoh: neighbours' step-start angles at every stage, no Stage */
   int alg_fleet; /* Config.rounds 4: some law is algebraic: every stage angle is exchanged
                     (unless zoh) and a row is complete only after stage 1 */
-  int staged;    /* integrate stage by stage (alg_fleet or zoh), not in rounds A and B */
   int stage;     /* staged: the RK4 stage (0..3) whose angles are awaited */
   char reason[256];
   uint32_t n_nodes;
@@ -170,15 +169,14 @@ static nb_t *find_nb(node_ctx *c, uint32_t id) {
   return NULL;
 }
 
-/* The law of a Config or NetNode (M, D, the controller are the caller's). */
-static void law_from_wire(const vsm_LawParams *w, vsm_node_params *p) {
-  p->law = w->type < VSM_N_LAWS ? (vsm_law_id)w->type : VSM_LAW_VSM;
-  p->mp = w->mp;
-  p->tau_f = w->tau_f;
-  p->eta = w->eta;
-  p->v_set = w->v_set;
-  p->R = w->R;
-  p->T_g = w->T_g;
+/* A node's model from the wire (a Config's or a NetNode's fields). */
+static vsm_node_params params_from_wire(double M, double D, double Kp, double Ki, double tau,
+                                        uint8_t controller, const vsm_LawParams *w) {
+  return (vsm_node_params){.M = M, .D = D, .Kp = Kp, .Ki = Ki, .tau = tau,
+                           .ctrl = controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE,
+                           .law = w->type < VSM_N_LAWS ? (vsm_law_id)w->type : VSM_LAW_VSM,
+                           .mp = w->mp, .tau_f = w->tau_f, .eta = w->eta, .v_set = w->v_set,
+                           .R = w->R, .T_g = w->T_g};
 }
 
 /* --- sample handlers ---------------------------------------------------------------------- */
@@ -208,13 +206,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   c->steps = cfg->steps;
   c->step_timeout = cfg->step_timeout;
   c->realtime = cfg->realtime;
-  c->p.M = cfg->M;
-  c->p.D = cfg->D;
-  c->p.Kp = cfg->Kp;
-  c->p.Ki = cfg->Ki;
-  c->p.tau = cfg->tau;
-  c->p.ctrl = cfg->controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE;
-  law_from_wire(&cfg->law, &c->p);
+  c->p = params_from_wire(cfg->M, cfg->D, cfg->Kp, cfg->Ki, cfg->tau, cfg->controller, &cfg->law);
   c->P = cfg->P0;
   c->theta0 = cfg->theta0;
   c->k = cfg->neighbors._length;
@@ -222,7 +214,6 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   c->zoh = cfg->zoh != 0;
   c->hop = cfg->hop != 0;
   c->alg_fleet = cfg->rounds == 4;
-  c->staged = c->alg_fleet || c->zoh;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
@@ -522,9 +513,7 @@ static int build_hop(node_ctx *c) {
     const uint32_t j = n->idx[n->off[self] + e];
     hopnb_t *h = &c->hnb[e];
     const vsm_NetNode *nj = &n->nodes[j];
-    h->p = (vsm_node_params){.M = nj->M, .D = nj->D, .Kp = nj->Kp, .Ki = nj->Ki, .tau = nj->tau,
-                             .ctrl = nj->controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE};
-    law_from_wire(&nj->law, &h->p);
+    h->p = params_from_wire(nj->M, nj->D, nj->Kp, nj->Ki, nj->tau, nj->controller, &nj->law);
     h->self = (size_t)(find_member(c, nj->id) - c->mem);
     h->k = n->off[j + 1] - n->off[j];
     h->K = n->K + n->off[j];
@@ -992,6 +981,9 @@ static int begin_step(node_ctx *c) {
   return c->alg_fleet ? 0 : add_row(c, c->y.omega);
 }
 
+/* Integrate stage by stage (an algebraic law in the run, or zoh), not in rounds A and B. */
+static int staged(const node_ctx *c) { return c->alg_fleet || c->zoh; }
+
 /* One RK4 stage of the staged integration (an algebraic law in the run, or zoh), once every
  * neighbour's stage-s angle is here: the stage, our next stage angle out (four-round
  * exchange), or the end of the step. */
@@ -1108,7 +1100,7 @@ static void advance(node_ctx *c) {
         c->progress += 2;
         break;
       }
-      if (c->staged) {
+      if (staged(c)) {
         staged_stage(c);
         break;
       }
@@ -1127,9 +1119,9 @@ static void advance(node_ctx *c) {
       break;
     }
     case PH_STAGES: {
-      if (!stage_ready(c, c->staged ? c->stage : 2))
+      if (!stage_ready(c, staged(c) ? c->stage : 2))
         return;
-      if (c->staged) {
+      if (staged(c)) {
         staged_stage(c);
         break;
       }
@@ -1288,7 +1280,7 @@ static int integrate(node_ctx *c) {
     if (c->phase != PH_STALLED && now - since > limit) {
       char miss[256] = "";
       if (c->phase == PH_STATES || c->phase == PH_STAGES)
-        missing_list(c, c->phase == PH_STATES ? 0 : c->staged ? c->stage : 2, miss, sizeof miss);
+        missing_list(c, c->phase == PH_STATES ? 0 : staged(c) ? c->stage : 2, miss, sizeof miss);
       VSM_ERROR("timed out after %.1f s waiting for %s%s%s", limit, phase_what(c, what, sizeof what),
                 miss[0] ? " from node(s) " : "", miss);
       rc = VSM_ETIMEOUT;

@@ -157,19 +157,19 @@ static int fz_law_has(const vsm_law *law, const char *key) {
  * controller is none or pi_washout, with Kp = Ki = 0 and tau = 1 when none. */
 static void fz_check_node_law(fz_ctx *c, const vsm_scenario *s, size_t i) {
   const vsm_scn_node *d = &s->nodes[i];
-  FZ_REQUIRE(c, (unsigned)d->law < VSM_N_LAWS, "nodes[%zu]: law %d", i, (int)d->law);
+  FZ_REQUIRE(c, (unsigned)d->prm.law < VSM_N_LAWS, "nodes[%zu]: law %d", i, (int)d->prm.law);
   if (c->bad)
     return;
-  const vsm_law *own = vsm_law_get(d->law);
+  const vsm_law *own = vsm_law_get(d->prm.law);
   vsm_law_id back = VSM_N_LAWS;
-  FZ_REQUIRE(c, vsm_law_find(vsm_law_name(d->law), &back) == own && back == d->law,
-             "nodes[%zu]: type \"%s\" does not find its law", i, vsm_law_name(d->law));
+  FZ_REQUIRE(c, vsm_law_find(vsm_law_name(d->prm.law), &back) == own && back == d->prm.law,
+             "nodes[%zu]: type \"%s\" does not find its law", i, vsm_law_name(d->prm.law));
   vsm_node_params p;
   vsm_scenario_node_params(s, i, &p);
-  FZ_REQUIRE(c, p.law == d->law && p.ctrl == d->ctrl && p.M == d->M && p.D == d->D &&
-                    p.Kp == d->Kp && p.Ki == d->Ki && p.tau == d->tau && p.mp == d->mp &&
-                    p.tau_f == d->tau_f && p.eta == d->eta && p.v_set == d->v_set &&
-                    p.R == d->R && p.T_g == d->T_g,
+  FZ_REQUIRE(c, p.law == d->prm.law && p.ctrl == d->prm.ctrl && p.M == d->prm.M && p.D == d->prm.D &&
+                    p.Kp == d->prm.Kp && p.Ki == d->prm.Ki && p.tau == d->prm.tau && p.mp == d->prm.mp &&
+                    p.tau_f == d->prm.tau_f && p.eta == d->prm.eta && p.v_set == d->prm.v_set &&
+                    p.R == d->prm.R && p.T_g == d->prm.T_g,
              "nodes[%zu]: vsm_scenario_node_params differs from the node", i);
   for (int k = 0; k < VSM_N_LAWS && !c->bad; k++)
     for (const vsm_law_param *q = vsm_law_get((vsm_law_id)k)->params; q->key && !c->bad; q++) {
@@ -183,10 +183,10 @@ static void fz_check_node_law(fz_ctx *c, const vsm_scenario *s, size_t i) {
         FZ_REQUIRE(c, v == 0.0, "nodes[%zu].%s %g on a %s node (not its key: must be 0)", i,
                    q->key, v, own->name);
     }
-  FZ_REQUIRE(c, d->ctrl == VSM_CTRL_NONE || d->ctrl == VSM_CTRL_PI_WASHOUT,
-             "nodes[%zu]: controller %d", i, (int)d->ctrl);
-  FZ_REQUIRE(c, d->ctrl != VSM_CTRL_NONE || (d->Kp == 0.0 && d->Ki == 0.0 && d->tau == 1.0),
-             "nodes[%zu]: controller none with Kp %g, Ki %g, tau %g", i, d->Kp, d->Ki, d->tau);
+  FZ_REQUIRE(c, d->prm.ctrl == VSM_CTRL_NONE || d->prm.ctrl == VSM_CTRL_PI_WASHOUT,
+             "nodes[%zu]: controller %d", i, (int)d->prm.ctrl);
+  FZ_REQUIRE(c, d->prm.ctrl != VSM_CTRL_NONE || (d->prm.Kp == 0.0 && d->prm.Ki == 0.0 && d->prm.tau == 1.0),
+             "nodes[%zu]: controller none with Kp %g, Ki %g, tau %g", i, d->prm.Kp, d->prm.Ki, d->prm.tau);
 }
 
 /* Everything vsm_scenario.h promises about a validated scenario. */
@@ -208,9 +208,9 @@ static void fz_check_scenario(fz_ctx *c, const vsm_scenario *s) {
     FZ_REQUIRE(c, d->id >= 1, "nodes[%zu].id 0", i);
     fz_check_node_law(c, s, i); /* M, D and the other laws' keys, by type */
     FZ_REQUIRE(c, isfinite(d->P), "nodes[%zu].P %g", i, d->P);
-    FZ_REQUIRE(c, d->Kp >= 0.0 && isfinite(d->Kp), "nodes[%zu].Kp %g", i, d->Kp);
-    FZ_REQUIRE(c, d->Ki >= 0.0 && isfinite(d->Ki), "nodes[%zu].Ki %g", i, d->Ki);
-    FZ_REQUIRE(c, d->tau > 0.0 && isfinite(d->tau), "nodes[%zu].tau %g", i, d->tau);
+    FZ_REQUIRE(c, d->prm.Kp >= 0.0 && isfinite(d->prm.Kp), "nodes[%zu].Kp %g", i, d->prm.Kp);
+    FZ_REQUIRE(c, d->prm.Ki >= 0.0 && isfinite(d->prm.Ki), "nodes[%zu].Ki %g", i, d->prm.Ki);
+    FZ_REQUIRE(c, d->prm.tau > 0.0 && isfinite(d->prm.tau), "nodes[%zu].tau %g", i, d->prm.tau);
     FZ_REQUIRE(c, vsm_scenario_index_of(s, d->id) == (long)i, "nodes[%zu].id %u not unique", i,
                d->id);
     sumP += d->P;

@@ -62,12 +62,12 @@ static void test_good_pi(void) {
     const double Kp[3] = {8, 4, 3}, Ki[3] = {4, 2, 1};
     for (size_t i = 0; i < 3; i++) {
       CHECK(s.nodes[i].id == i + 1, "nodes[%zu].id %u", i, s.nodes[i].id);
-      CHECK(s.nodes[i].M == M[i], "nodes[%zu].M %g", i, s.nodes[i].M);
-      CHECK(s.nodes[i].D == 3.0, "nodes[%zu].D %g", i, s.nodes[i].D);
+      CHECK(s.nodes[i].prm.M == M[i], "nodes[%zu].M %g", i, s.nodes[i].prm.M);
+      CHECK(s.nodes[i].prm.D == 3.0, "nodes[%zu].D %g", i, s.nodes[i].prm.D);
       CHECK(s.nodes[i].P == P[i], "nodes[%zu].P %g", i, s.nodes[i].P);
-      CHECK(s.nodes[i].Kp == Kp[i], "nodes[%zu].Kp %g", i, s.nodes[i].Kp);
-      CHECK(s.nodes[i].Ki == Ki[i], "nodes[%zu].Ki %g", i, s.nodes[i].Ki);
-      CHECK(s.nodes[i].tau == 1.0, "nodes[%zu].tau %g", i, s.nodes[i].tau);
+      CHECK(s.nodes[i].prm.Kp == Kp[i], "nodes[%zu].Kp %g", i, s.nodes[i].prm.Kp);
+      CHECK(s.nodes[i].prm.Ki == Ki[i], "nodes[%zu].Ki %g", i, s.nodes[i].prm.Ki);
+      CHECK(s.nodes[i].prm.tau == 1.0, "nodes[%zu].tau %g", i, s.nodes[i].prm.tau);
       for (size_t j = 0; j < 3; j++)
         CHECK(s.K[i * 3 + j] == (i == j ? 0.0 : 8.0), "K[%zu][%zu] %g", i, j, s.K[i * 3 + j]);
     }
@@ -122,11 +122,11 @@ static void test_good_edges(void) {
     const double M[4] = {1, 1.5, 2, 2.5}, D[4] = {2, 0, 1, 1.5}, P[4] = {0.5, -0.25, 0.25, -0.5};
     for (size_t i = 0; i < 4; i++) {
       CHECK(s.nodes[i].id == ids[i], "nodes[%zu].id %u", i, s.nodes[i].id);
-      CHECK(s.nodes[i].M == M[i] && s.nodes[i].D == D[i] && s.nodes[i].P == P[i],
-            "nodes[%zu] M %g D %g P %g", i, s.nodes[i].M, s.nodes[i].D, s.nodes[i].P);
+      CHECK(s.nodes[i].prm.M == M[i] && s.nodes[i].prm.D == D[i] && s.nodes[i].P == P[i],
+            "nodes[%zu] M %g D %g P %g", i, s.nodes[i].prm.M, s.nodes[i].prm.D, s.nodes[i].P);
       /* controller none: gains ignored even where given (nodes[1]) */
-      CHECK(s.nodes[i].Kp == 0.0 && s.nodes[i].Ki == 0.0 && s.nodes[i].tau == 1.0,
-            "nodes[%zu] Kp %g Ki %g tau %g", i, s.nodes[i].Kp, s.nodes[i].Ki, s.nodes[i].tau);
+      CHECK(s.nodes[i].prm.Kp == 0.0 && s.nodes[i].prm.Ki == 0.0 && s.nodes[i].prm.tau == 1.0,
+            "nodes[%zu] Kp %g Ki %g tau %g", i, s.nodes[i].prm.Kp, s.nodes[i].prm.Ki, s.nodes[i].prm.tau);
       CHECK(vsm_scenario_index_of(&s, ids[i]) == (long)i, "index_of %u", ids[i]);
     }
     const double K[16] = {0, 5, 0, 2, /**/ 5, 0, 4, 0, /**/ 0, 4, 0, 3, /**/ 2, 0, 3, 0};
