@@ -52,6 +52,16 @@ none_alive() {
   done <"$1"
   return 0
 }
+# wait_clock RUNDIR [SECONDS]: until the run's coordinator says the clock started (default at
+# most 60 s): "mid-run" must not become "during start-up" on a loaded, sanitized build
+wait_clock() {
+  local i
+  for ((i = 0; i < ${2:-60} * 10; i++)); do
+    grep -qs "the clock starts" "$1/logs/coordinator.log" && return 0
+    sleep 0.1
+  done
+  return 1
+}
 # output contains a fixed string
 contains() { grep -qF -- "$2" <<<"$1"; }
 finish() {

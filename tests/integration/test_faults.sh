@@ -16,16 +16,6 @@ wait_for_file() { # wait_for_file FILE SECONDS
   for ((i = 0; i < $2 * 10; i++)); do [[ -s $1 ]] && return 0; sleep 0.1; done
   return 1
 }
-# wait_clock DIR: until the run's clock runs (its coordinator says so), at most 60 s: "mid-run"
-# must not become "during start-up" on a loaded, sanitized build
-wait_clock() {
-  local i
-  for ((i = 0; i < 600; i++)); do
-    grep -qs "the clock starts" "$1/logs/coordinator.log" && return 0
-    sleep 0.1
-  done
-  return 1
-}
 # elapsed DIR: wait for the launch script (PID $1), return its status in $rc and the time in $el
 wait_run() {
   local t0=$SECONDS
@@ -153,10 +143,7 @@ p=$!
 BG_PIDS+=("$p")
 # once the clock runs (a fixed sleep was too short on a loaded, sanitized build), for 2.5 s of
 # the 4 s paced run
-for ((i = 0; i < 300; i++)); do
-  grep -qs "the clock starts" "$TMP/rg/logs/coordinator.log" && break
-  sleep 0.1
-done
+wait_clock "$TMP/rg" 30 || true
 "$BIN/rogue" -r 9d -d "$VSM_DOMAIN" -t 2.5 -n 2 >"$TMP/rogue.out" 2>&1 &
 BG_PIDS+=($!)
 wait_run "$p"

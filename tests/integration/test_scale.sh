@@ -8,14 +8,6 @@
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 MK=$SRC/scenarios/make_network.sh
-wait_clock() { # wait_clock RUNDIR SECONDS: until the run's coordinator has started the clock
-  local i
-  for ((i = 0; i < $2 * 10; i++)); do
-    grep -qs "the clock starts" "$1/logs/coordinator.log" && return 0
-    sleep 0.1
-  done
-  return 1
-}
 
 # 1. 64 nodes, 100 steps: starts, and is bit-identical to vsm-reference
 "$MK" --topology ring --nodes 64 --steps 100 --out "$TMP/ring64.json"

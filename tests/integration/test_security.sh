@@ -122,10 +122,7 @@ mon=$!
 BG_PIDS+=("$mon")
 # the probes' windows (3 s) must fall in the running lockstep: wait for the clock (a secure
 # start-up under a sanitizer takes seconds), at most 60 s
-for ((i = 0; i < 600; i++)); do
-  grep -qs "the clock starts" "$TMP/paced/logs/coordinator.log" && break
-  sleep 0.1
-done
+wait_clock "$TMP/paced" || true
 sleep 0.5
 bg() { # bg NAME [VAR=VALUE...] CMD...: run in the background, output to $TMP/NAME.out
   local name=$1

@@ -10,7 +10,7 @@ RS=$SRC/launch_scripts/run_scenario.sh
 SC=$SRC/tests/data/scenarios/short_pi.json
 
 # wait until the lockstep clock runs (the trajectory has data), at most 20 s
-wait_clock() {
+wait_rows() {
   local i
   for ((i = 0; i < 200; i++)); do
     [[ -s $1/trajectory.csv ]] && return 0
@@ -49,7 +49,7 @@ if command -v script >/dev/null; then
   out=$TMP/pty
   mkdir -p "$out"
   rc=0
-  { wait_clock "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
+  { wait_rows "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
     timeout 60 script -qec "'$RS' '$SC' --t-end inf --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty.out" 2>&1 || rc=$?
   check "Ctrl-C on a terminal, open-ended: exit 0 (got $rc)" test "$rc" = 0
   [[ $rc == 0 ]] || sed 's/^/  | /' "$TMP/pty.out" # what the script said
@@ -64,7 +64,7 @@ if command -v script >/dev/null; then
   out=$TMP/pty-fixed
   mkdir -p "$out"
   rc=0
-  { wait_clock "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
+  { wait_rows "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
     timeout 60 script -qec "'$RS' '$SC' --t-end 60 --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty-fixed.out" 2>&1 || rc=$?
   check "Ctrl-C on a terminal, fixed t_end: exit 130 (got $rc)" test "$rc" = 130
   [[ $rc == 130 ]] || sed 's/^/  | /' "$TMP/pty-fixed.out"
@@ -81,7 +81,7 @@ fi
 # 3. SIGTERM to the whole process group, open-ended: a clean stop
 out=$TMP/group-term
 start_group "$out" --t-end inf --realtime 1
-wait_clock "$out" && sleep 0.3
+wait_rows "$out" && sleep 0.3
 kill -TERM -- "-$RUN_PID" 2>/dev/null || true
 rc=0; wait_run "$RUN_PID" || rc=$?
 check "SIGTERM to the group, open-ended: exit 0 (got $rc)" test "$rc" = 0
@@ -96,7 +96,7 @@ if command -v script >/dev/null; then
   out=$TMP/pty-int2
   mkdir -p "$out"
   rc=0
-  { wait_clock "$out" || true; sleep 0.3; printf '\003'; sleep 0.4; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
+  { wait_rows "$out" || true; sleep 0.3; printf '\003'; sleep 0.4; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
     VSM_NODE_STALL_AT=400 VSM_GRACE=1 timeout 60 script -qec "'$RS' '$SC' --t-end inf --out '$out' --quiet" /dev/null >"$TMP/pty-int2.out" 2>&1 || rc=$?
   check "two Ctrl-Cs: exit 130 (got $rc)" test "$rc" = 130
   check "status aborted (two INTs)" test "$(jget "$out/summary.json" status)" = aborted
@@ -110,7 +110,7 @@ fi
 # 5. SIGHUP to the script alone: handled like SIGTERM, and said so
 out=$TMP/hup
 start_group "$out" --t-end inf --realtime 1
-wait_clock "$out" && sleep 0.3
+wait_rows "$out" && sleep 0.3
 kill -HUP "$RUN_PID" 2>/dev/null || true
 rc=0; wait_run "$RUN_PID" || rc=$?
 check "SIGHUP to the script, open-ended: exit 0 (got $rc)" test "$rc" = 0
@@ -121,7 +121,7 @@ check "reason: $r" contains "$r" "SIGHUP to run_scenario.sh (pid $RUN_PID)"
 # 6. SIGTERM to the coordinator itself (not from its launcher), fixed end: it names the sender
 out=$TMP/coord-term
 start_group "$out" --t-end 60 --realtime 1
-wait_clock "$out" && sleep 0.3
+wait_rows "$out" && sleep 0.3
 coord=$(head -1 "$out/pids")
 kill -TERM "$coord"
 rc=0; wait_run "$RUN_PID" || rc=$?

@@ -12,10 +12,7 @@ sorted() { { head -1 "$1"; tail -n +2 "$1" | sort -t, -k1,1g -k2,2n; }; }
 "$RS" "$scn" --out "$TMP/late" --run 7ace --realtime 2 --quiet >"$TMP/late.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-for ((i = 0; i < 300; i++)); do
-  grep -qs "the clock starts" "$TMP/late/logs/coordinator.log" && break
-  sleep 0.1
-done
+wait_clock "$TMP/late" 30 || true
 sleep 0.5 # the run is well under way
 rc=0
 "$BIN/vsm-monitor" --run 7ace --trace --timeout 10 >"$TMP/trace.csv" 2>"$TMP/trace.err" || rc=$?
