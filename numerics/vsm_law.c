@@ -63,13 +63,6 @@ double vsm_law_p_m(const vsm_node_params *p, const vsm_node_state *y, double P) 
   return vsm_law_get(p->law)->p_m(y, P);
 }
 
-double vsm_law_omega(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
-                     double omega_ref) {
-  vsm_node_state d;
-  vsm_law_get(p->law)->rates(p, y, P, S, omega_ref, &d);
-  return d.theta;
-}
-
 void vsm_law_report(const vsm_node_params *p, const vsm_node_state *y, double P, double freq,
                     double omega_ref, double *omega, double *u, double *p_m) {
   vsm_node_state at = *y;

@@ -107,10 +107,6 @@ void vsm_law_rest(const vsm_node_params *p, double P, double theta, vsm_node_sta
 double vsm_law_accel(const vsm_node_params *p, double omega, double p_m, double p_e, double u);
 /* The p_m column for state y and set-point P. */
 double vsm_law_p_m(const vsm_node_params *p, const vsm_node_state *y, double P);
-/* The node's frequency at state y, set-point P, coupling S and reference omega_ref: y->omega
- * for a dynamic law, the algebraic value otherwise. */
-double vsm_law_omega(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
-                     double omega_ref);
 
 /* What trajectory.csv reports of a node at the start of a step: its frequency `freq` (the
  * stage-1 angle rate, vsm_rk4's k[0].theta: omega itself for a dynamic law), the control

@@ -192,7 +192,9 @@ static void test_steady(void) {
         vsm_rk4_stage(p, &y, P, 0.0, wref, 1e-3, st, &w);
       vsm_rk4_finish(&y, 1e-3, &w, &y);
     }
-    const double f = vsm_law_omega(p, &y, P, 0.0, wr);
+    vsm_node_state d;
+    vsm_model_rhs(p, &y, P, 0.0, wr, &d);
+    const double f = d.theta; /* the frequency, a state or algebraic */
     CHECK_NEAR(f, Om, 1e-9, vsm_law_name(p->law));
   }
 }
