@@ -44,13 +44,16 @@ wait_run() {
 }
 no_lost() { ! grep -q "was lost" "$1/summary.json"; }
 
-# 1. a terminal's Ctrl-C, open-ended: a clean stop
+# 1. a terminal's Ctrl-C, open-ended: a clean stop. script(1) runs its command with $SHELL -c
+# (pinned to /bin/sh here); 'exec' makes run_scenario.sh the pty's own process, as under a
+# terminal's shell: otherwise a dash in between (SHELL unset or /bin/sh, as on CI) dies of the
+# Ctrl-C itself and script(1) reports 130 whatever run_scenario.sh does.
 if command -v script >/dev/null; then
   out=$TMP/pty
   mkdir -p "$out"
   rc=0
   { wait_rows "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
-    timeout 60 script -qec "'$RS' '$SC' --t-end inf --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty.out" 2>&1 || rc=$?
+    SHELL=/bin/sh timeout 60 script -qec "exec '$RS' '$SC' --t-end inf --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty.out" 2>&1 || rc=$?
   check "Ctrl-C on a terminal, open-ended: exit 0 (got $rc)" test "$rc" = 0
   [[ $rc == 0 ]] || sed 's/^/  | /' "$TMP/pty.out" # what the script said
   check "status ok (got $(jget "$out/summary.json" status))" test "$(jget "$out/summary.json" status)" = ok
@@ -65,7 +68,7 @@ if command -v script >/dev/null; then
   mkdir -p "$out"
   rc=0
   { wait_rows "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
-    timeout 60 script -qec "'$RS' '$SC' --t-end 60 --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty-fixed.out" 2>&1 || rc=$?
+    SHELL=/bin/sh timeout 60 script -qec "exec '$RS' '$SC' --t-end 60 --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty-fixed.out" 2>&1 || rc=$?
   check "Ctrl-C on a terminal, fixed t_end: exit 130 (got $rc)" test "$rc" = 130
   [[ $rc == 130 ]] || sed 's/^/  | /' "$TMP/pty-fixed.out"
   check "status aborted" test "$(jget "$out/summary.json" status)" = aborted
@@ -97,7 +100,7 @@ if command -v script >/dev/null; then
   mkdir -p "$out"
   rc=0
   { wait_rows "$out" || true; sleep 0.3; printf '\003'; sleep 0.4; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
-    VSM_NODE_STALL_AT=400 VSM_GRACE=1 timeout 60 script -qec "'$RS' '$SC' --t-end inf --out '$out' --quiet" /dev/null >"$TMP/pty-int2.out" 2>&1 || rc=$?
+    VSM_NODE_STALL_AT=400 VSM_GRACE=1 SHELL=/bin/sh timeout 60 script -qec "exec '$RS' '$SC' --t-end inf --out '$out' --quiet" /dev/null >"$TMP/pty-int2.out" 2>&1 || rc=$?
   check "two Ctrl-Cs: exit 130 (got $rc)" test "$rc" = 130
   check "status aborted (two INTs)" test "$(jget "$out/summary.json" status)" = aborted
   r=$(jget "$out/summary.json" reason)
