@@ -89,6 +89,7 @@ typedef struct {
   size_t n_foreign, cap_foreign;
   char sig_msg[512];         /* the last signal handled and who sent it */
   char host[64];             /* for RunInfo */
+  int id_taken;              /* another coordinator has our run id (found after the probe) */
 } coord_ctx;
 
 
@@ -247,21 +248,39 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
 }
 
 /* --- a run id already in use ---------------------------------------------------------------
- * Before anything is written on a run's topics, the coordinator listens RUN_PROBE_S for the
- * (transient-local) RunInfo of other coordinators: a run id announced and not ended is taken.
- * While fewer runs have been heard of than RunInfo writers are matched (a coordinator still
- * starting up), it listens on, up to RUN_PROBE_MAX_S. */
+ * A coordinator announces its run id (RunInfo, transient-local, state "waiting") before it
+ * listens RUN_PROBE_S (x $VSM_TIMEOUT_SCALE) for the RunInfo of other coordinators, and it
+ * keeps listening until its clock starts. A run id is taken when another coordinator of it is
+ * running, or waiting and launched earlier (equal launches: the smaller host name, then pid,
+ * wins), so two coordinators that claim one id at nearly the same time still agree which one
+ * yields. Before anything but RunInfo is written, the probe listens on while fewer runs have
+ * been heard of than RunInfo writers are matched (a coordinator still starting up), up to
+ * RUN_PROBE_MAX_S. */
 #define RUN_PROBE_S 0.4 /* discovery of another coordinator takes milliseconds, but more under load */
 #define RUN_PROBE_MAX_S 2.0
 
 typedef struct {
-  uint32_t seen[256]; /* ids announced and not ended */
-  int32_t pid[256];
-  char host[256][64];
-  size_t n;
-  uint32_t any[256]; /* every run heard of, ended ones too */
+  const coord_ctx *c;
+  int taken;        /* our run id is another coordinator's */
+  int32_t pid;      /* that coordinator's, for the message */
+  char host[64];
+  uint32_t any[256]; /* every other run heard of, ended ones too */
   size_t n_any;
+  uint32_t busy[256]; /* other runs announced and not ended (random ids avoid them) */
+  size_t n_busy;
 } run_probe;
+
+/* Does RunInfo ri (another coordinator's) take c's run id? */
+static int takes_our_id(const coord_ctx *c, const vsm_RunInfo *ri) {
+  if (ri->run != c->run || ri->run_state == 2)
+    return 0;
+  if (ri->run_state == 1)
+    return 1; /* its clock runs */
+  if (ri->launched != c->o->launch_wall)
+    return ri->launched < c->o->launch_wall;
+  const int h = strcmp(ri->host ? ri->host : "", c->host);
+  return h != 0 ? h < 0 : ri->pid < (int32_t)getpid();
+}
 
 static void on_runinfo(void *ctx, const void *sample, int alive, double latency) {
   run_probe *p = ctx;
@@ -269,21 +288,31 @@ static void on_runinfo(void *ctx, const void *sample, int alive, double latency)
   (void)latency;
   if (!alive)
     return;
+  if (ri->pid == (int32_t)getpid() && ri->launched == p->c->o->launch_wall &&
+      strcmp(ri->host ? ri->host : "", p->c->host) == 0)
+    return; /* our own announcement */
   size_t a = 0;
   while (a < p->n_any && p->any[a] != ri->run)
     a++;
   if (a == p->n_any && p->n_any < sizeof p->any / sizeof p->any[0])
     p->any[p->n_any++] = ri->run;
-  if (ri->run_state == 2 || p->n == sizeof p->seen / sizeof p->seen[0])
-    return;
-  for (size_t k = 0; k < p->n; k++)
-    if (p->seen[k] == ri->run)
-      return;
-  p->seen[p->n] = ri->run;
-  p->pid[p->n] = ri->pid;
-  snprintf(p->host[p->n], sizeof p->host[0], "%s", ri->host && ri->host[0] ? ri->host : "?");
-  p->n++;
+  if (ri->run_state != 2 && p->n_busy < sizeof p->busy / sizeof p->busy[0])
+    p->busy[p->n_busy++] = ri->run;
+  if (!p->taken && takes_our_id(p->c, ri)) {
+    p->taken = 1;
+    p->pid = ri->pid;
+    snprintf(p->host, sizeof p->host, "%s", ri->host && ri->host[0] ? ri->host : "?");
+  }
 }
+
+static void taken_message(const coord_ctx *c, const run_probe *p, char *err, size_t errlen) {
+  snprintf(err, errlen,
+           "--run %08x is already in use on domain %u by vsm-coordinator pid %d on host %s: "
+           "choose another run id (or none for a random one)",
+           (unsigned)c->run, (unsigned)c->o->domain, (int)p->pid, p->host);
+}
+
+static void announce(coord_ctx *c, int state);
 
 /* VSM_OK: c->run is free (a random one is redrawn until it is); VSM_EINVAL with err naming
  * the other coordinator when the --run id is taken. */
@@ -291,34 +320,49 @@ static int claim_run_id(coord_ctx *c, char *err, size_t errlen) {
   run_probe *p = calloc(1, sizeof *p);
   if (!p)
     return VSM_ENOMEM;
+  p->c = c;
+  double scale = 1.0;
+  char serr[160];
+  if (vsm_cli_env_scale(&scale, serr, sizeof serr) != 0)
+    scale = 1.0;
+  if (c->o->run)
+    announce(c, 0); /* so that a coordinator claiming the same id now sees ours */
   const double t0 = vsm_cli_now();
-  for (double now = t0; now < t0 + RUN_PROBE_MAX_S && !*c->o->stop; now = vsm_cli_now()) {
+  for (double now = t0; now < t0 + RUN_PROBE_MAX_S * scale && !*c->o->stop && !p->taken;
+       now = vsm_cli_now()) {
     int readers, writers; /* our own writer is matched too */
-    if (now >= t0 + RUN_PROBE_S &&
+    if (now >= t0 + RUN_PROBE_S * scale &&
         (vsm_bus_matched(c->bus, VSM_TOPIC_RUN, &readers, &writers) != VSM_OK ||
          writers - 1 <= (int)p->n_any))
       break;
     if (vsm_bus_wait(c->bus, 0.05) < 0 || vsm_bus_take(c->bus, VSM_TOPIC_RUN, on_runinfo, p) < 0)
       break;
   }
-  VSM_DEBUG("run id check: %zu run(s) heard of in %.2f s", p->n_any, vsm_cli_now() - t0);
+  VSM_DEBUG("run id check: %zu other run(s) heard of in %.2f s", p->n_any, vsm_cli_now() - t0);
   int rc = VSM_OK;
-  for (size_t k = 0; k < p->n; k++) {
-    if (p->seen[k] != c->run)
-      continue;
-    if (c->o->run) {
-      snprintf(err, errlen,
-               "--run %08x is already in use on domain %u by vsm-coordinator pid %d on host %s: "
-               "choose another run id (or none for a random one)",
-               (unsigned)c->run, (unsigned)c->o->domain, (int)p->pid[k], p->host[k]);
-      rc = VSM_EINVAL;
-      break;
-    }
-    c->run = random_run_id(); /* a random id that collides: draw again, check all seen */
-    k = (size_t)-1;
+  if (c->o->run && p->taken) {
+    taken_message(c, p, err, errlen);
+    rc = VSM_EINVAL;
   }
+  for (size_t k = 0; !c->o->run && k < p->n_busy; k++)
+    if (p->busy[k] == c->run) {
+      c->run = random_run_id(); /* a random id that collides: draw again, check all seen */
+      k = (size_t)-1;
+    }
   free(p);
   return rc;
+}
+
+/* Until the clock starts: has a coordinator that takes our run id shown up since the probe
+ * (a slow discovery)? Then err says whose it is. */
+static int run_id_lost(coord_ctx *c, char *err, size_t errlen) {
+  run_probe p;
+  memset(&p, 0, sizeof p);
+  p.c = c;
+  if (vsm_bus_take(c->bus, VSM_TOPIC_RUN, on_runinfo, &p) < 0 || !p.taken)
+    return 0;
+  taken_message(c, &p, err, errlen);
+  return 1;
 }
 
 /* --- the one-round exchange ----------------------------------------------------------------
@@ -395,6 +439,7 @@ static void announce(coord_ctx *c, int state) {
   ri.run_state = (uint8_t)state;
   ri.pid = (int32_t)getpid();
   ri.host = c->host;
+  ri.launched = c->o->launch_wall;
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_RUN, &ri);
   if (rc != VSM_OK)
     VSM_WARN("cannot announce run %08x: %s", (unsigned)c->run, vsm_strstatus(rc));
@@ -845,6 +890,10 @@ static int lockstep(coord_ctx *c) {
     }
     if (c->lost_any)
       return VSM_ELOST;
+    if (run_id_lost(c, c->lost_msg, sizeof c->lost_msg)) {
+      c->id_taken = 1;
+      return VSM_EREJECT;
+    }
     if (*c->o->stop) {
       note_signal(c);
       snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes: %s",
@@ -1167,6 +1216,11 @@ int vsm_coord_run(const vsm_coord_opts *o) {
              (unsigned)c.run, c.s.name, c.n, (unsigned)o->domain);
   c.startup_seconds = -1.0;
   rc = lockstep(&c);
+  if (c.id_taken) { /* before our clock: the run that has the id is not touched by us */
+    VSM_ERROR("%s", c.lost_msg);
+    status = 2;
+    goto done;
+  }
   c.finished = 1;
   const double wall = c.t_run_start > 0 ? vsm_cli_now() - c.t_run_start : 0.0;
   show_progress(&c, vsm_cli_now(), 1);
@@ -1221,7 +1275,8 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     n_lat += c.nodes[i].n_lat;
   vsm_link_latency *lat = calloc(n_lat + 1, sizeof *lat);
   for (size_t i = 0; lat && i < c.n; i++) {
-    memcpy(&lat[fin.n_latency], c.nodes[i].lat, c.nodes[i].n_lat * sizeof *lat);
+    if (c.nodes[i].n_lat) /* a node that never said goodbye has none (and lat NULL) */
+      memcpy(&lat[fin.n_latency], c.nodes[i].lat, c.nodes[i].n_lat * sizeof *lat);
     fin.n_latency += c.nodes[i].n_lat;
     c.dropped_bad += c.nodes[i].dropped;
   }

@@ -1,13 +1,17 @@
 /* security_probe: test helper for test_security.sh (DDS Security, docs/security.md).
  *
- *   security_probe listen --domain D --run HEX [--seconds S]
+ *   security_probe listen --domain D --run HEX [--seconds S] [--until-data]
  *     A DDS participant that tries to read a run: RunInfo (topic vsm_run, partition "vsm"), and
  *     Status (vsm_status, partition "vsm.run.<HEX>") and State (vsm_state, the nodes'
  *     partitions "vsm.run.<HEX>.n*"). It uses
  *     CYCLONEDDS_URI when set (e.g. an identity's secure config), otherwise the compiled-in
  *     loopback config, like the vsmsync binaries. Prints one line per topic, "TOPIC N" (valid
  *     samples received in S seconds) or "TOPIC refused" (the reader could not be created: access
- *     control), and for each run seen "run HEX scenario NAME" on stderr.
+ *     control), and for each run seen "run HEX scenario NAME" on stderr. With --until-data it
+ *     stops a second after every topic it may read has given a sample (a secure discovery under a
+ *     sanitizer can take seconds: a positive probe waits for it, not for a fixed window);
+ *     SIGINT/SIGTERM end the window early (a negative probe is stopped once the positive ones,
+ *     started with it, have read).
  *
  *   security_probe capture --domain D --out FILE [--seconds S] [--ready FILE]
  *     Capture loopback traffic with an AF_PACKET socket on lo (needs root or CAP_NET_RAW) and
@@ -49,7 +53,7 @@ static double now(void) {
 }
 
 static int usage(void) {
-  fprintf(stderr, "usage: security_probe listen --domain D --run HEX [--seconds S]\n"
+  fprintf(stderr, "usage: security_probe listen --domain D --run HEX [--seconds S] [--until-data]\n"
                   "       security_probe capture --domain D --out FILE [--seconds S] [--ready FILE]\n");
   return 2;
 }
@@ -58,7 +62,7 @@ static int usage(void) {
 
 enum { T_RUN, T_STATUS, T_STATE, T_COUNT };
 
-static int listen_run(uint32_t domain, uint32_t run, double seconds) {
+static int listen_run(uint32_t domain, uint32_t run, double seconds, int until_data) {
   static const dds_topic_descriptor_t *const desc[T_COUNT] = {&vsm_RunInfo_desc, &vsm_Status_desc,
                                                               &vsm_State_desc};
   static const char *const name[T_COUNT] = {"vsm_run", "vsm_status", "vsm_state"};
@@ -107,6 +111,7 @@ static int listen_run(uint32_t domain, uint32_t run, double seconds) {
   signal(SIGINT, on_signal);
   signal(SIGTERM, on_signal);
   const double deadline = now() + seconds;
+  double done_at = -1.0;
   while (!stop_flag && now() < deadline) {
     for (int t = 0; t < T_COUNT; t++) {
       if (rd[t] <= 0)
@@ -126,6 +131,13 @@ static int listen_run(uint32_t domain, uint32_t run, double seconds) {
       if (n > 0)
         dds_return_loan(rd[t], buf, n);
     }
+    int missing = 0;
+    for (int t = 0; t < T_COUNT; t++)
+      missing += rd[t] > 0 && count[t] == 0;
+    if (until_data && !missing && done_at < 0)
+      done_at = now() + 1.0; /* linger a second: the coordinator names our readers */
+    if (done_at >= 0 && now() >= done_at)
+      break;
     dds_sleepfor(DDS_MSECS(20));
   }
   for (int t = 0; t < T_COUNT; t++) {
@@ -230,9 +242,14 @@ int main(int argc, char **argv) {
   unsigned long run = 0;
   int have_run = 0;
   double seconds = 3.0;
+  int until_data = 0;
   for (int i = 2; i < argc; i++) {
     const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
     char *end = NULL;
+    if (strcmp(a, "--until-data") == 0) {
+      until_data = 1;
+      continue;
+    }
     if (!v)
       return usage();
     if (strcmp(a, "--domain") == 0) {
@@ -260,7 +277,7 @@ int main(int argc, char **argv) {
   if (domain < 0)
     return usage();
   if (strcmp(mode, "listen") == 0 && have_run)
-    return listen_run((uint32_t)domain, (uint32_t)run, seconds);
+    return listen_run((uint32_t)domain, (uint32_t)run, seconds, until_data);
   if (strcmp(mode, "capture") == 0 && out)
     return capture((uint32_t)domain, out, ready, seconds);
   return usage();

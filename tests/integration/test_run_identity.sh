@@ -29,6 +29,25 @@ check "no process left (first)" none_alive "$TMP/first/pids"
 check "trajectory.csv has no -0" bash -c "! grep -qE '(^|,)-0(,|\$)' '$TMP/first/trajectory.csv'"
 check "no process left (second)" none_alive "$TMP/second/pids"
 
+# 1b. two coordinators claim one id at the same moment: they agree which yields. The one
+# launched later (VSM_LAUNCH_TIME) exits 2 naming the other; the other waits for its nodes
+now=$(date +%s.%N) # the later launch is started first: the launch decides, not the order
+VSM_LAUNCH_TIME=$now "$BIN/vsm-coordinator" "$SC" --run beef --out "$TMP/late" --start-timeout 4 \
+  >/dev/null 2>"$TMP/late.err" &
+late=$!
+VSM_LAUNCH_TIME=$(awk -v t="$now" 'BEGIN { printf "%.6f", t - 1 }') "$BIN/vsm-coordinator" "$SC" \
+  --run beef --out "$TMP/early" --start-timeout 4 >/dev/null 2>"$TMP/early.err" &
+early=$!
+BG_PIDS+=("$early" "$late")
+rc=0; wait "$late" || rc=$?
+check "at the same moment: the later launch exits 2 (got $rc)" test "$rc" = 2
+check "naming the earlier one: $(grep error: "$TMP/late.err")" \
+  grep -qE "error: --run 0000beef is already in use on domain $VSM_DOMAIN by vsm-coordinator pid $early on host" "$TMP/late.err"
+rc=0; wait "$early" || rc=$?
+check "the earlier one kept the id and waited for its nodes (exit 1, got $rc): $(grep error: "$TMP/early.err")" \
+  grep -q "start deadline passed" "$TMP/early.err"
+check "(it says nothing of the other)" bash -c "! grep -q 'already in use' '$TMP/early.err'"
+
 # 2. flags validated before anything starts: exit 2, nothing started
 for bad in "--run xyz" "--run 0" "--run 123456789" "--start-timeout 0" "--step-timeout x" "--realtime -1" "--t-end nope" "--replay $TMP/none.csv"; do
   # shellcheck disable=SC2086  # the flag and its value

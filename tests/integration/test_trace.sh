@@ -8,8 +8,10 @@ RS=$SRC/launch_scripts/run_scenario.sh
 scn=$SRC/tests/data/scenarios/short_pi.json
 sorted() { { head -1 "$1"; tail -n +2 "$1" | sort -t, -k1,1g -k2,2n; }; }
 
-# 1. a late observer
-"$RS" "$scn" --out "$TMP/late" --run 7ace --realtime 2 --quiet >"$TMP/late.out" 2>&1 &
+# 1. a late observer. The run's rows (2.5 s, every 10 steps: 251 per node) fit in the trace
+# history (VSM_TRACE_DEPTH 256 per node), so an observer that finds the run at any time before
+# its end gets them all; in slow motion (5 s) a sanitized build's discovery has time for that.
+"$RS" "$scn" --out "$TMP/late" --run 7ace --t-end 2.5 --realtime 0.5 --quiet >"$TMP/late.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
 wait_clock "$TMP/late" 30 || true
