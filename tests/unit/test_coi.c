@@ -4,7 +4,10 @@
  * coupling cancels), so after an unbalanced step dP at t0 from equilibrium
  *   omega_coi(t) = dP / sum D (1 - e^{-c (t - t0)}),  rocof(t) = dP / sum M e^{-c (t - t0)}.
  * rocof comes from the right-hand side, so at t0 it is the full dP / sum M, which a finite
- * difference of the samples could not give. */
+ * difference of the samples could not give.
+ * A fleet without inertia (dvoc and algebraic droop: omega is algebraic) has the plain mean as
+ * its COI and no right-hand side for rocof: there rocof is the difference of omega_coi with
+ * the previous step's over dt (0 at t = 0), checked against the rows (one per step). */
 #define _POSIX_C_SOURCE 200809L
 #include <cjson/cJSON.h>
 #include <math.h>
@@ -37,7 +40,130 @@ static double jnum(const cJSON *o, const char *a, const char *b) {
   return cJSON_IsNumber(v) ? v->valuedouble : NAN;
 }
 
+static void rm_run(const char *dir) {
+  char path[256];
+  const char *names[] = {"s.json", "coi.csv", "summary.json", "trajectory.csv", NULL};
+  for (int k = 0; names[k]; k++) {
+    snprintf(path, sizeof path, "%s/%s", dir, names[k]);
+    unlink(path);
+  }
+  rmdir(dir);
+}
+
+/* the in-process run of the scenario text in a fresh directory (dir: its name) */
+static int run_text(const char *text, char *dir) {
+  char path[256], err[512];
+  if (!mkdtemp(dir))
+    return -1;
+  snprintf(path, sizeof path, "%s/s.json", dir);
+  FILE *f = fopen(path, "w");
+  if (!f)
+    return -1;
+  fputs(text, f);
+  fclose(f);
+  vsm_scenario s;
+  vsm_plan pl;
+  vsm_recorder rec;
+  int ok = vsm_plan_load(path, &s, &pl, err, sizeof err) == VSM_OK;
+  CHECK(ok, "plan: %s", err);
+  if (!ok)
+    return -1;
+  ok = vsm_recorder_open(&rec, &pl, dir, err, sizeof err) == VSM_OK;
+  CHECK(ok, "open: %s", err);
+  if (ok) {
+    CHECK(vsm_refsim_run(&pl, &rec) == VSM_OK, "run");
+    vsm_recorder_final fin = {.mode = "reference", .status = "ok", .startup_seconds = -1.0};
+    CHECK(vsm_recorder_finish(&rec, &fin, err, sizeof err) == VSM_OK, "finish: %s", err);
+    vsm_recorder_free(&rec);
+  }
+  vsm_plan_free(&pl);
+  vsm_scenario_free(&s);
+  return ok ? 0 : -1;
+}
+
+/* dvoc and algebraic droop only: plain-mean COI, rocof by difference of the samples */
+static void inertialess(void) {
+  char dir[] = "/tmp/test_coi_XXXXXX", path[256];
+  const char *text =
+      "{\"name\": \"coi0\", \"dt\": 0.01, \"t_end\": 1.2, \"output_interval\": 0.01,"
+      " \"controller\": \"none\","
+      " \"nodes\": [{\"id\": 1, \"type\": \"droop\", \"mp\": 0.5, \"tau_f\": 0.0, \"P\": 0.4},"
+      " {\"id\": 2, \"type\": \"dvoc\", \"eta\": 0.4, \"v_set\": 1.0, \"P\": -0.1},"
+      " {\"id\": 3, \"type\": \"dvoc\", \"eta\": 0.2, \"v_set\": 1.0, \"P\": -0.3}],"
+      " \"coupling\": {\"all_to_all\": 2.0},"
+      " \"disturbances\": [{\"t\": 0.5, \"node\": 1, \"dP\": 0.2, \"balanced\": false}]}";
+  if (run_text(text, dir) != 0)
+    return;
+  /* the mean of the nodes' omega in trajectory.csv, per sample (rows in time order, 3 nodes) */
+  snprintf(path, sizeof path, "%s/trajectory.csv", dir);
+  char *traj = slurp(path);
+  double mean[256];
+  size_t nt = 0, nrow = 0;
+  for (char *line = traj ? strchr(traj, '\n') : NULL; line && line[1] && nt < 256;
+       line = strchr(line + 1, '\n')) {
+    double t, th, w;
+    unsigned id;
+    if (sscanf(line + 1, "%lf,%u,%lf,%lf", &t, &id, &th, &w) != 4)
+      break;
+    if (nrow % 3 == 0)
+      mean[nt] = 0.0;
+    mean[nt] += w;
+    if (++nrow % 3 == 0) {
+      mean[nt] /= 3.0;
+      nt++;
+    }
+  }
+  free(traj);
+  snprintf(path, sizeof path, "%s/coi.csv", dir);
+  char *csv = slurp(path);
+  size_t rows = 0;
+  double prev_t = NAN, prev_w = NAN, maxe_mean = 0.0, maxe_diff = 0.0, max_r = 0.0, t_max = NAN;
+  double r0 = NAN, r_after = 0.0;
+  for (char *line = csv ? strchr(csv, '\n') : NULL; line && line[1];
+       line = strchr(line + 1, '\n')) {
+    double t, w, r;
+    if (sscanf(line + 1, "%lf,%lf,%lf", &t, &w, &r) != 3)
+      break;
+    if (rows < nt)
+      maxe_mean = fmax(maxe_mean, fabs(w - mean[rows]));
+    if (rows == 0) {
+      r0 = r;
+    } else {
+      const double d = (w - prev_w) / (t - prev_t);
+      maxe_diff = fmax(maxe_diff, fabs(r - d) / fmax(1.0, fabs(d)));
+    }
+    if (isnan(t_max) || fabs(r) > max_r) {
+      max_r = fabs(r);
+      t_max = t;
+    }
+    if (fabs(t - 0.5) < 1e-9)
+      r_after = r;
+    prev_t = t;
+    prev_w = w;
+    rows++;
+  }
+  free(csv);
+  printf("inertia-less fleet: %zu rows, omega_coi - mean %.3g, rocof - difference %.3g, "
+         "rocof at the step %.4g\n",
+         rows, maxe_mean, maxe_diff, r_after);
+  CHECK(rows == 121 && nt == 121, "one row per output sample (%zu, trajectory %zu)", rows, nt);
+  CHECK(maxe_mean < 1e-15, "omega_coi is the plain mean of the nodes' omega: %g", maxe_mean);
+  CHECK(r0 == 0.0, "rocof on the first row: 0 (got %g)", r0);
+  CHECK(maxe_diff < 1e-12, "rocof = difference of omega_coi over dt: %g", maxe_diff);
+  CHECK(r_after > 0.0, "the step raises the COI frequency at once: rocof %g > 0 at t0", r_after);
+  snprintf(path, sizeof path, "%s/summary.json", dir);
+  char *txt = slurp(path);
+  cJSON *j = txt ? cJSON_Parse(txt) : NULL;
+  CHECK(j != NULL, "summary.json parses (inertia-less)");
+  CHECK_NEAR(jnum(j, "rocof_max", NULL), max_r, 1e-15, "rocof_max is the largest |rocof| row");
+  CHECK_NEAR(jnum(j, "t_rocof_max", NULL), t_max, 1e-12, "at its time");
+  cJSON_Delete(j);
+  free(txt);
+  rm_run(dir);
+}
+
 int main(void) {
+  inertialess();
   char dir[] = "/tmp/test_coi_XXXXXX";
   if (!mkdtemp(dir))
     return 1;
@@ -111,11 +237,6 @@ int main(void) {
   free(txt);
   vsm_plan_free(&pl);
   vsm_scenario_free(&s);
-  const char *names[] = {"s.json", "coi.csv", "summary.json", "trajectory.csv", NULL};
-  for (int k = 0; names[k]; k++) {
-    snprintf(path, sizeof path, "%s/%s", dir, names[k]);
-    unlink(path);
-  }
-  rmdir(dir);
+  rm_run(dir);
   return vsm_test_done();
 }
