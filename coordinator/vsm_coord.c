@@ -255,7 +255,9 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
  * wins), so two coordinators that claim one id at nearly the same time still agree which one
  * yields. Before anything but RunInfo is written, the probe listens on while fewer runs have
  * been heard of than RunInfo writers are matched (a coordinator still starting up), up to
- * RUN_PROBE_MAX_S. */
+ * RUN_PROBE_MAX_S. An id the launcher drew at random ($VSM_RUN_DRAWN=1) is not probed: a
+ * collision is a 2^-32 chance per run, and the check until the clock starts still refuses it.
+ */
 #define RUN_PROBE_S 0.4 /* discovery of another coordinator takes milliseconds, but more under load */
 #define RUN_PROBE_MAX_S 2.0
 
@@ -306,6 +308,13 @@ static void on_runinfo(void *ctx, const void *sample, int alive, double latency)
 }
 
 static void taken_message(const coord_ctx *c, const run_probe *p, char *err, size_t errlen) {
+  if (c->o->run_drawn) {
+    snprintf(err, errlen,
+             "run id %08x, drawn at random by the launcher, is already in use on domain %u by "
+             "vsm-coordinator pid %d on host %s: start the run again",
+             (unsigned)c->run, (unsigned)c->o->domain, (int)p->pid, p->host);
+    return;
+  }
   snprintf(err, errlen,
            "--run %08x is already in use on domain %u by vsm-coordinator pid %d on host %s: "
            "choose another run id (or none for a random one)",
@@ -328,7 +337,8 @@ static int claim_run_id(coord_ctx *c, char *err, size_t errlen) {
   if (c->o->run)
     announce(c, 0); /* so that a coordinator claiming the same id now sees ours */
   const double t0 = vsm_cli_now();
-  for (double now = t0; now < t0 + RUN_PROBE_MAX_S * scale && !*c->o->stop && !p->taken;
+  const double probe_max = c->o->run_drawn ? 0.0 : RUN_PROBE_MAX_S * scale;
+  for (double now = t0; now < t0 + probe_max && !*c->o->stop && !p->taken;
        now = vsm_cli_now()) {
     int readers, writers; /* our own writer is matched too */
     if (now >= t0 + RUN_PROBE_S * scale &&
@@ -920,7 +930,8 @@ static int lockstep(coord_ctx *c) {
                  c->o->start_timeout);
       return VSM_ETIMEOUT;
     }
-    if (vsm_bus_wait(c->bus, rem < 0.25 ? rem : 0.25) < 0)
+    /* short slices: the matches all_ready() checks raise no data, so no wake-up */
+    if (vsm_bus_wait(c->bus, rem < 0.05 ? rem : 0.05) < 0)
       return VSM_EDDS;
   }
   /* 2. the clock */

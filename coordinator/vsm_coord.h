@@ -23,6 +23,7 @@ typedef struct {
   const char *out;       /* output directory, NULL = out/<name> */
   uint32_t domain;
   uint32_t run;          /* 0 = pick a random run id */
+  int run_drawn;         /* run was drawn at random by the launcher ($VSM_RUN_DRAWN=1): no probe */
   double start_timeout;  /* s to wait for all nodes */
   double step_timeout;   /* s for one step to complete */
   int quiet;             /* no progress display */

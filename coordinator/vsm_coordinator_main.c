@@ -279,6 +279,10 @@ int main(int argc, char **argv) {
   /* start-up is measured from the launch: the launcher's time if it says (run_scenario.sh
    * exports VSM_LAUNCH_TIME, wall-clock seconds), else this process's start */
   o.launch_wall = t_launch;
+  /* run_scenario.sh draws a random run id itself and says so: a collision is a 2^-32 chance
+   * that the check until the clock starts still catches, so start-up does not wait for it */
+  const char *drawn = getenv("VSM_RUN_DRAWN");
+  o.run_drawn = o.run && drawn && strcmp(drawn, "1") == 0;
   const char *lt = getenv("VSM_LAUNCH_TIME");
   double v;
   if (lt && *lt && vsm_cli_double(lt, 0.0, 1e11, &v) == 0 && v <= t_launch && v > t_launch - 3600)

@@ -127,9 +127,11 @@ if [[ -n $secure ]]; then
   done
 fi
 identity() { if [[ -n $secure ]]; then senv=(env "CYCLONEDDS_URI=file://$secure/$1/cyclonedds.xml"); fi; }
+drawn=0
 if [[ -z $run ]]; then
   run=$(od -An -N4 -tx4 /dev/urandom | tr -d ' \n')
   [[ $run != 00000000 ]] || run=1
+  drawn=1 # the coordinator need not probe for it (docs/protocol.md, section 7)
 fi
 [[ -n $out ]] || out=out/$(basename "$scenario" .json)
 if ! mkdir -p "$out/logs" 2>/dev/null || ! [[ -w $out/logs ]]; then
@@ -235,7 +237,7 @@ start_coordinator() {
   identity coordinator
   local lenv
   mapfile -t lenv < <(layout_env coordinator)
-  "${detach[@]}" env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
+  "${detach[@]}" env "${lenv[@]}" "${senv[@]}" VSM_RUN_DRAWN=$drawn "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
     --domain "$DOMAIN" --signal-note "$note" "${coord_flags[@]}" "${progress[@]}" \
     3>&2 >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" {lock_fd}>&- &
   coord_pid=$!
