@@ -82,6 +82,7 @@ set xlabel "N x k (neighbour samples per exchange round)"
 set ylabel "lockstep time per step (us)"
 set title "vsmsync scale: ring and all-to-all, dt = 1 ms, PI (ddsperf listener RTT ${rtt_note} us)"
 set grid
+set fit logfile "$out/fit.log"
 fr(x) = ar * x**br
 fa(x) = aa * x**ba
 ar = 50; br = 1; aa = 50; ba = 1
