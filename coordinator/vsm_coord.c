@@ -308,11 +308,12 @@ static void on_runinfo(void *ctx, const void *sample, int alive, double latency)
 }
 
 static void taken_message(const coord_ctx *c, const run_probe *p, char *err, size_t errlen) {
-  if (c->o->run_drawn) {
+  if (c->o->run_drawn || !c->o->run) {
     snprintf(err, errlen,
-             "run id %08x, drawn at random by the launcher, is already in use on domain %u by "
+             "run id %08x, drawn at random by %s, is already in use on domain %u by "
              "vsm-coordinator pid %d on host %s: start the run again",
-             (unsigned)c->run, (unsigned)c->o->domain, (int)p->pid, p->host);
+             (unsigned)c->run, c->o->run ? "the launcher" : "this coordinator",
+             (unsigned)c->o->domain, (int)p->pid, p->host);
     return;
   }
   snprintf(err, errlen,
@@ -820,6 +821,21 @@ static void on_endpoint(void *ctx, const vsm_bus_endpoint *e) {
 }
 
 static int drain(coord_ctx *c) {
+  /* other coordinators' RunInfo first: before the clock, one that takes our id stops us
+   * before we answer another Join (c->id_taken); after it, the samples (ours too) are only
+   * taken, so that they do not keep waking every wait */
+  if (c->next_tick < 0) {
+    if (!c->id_taken && run_id_lost(c, c->lost_msg, sizeof c->lost_msg))
+      c->id_taken = 1;
+    if (c->id_taken)
+      return VSM_OK;
+  } else {
+    run_probe p;
+    memset(&p, 0, sizeof p);
+    p.c = c;
+    if (vsm_bus_take(c->bus, VSM_TOPIC_RUN, on_runinfo, &p) < 0)
+      return VSM_EDDS;
+  }
   if (c->watching && vsm_bus_take_endpoints(c->bus, on_endpoint, c) < 0)
     return VSM_EDDS;
   if (vsm_bus_take(c->bus, VSM_TOPIC_JOIN, on_join, c) < 0 ||
@@ -900,10 +916,8 @@ static int lockstep(coord_ctx *c) {
     }
     if (c->lost_any)
       return VSM_ELOST;
-    if (run_id_lost(c, c->lost_msg, sizeof c->lost_msg)) {
-      c->id_taken = 1;
+    if (c->id_taken)
       return VSM_EREJECT;
-    }
     if (*c->o->stop) {
       note_signal(c);
       snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes: %s",
@@ -934,7 +948,11 @@ static int lockstep(coord_ctx *c) {
     if (vsm_bus_wait(c->bus, rem < 0.05 ? rem : 0.05) < 0)
       return VSM_EDDS;
   }
-  /* 2. the clock */
+  /* 2. the clock, unless a claim of our id that takes it came in at the last moment */
+  if (run_id_lost(c, c->lost_msg, sizeof c->lost_msg)) {
+    c->id_taken = 1;
+    return VSM_EREJECT;
+  }
   c->next_tick = 0;
   c->next_rec = 0;
   announce(c, 1);
@@ -1156,12 +1174,6 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_ERROR("%s", err);
     goto done;
   }
-  if (vsm_recorder_open(&c.rec, &c.plan, out, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    goto done;
-  }
-  have_rec = 1;
-  vsm_recorder_set_final(&c.rec, c.final >= 0 ? (long)c.final : c.s.steps);
   if (!o->quiet && (isatty(2) || o->progress || o->progress_to))
     c.progress = o->progress_to ? o->progress_to : isatty(2) ? stderr : fopen("/dev/tty", "w");
   c.run = o->run ? o->run : random_run_id();
@@ -1183,6 +1195,16 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     vsm_bus_close(c.bus);
     snprintf(pname, sizeof pname, "vsm-coordinator run %08x", (unsigned)c.run);
     rc = vsm_bus_open(&c.bus, o->domain, pname, rmask, wmask);
+  }
+  /* the outputs only once the id is ours: a refused coordinator with the same --out must not
+   * truncate the running run's files */
+  if (rc == VSM_OK && vsm_recorder_open(&c.rec, &c.plan, out, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    goto done;
+  }
+  if (rc == VSM_OK) {
+    have_rec = 1;
+    vsm_recorder_set_final(&c.rec, c.final >= 0 ? (long)c.final : c.s.steps);
   }
   if (rc == VSM_OK)
     rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT),

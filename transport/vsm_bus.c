@@ -300,11 +300,13 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read
   if ((rc = partitioned(bus, 1, part0, &bus->pub0, &bus->sub0)) != VSM_OK)
     return rc;
   dds_qos_t *q = qos_handshake(), *qr = qos_handshake();
-  /* RunInfo is keyed by run id, and two coordinators may claim one id: a reader keeps more
-   * than the last sample per id, and a writer that goes away unregisters its run instead of
-   * disposing it (which would hide the other coordinator's announcement) */
-  dds_qset_history(qr, DDS_HISTORY_KEEP_LAST, 16);
+  /* Two coordinators may claim one run id, and so write the same RunInfo, Config and Network
+   * instances: a writer that goes away unregisters its instances instead of disposing them
+   * (which would end the other coordinator's too; with no writer left they are not alive
+   * either way), and a RunInfo reader keeps more than the last sample per id */
+  dds_qset_writer_data_lifecycle(q, false);
   dds_qset_writer_data_lifecycle(qr, false);
+  dds_qset_history(qr, DDS_HISTORY_KEEP_LAST, 16);
   for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++)
     if (is_handshake(t))
       rc = endpoints(bus, t, bus->sub0, bus->pub0, t == VSM_TOPIC_RUN ? qr : q,

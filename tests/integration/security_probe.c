@@ -8,10 +8,10 @@
  *     loopback config, like the vsmsync binaries. Prints one line per topic, "TOPIC N" (valid
  *     samples received in S seconds) or "TOPIC refused" (the reader could not be created: access
  *     control), and for each run seen "run HEX scenario NAME" on stderr. With --until-data it
- *     stops a second after every topic it may read has given a sample (a secure discovery under a
- *     sanitizer can take seconds: a positive probe waits for it, not for a fixed window);
- *     SIGINT/SIGTERM end the window early (a negative probe is stopped once the positive ones,
- *     started with it, have read).
+ *     says "security_probe: have data" on stderr as soon as every topic it may read has given
+ *     a sample (a secure discovery under a sanitizer can take seconds: a test waits for that
+ *     line, not for a fixed window) and listens on; SIGINT or SIGTERM end the window early, and
+ *     the counts are printed then.
  *
  *   security_probe capture --domain D --out FILE [--seconds S] [--ready FILE]
  *     Capture loopback traffic with an AF_PACKET socket on lo (needs root or CAP_NET_RAW) and
@@ -111,7 +111,7 @@ static int listen_run(uint32_t domain, uint32_t run, double seconds, int until_d
   signal(SIGINT, on_signal);
   signal(SIGTERM, on_signal);
   const double deadline = now() + seconds;
-  double done_at = -1.0;
+  int said = 0;
   while (!stop_flag && now() < deadline) {
     for (int t = 0; t < T_COUNT; t++) {
       if (rd[t] <= 0)
@@ -134,10 +134,10 @@ static int listen_run(uint32_t domain, uint32_t run, double seconds, int until_d
     int missing = 0;
     for (int t = 0; t < T_COUNT; t++)
       missing += rd[t] > 0 && count[t] == 0;
-    if (until_data && !missing && done_at < 0)
-      done_at = now() + 1.0; /* linger a second: the coordinator names our readers */
-    if (done_at >= 0 && now() >= done_at)
-      break;
+    if (until_data && !missing && !said) { /* the test stops us once it has what it waits for */
+      fprintf(stderr, "security_probe: have data\n");
+      said = 1;
+    }
     dds_sleepfor(DDS_MSECS(20));
   }
   for (int t = 0; t < T_COUNT; t++) {

@@ -59,7 +59,11 @@ rd=$!
 "${FD[@]}" --run f0dd --name fastdds_stopped_reader >"$TMP/stopped.csv" 2>"$TMP/stopped.err" &
 st=$!
 BG_PIDS+=("$rd" "$st")
-"$RS" "$sc" --out "$TMP/live" --run f0dd --domain "$D" --quiet >"$TMP/live.out" 2>&1 &
+# the run's rows (2.5 s, 251 per node) fit the trace history (256 per node), and in slow
+# motion (5 s) the readers' discovery has time to finish before its end: they get every row
+# from t = 0 whenever they match (the run starts in a fraction of a second)
+"$BIN/vsm-scenario" "$sc" --set t_end=2.5 --out "$TMP/short.json"
+"$RS" "$TMP/short.json" --out "$TMP/live" --run f0dd --domain "$D" --realtime 0.5 --quiet >"$TMP/live.out" 2>&1 &
 run=$!
 BG_PIDS+=("$run")
 check "the stopped reader got the first trace row before it stopped" wait_for 30 "$TMP/stopped.csv" '^0,'
@@ -67,7 +71,7 @@ kill -STOP "$st"
 rc=0; wait "$run" || rc=$?
 check "with a stopped Fast DDS trace reader the run exits 0 (got $rc)" test "$rc" = 0
 check "and its summary says ok" test "$(jget "$TMP/live/summary.json" status)" = ok
-"$BIN/vsm-reference" "$sc" --out "$TMP/ref" --quiet
+"$BIN/vsm-reference" "$TMP/short.json" --out "$TMP/ref" --quiet
 check "and it equals the in-process solver exactly" \
   "$BIN/vsm-compare" "$TMP/live/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
 rc=0; wait "$rd" || rc=$?
@@ -93,7 +97,7 @@ fs=$!
 "$BIN/security_probe" listen --domain "$D" --run 5eed --seconds 60 >"$TMP/probe.out" 2>&1 &
 cp=$!
 BG_PIDS+=("$fs" "$cp")
-"$RS" "$sc" --out "$TMP/snoop" --run 5eed --domain "$D" --quiet >"$TMP/snoop.out" 2>&1 &
+"$RS" "$sc" --out "$TMP/snoop" --run 5eed --domain "$D" --realtime 1 --quiet >"$TMP/snoop.out" 2>&1 & # 4 s: time to match
 run=$!
 BG_PIDS+=("$run")
 check "the Fast DDS state reader matched the nodes and read" wait_for 30 "$TMP/state.err" "first vsm_state sample"

@@ -48,6 +48,22 @@ check "the earlier one kept the id and waited for its nodes (exit 1, got $rc): $
   grep -q "start deadline passed" "$TMP/early.err"
 check "(it says nothing of the other)" bash -c "! grep -q 'already in use' '$TMP/early.err'"
 
+# 1c. an id the launcher drew at random is not probed (VSM_RUN_DRAWN=1): a coordinator that
+# has it is found by the check that runs until the clock starts, with its own message
+"$BIN/vsm-coordinator" "$SC" --run cafe --out "$TMP/holder" --start-timeout 6 >/dev/null 2>"$TMP/holder.err" &
+holder=$!
+BG_PIDS+=("$holder")
+for ((i = 0; i < 100; i++)); do grep -q "waiting for nodes" "$TMP/holder.err" && break; sleep 0.1; done
+rc=0; VSM_RUN_DRAWN=1 "$BIN/vsm-coordinator" "$SC" --run cafe --out "$TMP/drawn" --start-timeout 4 --verbose \
+  >/dev/null 2>"$TMP/drawn.err" || rc=$?
+check "a drawn id in use: exit 2 (got $rc)" test "$rc" = 2
+check "it says so: $(grep error: "$TMP/drawn.err")" grep -qE \
+  "error: run id 0000cafe, drawn at random by the launcher, is already in use on domain $VSM_DOMAIN by vsm-coordinator pid $holder on host .*: start the run again" "$TMP/drawn.err"
+check "(not probed: $(grep 'run id check' "$TMP/drawn.err"))" grep -qE "run id check: .* in 0\.0[0-9] s" "$TMP/drawn.err"
+check "and wrote no summary" test ! -e "$TMP/drawn/summary.json"
+kill -TERM "$holder" 2>/dev/null || true
+wait "$holder" 2>/dev/null || true
+
 # 2. flags validated before anything starts: exit 2, nothing started
 for bad in "--run xyz" "--run 0" "--run 123456789" "--start-timeout 0" "--step-timeout x" "--realtime -1" "--t-end nope" "--replay $TMP/none.csv"; do
   # shellcheck disable=SC2086  # the flag and its value

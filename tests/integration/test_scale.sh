@@ -81,7 +81,10 @@ rc=0
 wait "$p" || rc=$?
 el=$((SECONDS - t0))
 check "ring64, coordinator killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
-check "ring64, coordinator killed: the run ended within a few seconds ($el s)" test "$el" -le 10
+# the nodes notice within their lease (1.5 s); the bound is for 64 processes' exits on 2 cores,
+# times $VSM_TIMEOUT_SCALE (a sanitized build's exits take seconds under load)
+lim=$(awk -v s="${VSM_TIMEOUT_SCALE:-1}" 'BEGIN { printf "%d", 10 * s }')
+check "ring64, coordinator killed: the run ended within $lim s ($el s)" test "$el" -le "$lim"
 lost=$(grep -l "lost the coordinator" "$TMP"/c64/logs/node-*.log | wc -l)
 check "ring64, coordinator killed: every node says it lost the coordinator ($lost of 64)" test "$lost" = 64
 check "ring64, coordinator killed: no process left behind" none_alive "$TMP/c64/pids"

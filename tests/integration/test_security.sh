@@ -120,8 +120,8 @@ CYCLONEDDS_URI=$(uri "$A/monitor") "$BIN/vsm-monitor" --domain "$D" --run 5e3 --
   >"$TMP/monitor.csv" 2>"$TMP/monitor.err" &
 mon=$!
 BG_PIDS+=("$mon")
-# the probes' windows (3 s) must fall in the running lockstep: wait for the clock (a secure
-# start-up under a sanitizer takes seconds), at most 60 s
+# the probes must listen while the lockstep runs: wait for the clock (a secure start-up under a
+# sanitizer takes seconds), at most 60 s
 wait_clock "$TMP/paced" || true
 sleep 0.5
 bg() { # bg NAME [VAR=VALUE...] CMD...: run in the background, output to $TMP/NAME.out
@@ -136,14 +136,14 @@ bg inj_other CYCLONEDDS_URI="$(uri "$O/monitor")" "$BIN/vsm-inject" --domain "$D
 bg inj_mon CYCLONEDDS_URI="$(uri "$A/monitor")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 1 --dp 0.75 --timeout 3
 bg node_plain "$BIN/vsm-node" --domain "$D" --id 1 --start-timeout 3
 bg node_other CYCLONEDDS_URI="$(uri "$O/node-1")" "$BIN/vsm-node" --domain "$D" --id 1 --start-timeout 3
-# the probes with the run's identities read until they have data (at most 10 s: a secure
-# discovery under a sanitizer takes seconds), the one with a node's identity until the
-# coordinator has named its State reader (its own secure handshake with the probe can take
-# longer than the nodes'), at most 20 s; the outsiders' listen as long, then are stopped
-bg probe_plain "$PROBE" listen --domain "$D" --run 5e3 --seconds 12
-bg probe_other CYCLONEDDS_URI="$(uri "$O/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 12
-bg probe_mon CYCLONEDDS_URI="$(uri "$A/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 10 --until-data
-bg probe_node CYCLONEDDS_URI="$(uri "$A/node-1")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 20
+# the probes listen until the ones with the run's identities have data and the coordinator has
+# named the node identity's State reader (a secure discovery under a sanitizer takes seconds,
+# and the coordinator's own handshake with that probe can finish after the nodes'), at most
+# 20 s; the outsiders' listen as long. Then all four are stopped and print what they read.
+bg probe_plain "$PROBE" listen --domain "$D" --run 5e3 --seconds 25
+bg probe_other CYCLONEDDS_URI="$(uri "$O/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25
+bg probe_mon CYCLONEDDS_URI="$(uri "$A/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25 --until-data
+bg probe_node CYCLONEDDS_URI="$(uri "$A/node-1")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25 --until-data
 bg inj_ok CYCLONEDDS_URI="$(uri "$A/injector")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 2 --dp 0.5 --timeout 10
 status_of() { local v="pid_$1"; rc=0; wait "${!v}" || rc=$?; } # sets rc
 out() { grep -v '^[0-9.]* \[' "$TMP/$1.out" | tail -n 1; } # the tool's last line, not Cyclone's
@@ -162,14 +162,13 @@ check "(no coordinator's configuration)" grep -q "waiting for a coordinator's co
 status_of node_other
 check "a node with another CA's identity cannot join (exit 1, got $rc): $(out node_other)" test "$rc" = 1
 check "(no coordinator's configuration)" grep -q "waiting for a coordinator's configuration" "$TMP/node_other.out"
-status_of probe_mon
 for ((i = 0; i < 200; i++)); do
-  grep -q 'foreign reader on vsm_state' "$TMP/paced/logs/coordinator.log" 2>/dev/null && break
-  kill -0 "$pid_probe_node" 2>/dev/null || break
+  grep -q 'have data' "$TMP/probe_mon.out" && grep -q 'have data' "$TMP/probe_node.out" &&
+    grep -q 'foreign reader on vsm_state' "$TMP/paced/logs/coordinator.log" 2>/dev/null && break
   sleep 0.1
 done
-kill -TERM "$pid_probe_node" "$pid_probe_plain" "$pid_probe_other" 2>/dev/null || true # they print what they read
-for p in probe_node probe_plain probe_other; do status_of "$p"; done
+kill -TERM "$pid_probe_mon" "$pid_probe_node" "$pid_probe_plain" "$pid_probe_other" 2>/dev/null || true
+for p in probe_mon probe_node probe_plain probe_other; do status_of "$p"; done
 got() { awk -v t="$2" '$1 == t { print $2 }' "$TMP/$1.out"; }
 check "a probe without credentials reads nothing: $(grep ^vsm_ "$TMP/probe_plain.out" | tr '\n' ' ')" \
   test "$(got probe_plain vsm_run) $(got probe_plain vsm_status) $(got probe_plain vsm_state)" = "0 0 0"
