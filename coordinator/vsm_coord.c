@@ -820,6 +820,13 @@ static void on_endpoint(void *ctx, const vsm_bus_endpoint *e) {
            e->reader ? "reader" : "writer", e->topic_name, e->partition, who, (unsigned)c->run);
 }
 
+static void ignore_sample(void *ctx, const void *sample, int alive, double latency) {
+  (void)ctx;
+  (void)sample;
+  (void)alive;
+  (void)latency;
+}
+
 static int drain(coord_ctx *c) {
   /* other coordinators' RunInfo first: before the clock, one that takes our id stops us
    * before we answer another Join (c->id_taken); after it, the samples (ours too) are only
@@ -829,12 +836,8 @@ static int drain(coord_ctx *c) {
       c->id_taken = 1;
     if (c->id_taken)
       return VSM_OK;
-  } else {
-    run_probe p;
-    memset(&p, 0, sizeof p);
-    p.c = c;
-    if (vsm_bus_take(c->bus, VSM_TOPIC_RUN, on_runinfo, &p) < 0)
-      return VSM_EDDS;
+  } else if (vsm_bus_take(c->bus, VSM_TOPIC_RUN, ignore_sample, NULL) < 0) {
+    return VSM_EDDS;
   }
   if (c->watching && vsm_bus_take_endpoints(c->bus, on_endpoint, c) < 0)
     return VSM_EDDS;
@@ -944,8 +947,8 @@ static int lockstep(coord_ctx *c) {
                  c->o->start_timeout);
       return VSM_ETIMEOUT;
     }
-    /* short slices: the matches all_ready() checks raise no data, so no wake-up */
-    if (vsm_bus_wait(c->bus, rem < 0.05 ? rem : 0.05) < 0)
+    /* the matches all_ready() checks wake no wait: short slices */
+    if (vsm_bus_wait(c->bus, rem < VSM_BUS_WAIT_SLICE ? rem : VSM_BUS_WAIT_SLICE) < 0)
       return VSM_EDDS;
   }
   /* 2. the clock, unless a claim of our id that takes it came in at the last moment */

@@ -29,9 +29,6 @@ static long ring_size(long need) {
     r *= 2;
   return r;
 }
-/* The longest nap of a wait outside the lockstep: endpoint matches (wiring up) wake no wait,
- * so they are noticed within this; 0.25 s cost the paper run 0.2 s of start-up. */
-#define WAIT_SLICE_S 0.05
 /* States sent to the coordinator per Report sample. */
 #define REPORT_BLOCK 32
 
@@ -844,8 +841,7 @@ static int wait_for(node_ctx *c, ready_fn ready, double timeout, const char *wha
       return VSM_ETIMEOUT;
     }
     const double tw = vsm_cli_now();
-    /* short slices: a match (wiring up) raises no data, so it is seen at the next slice */
-    int wr = wait_slice(c, rem < WAIT_SLICE_S ? rem : WAIT_SLICE_S);
+    int wr = wait_slice(c, rem < VSM_BUS_WAIT_SLICE ? rem : VSM_BUS_WAIT_SLICE);
     c->t_wait += vsm_cli_now() - tw;
     c->n_wait++;
     if (wr < 0) {

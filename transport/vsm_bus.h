@@ -40,6 +40,10 @@ typedef enum {
 #define VSM_TICK_BATCH 32
 /* Trace samples kept per node for observers that match late (transient-local, keep-last). */
 #define VSM_TRACE_DEPTH 256
+/* The longest nap of a wait outside the lockstep (a node wiring up, the coordinator waiting
+ * for its nodes): endpoint matches raise no data and wake no wait, so they are noticed within
+ * this (0.25 s cost the paper run 0.2 s of start-up, twice). */
+#define VSM_BUS_WAIT_SLICE 0.05
 
 typedef struct vsm_bus vsm_bus;
 
