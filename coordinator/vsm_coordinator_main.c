@@ -12,6 +12,7 @@
 #include "vsm_coord.h"
 #include "vsm_log.h"
 #include "vsm_events.h"
+#include "vsm_place.h"
 #include "vsm_plan.h"
 #include "vsm_recorder.h"
 #include "vsm_scenario.h"
@@ -81,7 +82,7 @@ static int check_run_length(const char *path, double t_end, int force) {
 
 /* --check: everything the run would refuse (scenario, initial equilibrium, replay file),
  * refused now, before any process starts. */
-static int check_scenario(const char *path, const char *replay, int layout) {
+static int check_scenario(const char *path, const char *replay, int layout, unsigned ncpu) {
   char err[1024];
   vsm_scenario s = {0};
   vsm_plan plan;
@@ -109,6 +110,12 @@ static int check_scenario(const char *path, const char *replay, int layout) {
   /* With the one-round exchange a node also hears its neighbours' neighbours. */
   const int hop = vsm_plan_one_round(&s, &plan);
   unsigned char *peer = calloc(s.n + 1, 1);
+  /* --cpus N: each node's CPU slot 0..N-1 (core/vsm_place.h), printed after its position */
+  unsigned *slot = ncpu ? calloc(s.n + 1, sizeof *slot) : NULL;
+  if (rc == 0 && slot && vsm_place(s.n, plan.nb_off, plan.nb_idx, ncpu, slot) != 0) {
+    VSM_ERROR("out of memory placing %zu nodes on %u CPUs", s.n, ncpu);
+    rc = 1;
+  }
   for (size_t i = 0; rc == 0 && i < s.n; i++) {
     printf("%u", s.nodes[i].id);
     if (layout && peer) {
@@ -121,6 +128,8 @@ static int check_scenario(const char *path, const char *replay, int layout) {
       }
       peer[i] = 0;
       printf(" %zu ", i + 1);
+      if (slot)
+        printf("%u ", slot[i]);
       int first = 1;
       for (size_t j = 0; j < s.n; j++)
         if (peer[j]) {
@@ -131,6 +140,7 @@ static int check_scenario(const char *path, const char *replay, int layout) {
     putchar('\n');
   }
   free(peer);
+  free(slot);
   vsm_plan_free(&plan);
   vsm_scenario_free(&s);
   return rc;
@@ -171,6 +181,9 @@ static void usage(FILE *f) {
           "                         in scenario order; peers: the neighbours, and with the\n"
           "                         one-round exchange theirs): what run_scenario.sh turns into\n"
           "                         VSM_DDS_INDEX / VSM_DDS_PEERS (docs/protocol.md, section 9)\n"
+          "      --cpus N           with --dds-layout: 'ID POS SLOT PEER_POS,...', SLOT the CPU\n"
+          "                         (0..N-1) run_scenario.sh pins the node to: the coupling graph\n"
+          "                         cut into N equal blocks, neighbours together (core/vsm_place.h)\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"
           "Exit status: 0 ok, 1 run failed or aborted, 2 usage error or invalid scenario.\n");
@@ -187,6 +200,7 @@ int main(int argc, char **argv) {
                                        {"quiet", no_argument, NULL, 'q'},
                                        {"check", no_argument, NULL, 'c'},
                                        {"dds-layout", no_argument, NULL, 'L'},
+                                       {"cpus", required_argument, NULL, 'C'},
                                        {"realtime", required_argument, NULL, 'R'},
                                        {"t-end", required_argument, NULL, 'e'},
                                        {"replay", required_argument, NULL, 'p'},
@@ -207,12 +221,14 @@ int main(int argc, char **argv) {
   }
   o.start_timeout *= scale;
   o.step_timeout *= scale;
-  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcLR:e:p:PFG:N:vh",
+  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcLC:R:e:p:PFG:N:vh",
                       .longopts = opts,
                       .run = &o.run,
                       .domain = &o.domain,
                       .operands = 1};
   int c, check = 0;
+  unsigned ncpu = 0;
+  long lv;
   while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
     case 'o': o.out = optarg; break;
@@ -231,6 +247,13 @@ int main(int argc, char **argv) {
     case 'q': o.quiet = 1; break;
     case 'c': check = check > 1 ? check : 1; break;
     case 'L': check = 2; break;
+    case 'C':
+      if (vsm_cli_long(optarg, 1, 4096, &lv) != 0) {
+        VSM_ERROR("--cpus must be a whole number in [1, 4096] (got '%s')", optarg);
+        return 2;
+      }
+      ncpu = (unsigned)lv;
+      break;
     case 'R':
       if (vsm_cli_double(optarg, 1e-6, 1e6, &o.realtime) != 0) {
         VSM_ERROR("--realtime must be a factor in [1e-6, 1e6] (got '%s')", optarg);
@@ -269,10 +292,14 @@ int main(int argc, char **argv) {
     return 2;
   }
   o.scenario = argv[optind];
+  if (ncpu && check < 2) {
+    VSM_ERROR("--cpus only goes with --dds-layout (see --help)");
+    return 2;
+  }
   if (check_run_length(o.scenario, o.t_end, o.force_size) != 0)
     return 2;
   if (check)
-    return check_scenario(o.scenario, o.replay, check > 1);
+    return check_scenario(o.scenario, o.replay, check > 1, ncpu);
   /* keep an inherited SIG_IGN for SIGINT/SIGHUP (started in the background by a script, which
    * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script */
   vsm_cli_signals(on_signal, 1);

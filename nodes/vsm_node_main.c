@@ -1,5 +1,9 @@
 /* vsm-node: one generator process. Parses flags and runs vsm_node_run(). */
+#define _GNU_SOURCE /* sched_setaffinity, CPU_SET */
+#include <errno.h>
 #include <getopt.h>
+#include <sched.h>
+#include <string.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -24,6 +28,8 @@ static void usage(FILE *f) {
           "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
           "  -t, --start-timeout S  seconds to wait for the coordinator (default 30, times\n"
           "                         $VSM_TIMEOUT_SCALE if set)\n"
+          "  -c, --cpu K            run on CPU K only (run_scenario.sh places neighbours on one\n"
+          "                         core: vsm-coordinator --dds-layout --cpus)\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"
           "Exit status: 0 run completed, 1 run failed, 2 usage error or id refused.\n");
@@ -35,11 +41,12 @@ int main(int argc, char **argv) {
                                        {"run", required_argument, NULL, 'r'},
                                        {"domain", required_argument, NULL, 'd'},
                                        {"start-timeout", required_argument, NULL, 't'},
+                                       {"cpu", required_argument, NULL, 'c'},
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
   long v;
-  vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag, -1};
+  vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag, -1, -1};
   /* test-only fault injection: a node that is alive (its DDS lease renewed) but stuck */
   const char *env_stall = getenv("VSM_NODE_STALL_AT");
   if (env_stall && *env_stall && vsm_cli_long(env_stall, 0, 1L << 40, &v) == 0)
@@ -52,7 +59,7 @@ int main(int argc, char **argv) {
   }
   o.start_timeout *= scale;
   vsm_cli_flags fl = {
-      .shortopts = ":i:r:d:t:vh", .longopts = opts, .run = &o.run, .domain = &o.domain};
+      .shortopts = ":i:r:d:t:c:vh", .longopts = opts, .run = &o.run, .domain = &o.domain};
   int c, have_id = 0;
   while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
@@ -70,6 +77,13 @@ int main(int argc, char **argv) {
         return 2;
       }
       break;
+    case 'c':
+      if (vsm_cli_long(optarg, 0, CPU_SETSIZE - 1, &v) != 0) {
+        VSM_ERROR("--cpu must be a CPU number in [0, %d] (got '%s')", CPU_SETSIZE - 1, optarg);
+        return 2;
+      }
+      o.cpu = (int)v;
+      break;
     case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
     case 'h': usage(stdout); return 0;
     default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
@@ -82,6 +96,25 @@ int main(int argc, char **argv) {
   char name[32];
   snprintf(name, sizeof name, "node-%u", (unsigned)o.id);
   vsm_log_init(name, vsm_log_get_level());
+  if (o.cpu >= 0) { /* before DDS starts its threads: they inherit the affinity */
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(o.cpu, &set);
+    if (sched_setaffinity(0, sizeof set, &set) != 0) {
+      const int e = errno;
+      cpu_set_t have;
+      char list[128] = "";
+      if (sched_getaffinity(0, sizeof have, &have) == 0)
+        for (int k = 0, n = 0; k < CPU_SETSIZE && n < 16; k++)
+          if (CPU_ISSET(k, &have)) {
+            const size_t l = strlen(list);
+            snprintf(list + l, sizeof list - l, "%s%d", n++ ? "," : "", k);
+          }
+      VSM_ERROR("--cpu %d: cannot run on CPU %d (%s); this process may use CPUs %s", o.cpu,
+                o.cpu, strerror(e), *list ? list : "(unknown)");
+      return 2;
+    }
+  }
   /* keep an inherited SIG_IGN for SIGINT/SIGHUP: nodes started in the background by a script
    * end through the protocol (END/ABORT), not by a terminal's Ctrl-C */
   vsm_cli_signals(on_signal, 1);

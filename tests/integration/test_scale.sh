@@ -22,6 +22,52 @@ check "ring64: summary.json has startup_seconds ($su)" lt 0 "$su"
 check "ring64: the coordinator prints the start-up time" grep -q "the clock starts .* s after launch" "$TMP/r64/logs/coordinator.log"
 check "ring64: no process left behind" none_alive "$TMP/r64/pids"
 
+# 1b. CPU placement: with two or more CPUs each node is pinned to the CPU of its block of the
+#     ring (core/vsm_place.h): two arcs on two CPUs, so only the arcs' ends talk across CPUs
+mapfile -t allowed < <(awk '/^Cpus_allowed_list:/ {print $2}' /proc/self/status | tr , '\n' |
+  awk -F- '{for (c = $1; c <= ($2 == "" ? $1 : $2); c++) print c}')
+if ((${#allowed[@]} >= 2)); then
+  declare -A want=()
+  while read -r id pos slot rest; do want[$id]=${allowed[$slot]}; done \
+    < <("$BIN/vsm-coordinator" --dds-layout "$TMP/ring64.json" --cpus "${#allowed[@]}")
+  bad=0 cross=0
+  for ((i = 1; i <= 64; i++)); do
+    got=$(sed -n 's/.*; pinned to CPU \([0-9]*\)$/\1/p' "$TMP/r64/logs/node-$i.log")
+    [[ $got == "${want[$i]}" ]] || { bad=$((bad + 1)); echo "node $i: pinned to '${got}', want ${want[$i]}"; }
+    j=$((i % 64 + 1))
+    [[ ${want[$i]} == "${want[$j]}" ]] || cross=$((cross + 1))
+  done
+  check "ring64: every node ran pinned to its block's CPU ($bad wrong)" test "$bad" = 0
+  check "ring64: the blocks are arcs: ${#allowed[@]} ring edges cross CPUs (got $cross)" \
+    test "$cross" = "${#allowed[@]}"
+else
+  echo "ring64: only one CPU allowed here (${allowed[*]}): no placement to check"
+fi
+"$MK" --topology ring --nodes 8 --steps 40 --out "$TMP/ring8.json"
+check "ring8, --pin off: runs" "$RS" "$TMP/ring8.json" --out "$TMP/p8off" --quiet --pin off
+check "ring8, --pin off: no node pinned" bash -c '! grep -l "pinned to CPU" "$1"/logs/node-*.log' _ "$TMP/p8off"
+check "ring8, one CPU (taskset -c ${allowed[0]}): runs" taskset -c "${allowed[0]}" "$RS" "$TMP/ring8.json" --out "$TMP/p8one" --quiet
+check "ring8, one CPU: nothing to place, no node pinned" bash -c '! grep -l "pinned to CPU" "$1"/logs/node-*.log' _ "$TMP/p8one"
+"$BIN/vsm-reference" "$TMP/ring8.json" --out "$TMP/ref8" --quiet
+check "ring8, unpinned: equals the in-process solver exactly" \
+  "$BIN/vsm-compare" "$TMP/p8off/trajectory.csv" "$TMP/ref8/trajectory.csv" --tol 0
+rc=0
+msg=$("$RS" "$TMP/ring8.json" --out "$TMP/p8bad" --quiet --pin yes 2>&1) || rc=$?
+check "--pin yes: refused with exit 2 naming --pin (got $rc: $msg)" \
+  bash -c '[[ $1 == 2 ]] && grep -q -- "--pin must be on or off" <<<"$2"' _ "$rc" "$msg"
+rc=0
+msg=$(VSM_PIN=1 "$RS" "$TMP/ring8.json" --out "$TMP/p8bad" --quiet 2>&1) || rc=$?
+check "VSM_PIN=1: refused with exit 2 naming VSM_PIN (got $rc: $msg)" \
+  bash -c '[[ $1 == 2 ]] && grep -q "VSM_PIN" <<<"$2"' _ "$rc" "$msg"
+rc=0
+msg=$("$BIN/vsm-node" --id 1 --cpu 1000 2>&1) || rc=$?
+check "vsm-node --cpu 1000: exit 2 naming --cpu and the CPUs it may use (got $rc: $msg)" \
+  bash -c '[[ $1 == 2 ]] && grep -q -- "--cpu 1000: cannot run on CPU 1000" <<<"$2"' _ "$rc" "$msg"
+rc=0
+msg=$("$BIN/vsm-coordinator" --check "$TMP/ring8.json" --cpus 2 2>&1) || rc=$?
+check "vsm-coordinator --cpus without --dds-layout: exit 2 (got $rc: $msg)" \
+  bash -c '[[ $1 == 2 ]] && grep -q -- "--cpus only goes with --dds-layout" <<<"$2"' _ "$rc" "$msg"
+
 # 2. more nodes than participant indices: refused before anything starts
 "$MK" --topology ring --nodes 119 --steps 10 --out "$TMP/ring119.json"
 rc=0
@@ -42,6 +88,11 @@ BG_PIDS+=("$p")
 wait_clock "$TMP/k64" 60
 sleep 1
 victim=$(sed -n 11p "$TMP/k64/pids") # node 10
+if ((${#allowed[@]} >= 2)); then # the live process, all its threads, on its block's CPU
+  n20=$(sed -n 21p "$TMP/k64/pids")
+  aff=$(awk '/^Cpus_allowed_list:/ {print $2}' /proc/"$n20"/task/*/status | sort -u | tr '\n' ' ')
+  check "ring64: node 20's threads all run on CPU ${want[20]} (got $aff)" test "$aff" = "${want[20]} "
+fi
 kill -KILL "$victim"
 rc=0
 wait "$p" || rc=$?
