@@ -21,6 +21,15 @@
       </Peers>
       <LeaseDuration>1.5s</LeaseDuration>
     </Discovery>
+    <Sizing>
+      <!-- Each receive thread's buffer: 256 kB instead of Cyclone's 1 MB. Over a run the
+           thread writes through all of it, so it is resident memory of every process (two
+           receive threads each); a run's datagrams are small (a lockstep sample is well under
+           1 kB) and Cyclone adds a buffer when one is full. The chunk size (128 kB, the most
+           one datagram may take) is Cyclone's default, so a foreign peer's 64 kB datagrams
+           still fit. Measured in bench/README.md ("Memory"). -->
+      <ReceiveBufferSize>256kB</ReceiveBufferSize>
+    </Sizing>
     <Internal>
       <!-- A fixed writer-history limit (VSM_BUS_WHC_BYTES in transport/vsm_bus.h): a node
            computes in Cyclone's receive thread, where a write must never block, and keeps its

@@ -236,7 +236,12 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
     if (c->nb[j].link.dmax > c->dmax_in)
       c->dmax_in = c->nb[j].link.dmax;
   }
-  c->nb_ring = ring_size(c->dmax_in + VSM_TICK_WINDOW + 8);
+  /* Two rounds (delays): a neighbour may be its delay plus the coordinator's window ahead.
+   * One round: every member of the two-hop neighbourhood waits for this node's State too (the
+   * coupling is symmetric), so none is more than one step ahead of the step this node is on:
+   * its States for cur and cur + 1 are all a ring holds (on_state_hop drops anything beyond
+   * the ring, and the run then stops on its step timeout instead of computing with it). */
+  c->nb_ring = c->hop ? 16 : ring_size(c->dmax_in + VSM_TICK_WINDOW + 8);
   c->tick_ring = ring_size(c->ref_delay + VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 8);
   c->ticks = calloc((size_t)c->tick_ring, sizeof *c->ticks);
   if (!c->ticks) {
