@@ -121,9 +121,8 @@ for cfg in "${configs[@]}"; do
   fi
   su=$("$BUILD_DIR/json_get" "$dir/summary.json" startup_seconds)
   wall=$("$BUILD_DIR/json_get" "$dir/summary.json" wall_seconds)
-  # per node: "N steps; max RSS X MB; CPU U s user + S s system; ...[; pinned to CPU K]"
-  # (the first "CPU" is the time)
-  read -r cpu rss < <(awk '/max RSS/ { u = ""; for (i = 1; i <= NF; i++) { if ($i == "RSS") r = $(i + 1); if ($i == "CPU" && u == "") { u = $(i + 1); s = $(i + 4) } }
+  # per node: "N steps; max RSS X MB; CPU U s user + S s system; ..." (the first "CPU")
+  read -r cpu rss < <(awk '/max RSS/ { u = ""; for (i = 1; i <= NF; i++) { if ($i == "RSS") r = $(i + 1); if ($i == "CPU" && u == "") { u = $(i + 1); s = $(i + 5) } }
                                    cpu += u + s; if (r > rmax) rmax = r }
                             END { printf "%.6f %.1f\n", cpu, rmax }' "$dir"/logs/node-*.log)
   awk -v t="$topo" -v n="$n" -v k="$k" -v st="$steps" -v su="$su" -v w="$wall" -v r="$rtt0" -v c="$cpu" -v m="$rss" \

@@ -110,9 +110,11 @@ static int check_scenario(const char *path, const char *replay, int layout, unsi
   /* With the one-round exchange a node also hears its neighbours' neighbours. */
   const int hop = vsm_plan_one_round(&s, &plan);
   unsigned char *peer = calloc(s.n + 1, 1);
-  /* --cpus N: each node's CPU slot 0..N-1 (core/vsm_place.h), printed after its position */
+  /* --cpus N: each node's CPU slot, printed after its position: 0..B-1 for B blocks of the
+   * coupling graph, B = vsm_place_blocks(n, N) <= N (core/vsm_place.h) */
   unsigned *slot = ncpu ? calloc(s.n + 1, sizeof *slot) : NULL;
-  if (rc == 0 && slot && vsm_place(s.n, plan.nb_off, plan.nb_idx, ncpu, slot) != 0) {
+  if (rc == 0 && ncpu &&
+      (!slot || vsm_place(s.n, plan.nb_off, plan.nb_idx, vsm_place_blocks(s.n, ncpu), slot) != 0)) {
     VSM_ERROR("out of memory placing %zu nodes on %u CPUs", s.n, ncpu);
     rc = 1;
   }
@@ -181,9 +183,10 @@ static void usage(FILE *f) {
           "                         in scenario order; peers: the neighbours, and with the\n"
           "                         one-round exchange theirs): what run_scenario.sh turns into\n"
           "                         VSM_DDS_INDEX / VSM_DDS_PEERS (docs/protocol.md, section 9)\n"
-          "      --cpus N           with --dds-layout: 'ID POS SLOT PEER_POS,...', SLOT the CPU\n"
-          "                         (0..N-1) run_scenario.sh pins the node to: the coupling graph\n"
-          "                         cut into N equal blocks, neighbours together (core/vsm_place.h)\n"
+          "      --cpus N           with --dds-layout: 'ID POS SLOT PEER_POS,...', SLOT the block\n"
+          "                         (0..B-1, B <= N, at least 2 nodes a block) of the coupling\n"
+          "                         graph, neighbours together (core/vsm_place.h): the CPU that\n"
+          "                         run_scenario.sh pins the node to\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"
           "Exit status: 0 ok, 1 run failed or aborted, 2 usage error or invalid scenario.\n");

@@ -7,8 +7,8 @@
 static size_t degree(const size_t *nb_off, size_t i) { return nb_off[i + 1] - nb_off[i]; }
 
 /* Breadth-first order of the component of `start` within the subset `in`, appended to order[*len..], neighbours
- * by ascending (degree, position). Returns the last node of the deepest level with the
- * smallest degree (the next start of a pseudo-peripheral search). */
+ * by ascending (degree, position). Returns the first node of smallest degree in the deepest
+ * level (the next start of a pseudo-peripheral search). */
 static size_t bfs(size_t start, const size_t *nb_off, const size_t *nb_idx,
                   const unsigned char *in, unsigned char *seen, size_t *order, size_t *len,
                   size_t *tmp, size_t n) {
@@ -56,7 +56,7 @@ static void order_subset(const size_t *set, size_t m, const size_t *nb_off, cons
                          size_t n) {
   size_t len = 0;
   for (;;) {
-    size_t start = n; /* the unordered node of smallest degree (lowest position on ties) */
+    size_t start = n; /* the unordered node of smallest degree (the earliest in set on ties) */
     for (size_t k = 0; k < m; k++)
       if (!seen[set[k]] && (start == n || degree(nb_off, set[k]) < degree(nb_off, start)))
         start = set[k];
@@ -129,6 +129,13 @@ int vsm_place(size_t n, const size_t *nb_off, const size_t *nb_idx, unsigned ncp
   free(in);
   free(seen);
   return 0;
+}
+
+unsigned vsm_place_blocks(size_t n, unsigned ncpu) {
+  if (ncpu < 2 || n < 3)
+    return 1;
+  const size_t half = n / 2 < 2 ? 2 : n / 2;
+  return half < ncpu ? (unsigned)half : ncpu;
 }
 
 size_t vsm_place_cut(size_t n, const size_t *nb_off, const size_t *nb_idx, const unsigned *slot) {

@@ -4,8 +4,8 @@
  * coupling graph is cut into ncpu blocks of equal size by recursive bisection: each part is
  * put in a Cuthill-McKee order (breadth first from a pseudo-peripheral node, neighbours by
  * ascending degree) and split where its share of the blocks ends. A ring becomes ncpu arcs, a
- * chain ncpu segments, and each island of a
- * disconnected grid stays together where the sizes allow. */
+ * chain ncpu segments; islands of a disconnected grid are taken one after another, so an island
+ * stays whole when a block boundary falls between islands. */
 #ifndef VSM_PLACE_H
 #define VSM_PLACE_H
 
@@ -18,6 +18,12 @@
  * is then all 0). */
 int vsm_place(size_t n, const size_t *nb_off, const size_t *nb_idx, unsigned ncpu,
               unsigned *slot);
+
+/* How many blocks n nodes get on ncpu CPUs: at most ncpu and at least 2 nodes per block (a
+ * node alone on a CPU wakes every neighbour across CPUs, and on a large machine small runs
+ * would spread one node per core), but 2 blocks from 3 nodes up when there are 2 CPUs. 1 means
+ * no placement. */
+unsigned vsm_place_blocks(size_t n, unsigned ncpu);
 
 /* Edges (i, j), i < j counted once per direction listed, whose ends have different slots. */
 size_t vsm_place_cut(size_t n, const size_t *nb_off, const size_t *nb_idx, const unsigned *slot);

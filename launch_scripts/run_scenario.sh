@@ -45,9 +45,10 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --nodes-first        start the nodes before the coordinator (default: coordinator first)
   --stagger S          sleep S seconds between process starts (default 0)
   --pin on|off         on (default, or \$VSM_PIN): pin each node to one of this script's CPUs,
-                       neighbours together (the coupling graph cut into equal blocks, one per
-                       CPU: fewer cross-CPU wake-ups, 25-35 % faster steps on 2 cores); off:
-                       let the kernel place them. The coordinator is never pinned
+                       neighbours together (the coupling graph cut into equal blocks of at
+                       least 2 nodes, one per CPU: fewer cross-CPU wake-ups, 25-35 % faster
+                       steps on 2 cores); off: let the kernel place them. The coordinator is
+                       never pinned
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
   --force-size         run even if the outputs are estimated above 10 GB (refused otherwise)
@@ -137,9 +138,9 @@ layout=$("$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" --domain "$DOMAIN
   ${cpus[0]:+--cpus "${#cpus[@]}"} "${coord_flags[@]}") || exit 2
 ids=$(awk '{print $1}' <<<"$layout")
 n_nodes=$(wc -l <<<"$layout")
-declare -A node_cpu=()
+declare -A node_slot=() node_cpu=()
 if ((${#cpus[@]})); then
-  while read -r id pos slot rest; do node_cpu[$id]=${cpus[$slot]}; done <<<"$layout"
+  while read -r id pos slot rest; do node_slot[$id]=$slot; done <<<"$layout"
   layout=$(awk '{$3 = ""; print}' <<<"$layout") # back to ID POS PEERS
 fi
 # --secure DIR: every process gets its identity's config; env execs the binary (same PID).
@@ -159,6 +160,13 @@ if [[ -z $run ]]; then
   run=$(od -An -N4 -tx4 /dev/urandom | tr -d ' \n')
   [[ $run != 00000000 ]] || run=1
   drawn=1 # the coordinator need not probe for it (docs/protocol.md, section 7)
+fi
+# block b runs on CPU (b + run id) mod C of the allowed ones: runs of fewer blocks than CPUs
+# (a large machine, concurrent runs) start at different CPUs
+if ((${#cpus[@]})); then
+  for id in "${!node_slot[@]}"; do
+    node_cpu[$id]=${cpus[$(((node_slot[$id] + 16#$run) % ${#cpus[@]}))]}
+  done
 fi
 [[ -n $out ]] || out=out/$(basename "$scenario" .json)
 if ! mkdir -p "$out/logs" 2>/dev/null || ! [[ -w $out/logs ]]; then

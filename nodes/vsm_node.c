@@ -1394,15 +1394,11 @@ int vsm_node_run(const vsm_node_opts *o) {
   if (c.dropped)
     VSM_INFO("dropped %llu stray samples", c.dropped);
   struct rusage ru;
-  char pinned[32] = "";
-  if (o->cpu >= 0)
-    snprintf(pinned, sizeof pinned, "; pinned to CPU %d", o->cpu);
   if (getrusage(RUSAGE_SELF, &ru) == 0) /* for bench/scale.sh: memory and CPU per node */
-    VSM_INFO("%lld steps; max RSS %.1f MB; CPU %.3f s user + %.3f s system; %llu writes waited%s",
+    VSM_INFO("%lld steps; max RSS %.1f MB; CPU %.3f s user + %.3f s system; %llu writes waited",
              c.steps,
              (double)ru.ru_maxrss / 1024.0, (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec,
-             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec, c.n_pending_writes,
-             pinned);
+             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec, c.n_pending_writes);
   publish_join(&c, 2);
   VSM_DEBUG("%llu waits, %.3f s waiting; %llu writes had to wait for acknowledgements", c.n_wait,
             c.t_wait, c.n_pending_writes);

@@ -21,7 +21,6 @@ typedef struct {
   double start_timeout;  /* s to wait for the coordinator's Config and for wiring up */
   volatile sig_atomic_t *stop; /* set by the signal handler */
   long long stall_at;    /* fault injection (tests): stop computing at this step, stay alive */
-  int cpu;               /* the CPU the process was pinned to (--cpu), for its log; -1: none */
 } vsm_node_opts;
 
 /* Exit status: 0 run completed, 1 failed at run time, 2 refused (unknown or duplicate id). */

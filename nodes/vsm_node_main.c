@@ -46,7 +46,8 @@ int main(int argc, char **argv) {
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
   long v;
-  vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag, -1, -1};
+  vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag, -1};
+  int cpu = -1;
   /* test-only fault injection: a node that is alive (its DDS lease renewed) but stuck */
   const char *env_stall = getenv("VSM_NODE_STALL_AT");
   if (env_stall && *env_stall && vsm_cli_long(env_stall, 0, 1L << 40, &v) == 0)
@@ -82,7 +83,7 @@ int main(int argc, char **argv) {
         VSM_ERROR("--cpu must be a CPU number in [0, %d] (got '%s')", CPU_SETSIZE - 1, optarg);
         return 2;
       }
-      o.cpu = (int)v;
+      cpu = (int)v;
       break;
     case 'v': vsm_log_set_level(VSM_LOG_DEBUG); break;
     case 'h': usage(stdout); return 0;
@@ -96,10 +97,10 @@ int main(int argc, char **argv) {
   char name[32];
   snprintf(name, sizeof name, "node-%u", (unsigned)o.id);
   vsm_log_init(name, vsm_log_get_level());
-  if (o.cpu >= 0) { /* before DDS starts its threads: they inherit the affinity */
+  if (cpu >= 0) { /* before DDS starts its threads: they inherit the affinity */
     cpu_set_t set;
     CPU_ZERO(&set);
-    CPU_SET(o.cpu, &set);
+    CPU_SET(cpu, &set);
     if (sched_setaffinity(0, sizeof set, &set) != 0) {
       const int e = errno;
       cpu_set_t have;
@@ -110,10 +111,11 @@ int main(int argc, char **argv) {
             const size_t l = strlen(list);
             snprintf(list + l, sizeof list - l, "%s%d", n++ ? "," : "", k);
           }
-      VSM_ERROR("--cpu %d: cannot run on CPU %d (%s); this process may use CPUs %s", o.cpu,
-                o.cpu, strerror(e), *list ? list : "(unknown)");
+      VSM_ERROR("--cpu %d: cannot run on CPU %d (%s); this process may use CPUs %s", cpu,
+                cpu, strerror(e), *list ? list : "(unknown)");
       return 2;
     }
+    VSM_INFO("pinned to CPU %d", cpu);
   }
   /* keep an inherited SIG_IGN for SIGINT/SIGHUP: nodes started in the background by a script
    * end through the protocol (END/ABORT), not by a terminal's Ctrl-C */

@@ -23,31 +23,48 @@ check "ring64: the coordinator prints the start-up time" grep -q "the clock star
 check "ring64: no process left behind" none_alive "$TMP/r64/pids"
 
 # 1b. CPU placement: with two or more CPUs each node is pinned to the CPU of its block of the
-#     ring (core/vsm_place.h): two arcs on two CPUs, so only the arcs' ends talk across CPUs
+#     ring (core/vsm_place.h): arcs, one per CPU (blocks of at least 2 nodes), so only the arcs'
+#     ends talk across CPUs. Which CPU a block gets rotates with the run id; what must hold is
+#     that a block is one CPU, blocks are different CPUs, and each is one this test may use.
 mapfile -t allowed < <(awk '/^Cpus_allowed_list:/ {print $2}' /proc/self/status | tr , '\n' |
   awk -F- '{for (c = $1; c <= ($2 == "" ? $1 : $2); c++) print c}')
+declare -A want_slot=() got_cpu=() slot_cpu=() cpu_slot=()
 if ((${#allowed[@]} >= 2)); then
-  declare -A want=()
-  while read -r id pos slot rest; do want[$id]=${allowed[$slot]}; done \
+  while read -r id pos slot rest; do want_slot[$id]=$slot; done \
     < <("$BIN/vsm-coordinator" --dds-layout "$TMP/ring64.json" --cpus "${#allowed[@]}")
-  bad=0 cross=0
+  bad="" cross=0
   for ((i = 1; i <= 64; i++)); do
-    got=$(sed -n 's/.*; pinned to CPU \([0-9]*\)$/\1/p' "$TMP/r64/logs/node-$i.log")
-    [[ $got == "${want[$i]}" ]] || { bad=$((bad + 1)); echo "node $i: pinned to '${got}', want ${want[$i]}"; }
-    j=$((i % 64 + 1))
-    [[ ${want[$i]} == "${want[$j]}" ]] || cross=$((cross + 1))
+    got=$(sed -n "s/^node-$i: pinned to CPU \([0-9]*\)\$/\1/p" "$TMP/r64/logs/node-$i.log")
+    got_cpu[$i]=$got
+    sl=${want_slot[$i]}
+    if [[ -z $got ]] || ! printf '%s\n' "${allowed[@]}" | grep -qx "$got"; then
+      bad+=" node $i on '$got'"
+    elif [[ -n ${slot_cpu[$sl]:-} && ${slot_cpu[$sl]} != "$got" ]]; then
+      bad+=" block $sl on CPUs ${slot_cpu[$sl]} and $got"
+    elif [[ -n ${cpu_slot[$got]:-} && ${cpu_slot[$got]} != "$sl" ]]; then
+      bad+=" CPU $got holds blocks ${cpu_slot[$got]} and $sl"
+    fi
+    slot_cpu[$sl]=$got cpu_slot[$got]=$sl
   done
-  check "ring64: every node ran pinned to its block's CPU ($bad wrong)" test "$bad" = 0
-  check "ring64: the blocks are arcs: ${#allowed[@]} ring edges cross CPUs (got $cross)" \
-    test "$cross" = "${#allowed[@]}"
+  for ((i = 1; i <= 64; i++)); do
+    j=$((i % 64 + 1))
+    [[ ${want_slot[$i]} == "${want_slot[$j]}" ]] || cross=$((cross + 1))
+  done
+  blocks=${#slot_cpu[@]}
+  check "ring64: every node ran pinned, one allowed CPU per block of the layout (${bad:-none wrong})" test -z "$bad"
+  check "ring64: $blocks blocks (2..${#allowed[@]}, >= 2 nodes each)" \
+    test "$blocks" -ge 2 -a "$blocks" -le "${#allowed[@]}" -a "$blocks" -le 32
+  check "ring64: the blocks are arcs: $blocks ring edges cross blocks (got $cross)" test "$cross" = "$blocks"
 else
   echo "ring64: only one CPU allowed here (${allowed[*]}): no placement to check"
 fi
 "$MK" --topology ring --nodes 8 --steps 40 --out "$TMP/ring8.json"
 check "ring8, --pin off: runs" "$RS" "$TMP/ring8.json" --out "$TMP/p8off" --quiet --pin off
-check "ring8, --pin off: no node pinned" bash -c '! grep -l "pinned to CPU" "$1"/logs/node-*.log' _ "$TMP/p8off"
+check "ring8, --pin off: no node pinned (8 logs, none says so)" bash -c \
+  '[[ $(ls "$1"/logs/node-*.log | wc -l) == 8 ]] && ! grep -l "pinned to CPU" "$1"/logs/node-*.log' _ "$TMP/p8off"
 check "ring8, one CPU (taskset -c ${allowed[0]}): runs" taskset -c "${allowed[0]}" "$RS" "$TMP/ring8.json" --out "$TMP/p8one" --quiet
-check "ring8, one CPU: nothing to place, no node pinned" bash -c '! grep -l "pinned to CPU" "$1"/logs/node-*.log' _ "$TMP/p8one"
+check "ring8, one CPU: nothing to place, no node pinned (8 logs, none says so)" bash -c \
+  '[[ $(ls "$1"/logs/node-*.log | wc -l) == 8 ]] && ! grep -l "pinned to CPU" "$1"/logs/node-*.log' _ "$TMP/p8one"
 "$BIN/vsm-reference" "$TMP/ring8.json" --out "$TMP/ref8" --quiet
 check "ring8, unpinned: equals the in-process solver exactly" \
   "$BIN/vsm-compare" "$TMP/p8off/trajectory.csv" "$TMP/ref8/trajectory.csv" --tol 0
@@ -91,7 +108,9 @@ victim=$(sed -n 11p "$TMP/k64/pids") # node 10
 if ((${#allowed[@]} >= 2)); then # the live process, all its threads, on its block's CPU
   n20=$(sed -n 21p "$TMP/k64/pids")
   aff=$(awk '/^Cpus_allowed_list:/ {print $2}' /proc/"$n20"/task/*/status | sort -u | tr '\n' ' ')
-  check "ring64: node 20's threads all run on CPU ${want[20]} (got $aff)" test "$aff" = "${want[20]} "
+  c20=$(sed -n 's/^node-20: pinned to CPU \([0-9]*\)$/\1/p' "$TMP/k64/logs/node-20.log")
+  check "ring64: node 20's threads all run on the CPU its log names (${c20:-none}; got $aff)" \
+    test -n "$c20" -a "$aff" = "$c20 "
 fi
 kill -KILL "$victim"
 rc=0

@@ -113,5 +113,12 @@ int main(void) {
   graph bad = {.n = 3, .off = {0, 1, 2, 3}, .idx = {1, 99, 0}};
   CHECK(vsm_place(bad.n, bad.off, bad.idx, 2, slot) == 0, "out-of-range neighbour: failed");
   check_sizes(&bad, 2, slot, "out-of-range neighbour");
+  /* how many blocks a launcher asks for: at most the CPUs, at least 2 nodes a block */
+  const struct { size_t n; unsigned ncpu, want; } nb[] = {
+      {3, 2, 2}, {2, 2, 1}, {3, 8, 2}, {4, 8, 2}, {5, 8, 2}, {8, 8, 4}, {64, 2, 2},
+      {64, 128, 32}, {118, 4, 4}, {10, 1, 1}, {10, 0, 1}, {1, 4, 1}};
+  for (size_t k = 0; k < sizeof nb / sizeof *nb; k++)
+    CHECK(vsm_place_blocks(nb[k].n, nb[k].ncpu) == nb[k].want, "%zu nodes on %u CPUs: %u blocks, want %u",
+          nb[k].n, nb[k].ncpu, vsm_place_blocks(nb[k].n, nb[k].ncpu), nb[k].want);
   return vsm_test_done();
 }
