@@ -98,7 +98,9 @@ rc=0
 check "119 nodes: vsm-coordinator alone refuses too (exit 2, got $rc)" test "$rc" = 2
 
 # 3. a node killed with -9 in a 64-node run (paced, so it is still running)
-"$MK" --topology ring --nodes 64 --steps 600 --dt 0.01 --out "$TMP/ring64k.json"
+# 30 s paced: each fault ends its run within seconds, and a machine slow enough (a sanitized
+# build beside other tests) that the fault comes late must not see the run end first
+"$MK" --topology ring --nodes 64 --steps 3000 --dt 0.01 --out "$TMP/ring64k.json"
 "$RS" "$TMP/ring64k.json" --out "$TMP/k64" --realtime 1 --quiet >"$TMP/k64.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
@@ -107,12 +109,12 @@ sleep 1
 victim=$(sed -n 11p "$TMP/k64/pids") # node 10
 if ((${#allowed[@]} >= 2)); then # the live process, all its threads, on its block's CPU
   n20=$(sed -n 21p "$TMP/k64/pids")
-  aff=$(awk '/^Cpus_allowed_list:/ {print $2}' /proc/"$n20"/task/*/status | sort -u | tr '\n' ' ')
+  aff=$(awk '/^Cpus_allowed_list:/ {print $2}' /proc/"$n20"/task/*/status 2>/dev/null | sort -u | tr '\n' ' ') || true
   c20=$(sed -n 's/^node-20: pinned to CPU \([0-9]*\)$/\1/p' "$TMP/k64/logs/node-20.log")
   check "ring64: node 20's threads all run on the CPU its log names (${c20:-none}; got $aff)" \
     test -n "$c20" -a "$aff" = "$c20 "
 fi
-kill -KILL "$victim"
+kill -KILL "$victim" || fail "ring64: node 10 had ended before it was killed: $(tail -n 2 "$TMP/k64/logs/node-10.log")"
 rc=0
 wait "$p" || rc=$?
 check "ring64, node 10 killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
@@ -130,7 +132,7 @@ BG_PIDS+=("$p")
 wait_clock "$TMP/s64" 60
 sleep 1
 stopped=$(sed -n 21p "$TMP/s64/pids") # node 20
-kill -STOP "$stopped"
+kill -STOP "$stopped" || fail "ring64: node 20 had ended before it was stopped: $(tail -n 2 "$TMP/s64/logs/node-20.log")"
 rc=0
 wait "$p" || rc=$?
 kill -CONT "$stopped" 2>/dev/null || true
@@ -145,7 +147,8 @@ p=$!
 BG_PIDS+=("$p")
 wait_clock "$TMP/c64" 60
 sleep 1
-kill -KILL "$(sed -n 1p "$TMP/c64/pids")"
+kill -KILL "$(sed -n 1p "$TMP/c64/pids")" ||
+  fail "ring64: the coordinator had ended before it was killed: $(tail -n 2 "$TMP/c64/logs/coordinator.log")"
 t0=$SECONDS
 rc=0
 wait "$p" || rc=$?

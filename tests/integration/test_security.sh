@@ -144,7 +144,10 @@ bg probe_plain "$PROBE" listen --domain "$D" --run 5e3 --seconds 25
 bg probe_other CYCLONEDDS_URI="$(uri "$O/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25
 bg probe_mon CYCLONEDDS_URI="$(uri "$A/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25 --until-data
 bg probe_node CYCLONEDDS_URI="$(uri "$A/node-1")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25 --until-data
-bg inj_ok CYCLONEDDS_URI="$(uri "$A/injector")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 2 --dp 0.5 --timeout 10
+# 10 s to find the run, times VSM_TIMEOUT_SCALE (ten secure processes start their handshakes
+# at once here; a sanitized build beside other tests needs longer), within the 30 s run
+tmo=$(awk -v s="${VSM_TIMEOUT_SCALE:-1}" 'BEGIN { t = 10 * s; print (t > 25 ? 25 : t) }')
+bg inj_ok CYCLONEDDS_URI="$(uri "$A/injector")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 2 --dp 0.5 --timeout "$tmo"
 status_of() { local v="pid_$1"; rc=0; wait "${!v}" || rc=$?; } # sets rc
 out() { grep -v '^[0-9.]* \[' "$TMP/$1.out" | tail -n 1; } # the tool's last line, not Cyclone's
 status_of inj_plain
@@ -181,7 +184,7 @@ check "a probe with a node's identity may read States: $(grep ^vsm_ "$TMP/probe_
   test "$(got probe_node vsm_state)" -gt 0
 status_of inj_ok
 check "inject with the injector identity is applied (exit 0, got $rc): $(out inj_ok)" test "$rc" = 0
-rc=0; msg=$(CYCLONEDDS_URI=$(uri "$A/injector") "$BIN/vsm-inject" --domain "$D" --run 5e3 --stop --timeout 10 2>&1) || rc=$?
+rc=0; msg=$(CYCLONEDDS_URI=$(uri "$A/injector") "$BIN/vsm-inject" --domain "$D" --run 5e3 --stop --timeout "$tmo" 2>&1) || rc=$?
 check "and can stop the run (exit 0, got $rc): ${msg##*$'\n'}" test "$rc" = 0
 rc=0; wait "$run_pid" || rc=$?
 check "the paced secure run exits 0 (got $rc)" test "$rc" = 0
