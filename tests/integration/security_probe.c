@@ -171,7 +171,9 @@ static int capture(uint32_t domain, const char *out, const char *ready, double s
     close(fd);
     return 1;
   }
-  int rcvbuf = 16 << 20;
+  /* a start-up's discovery burst while this process waits for a CPU (a sanitized build beside
+   * other tests): each captured frame costs a few kB of buffer, so room for ~50 000 */
+  int rcvbuf = 128 << 20;
   if (setsockopt(fd, SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof rcvbuf) < 0)
     (void)setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
   FILE *f = fopen(out, "wb");
@@ -223,12 +225,17 @@ static int capture(uint32_t domain, const char *out, const char *ready, double s
     packets++;
     bytes += (long)len;
   }
+  struct tpacket_stats st; /* frames the kernel dropped because the buffer was full */
+  socklen_t sl = sizeof st;
+  memset(&st, 0, sizeof st);
+  (void)getsockopt(fd, SOL_PACKET, PACKET_STATISTICS, &st, &sl);
   close(fd);
   if (fclose(f) != 0 || drops) {
     fprintf(stderr, "security_probe: %s: write failed\n", out);
     return 1;
   }
-  printf("captured %ld datagrams, %ld bytes (domain %u, ports %u..%u)\n", packets, bytes, (unsigned)domain, lo, hi);
+  printf("captured %ld datagrams, %ld bytes (domain %u, ports %u..%u); the kernel dropped %u frames\n",
+         packets, bytes, (unsigned)domain, lo, hi, st.tp_drops);
   return 0;
 }
 

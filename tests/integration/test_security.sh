@@ -104,7 +104,8 @@ else
   check "captures ok (plain: $(cat "$TMP/plain.cap.out"); secure: $(cat "$TMP/secure.cap.out"))" \
     test "$plain_cap_rc $secure_cap_rc" = "0 0"
   n() { grep -a -c -F -- "$1" "$2" || true; }
-  check "plain capture shows the scenario name ($(n short-pi "$TMP/plain.cap") times)" test "$(n short-pi "$TMP/plain.cap")" -gt 0
+  check "plain capture shows the scenario name ($(n short-pi "$TMP/plain.cap") times; $(cat "$TMP/plain.cap.out"))" \
+    test "$(n short-pi "$TMP/plain.cap")" -gt 0
   check "and the run partition" test "$(n vsm.run.000005e1 "$TMP/plain.cap")" -gt 0
   check "the secure capture holds the secure run's traffic (handshakes: $(n DDS:Auth:PKI-DH "$TMP/secure.cap"))" \
     test "$(n DDS:Auth:PKI-DH "$TMP/secure.cap")" -gt 0 -a "$(stat -c %s "$TMP/secure.cap")" -gt 1000000
