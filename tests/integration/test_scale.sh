@@ -86,13 +86,18 @@ check "vsm-coordinator --cpus without --dds-layout: exit 2 (got $rc: $msg)" \
   bash -c '[[ $1 == 2 ]] && grep -q -- "--cpus only goes with --dds-layout" <<<"$2"' _ "$rc" "$msg"
 
 # 1c. the shipped configuration's largest run, 118 nodes (README's limit): starts and equals
-#     the reference
-"$MK" --topology ring --nodes 118 --steps 20 --out "$TMP/ring118.json"
-check "ring118: run_scenario.sh exits 0" "$RS" "$TMP/ring118.json" --out "$TMP/r118" --quiet
-"$BIN/vsm-reference" "$TMP/ring118.json" --out "$TMP/ref118" --quiet
-check "ring118: DDS equals the in-process solver exactly" \
-  "$BIN/vsm-compare" "$TMP/r118/trajectory.csv" "$TMP/ref118/trajectory.csv" --tol 0
-check "ring118: no process left behind" none_alive "$TMP/r118/pids"
+#     the reference. Not in a slowed (sanitized) build: 118 sanitized processes beside the
+#     other tests starved the secure runs of test_security past their leases (two CI-like runs)
+if [[ ${VSM_TIMEOUT_SCALE:-1} == 1 ]]; then
+  "$MK" --topology ring --nodes 118 --steps 20 --out "$TMP/ring118.json"
+  check "ring118: run_scenario.sh exits 0" "$RS" "$TMP/ring118.json" --out "$TMP/r118" --quiet
+  "$BIN/vsm-reference" "$TMP/ring118.json" --out "$TMP/ref118" --quiet
+  check "ring118: DDS equals the in-process solver exactly" \
+    "$BIN/vsm-compare" "$TMP/r118/trajectory.csv" "$TMP/ref118/trajectory.csv" --tol 0
+  check "ring118: no process left behind" none_alive "$TMP/r118/pids"
+else
+  echo "ring118: skipped with VSM_TIMEOUT_SCALE=$VSM_TIMEOUT_SCALE (the plain build's pass runs it)"
+fi
 
 # 2. more nodes than participant indices: refused before anything starts
 "$MK" --topology ring --nodes 119 --steps 10 --out "$TMP/ring119.json"
