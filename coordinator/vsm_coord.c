@@ -331,7 +331,10 @@ static int claim_run_id(coord_ctx *c, char *err, size_t errlen) {
   if (!p)
     return VSM_ENOMEM;
   p->c = c;
-  const double scale = c->o->timeout_scale > 0 ? c->o->timeout_scale : 1.0;
+  double scale = 1.0;
+  char serr[160];
+  if (vsm_cli_env_scale(&scale, serr, sizeof serr) != 0)
+    scale = 1.0;
   if (c->o->run)
     announce(c, 0); /* so that a coordinator claiming the same id now sees ours */
   const double t0 = vsm_cli_now();
@@ -817,15 +820,24 @@ static void on_endpoint(void *ctx, const vsm_bus_endpoint *e) {
            e->reader ? "reader" : "writer", e->topic_name, e->partition, who, (unsigned)c->run);
 }
 
+static void ignore_sample(void *ctx, const void *sample, int alive, double latency) {
+  (void)ctx;
+  (void)sample;
+  (void)alive;
+  (void)latency;
+}
+
 static int drain(coord_ctx *c) {
   /* other coordinators' RunInfo first: before the clock, one that takes our id stops us
-   * before we answer another Join (c->id_taken); at the clock's start the reader leaves the
-   * waitset (lockstep) */
+   * before we answer another Join (c->id_taken); after it, the samples (ours too) are only
+   * taken, so that they do not keep waking every wait */
   if (c->next_tick < 0) {
     if (!c->id_taken && run_id_lost(c, c->lost_msg, sizeof c->lost_msg))
       c->id_taken = 1;
     if (c->id_taken)
       return VSM_OK;
+  } else if (vsm_bus_take(c->bus, VSM_TOPIC_RUN, ignore_sample, NULL) < 0) {
+    return VSM_EDDS;
   }
   if (c->watching && vsm_bus_take_endpoints(c->bus, on_endpoint, c) < 0)
     return VSM_EDDS;
@@ -893,8 +905,6 @@ static int lockstep(coord_ctx *c) {
   for (;;) {
     if (drain(c) != VSM_OK)
       return VSM_EDDS;
-    if (c->id_taken) /* checked before all_ready: the clock never starts on a lost id */
-      return VSM_EREJECT;
     if (all_ready(c))
       break;
     int nj = 0, nr = 0;
@@ -909,6 +919,8 @@ static int lockstep(coord_ctx *c) {
     }
     if (c->lost_any)
       return VSM_ELOST;
+    if (c->id_taken)
+      return VSM_EREJECT;
     if (*c->o->stop) {
       note_signal(c);
       snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes: %s",
@@ -939,10 +951,11 @@ static int lockstep(coord_ctx *c) {
     if (vsm_bus_wait(c->bus, rem < VSM_BUS_WAIT_SLICE ? rem : VSM_BUS_WAIT_SLICE) < 0)
       return VSM_EDDS;
   }
-  /* 2. the clock. From here on no RunInfo is read (a later claim of our id sees ours running
-   * and yields): off the waitset, or our own announcement would keep every wait returning */
-  if (vsm_bus_unwatch(c->bus, VSM_TOPIC_RUN) != VSM_OK)
-    return VSM_EDDS;
+  /* 2. the clock, unless a claim of our id that takes it came in at the last moment */
+  if (run_id_lost(c, c->lost_msg, sizeof c->lost_msg)) {
+    c->id_taken = 1;
+    return VSM_EREJECT;
+  }
   c->next_tick = 0;
   c->next_rec = 0;
   announce(c, 1);

@@ -24,7 +24,6 @@ typedef struct {
   uint32_t domain;
   uint32_t run;          /* 0 = pick a random run id */
   int run_drawn;         /* run was drawn at random by the launcher ($VSM_RUN_DRAWN=1): no probe */
-  double timeout_scale;  /* $VSM_TIMEOUT_SCALE (the deadlines above are already scaled) */
   double start_timeout;  /* s to wait for all nodes */
   double step_timeout;   /* s for one step to complete */
   int quiet;             /* no progress display */

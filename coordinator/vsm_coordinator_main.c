@@ -224,7 +224,6 @@ int main(int argc, char **argv) {
   }
   o.start_timeout *= scale;
   o.step_timeout *= scale;
-  o.timeout_scale = scale;
   vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcLC:R:e:p:PFG:N:vh",
                       .longopts = opts,
                       .run = &o.run,

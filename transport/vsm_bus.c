@@ -446,13 +446,6 @@ static void on_data(dds_entity_t reader, void *arg) {
   cb->fn(cb->arg);
 }
 
-int vsm_bus_unwatch(vsm_bus *bus, vsm_topic t) {
-  if (!bus->reader[t])
-    return VSM_EINVAL;
-  const int rc = dds_waitset_detach(bus->ws, bus->rcond[t]);
-  return rc < 0 ? fail(bus, rc) : VSM_OK;
-}
-
 int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg) {
   if (!bus->reader[t])
     return VSM_EINVAL;
@@ -463,11 +456,11 @@ int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg) 
   if (!l)
     return VSM_ENOMEM;
   dds_lset_data_available(l, on_data);
-  int rc = vsm_bus_unwatch(bus, t);
-  if (rc == VSM_OK && (rc = dds_set_listener(bus->reader[t], l)) < 0)
-    rc = fail(bus, rc);
+  int rc = dds_waitset_detach(bus->ws, bus->rcond[t]);
+  if (rc >= 0)
+    rc = dds_set_listener(bus->reader[t], l);
   dds_delete_listener(l);
-  return rc;
+  return rc < 0 ? fail(bus, rc) : VSM_OK;
 }
 
 int vsm_bus_wait(vsm_bus *bus, double timeout) {

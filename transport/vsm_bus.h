@@ -117,11 +117,6 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx);
  * below the history's limit (VSM_BUS_WHC_BYTES; docs/protocol.md, section 3). */
 int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg);
 
-/* Take topic t's reader off the waitset: vsm_bus_wait no longer wakes for its samples. For a
- * reader the caller stops taking from (its unread samples would otherwise make every wait
- * return at once); the reader keeps its bounded history. */
-int vsm_bus_unwatch(vsm_bus *bus, vsm_topic t);
-
 /* The writer history's high-water mark set in the shipped configuration (bytes). */
 #define VSM_BUS_WHC_BYTES (4 * 1024 * 1024)
 

@@ -117,11 +117,7 @@ fi
 "$RS" "$sc" --out "$TMP/paced" --run 5e3 --realtime 1 --t-end 30 --quiet --secure "$A" >"$TMP/paced.out" 2>&1 &
 run_pid=$!
 BG_PIDS+=("$run_pid")
-# the tools' waits: 10 s, times VSM_TIMEOUT_SCALE (ten secure processes start their handshakes
-# at once here, and a sanitized build beside other tests can starve a tool past its lease, so
-# that it has to be discovered and authenticated again), at most 25 s, within the 30 s run
-tmo=$(awk -v s="${VSM_TIMEOUT_SCALE:-1}" 'BEGIN { t = 10 * s; print (t > 25 ? 25 : t) }')
-CYCLONEDDS_URI=$(uri "$A/monitor") "$BIN/vsm-monitor" --domain "$D" --run 5e3 --csv --timeout "$tmo" \
+CYCLONEDDS_URI=$(uri "$A/monitor") "$BIN/vsm-monitor" --domain "$D" --run 5e3 --csv --timeout 10 \
   >"$TMP/monitor.csv" 2>"$TMP/monitor.err" &
 mon=$!
 BG_PIDS+=("$mon")
@@ -149,6 +145,9 @@ bg probe_plain "$PROBE" listen --domain "$D" --run 5e3 --seconds 25
 bg probe_other CYCLONEDDS_URI="$(uri "$O/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25
 bg probe_mon CYCLONEDDS_URI="$(uri "$A/monitor")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25 --until-data
 bg probe_node CYCLONEDDS_URI="$(uri "$A/node-1")" "$PROBE" listen --domain "$D" --run 5e3 --seconds 25 --until-data
+# 10 s to find the run, times VSM_TIMEOUT_SCALE (ten secure processes start their handshakes
+# at once here; a sanitized build beside other tests needs longer), within the 30 s run
+tmo=$(awk -v s="${VSM_TIMEOUT_SCALE:-1}" 'BEGIN { t = 10 * s; print (t > 25 ? 25 : t) }')
 bg inj_ok CYCLONEDDS_URI="$(uri "$A/injector")" "$BIN/vsm-inject" --domain "$D" --run 5e3 --node 2 --dp 0.5 --timeout "$tmo"
 status_of() { local v="pid_$1"; rc=0; wait "${!v}" || rc=$?; } # sets rc
 out() { grep -v '^[0-9.]* \[' "$TMP/$1.out" | tail -n 1; } # the tool's last line, not Cyclone's
