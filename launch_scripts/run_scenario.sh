@@ -267,6 +267,19 @@ on_signal() {
 trap 'on_signal INT' INT
 trap 'on_signal TERM' TERM
 trap 'on_signal HUP' HUP
+# nap S: wait S seconds without starting a process. The polls below run 20 times a second for
+# the whole run, and a `sleep` each time is a fork and an exec beside the nodes (2 % of both
+# cores in a 64-node run, `perf`). `read -t` on a pipe that never has data (we hold its write
+# end) waits in the shell itself; a signal ends the wait at once, as it ended the sleep. The
+# pipe is opened once the processes are started, so that they do not inherit it.
+nap_fd=""
+nap() {
+  if [[ -n $nap_fd ]]; then
+    read -r -t "$1" -u "$nap_fd" _ || true # no redirection: a trap run in it would inherit it
+  else
+    sleep "$1" || true
+  fi
+}
 
 start_coordinator() {
   identity coordinator
@@ -301,6 +314,7 @@ else
   start_coordinator; sleep "$stagger" || true; start_nodes
 fi
 printf '%s\n' "${pids[@]}" >"$out/pids"
+exec {nap_fd}<> <(:) || nap_fd="" # (a redirection here would stay on the shell: exec)
 # hand the domain lock on once our block is bound (or after a while: a failed start is
 # reported below, and a later launcher then just sees what is bound)
 if [[ -n $base ]]; then
@@ -313,7 +327,7 @@ if [[ -n $base ]]; then
     dead=0 # a process that already exited will never bind: stop waiting
     for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null || dead=1; done
     ((dead == 0)) || break
-    sleep 0.05 || true
+    nap 0.05
   done
 fi
 flock -u "$lock_fd" 2>/dev/null || true
@@ -349,7 +363,7 @@ while ((${#left[@]})); do
     ((status == 2)) || echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
     break
   fi
-  sleep 0.05 || true # a Ctrl-C kills this sleep too; the trap, not set -e, decides
+  nap 0.05 # a Ctrl-C ends this wait too; the trap, not set -e, decides
 done
 ((${#left[@]} == 0 || status != 0)) || status=1
 
