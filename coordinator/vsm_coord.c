@@ -905,6 +905,8 @@ static int lockstep(coord_ctx *c) {
   for (;;) {
     if (drain(c) != VSM_OK)
       return VSM_EDDS;
+    if (c->id_taken) /* before all_ready: the claim this drain took is not seen again below */
+      return VSM_EREJECT;
     if (all_ready(c))
       break;
     int nj = 0, nr = 0;
@@ -919,8 +921,6 @@ static int lockstep(coord_ctx *c) {
     }
     if (c->lost_any)
       return VSM_ELOST;
-    if (c->id_taken)
-      return VSM_EREJECT;
     if (*c->o->stop) {
       note_signal(c);
       snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes: %s",
