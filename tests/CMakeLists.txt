@@ -49,3 +49,7 @@ foreach(src ${VSM_INTEGRATION_TESTS})
     SKIP_RETURN_CODE 77
     ENVIRONMENT "VSM_SOURCE_DIR=${CMAKE_SOURCE_DIR};VSM_BUILD_DIR=${CMAKE_BINARY_DIR};VSM_DOMAIN=${domain}")
 endforeach()
+# test_scale's runs of 64 and 118 nodes take both cores: beside them (ctest -j2) another test's
+# processes were starved past their leases or waits (test_security's secure runs, twice in a
+# sanitized pass). It runs alone.
+set_tests_properties(integration.test_scale PROPERTIES RUN_SERIAL TRUE)

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Scale (issue 8): a 64-node ring starts through the real launch script and equals the
-# in-process solver bit for bit; more nodes than the shipped configuration holds are refused
-# before anything starts; a node killed with -9 or stopped with SIGSTOP in a 64-node run is
-# named, the coordinator killed with -9 is noticed by all 64 nodes, and nothing is left behind; and the lockstep that runs in Cyclone's receive thread
-# never deadlocks when a peer stalls and its writes back up (a delayed run with look-ahead, one
-# node stopped and resumed), and gives the same result as the main-thread (waitset) design.
+# Scale (issue 8): a 64-node ring and a 118-node ring (the shipped configuration's largest)
+# start through the real launch script and equal the in-process solver bit for bit; more
+# nodes than the shipped configuration holds are refused before anything starts; a node
+# killed with -9 or stopped with SIGSTOP in a 64-node run is named, the coordinator killed
+# with -9 is noticed by all 64 nodes, and nothing is left behind; and the lockstep that runs
+# in Cyclone's receive thread never deadlocks when a peer stalls and its writes back up (a
+# delayed run with look-ahead, one node stopped and resumed), and gives the same result as
+# the main-thread (waitset) design. It runs alone under ctest (RUN_SERIAL).
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 MK=$SRC/scenarios/make_network.sh
@@ -84,6 +86,20 @@ rc=0
 msg=$("$BIN/vsm-coordinator" --check "$TMP/ring8.json" --cpus 2 2>&1) || rc=$?
 check "vsm-coordinator --cpus without --dds-layout: exit 2 (got $rc: $msg)" \
   bash -c '[[ $1 == 2 ]] && grep -q -- "--cpus only goes with --dds-layout" <<<"$2"' _ "$rc" "$msg"
+
+# 1c. the shipped configuration's largest run, 118 nodes (README's limit): starts and equals
+#     the reference. Not in a slowed (sanitized) build: 118 sanitized processes are several GB
+#     and a long start-up for what the plain pass already shows
+if [[ ${VSM_TIMEOUT_SCALE:-1} == 1 ]]; then
+  "$MK" --topology ring --nodes 118 --steps 20 --out "$TMP/ring118.json"
+  check "ring118: run_scenario.sh exits 0" "$RS" "$TMP/ring118.json" --out "$TMP/r118" --quiet
+  "$BIN/vsm-reference" "$TMP/ring118.json" --out "$TMP/ref118" --quiet
+  check "ring118: DDS equals the in-process solver exactly" \
+    "$BIN/vsm-compare" "$TMP/r118/trajectory.csv" "$TMP/ref118/trajectory.csv" --tol 0
+  check "ring118: no process left behind" none_alive "$TMP/r118/pids"
+else
+  echo "ring118: skipped with VSM_TIMEOUT_SCALE=$VSM_TIMEOUT_SCALE (the plain build's pass runs it)"
+fi
 
 # 2. more nodes than participant indices: refused before anything starts
 "$MK" --topology ring --nodes 119 --steps 10 --out "$TMP/ring119.json"
