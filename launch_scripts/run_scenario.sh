@@ -218,11 +218,13 @@ if [[ -n $base ]]; then
   # vsm-inject) whenever they started; nodes answer it, tools answer it
   dds_index[coordinator]=$base dds_peers[coordinator]='*'
 fi
-# layout ENV...: the environment of one process (its discovery layout), then the command
+# layout_env ID: lenv=(the environment of one process: its discovery layout), set in this
+# shell (a $(...) per process is a fork each, 119 of them in a large run)
+lenv=()
 layout_env() {
+  lenv=()
   if [[ -n $base ]]; then
-    echo "VSM_DDS_INDEX=${dds_index[$1]}"
-    echo "VSM_DDS_PEERS=${dds_peers[$1]}"
+    lenv=("VSM_DDS_INDEX=${dds_index[$1]}" "VSM_DDS_PEERS=${dds_peers[$1]}")
   fi
 }
 
@@ -283,8 +285,7 @@ nap() {
 
 start_coordinator() {
   identity coordinator
-  local lenv
-  mapfile -t lenv < <(layout_env coordinator)
+  layout_env coordinator
   "${detach[@]}" env "${lenv[@]}" "${senv[@]}" VSM_RUN_DRAWN=$drawn "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
     --domain "$DOMAIN" --signal-note "$note" "${coord_flags[@]}" "${progress[@]}" \
     3>&2 >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" {lock_fd}>&- &
@@ -293,12 +294,12 @@ start_coordinator() {
   left[$coord_pid]=$((${#pids[@]} - 1))
 }
 start_nodes() {
-  local id first=1 lenv
+  local id first=1
   for id in $ids; do
-    ((first)) || sleep "$stagger" || true
+    ((first)) || [[ $stagger == 0 ]] || sleep "$stagger" || true
     first=0
     identity "node-$id"
-    mapfile -t lenv < <(layout_env "$id")
+    layout_env "$id"
     "${detach[@]}" env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
       ${node_cpu[$id]:+--cpu "${node_cpu[$id]}"} ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 {lock_fd}>&- &
     pids+=($!) names+=("node-$id")
@@ -306,12 +307,12 @@ start_nodes() {
   done
 }
 # start-up (launch to clock start) is measured from here: summary.json's startup_seconds
-VSM_LAUNCH_TIME=$(date +%s.%N)
+VSM_LAUNCH_TIME=${EPOCHREALTIME:-$(date +%s.%N)}
 export VSM_LAUNCH_TIME
 if ((nodes_first)); then
-  start_nodes; sleep "$stagger" || true; start_coordinator
+  start_nodes; [[ $stagger == 0 ]] || sleep "$stagger" || true; start_coordinator
 else
-  start_coordinator; sleep "$stagger" || true; start_nodes
+  start_coordinator; [[ $stagger == 0 ]] || sleep "$stagger" || true; start_nodes
 fi
 printf '%s\n' "${pids[@]}" >"$out/pids"
 exec {nap_fd}<> <(:) || nap_fd="" # (a redirection here would stay on the shell: exec)
@@ -336,9 +337,18 @@ exec {lock_fd}>&-
 # Supervise: collect every exit status; after the first failure give the others GRACE seconds
 # to notice (the protocol makes them exit on their own), then the EXIT trap stops them. A poll
 # with kill -0, then `wait PID` for the status of a known child (bash keeps it), is robust where
-# `wait -n` can miss a child that was already reaped.
-status=0 fail_deadline=""
+# `wait -n` can miss a child that was already reaped. The scan runs when a child has exited
+# (the CHLD trap) and once a second in any case: a kill -0 for each of 119 processes 20 times
+# a second was still 1.5 % of both cores in a 64-node run.
+status=0 fail_deadline="" chld=1 polls=0
+trap 'chld=1' CHLD
 while ((${#left[@]})); do
+  polls=$((polls + 1))
+  if ((chld == 0 && polls % 20 != 0)) && [[ -z $fail_deadline ]]; then
+    nap 0.05
+    continue
+  fi
+  chld=0
   for p in "${!left[@]}"; do
     kill -0 "$p" 2>/dev/null && continue
     rc=0
