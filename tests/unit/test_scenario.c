@@ -437,6 +437,8 @@ static const bad_case bad_cases[] = {
      NULL, VSM_EINVAL, "nodes[1].mp must be > 0 (got 0)", NULL},
     {DOC(HDR, "\"nodes\":[" N0 ",{\"id\":2,\"type\":\"dvoc\",\"eta\":0.3,\"v_set\":-1,\"P\":-0.6,\"Kp\":1,\"Ki\":1,\"tau\":1}]", A2A, ""),
      NULL, VSM_EINVAL, "nodes[1].v_set must be > 0 (got -1)", NULL},
+    {DOC(HDR, "\"nodes\":[" N0 ",{\"id\":2,\"type\":\"dvoc\",\"eta\":0.3,\"v_set\":1e-200,\"P\":-0.6,\"Kp\":1,\"Ki\":1,\"tau\":1}]", A2A, ""),
+     NULL, VSM_EINVAL, "nodes[1].v_set is too small: the gain eta / v_set^2 overflows (got 1e-200)", NULL},
     {DOC(HDR, "\"nodes\":[" N0 ",{\"id\":2,\"type\":\"dvoc\",\"eta\":0.3,\"v_set\":1,\"D\":1,\"P\":-0.6,\"Kp\":1,\"Ki\":1,\"tau\":1}]", A2A, ""),
      NULL, VSM_EINVAL, "nodes[1].D is not a parameter of type \"dvoc\" (a dvoc node takes eta, v_set)", NULL},
     {DOC(HDR, "\"nodes\":[" N0 ",{\"id\":2,\"type\":\"sg\",\"M\":3,\"D\":1,\"R\":0.5,\"P\":-0.6,\"Kp\":1,\"Ki\":1,\"tau\":1}]", A2A, ""),
