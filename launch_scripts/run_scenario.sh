@@ -17,8 +17,10 @@
 # 143 TERM, 129 HUP) if a signal ended the run and not every process succeeded.
 set -euo pipefail
 
-here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-repo=$(dirname "$here")
+self=${BASH_SOURCE[0]}
+[[ $self == */* ]] || self=./$self
+here=$(cd "${self%/*}" && pwd)
+repo=${here%/*}
 BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 DOMAIN=${VSM_DOMAIN:-0}
 GRACE=${VSM_GRACE:-5}
@@ -120,7 +122,9 @@ if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then progress=(--pro
 # are at least two; the layout then gives each node a slot, its block of the coupling graph
 cpus=()
 if [[ $PIN == on ]]; then
-  IFS=, read -ra ranges <<<"$(awk '/^Cpus_allowed_list:/ {print $2}' /proc/self/status 2>/dev/null || true)"
+  allowed=""
+  while read -r key val; do [[ $key != Cpus_allowed_list: ]] || allowed=$val; done </proc/self/status || true
+  IFS=, read -ra ranges <<<"$allowed"
   for r in "${ranges[@]}"; do
     if [[ $r =~ ^([0-9]+)-([0-9]+)$ ]]; then
       for ((c = BASH_REMATCH[1]; c <= BASH_REMATCH[2]; c++)); do cpus+=("$c"); done
@@ -136,13 +140,14 @@ fi
 # below).
 layout=$("$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" --domain "$DOMAIN" ${run:+--run "$run"} \
   ${cpus[0]:+--cpus "${#cpus[@]}"} "${coord_flags[@]}") || exit 2
-ids=$(awk '{print $1}' <<<"$layout")
-n_nodes=$(wc -l <<<"$layout")
-declare -A node_slot=() node_cpu=()
-if ((${#cpus[@]})); then
-  while read -r id pos slot rest; do node_slot[$id]=$slot; done <<<"$layout"
-  layout=$(awk '{$3 = ""; print}' <<<"$layout") # back to ID POS PEERS
-fi
+# read in this shell: every external command here is a fork and an exec before the run starts
+ids="" n_nodes=0
+declare -A node_slot=() node_cpu=() node_pos=() node_nbs=()
+while read -r id pos a b; do
+  [[ -n $id ]] || continue
+  if ((${#cpus[@]})); then node_slot[$id]=$a node_nbs[$id]=${b:-}; else node_nbs[$id]=${a:-}; fi
+  node_pos[$id]=$pos ids+="${ids:+ }$id" n_nodes=$((n_nodes + 1))
+done <<<"$layout"
 # --secure DIR: every process gets its identity's config; env execs the binary (same PID).
 senv=()
 if [[ -n $secure ]]; then
@@ -157,7 +162,11 @@ fi
 identity() { if [[ -n $secure ]]; then senv=(env "CYCLONEDDS_URI=file://$secure/$1/cyclonedds.xml"); fi; }
 drawn=0
 if [[ -z $run ]]; then
-  run=$(od -An -N4 -tx4 /dev/urandom | tr -d ' \n')
+  if [[ -n ${SRANDOM:-} ]]; then # bash 5.1 and later: from the kernel's random source
+    printf -v run '%08x' "$SRANDOM"
+  else
+    run=$(od -An -N4 -tx4 /dev/urandom | tr -d ' \n')
+  fi
   [[ $run != 00000000 ]] || run=1
   drawn=1 # the coordinator need not probe for it (docs/protocol.md, section 7)
 fi
@@ -209,11 +218,11 @@ if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]] && command -v ss >/dev/null; then
 fi
 declare -A dds_index=() dds_peers=()
 if [[ -n $base ]]; then
-  while read -r id pos nbs; do
-    peers=$base
+  for id in $ids; do
+    peers=$base nbs=${node_nbs[$id]}
     for p in ${nbs//,/ }; do peers+=",$((base + p))"; done
-    dds_index[$id]=$((base + pos)) dds_peers[$id]=$peers
-  done <<<"$layout"
+    dds_index[$id]=$((base + ${node_pos[$id]})) dds_peers[$id]=$peers
+  done
   # the coordinator sends discovery to every index: its nodes, and tools (vsm-monitor,
   # vsm-inject) whenever they started; nodes answer it, tools answer it
   dds_index[coordinator]=$base dds_peers[coordinator]='*'
@@ -269,19 +278,6 @@ on_signal() {
 trap 'on_signal INT' INT
 trap 'on_signal TERM' TERM
 trap 'on_signal HUP' HUP
-# nap S: wait S seconds without starting a process. The polls below run 20 times a second for
-# the whole run, and a `sleep` each time is a fork and an exec beside the nodes (2 % of both
-# cores in a 64-node run, `perf`). `read -t` on a pipe that never has data (we hold its write
-# end) waits in the shell itself; a signal ends the wait at once, as it ended the sleep. The
-# pipe is opened once the processes are started, so that they do not inherit it.
-nap_fd=""
-nap() {
-  if [[ -n $nap_fd ]]; then
-    read -r -t "$1" -u "$nap_fd" _ || true # no redirection: a trap run in it would inherit it
-  else
-    sleep "$1" || true
-  fi
-}
 
 start_coordinator() {
   identity coordinator
@@ -308,6 +304,7 @@ start_nodes() {
 }
 # start-up (launch to clock start) is measured from here: summary.json's startup_seconds
 VSM_LAUNCH_TIME=${EPOCHREALTIME:-$(date +%s.%N)}
+VSM_LAUNCH_TIME=${VSM_LAUNCH_TIME/[!0-9]/.} # EPOCHREALTIME has the locale's decimal point
 export VSM_LAUNCH_TIME
 if ((nodes_first)); then
   start_nodes; [[ $stagger == 0 ]] || sleep "$stagger" || true; start_coordinator
@@ -315,7 +312,6 @@ else
   start_coordinator; [[ $stagger == 0 ]] || sleep "$stagger" || true; start_nodes
 fi
 printf '%s\n' "${pids[@]}" >"$out/pids"
-exec {nap_fd}<> <(:) || nap_fd="" # (a redirection here would stay on the shell: exec)
 # hand the domain lock on once our block is bound (or after a while: a failed start is
 # reported below, and a later launcher then just sees what is bound)
 if [[ -n $base ]]; then
@@ -328,7 +324,7 @@ if [[ -n $base ]]; then
     dead=0 # a process that already exited will never bind: stop waiting
     for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null || dead=1; done
     ((dead == 0)) || break
-    nap 0.05
+    sleep 0.05 || true
   done
 fi
 flock -u "$lock_fd" 2>/dev/null || true
@@ -337,18 +333,11 @@ exec {lock_fd}>&-
 # Supervise: collect every exit status; after the first failure give the others GRACE seconds
 # to notice (the protocol makes them exit on their own), then the EXIT trap stops them. A poll
 # with kill -0, then `wait PID` for the status of a known child (bash keeps it), is robust where
-# `wait -n` can miss a child that was already reaped. The scan runs when a child has exited
-# (the CHLD trap) and once a second in any case: a kill -0 for each of 119 processes 20 times
-# a second was still 1.5 % of both cores in a 64-node run.
-status=0 fail_deadline="" chld=1 polls=0
-trap 'chld=1' CHLD
+# `wait -n` can miss a child that was already reaped. (The sleep's fork and exec, 20 times a
+# second, are 2 % of both cores in a 64-node run; a CHLD trap with a `read -t` wait instead
+# crashed bash 5.2 once in some 30 runs, so the sleep stays.)
+status=0 fail_deadline=""
 while ((${#left[@]})); do
-  polls=$((polls + 1))
-  if ((chld == 0 && polls % 20 != 0)) && [[ -z $fail_deadline ]]; then
-    nap 0.05
-    continue
-  fi
-  chld=0
   for p in "${!left[@]}"; do
     kill -0 "$p" 2>/dev/null && continue
     rc=0
@@ -373,7 +362,7 @@ while ((${#left[@]})); do
     ((status == 2)) || echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
     break
   fi
-  nap 0.05 # a Ctrl-C ends this wait too; the trap, not set -e, decides
+  sleep 0.05 || true # a Ctrl-C kills this sleep too; the trap, not set -e, decides
 done
 ((${#left[@]} == 0 || status != 0)) || status=1
 
