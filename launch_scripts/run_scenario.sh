@@ -62,7 +62,9 @@ Signals: the first Ctrl-C (SIGINT), SIGTERM or SIGHUP asks the coordinator to st
 with every output written, for an open-ended run; an abort otherwise); a second one aborts the
 run; a third stops every process at once. The processes it starts do not get the terminal's
 signals themselves. Settings: VSM_BUILD_DIR, VSM_DOMAIN, VSM_GRACE (seconds to let the others
-finish after a failure before they are stopped; now $GRACE).
+finish after a failure before they are stopped; now $GRACE), VSM_DDS_HEARTBEAT_MS (the DDS
+writers' heartbeat interval in ms, 20-10000; runs of 32 nodes or more get 2000 unless it is
+set, empty for Cyclone's 100 ms).
 Exit status: 0 every process succeeded, 1 some process failed, 2 usage error or invalid
 scenario, 128+N (130 SIGINT, 143 SIGTERM, 129 SIGHUP) when a signal ended a run that did not
 succeed.
@@ -108,6 +110,9 @@ if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain mus
 [[ $stagger =~ ^[0-9]+([.][0-9]+)?$ ]] || die_usage "--stagger must be a number of seconds (got '$stagger')"
 [[ $GRACE =~ ^[0-9]+$ ]] || die_usage "VSM_GRACE must be a whole number of seconds (got '$GRACE')"
 [[ $PIN == on || $PIN == off ]] || die_usage "--pin must be on or off (got '$PIN'; VSM_PIN sets the default)"
+[[ -z ${VSM_DDS_HEARTBEAT_MS:-} || ($VSM_DDS_HEARTBEAT_MS =~ ^[0-9]{2,5}$ && 10#$VSM_DDS_HEARTBEAT_MS -ge 20 &&
+  10#$VSM_DDS_HEARTBEAT_MS -le 10000) ]] ||
+  die_usage "VSM_DDS_HEARTBEAT_MS must be an integer number of ms in [20, 10000] (got '$VSM_DDS_HEARTBEAT_MS')"
 if [[ -n $run ]] && { ! [[ $run =~ ^[0-9a-fA-F]{1,8}$ ]] || ((16#$run == 0)); }; then
   die_usage "--run must be a non-zero hex number of at most 8 digits (got '$run')"
 fi
@@ -148,6 +153,13 @@ while read -r id pos a b; do
   if ((${#cpus[@]})); then node_slot[$id]=$a node_nbs[$id]=${b:-}; else node_nbs[$id]=${a:-}; fi
   node_pos[$id]=$pos ids+="${ids:+ }$id" n_nodes=$((n_nodes + 1))
 done <<<"$layout"
+# A large run's writers send heartbeats every 2 s instead of Cyclone's 100 ms: fewer
+# acknowledgements, each one a wake-up (docs/protocol.md section 9; a small or fast run keeps
+# the default: its writers' histories would fill). VSM_DDS_HEARTBEAT_MS set (even empty)
+# decides instead.
+if [[ -z ${VSM_DDS_HEARTBEAT_MS+set} ]] && ((n_nodes >= 32)); then
+  export VSM_DDS_HEARTBEAT_MS=2000
+fi
 # --secure DIR: every process gets its identity's config; env execs the binary (same PID).
 senv=()
 if [[ -n $secure ]]; then

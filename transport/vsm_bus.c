@@ -3,6 +3,7 @@
 #include "vsm_bus.h"
 
 #include <dds/dds.h>
+#include <errno.h>
 #include <fnmatch.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -166,6 +167,40 @@ static int parse_index(const char *s, const char **end, long *v) {
 
 /* VSM_DDS_TRACE=FILE (a diagnostic): Cyclone's own trace of discovery and traffic, at
  * verbosity "fine", to FILE (Cyclone expands ${CYCLONEDDS_PID} in it). */
+/* VSM_DDS_HEARTBEAT_MS=V: the writers' heartbeat interval V ms instead of Cyclone's 100 ms
+ * (HeartbeatInterval, min V/10, minsched V/4), which the launcher sets for large runs: fewer
+ * heartbeats and acknowledgements, each one a wake-up (bench/README.md, docs/protocol.md
+ * section 9). 0: not set; -1 with err set: a bad value. */
+static long heartbeat_ms(char *err, size_t errlen) {
+  const char *v = getenv("VSM_DDS_HEARTBEAT_MS");
+  if (!v || !*v)
+    return 0;
+  char *end = NULL;
+  errno = 0;
+  const long ms = strtol(v, &end, 10);
+  if (errno || end == v || *end || ms < 20 || ms > 10000) {
+    snprintf(err, errlen, "VSM_DDS_HEARTBEAT_MS must be an integer number of ms in [20, 10000] (got '%s')", v);
+    return -1;
+  }
+  return ms;
+}
+
+static char *with_heartbeat(char *xml, long ms) {
+  static const char at[] = "<Watermarks>";
+  char *w = xml && ms > 0 ? strstr(xml, at) : NULL;
+  if (!w)
+    return xml;
+  const size_t cap = strlen(xml) + 160;
+  char *out = malloc(cap);
+  if (!out)
+    return xml;
+  snprintf(out, cap,
+           "%.*s<HeartbeatInterval min=\"%ldms\" minsched=\"%ldms\" max=\"8s\">%ldms</HeartbeatInterval>%s",
+           (int)(w - xml), xml, ms / 10, ms / 4, ms, w);
+  free(xml);
+  return out;
+}
+
 static char *with_trace(char *xml) {
   const char *f = getenv("VSM_DDS_TRACE");
   if (!xml || !f || !*f)
@@ -186,8 +221,11 @@ static char *with_trace(char *xml) {
 static char *loopback_config(uint32_t domain, int auto_index, char *err, size_t errlen) {
   const char *ix = getenv("VSM_DDS_INDEX"), *peers = getenv("VSM_DDS_PEERS");
   const int have_ix = ix && *ix, have_peers = peers && *peers;
+  const long hb = heartbeat_ms(err, errlen);
+  if (hb < 0)
+    return NULL;
   if (!have_ix && !have_peers)
-    return with_trace(strdup(vsm_loopback_xml));
+    return with_trace(with_heartbeat(strdup(vsm_loopback_xml), hb));
   long index;
   const char *end;
   if (!have_ix || parse_index(ix, &end, &index) != 0 || *end) {
@@ -240,7 +278,7 @@ static char *loopback_config(uint32_t domain, int auto_index, char *err, size_t 
   if (all_peers)
     used += (size_t)snprintf(xml + used, cap - used, "%s", any_peer);
   snprintf(xml + used, cap - used, "%s", b + strlen(any_peer));
-  return with_trace(xml);
+  return with_trace(with_heartbeat(xml, hb));
 }
 
 int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read_mask,
@@ -262,7 +300,8 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read
     bus->domain_ent = dds_create_domain(domain, xml);
     if (bus->domain_ent >= 0)
       bus->participant = dds_create_participant(domain, pq, NULL);
-    if ((bus->domain_ent < 0 || bus->participant < 0) && strcmp(xml, vsm_loopback_xml) != 0) {
+    const char *ix = getenv("VSM_DDS_INDEX");
+    if ((bus->domain_ent < 0 || bus->participant < 0) && ix && *ix) {
       /* the launcher's index was taken (another run on this domain got there first, or on a
        * domain above 100 some process's ephemeral port): take any free index and keep the
        * same peers; they answer the discovery we send them, so the run still forms */

@@ -83,6 +83,14 @@ msg=$("$BIN/vsm-node" --id 1 --cpu 1000 2>&1) || rc=$?
 check "vsm-node --cpu 1000: exit 2 naming --cpu and the CPUs it may use (got $rc: $msg)" \
   bash -c '[[ $1 == 2 ]] && grep -q -- "--cpu 1000: cannot run on CPU 1000" <<<"$2"' _ "$rc" "$msg"
 rc=0
+msg=$(VSM_DDS_HEARTBEAT_MS=5 "$RS" "$TMP/ring8.json" --out "$TMP/hbbad" --quiet 2>&1) || rc=$?
+check "VSM_DDS_HEARTBEAT_MS=5: refused with exit 2 naming it (got $rc: $msg)" \
+  bash -c '[[ $1 == 2 ]] && grep -q "VSM_DDS_HEARTBEAT_MS must be an integer number of ms in \[20, 10000\]" <<<"$2"' _ "$rc" "$msg"
+rc=0
+msg=$(VSM_DDS_HEARTBEAT_MS=2s "$BIN/vsm-node" --id 1 --run 1 --domain "$VSM_DOMAIN" 2>&1) || rc=$?
+check "vsm-node with VSM_DDS_HEARTBEAT_MS=2s: fails at once naming it (got $rc: $msg)" \
+  bash -c '[[ $1 != 0 ]] && grep -q "VSM_DDS_HEARTBEAT_MS must be an integer" <<<"$2"' _ "$rc" "$msg"
+rc=0
 msg=$("$BIN/vsm-coordinator" --check "$TMP/ring8.json" --cpus 2 2>&1) || rc=$?
 check "vsm-coordinator --cpus without --dds-layout: exit 2 (got $rc: $msg)" \
   bash -c '[[ $1 == 2 ]] && grep -q -- "--cpus only goes with --dds-layout" <<<"$2"' _ "$rc" "$msg"
@@ -130,6 +138,13 @@ if ((${#allowed[@]} >= 2)); then # the live process, all its threads, on its blo
   check "ring64: node 20's threads all run on the CPU its log names (${c20:-none}; got $aff)" \
     test -n "$c20" -a "$aff" = "$c20 "
 fi
+# a run of 32 nodes or more: every process with the 2 s heartbeat interval (docs/protocol.md
+# section 9); the lease, not heartbeats, notices the kill below
+hb=""
+for k in 1 21; do
+  hb+="$(tr '\0' '\n' </proc/"$(sed -n ${k}p "$TMP/k64/pids")"/environ 2>/dev/null | sed -n 's/^VSM_DDS_HEARTBEAT_MS=//p') "
+done
+check "ring64: the coordinator and node 20 run with VSM_DDS_HEARTBEAT_MS=2000 (got: $hb)" test "$hb" = "2000 2000 "
 kill -KILL "$victim" || fail "ring64: node 10 had ended before it was killed: $(tail -n 2 "$TMP/k64/logs/node-10.log")"
 rc=0
 wait "$p" || rc=$?
