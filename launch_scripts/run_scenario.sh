@@ -63,8 +63,8 @@ with every output written, for an open-ended run; an abort otherwise); a second 
 run; a third stops every process at once. The processes it starts do not get the terminal's
 signals themselves. Settings: VSM_BUILD_DIR, VSM_DOMAIN, VSM_GRACE (seconds to let the others
 finish after a failure before they are stopped; now $GRACE), VSM_DDS_HEARTBEAT_MS (the DDS
-writers' heartbeat interval in ms, 20-10000; runs of 32 nodes or more get 2000 unless it is
-set, empty for Cyclone's 100 ms).
+writers' heartbeat interval in ms, 20-10000, instead of Cyclone's 100 ms: 2000 makes long
+runs of many nodes somewhat faster and their start-up 1-2 s slower; docs/protocol.md).
 Exit status: 0 every process succeeded, 1 some process failed, 2 usage error or invalid
 scenario, 128+N (130 SIGINT, 143 SIGTERM, 129 SIGHUP) when a signal ended a run that did not
 succeed.
@@ -153,13 +153,9 @@ while read -r id pos a b; do
   if ((${#cpus[@]})); then node_slot[$id]=$a node_nbs[$id]=${b:-}; else node_nbs[$id]=${a:-}; fi
   node_pos[$id]=$pos ids+="${ids:+ }$id" n_nodes=$((n_nodes + 1))
 done <<<"$layout"
-# A large run's writers send heartbeats every 2 s instead of Cyclone's 100 ms: fewer
-# acknowledgements, each one a wake-up (docs/protocol.md section 9; a small or fast run keeps
-# the default: its writers' histories would fill). VSM_DDS_HEARTBEAT_MS set (even empty)
-# decides instead.
-if [[ -z ${VSM_DDS_HEARTBEAT_MS+set} ]] && ((n_nodes >= 32)); then
-  export VSM_DDS_HEARTBEAT_MS=2000
-fi
+# VSM_DDS_HEARTBEAT_MS (checked above) reaches every process through the environment
+# (docs/protocol.md section 9)
+[[ -z ${VSM_DDS_HEARTBEAT_MS:-} ]] || export VSM_DDS_HEARTBEAT_MS
 # --secure DIR: every process gets its identity's config; env execs the binary (same PID).
 senv=()
 if [[ -n $secure ]]; then

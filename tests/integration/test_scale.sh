@@ -90,6 +90,11 @@ rc=0
 msg=$(VSM_DDS_HEARTBEAT_MS=2s "$BIN/vsm-node" --id 1 --run 1 --domain "$VSM_DOMAIN" 2>&1) || rc=$?
 check "vsm-node with VSM_DDS_HEARTBEAT_MS=2s: fails at once naming it (got $rc: $msg)" \
   bash -c '[[ $1 != 0 ]] && grep -q "VSM_DDS_HEARTBEAT_MS must be an integer" <<<"$2"' _ "$rc" "$msg"
+# VSM_DDS_HEARTBEAT_MS reaches Cyclone's configuration (its trace lists the settings)
+VSM_DDS_TRACE=$TMP/hb.trace VSM_DDS_HEARTBEAT_MS=1500 "$BIN/vsm-node" --id 1 --run 1 \
+  --domain "$VSM_DOMAIN" --start-timeout 1 >/dev/null 2>&1 || true
+check "VSM_DDS_HEARTBEAT_MS=1500: Cyclone's heartbeat interval is 1500 ms" \
+  grep -q "Internal/HeartbeatInterval/#text: 1500 ms" "$TMP/hb.trace"
 rc=0
 msg=$("$BIN/vsm-coordinator" --check "$TMP/ring8.json" --cpus 2 2>&1) || rc=$?
 check "vsm-coordinator --cpus without --dds-layout: exit 2 (got $rc: $msg)" \
@@ -138,13 +143,6 @@ if ((${#allowed[@]} >= 2)); then # the live process, all its threads, on its blo
   check "ring64: node 20's threads all run on the CPU its log names (${c20:-none}; got $aff)" \
     test -n "$c20" -a "$aff" = "$c20 "
 fi
-# a run of 32 nodes or more: every process with the 2 s heartbeat interval (docs/protocol.md
-# section 9); the lease, not heartbeats, notices the kill below
-hb=""
-for k in 1 21; do
-  hb+="$(tr '\0' '\n' </proc/"$(sed -n ${k}p "$TMP/k64/pids")"/environ 2>/dev/null | sed -n 's/^VSM_DDS_HEARTBEAT_MS=//p') "
-done
-check "ring64: the coordinator and node 20 run with VSM_DDS_HEARTBEAT_MS=2000 (got: $hb)" test "$hb" = "2000 2000 "
 kill -KILL "$victim" || fail "ring64: node 10 had ended before it was killed: $(tail -n 2 "$TMP/k64/logs/node-10.log")"
 rc=0
 wait "$p" || rc=$?
