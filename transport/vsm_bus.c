@@ -168,9 +168,9 @@ static int parse_index(const char *s, const char **end, long *v) {
 /* VSM_DDS_TRACE=FILE (a diagnostic): Cyclone's own trace of discovery and traffic, at
  * verbosity "fine", to FILE (Cyclone expands ${CYCLONEDDS_PID} in it). */
 /* VSM_DDS_HEARTBEAT_MS=V: the writers' heartbeat interval V ms instead of Cyclone's 100 ms
- * (HeartbeatInterval, min V/10, minsched V/4), which the launcher sets for large runs: fewer
- * heartbeats and acknowledgements, each one a wake-up (bench/README.md, docs/protocol.md
- * section 9). 0: not set; -1 with err set: a bad value. */
+ * (HeartbeatInterval, min V/10, minsched V/4), an option for long runs of many nodes: fewer
+ * heartbeats and acknowledgements, each one a wake-up, but a slower start-up (docs/protocol.md
+ * section 9, bench/README.md). 0: not set; -1 with err set: a bad value. */
 static long heartbeat_ms(char *err, size_t errlen) {
   const char *v = getenv("VSM_DDS_HEARTBEAT_MS");
   if (!v || !*v)
