@@ -51,5 +51,7 @@ foreach(src ${VSM_INTEGRATION_TESTS})
 endforeach()
 # test_scale's runs of 64 and 118 nodes take both cores: beside them (ctest -j2) another test's
 # processes were starved past their leases or waits (test_security's secure runs, twice in a
-# sanitized pass). It runs alone.
-set_tests_properties(integration.test_scale PROPERTIES RUN_SERIAL TRUE)
+# sanitized pass). It runs alone. So does test_security: ten secure processes handshaking at
+# once, sanitized, beside another test's runs, stalled its paced run past the step timeout
+# (one node's data missing for 15 s, once in three sanitized passes; not understood yet).
+set_tests_properties(integration.test_scale integration.test_security PROPERTIES RUN_SERIAL TRUE)
