@@ -95,6 +95,10 @@ static int check_scenario(const char *path, const char *replay, int layout, unsi
     VSM_ERROR("%s: %s", path, err);
     rc = 2;
   }
+  if (rc == 0 && vsm_bus_check_env(err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
+    rc = 2;
+  }
   if (rc == 0 && replay) {
     vsm_event_log log = {0};
     long stop = -1;

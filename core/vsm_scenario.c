@@ -462,7 +462,7 @@ static int parse_node(vsm_scn_ctx *c, const cJSON *o, size_t i, vsm_controller c
       return scn_fail(c, "%s must be %s 0 (got %s)", path, lp->strict ? ">" : ">=", fmt_num(g, v));
     memcpy((char *)prm + lp->offset, &v, sizeof v);
   }
-  if (law == &vsm_law_dvoc && !isfinite(prm->eta / (prm->v_set * prm->v_set))) {
+  if (law == &vsm_law_dvoc && !isfinite(vsm_law_dvoc_gain(prm))) {
     join_path(path, sizeof path, where, "v_set");
     return scn_fail(c, "%s is too small: the gain eta / v_set^2 overflows (got %s)", path,
                     fmt_num(g, prm->v_set));

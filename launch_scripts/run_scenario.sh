@@ -110,9 +110,6 @@ if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain mus
 [[ $stagger =~ ^[0-9]+([.][0-9]+)?$ ]] || die_usage "--stagger must be a number of seconds (got '$stagger')"
 [[ $GRACE =~ ^[0-9]+$ ]] || die_usage "VSM_GRACE must be a whole number of seconds (got '$GRACE')"
 [[ $PIN == on || $PIN == off ]] || die_usage "--pin must be on or off (got '$PIN'; VSM_PIN sets the default)"
-[[ -z ${VSM_DDS_HEARTBEAT_MS:-} || ($VSM_DDS_HEARTBEAT_MS =~ ^[0-9]{2,5}$ && 10#$VSM_DDS_HEARTBEAT_MS -ge 20 &&
-  10#$VSM_DDS_HEARTBEAT_MS -le 10000) ]] ||
-  die_usage "VSM_DDS_HEARTBEAT_MS must be an integer number of ms in [20, 10000] (got '$VSM_DDS_HEARTBEAT_MS')"
 if [[ -n $run ]] && { ! [[ $run =~ ^[0-9a-fA-F]{1,8}$ ]] || ((16#$run == 0)); }; then
   die_usage "--run must be a non-zero hex number of at most 8 digits (got '$run')"
 fi
@@ -140,7 +137,8 @@ if [[ $PIN == on ]]; then
   ((${#cpus[@]} >= 2)) || cpus=()
 fi
 # Validate before anything starts, every flag the processes will get included (the
-# coordinator checks its own and the nodes' --start-timeout); it prints the node ids, each with
+# coordinator checks its own and the nodes' --start-timeout, and the DDS settings they take
+# from the environment, VSM_DDS_HEARTBEAT_MS); it prints the node ids, each with
 # its position, its CPU slot when placing, and its neighbours' positions (the discovery layout
 # below).
 layout=$("$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" --domain "$DOMAIN" ${run:+--run "$run"} \
@@ -153,9 +151,6 @@ while read -r id pos a b; do
   if ((${#cpus[@]})); then node_slot[$id]=$a node_nbs[$id]=${b:-}; else node_nbs[$id]=${a:-}; fi
   node_pos[$id]=$pos ids+="${ids:+ }$id" n_nodes=$((n_nodes + 1))
 done <<<"$layout"
-# VSM_DDS_HEARTBEAT_MS (checked above) reaches every process through the environment
-# (docs/protocol.md section 9)
-[[ -z ${VSM_DDS_HEARTBEAT_MS:-} ]] || export VSM_DDS_HEARTBEAT_MS
 # --secure DIR: every process gets its identity's config; env execs the binary (same PID).
 senv=()
 if [[ -n $secure ]]; then
@@ -287,6 +282,8 @@ trap 'on_signal INT' INT
 trap 'on_signal TERM' TERM
 trap 'on_signal HUP' HUP
 
+pause() { [[ $stagger == 0 ]] || sleep "$stagger" || true; } # --stagger between starts
+
 start_coordinator() {
   identity coordinator
   layout_env coordinator
@@ -300,7 +297,7 @@ start_coordinator() {
 start_nodes() {
   local id first=1
   for id in $ids; do
-    ((first)) || [[ $stagger == 0 ]] || sleep "$stagger" || true
+    ((first)) || pause
     first=0
     identity "node-$id"
     layout_env "$id"
@@ -315,9 +312,9 @@ VSM_LAUNCH_TIME=${EPOCHREALTIME:-$(date +%s.%N)}
 VSM_LAUNCH_TIME=${VSM_LAUNCH_TIME/[!0-9]/.} # EPOCHREALTIME has the locale's decimal point
 export VSM_LAUNCH_TIME
 if ((nodes_first)); then
-  start_nodes; [[ $stagger == 0 ]] || sleep "$stagger" || true; start_coordinator
+  start_nodes; pause; start_coordinator
 else
-  start_coordinator; [[ $stagger == 0 ]] || sleep "$stagger" || true; start_nodes
+  start_coordinator; pause; start_nodes
 fi
 printf '%s\n' "${pids[@]}" >"$out/pids"
 # hand the domain lock on once our block is bound (or after a while: a failed start is

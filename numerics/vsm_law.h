@@ -78,6 +78,9 @@ typedef struct {
 
 extern const vsm_law vsm_law_vsm, vsm_law_droop, vsm_law_dvoc, vsm_law_sg;
 
+/* dvoc's gain g = eta / v_set^2, rad/s per pu (infinite when v_set is too small for it). */
+double vsm_law_dvoc_gain(const vsm_node_params *p);
+
 /* Entries a law may share: never / always algebraic; at rest: theta, every other state 0; the
  * p_m column is the set-point P. */
 int vsm_law_never(const vsm_node_params *p);

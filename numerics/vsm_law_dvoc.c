@@ -7,9 +7,11 @@
 
 #include "vsm_law.h"
 
+double vsm_law_dvoc_gain(const vsm_node_params *p) { return p->eta / (p->v_set * p->v_set); }
+
 static void rates(const vsm_node_params *p, const vsm_node_state *y, double P, double S,
                   double omega_ref, vsm_node_state *dydt) {
-  const double g = p->eta / (p->v_set * p->v_set);
+  const double g = vsm_law_dvoc_gain(p);
   dydt->theta = p->ctrl == VSM_CTRL_PI_WASHOUT
                     ? omega_ref + g * (P - S - p->Ki * y->z) / (1.0 + g * p->Kp)
                     : omega_ref + g * (P - S);
@@ -19,7 +21,7 @@ static void rates(const vsm_node_params *p, const vsm_node_state *y, double P, d
 
 /* Omega = w_c + g (P - P_e): P_e = P - Omega / g + w_c / g */
 static void steady(const vsm_node_params *p, double *alpha, double *gamma) {
-  const double g = p->eta / (p->v_set * p->v_set);
+  const double g = vsm_law_dvoc_gain(p);
   *alpha = 1.0 / g;
   *gamma = 1.0 / g;
 }
@@ -45,7 +47,7 @@ static unsigned states(const vsm_node_params *p) {
 
 static void tangent(const vsm_node_params *p, const vsm_node_state *dy, double dS, double dref,
                     vsm_node_state *d) {
-  const double g = p->eta / (p->v_set * p->v_set);
+  const double g = vsm_law_dvoc_gain(p);
   d->theta = p->ctrl == VSM_CTRL_PI_WASHOUT ? dref + g * (-dS - p->Ki * dy->z) / (1.0 + g * p->Kp)
                                             : dref + g * -dS;
   d->omega = 0.0;

@@ -165,8 +165,19 @@ static int parse_index(const char *s, const char **end, long *v) {
   return *v <= VSM_BUS_MAX_INDEX ? 0 : -1;
 }
 
-/* VSM_DDS_TRACE=FILE (a diagnostic): Cyclone's own trace of discovery and traffic, at
- * verbosity "fine", to FILE (Cyclone expands ${CYCLONEDDS_PID} in it). */
+/* xml with text inserted before the first marker (xml is freed), or xml itself when the marker
+ * is missing or memory is short. */
+static char *insert_before(char *xml, const char *marker, const char *text) {
+  char *at = xml ? strstr(xml, marker) : NULL;
+  const size_t cap = at ? strlen(xml) + strlen(text) + 1 : 0;
+  char *out = at ? malloc(cap) : NULL;
+  if (!out)
+    return xml;
+  snprintf(out, cap, "%.*s%s%s", (int)(at - xml), xml, text, at);
+  free(xml);
+  return out;
+}
+
 /* VSM_DDS_HEARTBEAT_MS=V: the writers' heartbeat interval V ms instead of Cyclone's 100 ms
  * (HeartbeatInterval, min V/10, minsched V/4), an option for long runs of many nodes: fewer
  * heartbeats and acknowledgements, each one a wake-up, but a slower start-up (docs/protocol.md
@@ -185,42 +196,41 @@ static long heartbeat_ms(char *err, size_t errlen) {
   return ms;
 }
 
+int vsm_bus_check_env(char *err, size_t errlen) { return heartbeat_ms(err, errlen) < 0 ? -1 : 0; }
+
 static char *with_heartbeat(char *xml, long ms) {
-  static const char at[] = "<Watermarks>";
-  char *w = xml && ms > 0 ? strstr(xml, at) : NULL;
-  if (!w)
+  char text[192];
+  if (ms <= 0)
     return xml;
-  const size_t cap = strlen(xml) + 160;
-  char *out = malloc(cap);
-  if (!out)
-    return xml;
-  snprintf(out, cap,
-           "%.*s<HeartbeatInterval min=\"%ldms\" minsched=\"%ldms\" max=\"8s\">%ldms</HeartbeatInterval>%s",
-           (int)(w - xml), xml, ms / 10, ms / 4, ms, w);
-  free(xml);
-  return out;
+  snprintf(text, sizeof text,
+           "<HeartbeatInterval min=\"%ldms\" minsched=\"%ldms\" max=\"8s\">%ldms</HeartbeatInterval>",
+           ms / 10, ms / 4, ms);
+  return insert_before(xml, "</Internal>", text);
 }
 
+/* VSM_DDS_TRACE=FILE (a diagnostic): Cyclone's own trace of discovery and traffic, at
+ * verbosity "fine", to FILE (Cyclone expands ${CYCLONEDDS_PID} in it). */
 static char *with_trace(char *xml) {
   const char *f = getenv("VSM_DDS_TRACE");
-  if (!xml || !f || !*f)
+  if (!f || !*f)
     return xml;
-  char *end = strstr(xml, "</Domain>");
-  const size_t cap = strlen(xml) + strlen(f) + 128;
-  char *out = end ? malloc(cap) : NULL;
-  if (!out)
+  const size_t cap = strlen(f) + 96;
+  char *text = malloc(cap);
+  if (!text)
     return xml;
-  snprintf(out, cap, "%.*s<Tracing><Verbosity>fine</Verbosity><OutputFile>%s</OutputFile></Tracing>%s",
-           (int)(end - xml), xml, f, end);
-  free(xml);
-  return out;
+  snprintf(text, cap, "<Tracing><Verbosity>fine</Verbosity><OutputFile>%s</OutputFile></Tracing>", f);
+  xml = insert_before(xml, "</Domain>", text);
+  free(text);
+  return xml;
 }
 
 /* The compiled-in loopback configuration, with the launcher's discovery layout if it gave
- * one (VSM_DDS_INDEX, VSM_DDS_PEERS: see vsm_bus.h). NULL with err set on a bad layout. */
-static char *loopback_config(uint32_t domain, int auto_index, char *err, size_t errlen) {
+ * one (VSM_DDS_INDEX, VSM_DDS_PEERS: see vsm_bus.h; *layout says whether), and the heartbeat
+ * interval if set. NULL with err set on a bad layout or interval. */
+static char *loopback_config(uint32_t domain, int auto_index, int *layout, char *err, size_t errlen) {
   const char *ix = getenv("VSM_DDS_INDEX"), *peers = getenv("VSM_DDS_PEERS");
   const int have_ix = ix && *ix, have_peers = peers && *peers;
+  *layout = have_ix || have_peers;
   const long hb = heartbeat_ms(err, errlen);
   if (hb < 0)
     return NULL;
@@ -292,7 +302,8 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read
     dds_qset_entity_name(pq, name);
   const char *uri = getenv("CYCLONEDDS_URI");
   if (!uri || !*uri) {
-    char *xml = loopback_config(domain, 0, bus->err, sizeof bus->err);
+    int layout = 0;
+    char *xml = loopback_config(domain, 0, &layout, bus->err, sizeof bus->err);
     if (!xml) {
       dds_delete_qos(pq);
       return VSM_EINVAL;
@@ -300,8 +311,7 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read
     bus->domain_ent = dds_create_domain(domain, xml);
     if (bus->domain_ent >= 0)
       bus->participant = dds_create_participant(domain, pq, NULL);
-    const char *ix = getenv("VSM_DDS_INDEX");
-    if ((bus->domain_ent < 0 || bus->participant < 0) && ix && *ix) {
+    if ((bus->domain_ent < 0 || bus->participant < 0) && layout) {
       /* the launcher's index was taken (another run on this domain got there first, or on a
        * domain above 100 some process's ephemeral port): take any free index and keep the
        * same peers; they answer the discovery we send them, so the run still forms */
@@ -309,7 +319,7 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read
         dds_delete(bus->domain_ent);
       bus->participant = 0;
       bus->layout_fallback = 1;
-      char *fb = loopback_config(domain, 1, bus->err, sizeof bus->err);
+      char *fb = loopback_config(domain, 1, &layout, bus->err, sizeof bus->err);
       bus->domain_ent = fb ? dds_create_domain(domain, fb) : DDS_RETCODE_ERROR;
       free(fb);
     }
