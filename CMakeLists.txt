@@ -82,6 +82,10 @@ target_link_libraries(vsm-report PRIVATE vsm_core)
 add_executable(vsm-grid tools/vsm_grid.c)
 target_link_libraries(vsm-grid PRIVATE vsm_core)
 
+# --- benchmarks (bench/README.md) ----------------------------------------------------------
+add_executable(vsm-ring-floor bench/ring_floor.c)
+target_link_libraries(vsm-ring-floor PRIVATE vsm_transport)
+
 # --- tests ----------------------------------------------------------------------------------
 include(CTest)
 if(BUILD_TESTING)
