@@ -42,11 +42,12 @@
 
 typedef struct {
   atomic_int ready, go, done, failed;
-  double t0, t_done[1024], cpu[1024]; /* cpu: each process's user + system seconds */
+  double t0, t_done[1024], cpu[1024], sys[1024]; /* each process's user + system, system s */
 } shared_t;
 
 static shared_t *sh;
-static int n_nodes = 0, hops = 2, transport_dds = 0;
+static int n_nodes = 0, hops = 2, transport_dds = 0, with_coord = 0;
+#define BLOCK 32 /* --coordinator: rounds per Report and per Tick, as vsmsync's nodes and coordinator */
 static long rounds = 2000;
 static unsigned domain = 87;
 static uint32_t run_id;
@@ -62,15 +63,18 @@ static void nap_ms(long ms) {
   nanosleep(&ts, NULL);
 }
 
-static double cpu_seconds(void) {
+static double cpu_seconds(int i) {
   struct rusage ru;
   getrusage(RUSAGE_SELF, &ru);
-  return (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec + (double)ru.ru_stime.tv_sec +
-         1e-6 * (double)ru.ru_stime.tv_usec;
+  sh->sys[i] = (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec;
+  return (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec + sh->sys[i];
 }
 
 static void die(int node, const char *what) {
-  fprintf(stderr, "vsm-ring-floor: node %d: error: %s\n", node, what);
+  if (node < 0)
+    fprintf(stderr, "vsm-ring-floor: coordinator: error: %s\n", what);
+  else
+    fprintf(stderr, "vsm-ring-floor: node %d: error: %s\n", node, what);
   atomic_store(&sh->failed, 1);
   _exit(1);
 }
@@ -155,7 +159,7 @@ static void run_udp(int i) {
     count[r & 1] = 0;
   }
   sh->t_done[i] = now();
-  sh->cpu[i] = cpu_seconds();
+  sh->cpu[i] = cpu_seconds(i);
   atomic_fetch_add(&sh->done, 1);
   wait_for(&sh->done, n_nodes, i, "the other processes to finish");
   close(s);
@@ -171,7 +175,32 @@ typedef struct {
   long round;
   int count[2];
   long last[128]; /* the last round seen from each node (diagnostics) */
+  long dropped;    /* --coordinator: Reports not written because the writer was full */
 } ddsn_t;
+
+static void ignore_sample(void *ctx, const void *sample, int alive, double latency) {
+  (void)ctx, (void)sample, (void)alive, (void)latency;
+}
+
+static void on_tick_data(void *arg) { /* --coordinator: a node takes the Ticks, and that is all */
+  ddsn_t *c = arg;
+  pthread_mutex_lock(&c->mu);
+  if (vsm_bus_take(c->bus, VSM_TOPIC_TICK, ignore_sample, c) < 0)
+    c->failed = 1;
+  pthread_mutex_unlock(&c->mu);
+}
+
+/* --coordinator: every BLOCK rounds a Report of BLOCK rows, as a vsmsync node sends */
+static void send_report(ddsn_t *c) {
+  static vsm_Row rows[BLOCK];
+  vsm_Report rep = {.run = run_id, .node = (uint32_t)c->self + 1, .step = c->round - BLOCK};
+  rep.rows._buffer = rows;
+  rep.rows._length = rep.rows._maximum = BLOCK;
+  for (int r = 0; r < BLOCK; r++)
+    rows[r].theta = (double)(c->round - BLOCK + r);
+  if (vsm_bus_try_write(c->bus, VSM_TOPIC_REPORT, &rep) != VSM_OK)
+    c->dropped++;
+}
 
 static void on_sample(void *ctx, const void *sample, int alive, double latency) {
   (void)latency;
@@ -201,6 +230,8 @@ static void advance_locked(ddsn_t *c) {
       c->finished = 1;
       sh->t_done[c->self] = now();
     } else {
+      if (with_coord && c->round % BLOCK == 0)
+        send_report(c);
       const int rc = send_round(c, 0);
       if (rc == VSM_ETIMEOUT)
         c->pending = 1; /* the main thread writes it (this thread must never block) */
@@ -232,19 +263,28 @@ static void run_dds(int i) {
     ids[j] = (uint32_t)nb[j] + 1;
     used += (size_t)snprintf(peers + used, sizeof peers - used, "%s%d", j ? "," : "", nb[j] + 1);
   }
+  if (with_coord)
+    used += (size_t)snprintf(peers + used, sizeof peers - used, ",0"); /* the coordinator */
   setenv("VSM_DDS_INDEX", ix, 1);
   setenv("VSM_DDS_PEERS", peers, 1);
   snprintf(name, sizeof name, "vsm-ring-floor %d", i + 1);
   ddsn_t c = {.last = {0}, .mu = PTHREAD_MUTEX_INITIALIZER, .cv = PTHREAD_COND_INITIALIZER, .self = i, .k = k};
   if (vsm_bus_open(&c.bus, domain, name, 0, 0) != VSM_OK)
     die(i, vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : "cannot open the DDS domain");
+  if (with_coord &&
+      vsm_bus_join_run(c.bus, run_id, VSM_BIT(VSM_TOPIC_TICK), VSM_BIT(VSM_TOPIC_REPORT)) != VSM_OK)
+    die(i, "cannot create the Tick and Report endpoints");
   if (vsm_bus_route_node(c.bus, run_id, (uint32_t)i + 1, ids, (size_t)k, VSM_BIT(VSM_TOPIC_STATE),
                          VSM_BIT(VSM_TOPIC_STATE)) != VSM_OK)
     die(i, "cannot create the State endpoints");
   const double end = now() + WAIT_S;
   for (;;) { /* wired: every neighbour's reader and writer matched */
     int r, w;
-    if (vsm_bus_matched(c.bus, VSM_TOPIC_STATE, &r, &w) == VSM_OK && r >= k && w >= k)
+    int rr = 1, tw = 1;
+    if (with_coord && (vsm_bus_matched(c.bus, VSM_TOPIC_REPORT, &rr, &tw) != VSM_OK ||
+                       vsm_bus_matched(c.bus, VSM_TOPIC_TICK, &r, &tw) != VSM_OK))
+      rr = tw = 0;
+    if (vsm_bus_matched(c.bus, VSM_TOPIC_STATE, &r, &w) == VSM_OK && r >= k && w >= k && rr >= 1 && tw >= 1)
       break;
     if (now() > end)
       die(i, "timed out waiting for the neighbours' State endpoints to match");
@@ -252,8 +292,9 @@ static void run_dds(int i) {
       _exit(1);
     nap_ms(2);
   }
-  if (vsm_bus_listen(c.bus, VSM_TOPIC_STATE, on_data, &c) != VSM_OK)
-    die(i, "cannot listen on State");
+  if (vsm_bus_listen(c.bus, VSM_TOPIC_STATE, on_data, &c) != VSM_OK ||
+      (with_coord && vsm_bus_listen(c.bus, VSM_TOPIC_TICK, on_tick_data, &c) != VSM_OK))
+    die(i, "cannot listen on State (and Tick)");
   atomic_fetch_add(&sh->ready, 1);
   wait_for(&sh->go, 1, i, "the start");
   pthread_mutex_lock(&c.mu);
@@ -288,7 +329,7 @@ static void run_dds(int i) {
   }
   const int ok = c.finished;
   pthread_mutex_unlock(&c.mu);
-  sh->cpu[i] = cpu_seconds();
+  sh->cpu[i] = cpu_seconds(i);
   if (!ok) {
     char msg[160];
     snprintf(msg, sizeof msg, "%s at round %ld (%d + %d of %d States)",
@@ -303,9 +344,74 @@ static void run_dds(int i) {
   vsm_bus_close(c.bus);
 }
 
+/* --coordinator: a process like vsmsync's coordinator as the lockstep sees it: it takes every
+ * node's Reports and, once a block has all of them, writes one Tick (to every node). It does
+ * not gate the nodes (vsmsync's window does; this measures the traffic). Unpinned. */
+typedef struct {
+  pthread_mutex_t mu;
+  vsm_bus *bus;
+  int have[8];
+  long long next_tick;
+  long dropped;
+  int failed;
+} coord_t;
+
+static void on_report(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  coord_t *c = ctx;
+  const vsm_Report *r = sample;
+  if (!alive || r->step < 0)
+    return;
+  const long long b = r->step / BLOCK;
+  if (++c->have[b % 8] == n_nodes) {
+    c->have[b % 8] = 0;
+    vsm_Tick t = {.run = run_id, .step = (b + 1) * BLOCK, .count = BLOCK, .reason = ""};
+    if (vsm_bus_try_write(c->bus, VSM_TOPIC_TICK, &t) != VSM_OK)
+      c->dropped++;
+  }
+}
+
+static void on_report_data(void *arg) {
+  coord_t *c = arg;
+  pthread_mutex_lock(&c->mu);
+  if (vsm_bus_take(c->bus, VSM_TOPIC_REPORT, on_report, c) < 0)
+    c->failed = 1;
+  pthread_mutex_unlock(&c->mu);
+}
+
+static void run_coordinator(void) {
+  char peers[1024] = "";
+  size_t used = 0;
+  for (int j = 0; j < n_nodes; j++)
+    used += (size_t)snprintf(peers + used, sizeof peers - used, "%s%d", j ? "," : "", j + 1);
+  setenv("VSM_DDS_INDEX", "0", 1);
+  setenv("VSM_DDS_PEERS", peers, 1);
+  coord_t c = {.mu = PTHREAD_MUTEX_INITIALIZER};
+  if (vsm_bus_open(&c.bus, domain, "vsm-ring-floor coordinator", 0, 0) != VSM_OK ||
+      vsm_bus_join_run(c.bus, run_id, VSM_BIT(VSM_TOPIC_REPORT), VSM_BIT(VSM_TOPIC_TICK)) != VSM_OK)
+    die(-1, "the coordinator cannot open its endpoints");
+  const double end = now() + WAIT_S;
+  for (;;) {
+    int r, w, r2, w2;
+    if (vsm_bus_matched(c.bus, VSM_TOPIC_REPORT, &r, &w) == VSM_OK && w >= n_nodes &&
+        vsm_bus_matched(c.bus, VSM_TOPIC_TICK, &r2, &w2) == VSM_OK && r2 >= n_nodes)
+      break;
+    if (now() > end)
+      die(-1, "the coordinator timed out waiting for every node's Report writer and Tick reader");
+    if (atomic_load(&sh->failed))
+      _exit(1);
+    nap_ms(2);
+  }
+  if (vsm_bus_listen(c.bus, VSM_TOPIC_REPORT, on_report_data, &c) != VSM_OK)
+    die(-1, "the coordinator cannot listen on Report");
+  atomic_fetch_add(&sh->ready, 1);
+  wait_for(&sh->done, n_nodes, -1, "the nodes to finish");
+  vsm_bus_close(c.bus);
+}
+
 static int usage(const char *msg, const char *flag) {
   fprintf(stderr, "vsm-ring-floor: error: %s%s\nusage: vsm-ring-floor --nodes N [--hops H] [--rounds R] "
-                  "[--transport udp|dds] [--domain D]\n", flag ? flag : "", msg);
+                  "[--transport udp|dds] [--domain D] [--coordinator]\n", flag ? flag : "", msg);
   return 2;
 }
 
@@ -315,6 +421,10 @@ int main(int argc, char **argv) {
     long *num = !strcmp(f, "--nodes") || !strcmp(f, "--hops") || !strcmp(f, "--rounds") || !strcmp(f, "--domain")
                     ? &(long){0}
                     : NULL;
+    if (!strcmp(f, "--coordinator")) {
+      with_coord = 1;
+      continue;
+    }
     if (!num && strcmp(f, "--transport"))
       return usage(" is not a flag of vsm-ring-floor", f);
     if (!v)
@@ -348,6 +458,8 @@ int main(int argc, char **argv) {
     return usage(" must be >= 1", "--rounds");
   if (domain > 230)
     return usage(" must be in [0, 230]", "--domain");
+  if (with_coord && !transport_dds)
+    return usage(" needs --transport dds", "--coordinator");
   sh = mmap(NULL, sizeof *sh, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
   if (sh == MAP_FAILED) {
     fprintf(stderr, "vsm-ring-floor: error: out of memory\n");
@@ -357,15 +469,17 @@ int main(int argc, char **argv) {
   struct timespec seed;
   clock_gettime(CLOCK_REALTIME, &seed);
   run_id = (uint32_t)(seed.tv_nsec ^ getpid());
-  pid_t pids[1024];
-  for (int i = 0; i < n_nodes; i++) {
+  pid_t pids[1025] = {0};
+  const int n_proc = n_nodes + with_coord; /* the coordinator is the last */
+  for (int i = 0; i < n_proc; i++) {
     pids[i] = fork();
     if (pids[i] == 0) {
       prctl(PR_SET_PDEATHSIG, SIGTERM); /* nothing outlives the benchmark */
       if (getppid() == 1)
         _exit(1);
-      pin(i);
-      if (transport_dds)
+      if (i == n_nodes)
+        run_coordinator();
+      else if ((pin(i), transport_dds))
         run_dds(i);
       else
         run_udp(i);
@@ -373,24 +487,23 @@ int main(int argc, char **argv) {
     }
     if (pids[i] < 0) {
       atomic_store(&sh->failed, 1);
-      n_nodes = i;
       break;
     }
   }
   const double t_launch = now(), end = t_launch + WAIT_S;
-  while (atomic_load(&sh->ready) < n_nodes && !atomic_load(&sh->failed) && now() < end)
+  while (atomic_load(&sh->ready) < n_proc && !atomic_load(&sh->failed) && now() < end)
     nap_ms(1);
   int rc = 0;
-  if (atomic_load(&sh->ready) < n_nodes) {
+  if (atomic_load(&sh->ready) < n_proc) {
     fprintf(stderr, "vsm-ring-floor: error: %d of %d processes ready after %.0f s\n",
-            atomic_load(&sh->ready), n_nodes, now() - t_launch);
+            atomic_load(&sh->ready), n_proc, now() - t_launch);
     atomic_store(&sh->failed, 1);
     rc = 1;
   } else {
     sh->t0 = now();
     atomic_store(&sh->go, 1);
   }
-  for (int i = 0; i < n_nodes; i++) {
+  for (int i = 0; i < n_proc && pids[i] > 0; i++) {
     int st = 0;
     if (waitpid(pids[i], &st, 0) < 0 || !WIFEXITED(st) || WEXITSTATUS(st) != 0)
       rc = 1;
@@ -400,13 +513,16 @@ int main(int argc, char **argv) {
     for (int i = 0; i < n_nodes; i++)
       if (sh->t_done[i] > last)
         last = sh->t_done[i];
-    double cpu = 0;
-    for (int i = 0; i < n_nodes; i++)
+    double cpu = 0, sys = 0;
+    for (int i = 0; i < n_nodes; i++) {
       cpu += sh->cpu[i];
+      sys += sh->sys[i];
+    }
     printf("transport %s nodes %d hops %d rounds %ld: start %.2f s, %.3f s, %.1f us per round, "
-           "%.1f us CPU per process and round (start-up included)\n",
+           "%.1f us CPU per process and round (%.1f system; start-up included)\n",
            transport_dds ? "dds" : "udp", n_nodes, hops, rounds, sh->t0 - t_launch, last - sh->t0,
-           1e6 * (last - sh->t0) / (double)rounds, 1e6 * cpu / n_nodes / (double)rounds);
+           1e6 * (last - sh->t0) / (double)rounds, 1e6 * cpu / n_nodes / (double)rounds,
+           1e6 * sys / n_nodes / (double)rounds);
   }
   return rc;
 }

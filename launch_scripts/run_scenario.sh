@@ -25,6 +25,7 @@ BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 DOMAIN=${VSM_DOMAIN:-0}
 GRACE=${VSM_GRACE:-5}
 PIN=${VSM_PIN:-on}
+SPAWN=${VSM_SPAWN:-fork}
 prog=run_scenario.sh
 # shellcheck source=launch_scripts/procs.sh
 source "$here/procs.sh"
@@ -51,6 +52,10 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
                        least 2 nodes, one per CPU: fewer cross-CPU wake-ups, 25-35 % faster
                        steps on 2 cores); off: let the kernel place them. The coordinator is
                        never pinned
+  --spawn fork|exec    fork (default, or \$VSM_SPAWN): one vsm-node process starts every node
+                       by fork(), so the nodes share its loaded libraries' pages (8-35 % faster
+                       steps for 64 nodes on 2 cores, faster start-up; nodes/vsm_spawn.h); exec:
+                       one exec of vsm-node per node (also what --stagger > 0 uses)
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
   --force-size         run even if the outputs are estimated above 10 GB (refused otherwise)
@@ -95,6 +100,7 @@ while [[ $# -gt 0 ]]; do
     --nodes-first) nodes_first=1; shift ;;
     --stagger) need_value "$@"; stagger=$2; shift 2 ;;
     --pin) need_value "$@"; PIN=$2; shift 2 ;;
+    --spawn) need_value "$@"; SPAWN=$2; shift 2 ;;
     --secure) need_value "$@"; secure=$2; shift 2 ;;
     --quiet) quiet=1; shift ;;
     --force-size) coord_flags+=(--force-size); shift ;;
@@ -110,6 +116,7 @@ if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain mus
 [[ $stagger =~ ^[0-9]+([.][0-9]+)?$ ]] || die_usage "--stagger must be a number of seconds (got '$stagger')"
 [[ $GRACE =~ ^[0-9]+$ ]] || die_usage "VSM_GRACE must be a whole number of seconds (got '$GRACE')"
 [[ $PIN == on || $PIN == off ]] || die_usage "--pin must be on or off (got '$PIN'; VSM_PIN sets the default)"
+[[ $SPAWN == fork || $SPAWN == exec ]] || die_usage "--spawn must be fork or exec (got '$SPAWN'; VSM_SPAWN sets the default)"
 if [[ -n $run ]] && { ! [[ $run =~ ^[0-9a-fA-F]{1,8}$ ]] || ((16#$run == 0)); }; then
   die_usage "--run must be a non-zero hex number of at most 8 digits (got '$run')"
 fi
@@ -294,8 +301,48 @@ start_coordinator() {
   pids+=("$coord_pid") names+=(coordinator)
   left[$coord_pid]=$((${#pids[@]} - 1))
 }
+# --spawn fork: one `vsm-node --spawn` forks every node (nodes/vsm_spawn.h); its "ID PID" lines
+# give the nodes' PIDs, and each node's exit status appears as logs/.status/PID
+declare -A forked=()
+spawn_nodes() {
+  local id spec=$out/logs/.spawn status_dir=$out/logs/.status line nid npid got=0
+  mkdir -p "$status_dir"
+  : >"$spec"
+  for id in $ids; do
+    identity "node-$id"
+    layout_env "$id"
+    line="$id"$'\t'"${node_cpu[$id]:--}"$'\t'"$out/logs/node-$id.log"
+    for e in "${lenv[@]}" "${senv[@]:1}"; do line+=$'\t'"$e"; done
+    printf '%s\n' "$line" >>"$spec"
+  done
+  "${detach[@]}" "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run" --domain "$DOMAIN" \
+    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- &
+  local sp=$!
+  local t_end=$((SECONDS + 10 + n_nodes / 10))
+  while :; do
+    got=0
+    [[ -f $out/logs/.spawned ]] && got=$(wc -l <"$out/logs/.spawned")
+    ((got < n_nodes)) || break
+    if ! kill -0 "$sp" 2>/dev/null || ((SECONDS >= t_end)); then
+      echo "$prog: error: the node spawner (pid $sp) started $got of $n_nodes nodes; see $out/logs/spawner.log" >&2
+      break
+    fi
+    sleep 0.01 || true
+  done
+  while read -r nid npid; do
+    pids+=("$npid") names+=("node-$nid")
+    left[$npid]=$((${#pids[@]} - 1))
+    forked[$npid]=1
+  done <"$out/logs/.spawned"
+  pids+=("$sp") names+=(spawner)
+  left[$sp]=$((${#pids[@]} - 1))
+}
 start_nodes() {
   local id first=1
+  if [[ $SPAWN == fork && $stagger == 0 ]]; then
+    spawn_nodes
+    return
+  fi
   for id in $ids; do
     ((first)) || pause
     first=0
@@ -344,9 +391,18 @@ exec {lock_fd}>&-
 status=0 fail_deadline=""
 while ((${#left[@]})); do
   for p in "${!left[@]}"; do
-    kill -0 "$p" 2>/dev/null && continue
+    if [[ -n ${forked[$p]:-} && -f $out/logs/.status/$p ]]; then
+      : # reaped by its spawner (its PID may be reused from now on)
+    else
+      kill -0 "$p" 2>/dev/null && continue
+    fi
     rc=0
-    wait "$p" 2>/dev/null || rc=$?
+    if [[ -n ${forked[$p]:-} ]]; then # a forked node: its spawner writes the status once reaped
+      for ((w = 0; w < 100; w++)); do [[ -f $out/logs/.status/$p ]] && break; sleep 0.02 || true; done
+      rc=$(cat "$out/logs/.status/$p" 2>/dev/null) || rc=1 # no status: its spawner died first
+    else
+      wait "$p" 2>/dev/null || rc=$?
+    fi
     name=${names[${left[$p]}]}
     unset "left[$p]"
     if ((rc != 0)); then

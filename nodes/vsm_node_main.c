@@ -11,6 +11,7 @@
 #include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_node.h"
+#include "vsm_spawn.h"
 
 static volatile sig_atomic_t stop_flag;
 
@@ -22,6 +23,7 @@ static void on_signal(int sig) {
 static void usage(FILE *f) {
   fprintf(f,
           "usage: vsm-node --id ID [--run RUN_ID] [--domain D] [--start-timeout S] [--verbose]\n"
+          "       vsm-node --spawn SPEC STATUS_DIR [flags]   (many nodes, forked: nodes/vsm_spawn.h)\n"
           "One generator of a vsmsync co-simulation. Its parameters come from the coordinator.\n"
           "  -i, --id ID            node id (positive integer, as in the scenario)\n"
           "  -r, --run RUN_ID       join only this run (hex, as the coordinator prints); default any\n"
@@ -35,7 +37,7 @@ static void usage(FILE *f) {
           "Exit status: 0 run completed, 1 run failed, 2 usage error or id refused.\n");
 }
 
-int main(int argc, char **argv) {
+static int node_main(int argc, char **argv) {
   vsm_log_init("vsm-node", VSM_LOG_INFO);
   static const struct option opts[] = {{"id", required_argument, NULL, 'i'},
                                        {"run", required_argument, NULL, 'r'},
@@ -127,4 +129,10 @@ int main(int argc, char **argv) {
     VSM_ERROR("stopped by %s", why);
   }
   return rc;
+}
+
+int main(int argc, char **argv) {
+  if (argc > 1 && !strcmp(argv[1], "--spawn"))
+    return vsm_spawn_main(argc, argv, node_main);
+  return node_main(argc, argv);
 }

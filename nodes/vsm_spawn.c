@@ -1,0 +1,185 @@
+/* vsm-node --spawn: start many nodes from one loaded process (see vsm_spawn.h). */
+#define _GNU_SOURCE
+#include "vsm_spawn.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#define MAX_NODES 1024
+#define MAX_FIELDS 16
+
+typedef struct {
+  char *id, *cpu, *log;
+  char *env[MAX_FIELDS];
+  int n_env;
+  pid_t pid;
+} spawn_line;
+
+static volatile sig_atomic_t got_signal;
+
+static void on_signal(int sig) { got_signal = sig; }
+
+static int fail(const char *fmt, const char *a, long b) {
+  fprintf(stderr, "vsm-node: error: --spawn: ");
+  fprintf(stderr, fmt, a, b);
+  fputc('\n', stderr);
+  return 2;
+}
+
+/* One spec line, TAB-separated: ID, CPU ("-": none), LOG, then VAR=VALUE fields. */
+static int parse_line(char *s, spawn_line *l, long lineno) {
+  char *f[MAX_FIELDS + 3];
+  int n = 0;
+  for (char *p = s; n < MAX_FIELDS + 3;) {
+    f[n++] = p;
+    char *t = strchr(p, '\t');
+    if (!t)
+      break;
+    *t = 0;
+    p = t + 1;
+  }
+  if (n < 3)
+    return fail("%s line %ld: want ID<TAB>CPU<TAB>LOG[<TAB>VAR=VALUE...]", "spec", lineno);
+  char *e = NULL;
+  const long id = strtol(f[0], &e, 10);
+  if (e == f[0] || *e || id < 1)
+    return fail("%s line %ld: the node id must be a positive integer", "spec", lineno);
+  l->id = f[0];
+  l->cpu = strcmp(f[1], "-") ? f[1] : NULL;
+  l->log = f[2];
+  l->n_env = 0;
+  for (int k = 3; k < n; k++) {
+    if (!strchr(f[k], '=') || f[k][0] == '=')
+      return fail("%s line %ld: an environment field must be VAR=VALUE", "spec", lineno);
+    l->env[l->n_env++] = f[k];
+  }
+  return 0;
+}
+
+/* The child: its environment and log, then the node's own main. Never returns. */
+static void run_child(const spawn_line *l, int argc, char **argv, int (*node_main)(int, char **),
+                      pid_t zygote) {
+  prctl(PR_SET_PDEATHSIG, SIGTERM); /* a node never outlives its spawner */
+  if (getppid() != zygote)
+    _exit(1);
+  const int sigs[] = {SIGTERM, SIGINT, SIGHUP};
+  for (size_t k = 0; k < sizeof sigs / sizeof sigs[0]; k++)
+    signal(sigs[k], SIG_DFL);
+  for (int k = 0; k < l->n_env; k++)
+    putenv(l->env[k]);
+  const int fd = open(l->log, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0 || dup2(fd, STDOUT_FILENO) < 0 || dup2(fd, STDERR_FILENO) < 0) {
+    fprintf(stderr, "vsm-node: error: --spawn: cannot open the log %s of node %s: %s\n", l->log,
+            l->id, strerror(errno));
+    _exit(1);
+  }
+  close(fd);
+  char *nargv[8 + 64];
+  int na = 0;
+  nargv[na++] = "vsm-node";
+  nargv[na++] = "--id";
+  nargv[na++] = l->id;
+  if (l->cpu) {
+    nargv[na++] = "--cpu";
+    nargv[na++] = l->cpu;
+  }
+  for (int k = 0; k < argc && na < 8 + 63; k++)
+    nargv[na++] = argv[k];
+  nargv[na] = NULL;
+  exit(node_main(na, nargv)); /* exit, not _exit: the log's buffered lines */
+}
+
+/* The exit status of child pid into DIR/PID (written whole: a temporary name, then rename). */
+static void record(const char *dir, pid_t pid, int status) {
+  const int code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  char tmp[4096], dst[4096];
+  snprintf(tmp, sizeof tmp, "%s/.%ld", dir, (long)pid);
+  snprintf(dst, sizeof dst, "%s/%ld", dir, (long)pid);
+  FILE *f = fopen(tmp, "w");
+  if (!f || fprintf(f, "%d\n", code) < 0 || fclose(f) != 0 || rename(tmp, dst) != 0)
+    fprintf(stderr, "vsm-node: error: --spawn: cannot record the exit status of pid %ld in %s\n",
+            (long)pid, dir);
+}
+
+int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
+  if (argc < 4)
+    return fail("%s: usage: vsm-node --spawn SPEC STATUS_DIR [node flags...]%.0ld", "missing operands", 0);
+  const char *spec = argv[2], *dir = argv[3];
+  struct stat st;
+  if (stat(dir, &st) != 0 || !S_ISDIR(st.st_mode))
+    return fail("the status directory %s does not exist%.0ld", dir, 0);
+  FILE *f = fopen(spec, "r");
+  if (!f)
+    return fail("cannot read the spec file %s%.0ld", spec, 0);
+  static spawn_line lines[MAX_NODES];
+  static char buf[MAX_NODES][2048];
+  int n = 0;
+  long lineno = 0;
+  while (n < MAX_NODES && fgets(buf[n], sizeof buf[n], f)) {
+    lineno++;
+    buf[n][strcspn(buf[n], "\n")] = 0;
+    if (!buf[n][0])
+      continue;
+    if (parse_line(buf[n], &lines[n], lineno) != 0) {
+      fclose(f);
+      return 2;
+    }
+    n++;
+  }
+  const int more = !feof(f);
+  fclose(f);
+  if (more)
+    return fail("%s holds more than %ld nodes", spec, MAX_NODES);
+  if (n == 0)
+    return fail("%s names no node%.0ld", spec, 0);
+  struct sigaction sa;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal; /* no SA_RESTART: waitpid returns to forward it */
+  sigaction(SIGTERM, &sa, NULL);
+  sigaction(SIGINT, &sa, NULL);
+  sigaction(SIGHUP, &sa, NULL);
+  const pid_t self = getpid();
+  int rc = 0, alive = 0;
+  for (int i = 0; i < n; i++) {
+    fflush(stdout);
+    const pid_t p = fork();
+    if (p == 0)
+      run_child(&lines[i], argc - 4, argv + 4, node_main, self);
+    if (p < 0) {
+      fprintf(stderr, "vsm-node: error: --spawn: cannot start node %s: %s\n", lines[i].id, strerror(errno));
+      rc = 1;
+      break;
+    }
+    lines[i].pid = p;
+    alive++;
+    printf("%s %ld\n", lines[i].id, (long)p); /* the launcher reads who is who */
+  }
+  fflush(stdout);
+  while (alive > 0) {
+    int status;
+    const pid_t p = waitpid(-1, &status, 0);
+    if (p > 0) {
+      record(dir, p, status);
+      for (int i = 0; i < n; i++) /* reaped: its PID may be anybody's from now on */
+        if (lines[i].pid == p)
+          lines[i].pid = -1;
+      alive--;
+    } else if (errno == EINTR && got_signal) {
+      for (int i = 0; i < n; i++) /* forwarded, by PID: only our own children */
+        if (lines[i].pid > 0)
+          kill(lines[i].pid, got_signal);
+      got_signal = 0;
+    } else if (errno == ECHILD) {
+      break;
+    }
+  }
+  return rc;
+}

@@ -1,0 +1,23 @@
+/* vsm-node --spawn SPEC STATUS_DIR [node flags...]: start the nodes listed in SPEC by fork()
+ * from this one process, instead of one exec() each (run_scenario.sh's default, --spawn fork).
+ *
+ * Why: an exec'd process relocates its shared libraries into private pages (libddsc's, libc's
+ * GOT and relocated data), so 64 nodes hold 64 copies of the same hot data and each process
+ * switch on a core pulls its own copy into the caches. Children forked from one loaded
+ * process share those pages. On this 2-core machine a 64-node ring's step took 8-35 % less
+ * with the same messages (bench/README.md, "Fork or exec"). Nothing of DDS exists before the
+ * fork: each child creates its own participant, exactly as an exec'd node does.
+ *
+ * SPEC: one line per node, TAB-separated: ID, CPU (a number, or "-" for none), LOG (the
+ * node's stdout and stderr, truncated), then any VAR=VALUE environment settings of that node.
+ * Each child runs as `vsm-node --id ID [--cpu CPU] [node flags...]` would, and dies with its
+ * spawner (PR_SET_PDEATHSIG). The spawner prints "ID PID" per started node on stdout, writes
+ * each node's exit status (128 + signal if killed) to STATUS_DIR/PID when it ends, forwards
+ * SIGTERM, SIGINT and SIGHUP to the nodes still running, and exits when all have ended: 0, or
+ * 1 if a node could not be started, 2 on a bad SPEC (naming the line). */
+#ifndef VSM_SPAWN_H
+#define VSM_SPAWN_H
+
+int vsm_spawn_main(int argc, char **argv, int (*node_main)(int argc, char **argv));
+
+#endif

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Starting the nodes (run_scenario.sh --spawn): forked from one `vsm-node --spawn` process
+# (the default) or one exec each, the run is the same to the last bit, and equal to the
+# in-process solver; the spawner's own input errors are named; a spawner killed with -9 takes
+# its nodes with it, the launcher says so, and nothing is left behind.
+source "$(dirname "$0")/lib.sh"
+RS=$SRC/launch_scripts/run_scenario.sh
+MK=$SRC/scenarios/make_network.sh
+
+"$MK" --topology ring --nodes 8 --steps 400 --out "$TMP/ring8.json"
+"$BIN/vsm-reference" "$TMP/ring8.json" --out "$TMP/ref" --quiet
+for mode in fork exec; do
+  check "$mode: run_scenario.sh --spawn $mode exits 0" "$RS" "$TMP/ring8.json" --out "$TMP/$mode" --quiet --spawn "$mode"
+  check "$mode: equal to the in-process solver exactly" \
+    "$BIN/vsm-compare" "$TMP/$mode/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
+  check "$mode: no process left behind" none_alive "$TMP/$mode/pids"
+  n=$(grep -c 'steps; max RSS' "$TMP/$mode"/logs/node-*.log | awk -F: '{s += $2} END {print s + 0}')
+  check "$mode: every node logged its end (got $n of 8)" test "$n" = 8
+done
+check "fork: the pids file lists the coordinator, 8 nodes and the spawner" test "$(wc -l <"$TMP/fork/pids")" = 10
+check "exec: the pids file lists the coordinator and 8 nodes" test "$(wc -l <"$TMP/exec/pids")" = 9
+check "fork: one spawner log" test -f "$TMP/fork/logs/spawner.log"
+out=$(VSM_SPAWN=exec "$RS" "$TMP/ring8.json" --out "$TMP/env" --quiet 2>&1) && rc=0 || rc=$?
+check "VSM_SPAWN=exec sets the default (exit $rc)" test "$rc" = 0
+check "VSM_SPAWN=exec: no spawner" test ! -e "$TMP/env/logs/spawner.log"
+
+# bad input
+out=$("$RS" "$TMP/ring8.json" --out "$TMP/bad" --spawn clone 2>&1) && rc=0 || rc=$?
+check "--spawn clone is refused with exit 2 (got $rc)" test "$rc" = 2
+check "--spawn clone: the error names the flag" contains "$out" "--spawn must be fork or exec"
+mkdir -p "$TMP/st"
+printf 'x\t-\t%s\n' "$TMP/n.log" >"$TMP/bad.spec"
+out=$("$BIN/vsm-node" --spawn "$TMP/bad.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
+check "a spec line with a bad id: exit 2 (got $rc)" test "$rc" = 2
+check "a spec line with a bad id: named" contains "$out" "spec line 1: the node id must be a positive integer"
+printf '1\t-\n' >"$TMP/short.spec"
+out=$("$BIN/vsm-node" --spawn "$TMP/short.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
+check "a spec line without a log: exit 2 (got $rc)" test "$rc" = 2
+out=$("$BIN/vsm-node" --spawn "$TMP/bad.spec" "$TMP/no-such-dir" 2>&1) && rc=0 || rc=$?
+check "a missing status directory: exit 2 (got $rc)" test "$rc" = 2
+check "a missing status directory: named" contains "$out" "the status directory $TMP/no-such-dir does not exist"
+out=$("$BIN/vsm-node" --spawn "$TMP/none.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
+check "a missing spec file: exit 2 (got $rc)" test "$rc" = 2
+
+# the spawner killed with -9 mid-run: its nodes die with it, the launcher fails and says so
+"$MK" --topology ring --nodes 8 --steps 2000000 --out "$TMP/long.json"
+"$RS" "$TMP/long.json" --out "$TMP/k" --quiet >"$TMP/k.out" 2>&1 &
+rs=$!
+BG_PIDS+=("$rs")
+check "long run: the clock starts" wait_clock "$TMP/k"
+sp=$(tail -n 1 "$TMP/k/pids")
+check "the spawner is the pids file's last line (pid $sp)" grep -q vsm-node "/proc/$sp/cmdline"
+kill -KILL "$sp"
+rc=0
+wait "$rs" || rc=$?
+check "the launcher fails (exit $rc)" test "$rc" = 1
+check "the launcher names the spawner" grep -q "spawner (pid $sp) exited with status 137" "$TMP/k.out"
+check "spawner killed: no process left behind" none_alive "$TMP/k/pids"
+
+finish
