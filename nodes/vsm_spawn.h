@@ -1,10 +1,10 @@
 /* vsm-node --spawn SPEC STATUS_DIR [node flags...]: start the nodes listed in SPEC by fork()
- * from this one process, instead of one exec() each (run_scenario.sh's default, --spawn fork).
+ * from this one process, instead of one exec() each (run_scenario.sh --spawn fork).
  *
  * Why: an exec'd process relocates its shared libraries into private pages (libddsc's, libc's
  * GOT and relocated data), so 64 nodes hold 64 copies of the same hot data and each process
  * switch on a core pulls its own copy into the caches. Children forked from one loaded
- * process share those pages. On this 2-core machine a 64-node ring's step took 8-35 % less
+ * process share those pages. On this 2-core machine a 64-node ring's step took 25-43 % less
  * with the same messages (bench/README.md, "Fork or exec"). Nothing of DDS exists before the
  * fork: each child creates its own participant, exactly as an exec'd node does.
  *

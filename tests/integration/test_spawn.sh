@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Starting the nodes (run_scenario.sh --spawn): forked from one `vsm-node --spawn` process
-# (the default) or one exec each, the run is the same to the last bit, and equal to the
+# or one exec each (the default), the run is the same to the last bit, and equal to the
 # in-process solver; the spawner's own input errors are named; a spawner killed with -9 takes
 # its nodes with it, the launcher says so, and nothing is left behind.
 source "$(dirname "$0")/lib.sh"
@@ -20,9 +20,11 @@ done
 check "fork: the pids file lists the coordinator, 8 nodes and the spawner" test "$(wc -l <"$TMP/fork/pids")" = 10
 check "exec: the pids file lists the coordinator and 8 nodes" test "$(wc -l <"$TMP/exec/pids")" = 9
 check "fork: one spawner log" test -f "$TMP/fork/logs/spawner.log"
-out=$(VSM_SPAWN=exec "$RS" "$TMP/ring8.json" --out "$TMP/env" --quiet 2>&1) && rc=0 || rc=$?
-check "VSM_SPAWN=exec sets the default (exit $rc)" test "$rc" = 0
-check "VSM_SPAWN=exec: no spawner" test ! -e "$TMP/env/logs/spawner.log"
+out=$(VSM_SPAWN=fork "$RS" "$TMP/ring8.json" --out "$TMP/env" --quiet 2>&1) && rc=0 || rc=$?
+check "VSM_SPAWN=fork sets the default (exit $rc)" test "$rc" = 0
+check "VSM_SPAWN=fork: a spawner" test -f "$TMP/env/logs/spawner.log"
+out=$("$RS" "$TMP/ring8.json" --out "$TMP/dflt" --quiet 2>&1) && rc=0 || rc=$?
+check "the default is one exec per node (exit $rc)" test ! -e "$TMP/dflt/logs/spawner.log"
 
 # bad input
 out=$("$RS" "$TMP/ring8.json" --out "$TMP/bad" --spawn clone 2>&1) && rc=0 || rc=$?
@@ -44,7 +46,7 @@ check "a missing spec file: exit 2 (got $rc)" test "$rc" = 2
 
 # the spawner killed with -9 mid-run: its nodes die with it, the launcher fails and says so
 "$MK" --topology ring --nodes 8 --steps 2000000 --out "$TMP/long.json"
-"$RS" "$TMP/long.json" --out "$TMP/k" --quiet >"$TMP/k.out" 2>&1 &
+"$RS" "$TMP/long.json" --out "$TMP/k" --quiet --spawn fork >"$TMP/k.out" 2>&1 &
 rs=$!
 BG_PIDS+=("$rs")
 check "long run: the clock starts" wait_clock "$TMP/k"
