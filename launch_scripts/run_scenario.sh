@@ -25,7 +25,7 @@ BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 DOMAIN=${VSM_DOMAIN:-0}
 GRACE=${VSM_GRACE:-5}
 PIN=${VSM_PIN:-on}
-SPAWN=${VSM_SPAWN:-exec}
+SPAWN=${VSM_SPAWN:-fork}
 prog=run_scenario.sh
 # shellcheck source=launch_scripts/procs.sh
 source "$here/procs.sh"
@@ -52,11 +52,11 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
                        least 2 nodes, one per CPU: fewer cross-CPU wake-ups, 25-35 % faster
                        steps on 2 cores); off: let the kernel place them. The coordinator is
                        never pinned
-  --spawn exec|fork    exec (default, or \$VSM_SPAWN): one exec of vsm-node per node; fork: one
-                       vsm-node process starts every node by fork(), so the nodes share its
-                       loaded libraries' pages (25-43 % faster steps for 64 nodes on 2 cores,
-                       faster start-up; nodes/vsm_spawn.h). Not the default yet: a forked
-                       delayed run beside another run has stalled that other run (bench/README.md)
+  --spawn fork|exec    fork (default, or \$VSM_SPAWN): one vsm-node process starts every node
+                       by fork(), each in its own session, so the nodes share its loaded
+                       libraries' pages (25-43 % faster steps for 64 nodes on 2 cores, faster
+                       start-up; nodes/vsm_spawn.h); exec: one exec of vsm-node per node (also
+                       what --stagger > 0 uses)
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
   --force-size         run even if the outputs are estimated above 10 GB (refused otherwise)

@@ -67,6 +67,7 @@ static int parse_line(char *s, spawn_line *l, long lineno) {
 /* The child: its environment and log, then the node's own main. Never returns. */
 static void run_child(const spawn_line *l, int argc, char **argv, int (*node_main)(int, char **),
                       pid_t zygote) {
+  setsid(); /* its own session, as an exec'd node started with setsid has (see vsm_spawn.h) */
   prctl(PR_SET_PDEATHSIG, SIGTERM); /* a node never outlives its spawner */
   if (getppid() != zygote)
     _exit(1);

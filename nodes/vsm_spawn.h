@@ -1,5 +1,5 @@
 /* vsm-node --spawn SPEC STATUS_DIR [node flags...]: start the nodes listed in SPEC by fork()
- * from this one process, instead of one exec() each (run_scenario.sh --spawn fork).
+ * from this one process, instead of one exec() each (run_scenario.sh's default, --spawn fork).
  *
  * Why: an exec'd process relocates its shared libraries into private pages (libddsc's, libc's
  * GOT and relocated data), so 64 nodes hold 64 copies of the same hot data and each process
@@ -10,8 +10,10 @@
  *
  * SPEC: one line per node, TAB-separated: ID, CPU (a number, or "-" for none), LOG (the
  * node's stdout and stderr, truncated), then any VAR=VALUE environment settings of that node.
- * Each child runs as `vsm-node --id ID [--cpu CPU] [node flags...]` would, and dies with its
- * spawner (PR_SET_PDEATHSIG). The spawner prints "ID PID" per started node on stdout, writes
+ * Each child runs as `vsm-node --id ID [--cpu CPU] [node flags...]` would, in a session of its
+ * own (setsid, as run_scenario.sh starts an exec'd node: the kernel groups processes by
+ * session for scheduling, and nodes sharing their spawner's session starved a run beside
+ * them), and dies with its spawner (PR_SET_PDEATHSIG). The spawner prints "ID PID" per started node on stdout, writes
  * each node's exit status (128 + signal if killed) to STATUS_DIR/PID when it ends, forwards
  * SIGTERM, SIGINT and SIGHUP to the nodes still running, and exits when all have ended: 0, or
  * 1 if a node could not be started, 2 on a bad SPEC (naming the line). */

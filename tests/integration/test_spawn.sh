@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Starting the nodes (run_scenario.sh --spawn): forked from one `vsm-node --spawn` process
-# or one exec each (the default), the run is the same to the last bit, and equal to the
+# (the default) or one exec each, the run is the same to the last bit, and equal to the
 # in-process solver; the spawner's own input errors are named; a spawner killed with -9 takes
 # its nodes with it, the launcher says so, and nothing is left behind.
 source "$(dirname "$0")/lib.sh"
@@ -20,11 +20,11 @@ done
 check "fork: the pids file lists the coordinator, 8 nodes and the spawner" test "$(wc -l <"$TMP/fork/pids")" = 10
 check "exec: the pids file lists the coordinator and 8 nodes" test "$(wc -l <"$TMP/exec/pids")" = 9
 check "fork: one spawner log" test -f "$TMP/fork/logs/spawner.log"
-out=$(VSM_SPAWN=fork "$RS" "$TMP/ring8.json" --out "$TMP/env" --quiet 2>&1) && rc=0 || rc=$?
-check "VSM_SPAWN=fork sets the default (exit $rc)" test "$rc" = 0
-check "VSM_SPAWN=fork: a spawner" test -f "$TMP/env/logs/spawner.log"
+out=$(VSM_SPAWN=exec "$RS" "$TMP/ring8.json" --out "$TMP/env" --quiet 2>&1) && rc=0 || rc=$?
+check "VSM_SPAWN=exec sets the default (exit $rc)" test "$rc" = 0
+check "VSM_SPAWN=exec: no spawner" test ! -e "$TMP/env/logs/spawner.log"
 out=$("$RS" "$TMP/ring8.json" --out "$TMP/dflt" --quiet 2>&1) && rc=0 || rc=$?
-check "the default is one exec per node (exit $rc)" test ! -e "$TMP/dflt/logs/spawner.log"
+check "the default forks the nodes (exit $rc)" test -f "$TMP/dflt/logs/spawner.log"
 
 # bad input
 out=$("$RS" "$TMP/ring8.json" --out "$TMP/bad" --spawn clone 2>&1) && rc=0 || rc=$?
@@ -52,6 +52,13 @@ BG_PIDS+=("$rs")
 check "long run: the clock starts" wait_clock "$TMP/k"
 sp=$(tail -n 1 "$TMP/k/pids")
 check "the spawner is the pids file's last line (pid $sp)" grep -q vsm-node "/proc/$sp/cmdline"
+# each forked node is its own session, as an exec'd node started with setsid is: the scheduler
+# groups processes by session here, and nodes sharing one starved a run beside them
+sid_of() { awk '{print $6}' "/proc/$1/stat" 2>/dev/null; }
+sids=$(sed -n 2,9p "$TMP/k/pids" | while read -r p; do sid_of "$p"; done | sort -u | wc -l)
+check "forked nodes: 8 sessions of their own (got $sids)" test "$sids" = 8
+n1=$(sed -n 2p "$TMP/k/pids")
+check "a forked node's session is not its spawner's" test "$(sid_of "$n1")" != "$(sid_of "$sp")"
 kill -KILL "$sp"
 rc=0
 wait "$rs" || rc=$?
