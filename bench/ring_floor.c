@@ -1,6 +1,6 @@
 /* vsm-ring-floor: what the message pattern of a ring's step costs on this machine, without the
- * model. N processes (forked here), each pinned like run_scenario.sh pins nodes (the ring cut
- * into one arc per CPU), exchange rounds: in every round each process sends one message to
+ * model. N processes (forked here), each pinned as run_scenario.sh pins nodes (vsm_place: the
+ * ring cut into one arc per CPU), exchange rounds: in every round each process sends one message to
  * each member of its H-hop neighbourhood and waits for theirs, exactly the one-round exchange
  * of a vsmsync ring (H = 2: four messages out, four in; docs/protocol.md section 3).
  *
@@ -36,6 +36,7 @@
 #include <unistd.h>
 
 #include "vsm_bus.h"
+#include "vsm_place.h"
 #include "vsm_status.h"
 
 #define WAIT_S 60.0 /* the longest any wait here may take without progress */
@@ -104,13 +105,33 @@ static int neighbourhood(int i, int *out) {
   return k;
 }
 
-static void pin(int i) {
+/* Each process's CPU as run_scenario.sh places nodes (core/vsm_place.h: the coupling ring cut
+ * into equal blocks, one per CPU; -1: not pinned), computed once before the fork. */
+static int cpu_of[1024];
+
+static void place(void) {
   const long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
-  if (ncpu < 2)
+  const unsigned blocks = vsm_place_blocks((size_t)n_nodes, ncpu > 0 ? (unsigned)ncpu : 1);
+  size_t off[1025], idx[2048];
+  unsigned slot[1024];
+  for (int i = 0; i < n_nodes; i++) { /* the coupling graph: a ring, one hop each way */
+    off[i] = 2 * (size_t)i;
+    idx[2 * i] = (size_t)((i + 1) % n_nodes);
+    idx[2 * i + 1] = (size_t)((i + n_nodes - 1) % n_nodes);
+    cpu_of[i] = -1;
+  }
+  off[n_nodes] = 2 * (size_t)n_nodes;
+  if (blocks > 1 && vsm_place((size_t)n_nodes, off, idx, blocks, slot) == 0)
+    for (int i = 0; i < n_nodes; i++)
+      cpu_of[i] = (int)slot[i];
+}
+
+static void pin(int i) {
+  if (cpu_of[i] < 0)
     return;
   cpu_set_t set;
   CPU_ZERO(&set);
-  CPU_SET((int)((long)i * ncpu / n_nodes), &set);
+  CPU_SET(cpu_of[i], &set);
   sched_setaffinity(0, sizeof set, &set);
 }
 
@@ -469,20 +490,25 @@ int main(int argc, char **argv) {
   struct timespec seed;
   clock_gettime(CLOCK_REALTIME, &seed);
   run_id = (uint32_t)(seed.tv_nsec ^ getpid());
+  place();
   pid_t pids[1025] = {0};
-  const int n_proc = n_nodes + with_coord; /* the coordinator is the last */
+  const pid_t parent = getpid();
+  const int n_proc = n_nodes + with_coord; /* the coordinator is the last (never pinned) */
   for (int i = 0; i < n_proc; i++) {
     pids[i] = fork();
     if (pids[i] == 0) {
       prctl(PR_SET_PDEATHSIG, SIGTERM); /* nothing outlives the benchmark */
-      if (getppid() == 1)
+      if (getppid() != parent)
         _exit(1);
-      if (i == n_nodes)
+      if (i == n_nodes) {
         run_coordinator();
-      else if ((pin(i), transport_dds))
-        run_dds(i);
-      else
-        run_udp(i);
+      } else {
+        pin(i);
+        if (transport_dds)
+          run_dds(i);
+        else
+          run_udp(i);
+      }
       _exit(0);
     }
     if (pids[i] < 0) {

@@ -170,7 +170,7 @@ if [[ -n $secure ]]; then
       { echo "$prog: error: $secure/$name/cyclonedds.xml missing: run make_credentials.sh $secure --scenario $scenario" >&2; exit 2; }
   done
 fi
-identity() { if [[ -n $secure ]]; then senv=(env "CYCLONEDDS_URI=file://$secure/$1/cyclonedds.xml"); fi; }
+identity() { if [[ -n $secure ]]; then senv=("CYCLONEDDS_URI=file://$secure/$1/cyclonedds.xml"); fi; }
 drawn=0
 if [[ -z $run ]]; then
   if [[ -n ${SRANDOM:-} ]]; then # bash 5.1 and later: from the kernel's random source
@@ -250,9 +250,14 @@ layout_env() {
 
 pids=() names=()
 declare -A left # started and not yet reaped: the only PIDs that are certainly still ours
+declare -A forked=() # nodes forked by the spawner (--spawn fork): their PIDs are its to signal
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 cleanup() {
-  vsm_stop_pids 3 "${!left[@]}"
+  local p ours=()
+  # forked nodes are stopped by their spawner (it forwards TERM, then KILLs); once it has
+  # reaped one, that PID may be anybody's
+  for p in "${!left[@]}"; do [[ -n ${forked[$p]:-} ]] || ours+=("$p"); done
+  vsm_stop_pids 3 "${ours[@]}"
   wait 2>/dev/null || true
 }
 trap cleanup EXIT
@@ -304,37 +309,35 @@ start_coordinator() {
 }
 # --spawn fork: one `vsm-node --spawn` forks every node (nodes/vsm_spawn.h); its "ID PID" lines
 # give the nodes' PIDs, and each node's exit status appears as logs/.status/PID
-declare -A forked=()
 spawn_nodes() {
-  local id spec=$out/logs/.spawn status_dir=$out/logs/.status line nid npid got=0
+  local id spec=$out/logs/.spawn status_dir=$out/logs/.status line e nid npid spawned=()
   mkdir -p "$status_dir"
-  : >"$spec"
   for id in $ids; do
     identity "node-$id"
     layout_env "$id"
     line="$id"$'\t'"${node_cpu[$id]:--}"$'\t'"$out/logs/node-$id.log"
-    for e in "${lenv[@]}" "${senv[@]:1}"; do line+=$'\t'"$e"; done
-    printf '%s\n' "$line" >>"$spec"
-  done
+    for e in "${lenv[@]}" "${senv[@]}"; do line+=$'\t'"$e"; done
+    printf '%s\n' "$line"
+  done >"$spec"
   "${detach[@]}" "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run" --domain "$DOMAIN" \
     ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- &
-  local sp=$!
-  local t_end=$((SECONDS + 10 + n_nodes / 10))
+  local sp=$! t_end=$((SECONDS + 10 + n_nodes / 10))
+  left[$sp]=-1 # stopped by the EXIT trap from now on; its place in pids comes after its nodes
   while :; do
-    got=0
-    [[ -f $out/logs/.spawned ]] && got=$(wc -l <"$out/logs/.spawned")
-    ((got < n_nodes)) || break
+    [[ ! -f $out/logs/.spawned ]] || mapfile -t spawned <"$out/logs/.spawned"
+    ((${#spawned[@]} < n_nodes)) || break
     if ! kill -0 "$sp" 2>/dev/null || ((SECONDS >= t_end)); then
-      echo "$prog: error: the node spawner (pid $sp) started $got of $n_nodes nodes; see $out/logs/spawner.log" >&2
+      echo "$prog: error: the node spawner (pid $sp) started ${#spawned[@]} of $n_nodes nodes; see $out/logs/spawner.log" >&2
       break
     fi
     sleep 0.01 || true
   done
-  while read -r nid npid; do
+  for line in "${spawned[@]}"; do
+    nid=${line%% *} npid=${line#* }
     pids+=("$npid") names+=("node-$nid")
     left[$npid]=$((${#pids[@]} - 1))
     forked[$npid]=1
-  done <"$out/logs/.spawned"
+  done
   pids+=("$sp") names+=(spawner)
   left[$sp]=$((${#pids[@]} - 1))
 }
@@ -400,7 +403,7 @@ while ((${#left[@]})); do
     rc=0
     if [[ -n ${forked[$p]:-} ]]; then # a forked node: its spawner writes the status once reaped
       for ((w = 0; w < 100; w++)); do [[ -f $out/logs/.status/$p ]] && break; sleep 0.02 || true; done
-      rc=$(cat "$out/logs/.status/$p" 2>/dev/null) || rc=1 # no status: its spawner died first
+      read -r rc 2>/dev/null <"$out/logs/.status/$p" || rc=1 # no status: its spawner died first
     else
       wait "$p" 2>/dev/null || rc=$?
     fi

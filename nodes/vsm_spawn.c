@@ -5,16 +5,19 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #define MAX_NODES 1024
 #define MAX_FIELDS 16
+#define KILL_AFTER 2.0 /* s after the first forwarded signal: SIGKILL to the nodes still running */
 
 typedef struct {
   char *id, *cpu, *log;
@@ -27,18 +30,29 @@ static volatile sig_atomic_t got_signal;
 
 static void on_signal(int sig) { got_signal = sig; }
 
-static int fail(const char *fmt, const char *a, long b) {
+__attribute__((format(printf, 1, 2))) static int fail(const char *fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
   fprintf(stderr, "vsm-node: error: --spawn: ");
-  fprintf(stderr, fmt, a, b);
+  vfprintf(stderr, fmt, ap);
   fputc('\n', stderr);
+  va_end(ap);
   return 2;
+}
+
+static double now_s(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
 /* One spec line, TAB-separated: ID, CPU ("-": none), LOG, then VAR=VALUE fields. */
 static int parse_line(char *s, spawn_line *l, long lineno) {
   char *f[MAX_FIELDS + 3];
   int n = 0;
-  for (char *p = s; n < MAX_FIELDS + 3;) {
+  for (char *p = s;;) {
+    if (n == MAX_FIELDS + 3)
+      return fail("spec line %ld: more than %d fields", lineno, MAX_FIELDS + 3);
     f[n++] = p;
     char *t = strchr(p, '\t');
     if (!t)
@@ -47,18 +61,18 @@ static int parse_line(char *s, spawn_line *l, long lineno) {
     p = t + 1;
   }
   if (n < 3)
-    return fail("%s line %ld: want ID<TAB>CPU<TAB>LOG[<TAB>VAR=VALUE...]", "spec", lineno);
+    return fail("spec line %ld: want ID<TAB>CPU<TAB>LOG[<TAB>VAR=VALUE...]", lineno);
   char *e = NULL;
   const long id = strtol(f[0], &e, 10);
   if (e == f[0] || *e || id < 1)
-    return fail("%s line %ld: the node id must be a positive integer", "spec", lineno);
+    return fail("spec line %ld: the node id must be a positive integer", lineno);
   l->id = f[0];
   l->cpu = strcmp(f[1], "-") ? f[1] : NULL;
   l->log = f[2];
   l->n_env = 0;
   for (int k = 3; k < n; k++) {
     if (!strchr(f[k], '=') || f[k][0] == '=')
-      return fail("%s line %ld: an environment field must be VAR=VALUE", "spec", lineno);
+      return fail("spec line %ld: an environment field must be VAR=VALUE", lineno);
     l->env[l->n_env++] = f[k];
   }
   return 0;
@@ -112,21 +126,26 @@ static void record(const char *dir, pid_t pid, int status) {
 
 int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
   if (argc < 4)
-    return fail("%s: usage: vsm-node --spawn SPEC STATUS_DIR [node flags...]%.0ld", "missing operands", 0);
+    return fail("missing operands: usage: vsm-node --spawn SPEC STATUS_DIR [node flags...]");
   const char *spec = argv[2], *dir = argv[3];
   struct stat st;
   if (stat(dir, &st) != 0 || !S_ISDIR(st.st_mode))
-    return fail("the status directory %s does not exist%.0ld", dir, 0);
+    return fail("the status directory %s does not exist", dir);
   FILE *f = fopen(spec, "r");
   if (!f)
-    return fail("cannot read the spec file %s%.0ld", spec, 0);
+    return fail("cannot read the spec file %s", spec);
   static spawn_line lines[MAX_NODES];
   static char buf[MAX_NODES][2048];
   int n = 0;
   long lineno = 0;
   while (n < MAX_NODES && fgets(buf[n], sizeof buf[n], f)) {
     lineno++;
-    buf[n][strcspn(buf[n], "\n")] = 0;
+    const size_t len = strcspn(buf[n], "\n");
+    if (!buf[n][len] && !feof(f)) {
+      fclose(f);
+      return fail("spec line %ld is longer than %zu characters", lineno, sizeof buf[n] - 2);
+    }
+    buf[n][len] = 0;
     if (!buf[n][0])
       continue;
     if (parse_line(buf[n], &lines[n], lineno) != 0) {
@@ -138,9 +157,9 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
   const int more = !feof(f);
   fclose(f);
   if (more)
-    return fail("%s holds more than %ld nodes", spec, MAX_NODES);
+    return fail("%s holds more than %d nodes", spec, MAX_NODES);
   if (n == 0)
-    return fail("%s names no node%.0ld", spec, 0);
+    return fail("%s names no node", spec);
   struct sigaction sa;
   memset(&sa, 0, sizeof sa);
   sa.sa_handler = on_signal; /* no SA_RESTART: waitpid returns to forward it */
@@ -164,20 +183,39 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
     printf("%s %ld\n", lines[i].id, (long)p); /* the launcher reads who is who */
   }
   fflush(stdout);
+  /* Reap, recording each status. A signal is forwarded to the nodes still running, and those
+   * still running KILL_AFTER s later get SIGKILL: only their parent can signal them by PID
+   * without the risk that the PID already belongs to somebody else (an unreaped child's PID is
+   * never reused), so the launcher leaves this to the spawner. */
+  double kill_at = 0.0;
   while (alive > 0) {
+    if (got_signal) {
+      const int sig = got_signal;
+      got_signal = 0;
+      for (int i = 0; i < n; i++)
+        if (lines[i].pid > 0)
+          kill(lines[i].pid, sig);
+      if (kill_at == 0.0)
+        kill_at = now_s() + KILL_AFTER;
+    }
     int status;
-    const pid_t p = waitpid(-1, &status, 0);
+    const pid_t p = waitpid(-1, &status, kill_at > 0.0 ? WNOHANG : 0);
     if (p > 0) {
       record(dir, p, status);
       for (int i = 0; i < n; i++) /* reaped: its PID may be anybody's from now on */
         if (lines[i].pid == p)
           lines[i].pid = -1;
       alive--;
-    } else if (errno == EINTR && got_signal) {
-      for (int i = 0; i < n; i++) /* forwarded, by PID: only our own children */
-        if (lines[i].pid > 0)
-          kill(lines[i].pid, got_signal);
-      got_signal = 0;
+    } else if (p == 0) { /* stopping: nobody ended yet */
+      if (now_s() >= kill_at) {
+        for (int i = 0; i < n; i++)
+          if (lines[i].pid > 0)
+            kill(lines[i].pid, SIGKILL);
+        kill_at = -1.0; /* done: from here on a blocking wait */
+      } else {
+        const struct timespec nap = {0, 20 * 1000 * 1000};
+        nanosleep(&nap, NULL);
+      }
     } else if (errno == ECHILD) {
       break;
     }

@@ -15,8 +15,10 @@
  * session for scheduling, and nodes sharing their spawner's session starved a run beside
  * them), and dies with its spawner (PR_SET_PDEATHSIG). The spawner prints "ID PID" per started node on stdout, writes
  * each node's exit status (128 + signal if killed) to STATUS_DIR/PID when it ends, forwards
- * SIGTERM, SIGINT and SIGHUP to the nodes still running, and exits when all have ended: 0, or
- * 1 if a node could not be started, 2 on a bad SPEC (naming the line). */
+ * SIGTERM, SIGINT and SIGHUP to the nodes still running and sends SIGKILL to those still
+ * running 2 s after the first (the launcher stops forked nodes only through their spawner:
+ * an unreaped child's PID cannot have been reused), and exits when all have ended: 0, or 1 if
+ * a node could not be started, 2 on a bad SPEC (naming the line). */
 #ifndef VSM_SPAWN_H
 #define VSM_SPAWN_H
 

@@ -24,7 +24,8 @@ out=$(VSM_SPAWN=exec "$RS" "$TMP/ring8.json" --out "$TMP/env" --quiet 2>&1) && r
 check "VSM_SPAWN=exec sets the default (exit $rc)" test "$rc" = 0
 check "VSM_SPAWN=exec: no spawner" test ! -e "$TMP/env/logs/spawner.log"
 out=$("$RS" "$TMP/ring8.json" --out "$TMP/dflt" --quiet 2>&1) && rc=0 || rc=$?
-check "the default forks the nodes (exit $rc)" test -f "$TMP/dflt/logs/spawner.log"
+check "the default run exits 0 (got $rc)" test "$rc" = 0
+check "the default forks the nodes" test -f "$TMP/dflt/logs/spawner.log"
 
 # bad input
 out=$("$RS" "$TMP/ring8.json" --out "$TMP/bad" --spawn clone 2>&1) && rc=0 || rc=$?
