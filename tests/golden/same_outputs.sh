@@ -77,7 +77,8 @@ record() { # DIR
   "$BUILD_DIR/vsm-grid" "$repo/cases/case9.m" --out "$raw/case9.json" --t-end 3 --controller pi_washout --kp 0.5 --ki 0.5 --tau 1 >/dev/null 2>&1 ||
     { echo "$prog: vsm-grid case9 failed" >&2; fail=1; }
   local s name
-  for s in "$repo"/tests/data/scenarios/*.json "$raw/case9.json"; do
+  # (seed-zoh: the zero-order hold without an algebraic law, which no other scenario has)
+  for s in "$repo"/tests/data/scenarios/*.json "$raw/case9.json" "$repo/tests/data/fuzz/corpus/seed-zoh.json"; do
     name=$(basename "$s" .json)
     case $name in bad_* | ref_bad_*) continue ;; esac
     "$LS/run_scenario.sh" "$s" --out "$raw/scen/$name/dds" --quiet --domain "$DOMAIN" >/dev/null 2>&1 ||
@@ -90,7 +91,7 @@ record() { # DIR
   collect "$raw" "$out"
   # the study tables, without the columns that are wall times
   [[ -f $raw/sweep/sweep.csv ]] && cut -d, -f1-7 "$raw/sweep/sweep.csv" >"$out/sweep/sweep.csv"
-  [[ -f $raw/families/results.csv ]] && cp "$raw/families/results.csv" "$out/families/results.csv"
+  [[ -f $raw/families/results.csv ]] && cut -d, -f1-14 "$raw/families/results.csv" >"$out/families/results.csv"
   local n
   n=$(find "$out" -name summary.json | wc -l)
   echo "$prog: $n runs recorded in $out" >&2
