@@ -24,7 +24,7 @@ pkg_check_modules(CJSON REQUIRED IMPORTED_TARGET libcjson)
 # --- numerics: the equations; libm + GSL only, no DDS, no I/O -------------------------------
 add_library(vsm_numerics STATIC
   numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_law.c numerics/vsm_law_vsm.c
-  numerics/vsm_law_droop.c numerics/vsm_law_dvoc.c numerics/vsm_law_sg.c numerics/vsm_rk4.c numerics/vsm_network.c
+  numerics/vsm_law_droop.c numerics/vsm_law_dvoc.c numerics/vsm_law_sg.c numerics/vsm_rk4.c numerics/vsm_exchange.c numerics/vsm_network.c
   numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c
   numerics/vsm_histo.c numerics/vsm_analysis.c numerics/vsm_grid.c)
 target_include_directories(vsm_numerics PUBLIC numerics)
@@ -45,7 +45,7 @@ add_custom_command(OUTPUT ${LOOPBACK_H}
   COMMAND ${CMAKE_COMMAND} -DIN=${LOOPBACK_XML} -DOUT=${LOOPBACK_H} -DNAME=vsm_loopback_xml
           -P ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
   DEPENDS ${LOOPBACK_XML} ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake)
-add_library(vsm_transport STATIC transport/vsm_bus.c ${LOOPBACK_H})
+add_library(vsm_transport STATIC transport/vsm_bus.c transport/vsm_codec.c ${LOOPBACK_H})
 # The IDL's generated sources are compiled into vsm_transport (PRIVATE), so they do not travel
 # as interface sources to targets in other directories (which cannot see they are generated);
 # consumers get the generated header's directory instead.

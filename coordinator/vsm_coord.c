@@ -12,6 +12,7 @@
 
 #include "vsm_bus.h"
 #include "vsm_cli.h"
+#include "vsm_codec.h"
 #include "vsm_events.h"
 #include "vsm_log.h"
 #include "vsm_plan.h"
@@ -80,7 +81,7 @@ typedef struct {
   long long status_step;
   FILE *progress;            /* NULL: no progress display */
   double startup_seconds;    /* launch to clock start; -1 until the clock starts */
-  int hop;                   /* one exchange round per step (Network published, Config.hop) */
+  int hop;                   /* the one-round exchange (Network published) */
   const char *exchange;      /* summary.json "exchange": one-round, two-round, four-round, zoh */
   unsigned long long trace_dropped; /* trace samples an observer was too slow to take */
   int watching;              /* vsm_bus_watch_run is on: foreign endpoints are noticed */
@@ -114,70 +115,19 @@ static uint32_t random_run_id(void) {
 
 /* --- handshake ---------------------------------------------------------------------------- */
 
-/* A node's law on the wire (Config.law, NetNode.law). */
-static void law_to_wire(const vsm_node_params *p, vsm_LawParams *w) {
-  w->type = (uint8_t)p->law;
-  w->mp = p->mp;
-  w->tau_f = p->tau_f;
-  w->eta = p->eta;
-  w->v_set = p->v_set;
-  w->R = p->R;
-  w->T_g = p->T_g;
-}
-
 static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *reject) {
   vsm_Config cfg;
-  memset(&cfg, 0, sizeof cfg);
-  cfg.node = j->node;
-  cfg.nonce = j->nonce;
-  cfg.run = c->run;
-  cfg.status = reject ? 1 : 0;
-  cfg.reason = (char *)(reject ? reject : "");
-  vsm_Neighbor *nbs = NULL;
-  if (!reject) {
-    const vsm_plan *p = &c->plan;
-    size_t i = (size_t)idx, k = p->nb_off[i + 1] - p->nb_off[i];
-    nbs = calloc(k ? k : 1, sizeof *nbs);
-    if (!nbs) {
-      VSM_ERROR("out of memory answering node %u", (unsigned)j->node);
-      return;
-    }
-    for (size_t e = 0; e < k; e++) {
-      const size_t edge = p->nb_off[i] + e;
-      nbs[e].id = c->s.nodes[p->nb_idx[edge]].id;
-      nbs[e].K = p->nb_K[edge];
-      nbs[e].theta0 = p->theta0[p->nb_idx[edge]];
-      nbs[e].delay = p->nb_delay[edge];
-      nbs[e].phi = p->nb_phi[edge];
-    }
-    cfg.jitter = c->s.delay.jitter;
-    cfg.loss = c->s.delay.loss;
-    cfg.seed = c->s.delay.seed;
-    cfg.ref_delay = p->ref_delay;
-    cfg.zoh = c->s.zoh ? 1 : 0;
-    cfg.realtime = c->o->realtime;
-    cfg.hop = (uint8_t)c->hop;
-    cfg.n_nodes = (uint32_t)c->n;
-    cfg.dt = c->s.dt;
-    cfg.steps = c->s.steps;
-    cfg.controller = p->params[i].ctrl == VSM_CTRL_PI_WASHOUT ? 1 : 0;
-    law_to_wire(&p->params[i], &cfg.law);
-    cfg.rounds = vsm_plan_algebraic(p) ? 4 : 2;
-    cfg.M = p->params[i].M;
-    cfg.D = p->params[i].D;
-    cfg.P0 = p->P0[i];
-    cfg.Kp = p->params[i].Kp;
-    cfg.Ki = p->params[i].Ki;
-    cfg.tau = p->params[i].tau;
-    cfg.theta0 = p->theta0[i];
-    cfg.neighbors._buffer = nbs;
-    cfg.neighbors._length = cfg.neighbors._maximum = (uint32_t)k;
-    cfg.step_timeout = c->o->step_timeout;
+  if (reject)
+    vsm_codec_config_reject(j->node, j->nonce, c->run, reject, &cfg);
+  else if (vsm_codec_config_encode(&c->plan, (size_t)idx, j->node, j->nonce, c->run,
+                                   c->o->step_timeout, c->o->realtime, &cfg) != VSM_OK) {
+    VSM_ERROR("out of memory answering node %u", (unsigned)j->node);
+    return;
   }
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_CONFIG, &cfg);
   if (rc != VSM_OK)
     VSM_ERROR("cannot answer node %u: %s", (unsigned)j->node, vsm_strstatus(rc));
-  free(nbs);
+  vsm_codec_config_release(&cfg);
 }
 
 static void on_join(void *ctx, const void *sample, int alive, double latency) {
@@ -234,15 +184,10 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
       ns->dropped = j->dropped;
       ns->n_lat = 0;
       free(ns->lat);
-      ns->lat = calloc(j->latencies._length + 1, sizeof *ns->lat);
-      for (uint32_t k = 0; ns->lat && k < j->latencies._length; k++) {
-        vsm_link_latency *l = &ns->lat[ns->n_lat++];
-        l->from = j->latencies._buffer[k].from;
-        l->to = j->node;
-        l->count = j->latencies._buffer[k].count;
-        l->median = j->latencies._buffer[k].median;
-        l->p99 = j->latencies._buffer[k].p99;
-      }
+      const size_t nl = vsm_codec_join_n_latencies(j);
+      ns->lat = calloc(nl + 1, sizeof *ns->lat);
+      for (size_t k = 0; ns->lat && k < nl; k++)
+        vsm_codec_join_latency(j, k, &ns->lat[ns->n_lat++]);
     }
   }
 }
@@ -383,48 +328,18 @@ static int run_id_lost(coord_ctx *c, char *err, size_t errlen) {
  * nodes need every node's parameters and the graph: one Network sample. VSM_EXCHANGE=two-round
  * keeps the two-round exchange (for comparison). */
 static int publish_network(coord_ctx *c) {
-  const vsm_plan *p = &c->plan;
-  const size_t n = c->n, m = p->nb_off[n];
+  uint32_t *ids = calloc(c->n + 1, sizeof *ids);
+  if (!ids)
+    return VSM_ENOMEM;
+  for (size_t i = 0; i < c->n; i++)
+    ids[i] = c->s.nodes[i].id;
   vsm_Network net;
-  memset(&net, 0, sizeof net);
-  net.run = c->run;
-  vsm_NetNode *nodes = calloc(n, sizeof *nodes);
-  uint32_t *off = calloc(n + 1, sizeof *off), *idx = calloc(m + 1, sizeof *idx);
-  double *phi = calloc(m + 1, sizeof *phi);
-  int rc = VSM_ENOMEM;
-  if (nodes && off && idx && phi) {
-    for (size_t i = 0; i < n; i++) {
-      nodes[i].id = c->s.nodes[i].id;
-      nodes[i].M = p->params[i].M;
-      nodes[i].D = p->params[i].D;
-      nodes[i].Kp = p->params[i].Kp;
-      nodes[i].Ki = p->params[i].Ki;
-      nodes[i].tau = p->params[i].tau;
-      nodes[i].controller = p->params[i].ctrl == VSM_CTRL_PI_WASHOUT ? 1 : 0;
-      law_to_wire(&p->params[i], &nodes[i].law);
-    }
-    for (size_t i = 0; i <= n; i++)
-      off[i] = (uint32_t)p->nb_off[i];
-    for (size_t e = 0; e < m; e++) {
-      idx[e] = (uint32_t)p->nb_idx[e];
-      phi[e] = p->nb_phi ? p->nb_phi[e] : 0.0;
-    }
-    net.nodes._buffer = nodes;
-    net.nodes._length = net.nodes._maximum = (uint32_t)n;
-    net.nb_off._buffer = off;
-    net.nb_off._length = net.nb_off._maximum = (uint32_t)(n + 1);
-    net.nb_idx._buffer = idx;
-    net.nb_idx._length = net.nb_idx._maximum = (uint32_t)m;
-    net.nb_K._buffer = p->nb_K;
-    net.nb_K._length = net.nb_K._maximum = (uint32_t)m;
-    net.nb_phi._buffer = phi;
-    net.nb_phi._length = net.nb_phi._maximum = (uint32_t)m;
-    rc = vsm_bus_write(c->bus, VSM_TOPIC_NETWORK, &net);
-  }
-  free(nodes);
-  free(off);
-  free(idx);
-  free(phi);
+  int rc = vsm_codec_network_encode(&c->plan, ids, c->run, &net);
+  free(ids);
+  if (rc != VSM_OK)
+    return rc;
+  rc = vsm_bus_write(c->bus, VSM_TOPIC_NETWORK, &net);
+  vsm_codec_network_release(&net);
   return rc;
 }
 
@@ -688,11 +603,6 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
 
 /* --- collection --------------------------------------------------------------------------- */
 
-static int row_finite(const vsm_Row *r) {
-  return isfinite(r->theta) && isfinite(r->omega) && isfinite(r->z) && isfinite(r->u) &&
-         isfinite(r->p_m);
-}
-
 static void on_report(void *ctx, const void *sample, int alive, double latency) {
   coord_ctx *c = ctx;
   (void)latency;
@@ -708,11 +618,12 @@ static void on_report(void *ctx, const void *sample, int alive, double latency) 
     c->dropped_bad++; /* no step has been granted yet */
     return;
   }
-  for (uint32_t k = 0; k < m->rows._length; k++) {
+  const uint32_t nr = vsm_codec_report_n_rows(m);
+  for (uint32_t k = 0; k < nr; k++) {
     const long long step = m->step + k;
-    const vsm_Row *x = &m->rows._buffer[k];
+    vsm_sample x;
     if (step < c->next_rec || step >= c->next_rec + ROW_RING || step > last_step_limit(c) ||
-        !row_finite(x)) {
+        !vsm_codec_report_row(m, k, &x)) {
       c->dropped_bad++;
       continue;
     }
@@ -728,24 +639,12 @@ static void on_report(void *ctx, const void *sample, int alive, double latency) 
     }
     r->got[idx] = 1;
     r->have++;
-    vsm_sample *y = &r->rows[idx];
-    y->theta = x->theta;
-    y->omega = x->omega;
-    y->z = x->z;
-    y->u = x->u;
-    y->p_m = x->p_m;
+    r->rows[idx] = x;
   }
 }
 
 /* Grant steps [step, step + count) (kind 0), or end/abort the run (kind 1/2, count 0). */
 static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason) {
-  vsm_Tick t;
-  memset(&t, 0, sizeof t);
-  t.run = c->run;
-  t.step = step;
-  t.count = count;
-  t.kind = (uint8_t)kind;
-  t.reason = (char *)(reason ? reason : "");
   size_t ne = 0, cap = 0;
   if (c->ev_next < c->plan.n_ev && c->plan.ev[c->ev_next].step < step) {
     VSM_ERROR("internal error: an event for step %ld was added after step %lld was granted",
@@ -768,11 +667,8 @@ static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, 
       ne++;
     }
   }
-  t.omega_ref._buffer = c->refbuf;
-  t.omega_ref._length = t.omega_ref._maximum = 3 * count;
-  t.events._buffer = c->evbuf;
-  t.events._length = t.events._maximum = (uint32_t)ne;
-  t.final_step = c->final;
+  vsm_Tick t;
+  vsm_codec_tick_encode(c->run, step, count, kind, reason, c->final, c->refbuf, c->evbuf, ne, &t);
   return vsm_bus_write(c->bus, VSM_TOPIC_TICK, &t);
 }
 
@@ -1225,7 +1121,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   if (vsm_bus_layout_fallback(c.bus))
     VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
              "ephemeral port): using a free one", (unsigned)o->domain);
-  c.hop = vsm_plan_one_round(&c.s, &c.plan);
+  c.hop = c.plan.exchange == VSM_EXCHANGE_ONE_ROUND;
   /* the lockstep topics this run has (the one-round exchange has no Stage), for strangers */
   const unsigned steptopics = VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATE) |
                               VSM_BIT(VSM_TOPIC_REPORT) | (c.hop ? 0u : VSM_BIT(VSM_TOPIC_STAGE));
@@ -1237,10 +1133,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_ERROR("cannot publish the network for the one-round exchange: %s", vsm_strstatus(rc));
     goto done;
   }
-  c.exchange = c.hop                     ? "one-round"
-               : c.s.zoh                   ? "zoh"
-               : vsm_plan_algebraic(&c.plan) ? "four-round"
-                                           : "two-round";
+  c.exchange = vsm_exchange_name(c.plan.exchange);
   VSM_DEBUG("exchange: %s", c.exchange);
   announce(&c, 0);
   if (c.final >= 0)

@@ -112,7 +112,7 @@ static int check_scenario(const char *path, const char *replay, int layout, unsi
   /* --dds-layout: each node's position (1..N, the coordinator is 0) and its neighbours'
    * positions, from which a launcher gives every process its discovery peers */
   /* With the one-round exchange a node also hears its neighbours' neighbours. */
-  const int hop = vsm_plan_one_round(&s, &plan);
+  const int hop = plan.exchange == VSM_EXCHANGE_ONE_ROUND;
   unsigned char *peer = calloc(s.n + 1, 1);
   /* --cpus N: each node's CPU slot, printed after its position: 0..B-1 for B blocks of the
    * coupling graph, B = vsm_place_blocks(n, N) <= N (core/vsm_place.h) */

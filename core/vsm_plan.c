@@ -153,7 +153,9 @@ void vsm_plan_update_final_eq(vsm_plan *plan) {
   free(Pf);
 }
 
-long vsm_plan_ref_source(const vsm_plan *plan, long step) { return step - plan->ref_delay; }
+long vsm_plan_ref_source(const vsm_plan *plan, long step) {
+  return vsm_exchange_ref_source(step, plan->ref_delay);
+}
 
 void vsm_plan_links(const vsm_plan *plan, vsm_link *out) {
   const vsm_scenario *s = plan->s;
@@ -320,6 +322,10 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   if (s->delay.jitter > 0.0 || s->delay.loss > 0.0)
     plan->has_delay = true;
 
+  const char *ex = getenv("VSM_EXCHANGE");
+  plan->exchange = vsm_exchange_choose(s->zoh, vsm_plan_algebraic(plan), plan->has_delay,
+                                       ex && !strcmp(ex, "two-round"));
+
   rc = check_islands(plan, err, errlen);
   if (rc != VSM_OK)
     goto fail;
@@ -396,13 +402,3 @@ int vsm_plan_algebraic(const vsm_plan *plan) {
   return 0;
 }
 
-int vsm_plan_one_round(const vsm_scenario *s, const vsm_plan *plan) {
-  const char *ex = getenv("VSM_EXCHANGE");
-  if ((ex && !strcmp(ex, "two-round")) || s->zoh || s->delay.jitter > 0 || s->delay.loss > 0 ||
-      vsm_plan_algebraic(plan))
-    return 0;
-  for (size_t e = 0; e < plan->nb_off[plan->n]; e++)
-    if (plan->nb_delay[e] != 0)
-      return 0;
-  return 1;
-}

@@ -21,6 +21,7 @@
 
 #include "vsm_delay.h"
 #include "vsm_equilibrium.h"
+#include "vsm_exchange.h"
 #include "vsm_scenario.h"
 
 typedef struct {
@@ -41,6 +42,7 @@ typedef struct {
   long *nb_delay;          /* [nb_off[n]] delay in steps of link nb_idx[e] -> i */
   bool has_delay;          /* any link delay, jitter or loss (else the exact coupling) */
   long ref_delay;          /* reference delay, steps */
+  vsm_exchange exchange;   /* how the nodes exchange angles: decided here, once (vsm_exchange.h) */
   double *theta0;          /* [n] initial angles, rad */
   double *coi_w;           /* [n] centre-of-inertia weights: each law's inertia (vsm, sg: M;
                               droop: tau_f / mp; dvoc: 0), all 1 when they sum to 0 */
@@ -108,11 +110,9 @@ void vsm_plan_update_final_eq(vsm_plan *plan);
 int vsm_plan_equilibrium(const vsm_plan *plan, const double *P, double omega_ref,
                          double *theta, double *Omega, vsm_equilibrium_info *info);
 
-/* Whether a run of this plan exchanges one round per step instead of two: no coupling
- * delays, jitter or loss, not zoh (each node then computes its neighbours' round A from their
- * and their neighbours' States; docs/protocol.md, section 3), and VSM_EXCHANGE is not
- * "two-round". */
-int vsm_plan_one_round(const vsm_scenario *s, const vsm_plan *plan);
+/* The plan's exchange (plan->exchange) is vsm_exchange_choose of the scenario's zoh, whether
+ * some law is algebraic, has_delay, and VSM_EXCHANGE=two-round in the environment (the
+ * two-round exchange where one round would do, for comparison); vsm_plan_build decides it. */
 /* Whether some node's law is algebraic (droop with tau_f = 0, dvoc): then every RK4 stage's
  * angle is exchanged (four rounds per step) and no one-round exchange. */
 int vsm_plan_algebraic(const vsm_plan *plan);

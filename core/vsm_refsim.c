@@ -22,7 +22,7 @@ int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec) {
   vsm_network net;
   int rc = vsm_network_init(&net, n, s->dt, plan->params, plan->nb_off, plan->nb_idx,
                             plan->nb_K, y0, plan->P0);
-  net.zoh = s->zoh;
+  net.zoh = plan->exchange == VSM_EXCHANGE_ZOH;
   net.nb_phi = s->lossy ? plan->nb_phi : NULL;
   vsm_link *links = NULL;
   if (rc == VSM_OK && plan->has_delay) {
@@ -38,14 +38,13 @@ int vsm_refsim_run(const vsm_plan *plan, vsm_recorder *rec) {
   for (long step = 0; rc == VSM_OK && step <= s->steps; step++) {
     for (; k < plan->n_ev && plan->ev[k].step == step; k++)
       net.P[plan->ev[k].node] += plan->ev[k].dP;
-    double wref[3];
-    long rs = vsm_plan_ref_source(plan, step);
-    if (rs >= 0) {
-      vsm_plan_omega_ref(plan, rs, wref);
-    } else {
-      vsm_plan_omega_ref(plan, 0, wref);
-      wref[1] = wref[2] = wref[0];
-    }
+    double wref[3], b[3], at0[3] = {0.0, 0.0, 0.0};
+    const long rs = vsm_plan_ref_source(plan, step);
+    if (rs >= 0)
+      vsm_plan_omega_ref(plan, rs, b);
+    else
+      vsm_plan_omega_ref(plan, 0, at0);
+    vsm_exchange_reference(rs >= 0 ? b : NULL, at0[0], wref);
     vsm_network_begin(&net, wref); /* stage 1: every node's frequency at this step */
     for (size_t i = 0; i < n; i++) {
       rows[i].theta = net.y[i].theta;

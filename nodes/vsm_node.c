@@ -13,7 +13,9 @@
 
 #include "vsm_bus.h"
 #include "vsm_cli.h"
+#include "vsm_codec.h"
 #include "vsm_delay.h"
+#include "vsm_exchange.h"
 #include "vsm_histo.h"
 #include "vsm_law.h"
 #include "vsm_log.h"
@@ -39,7 +41,7 @@ typedef struct {
   long long step; /* step this slot holds, -1 = empty */
   int have_state, have_stage;
   unsigned parts; /* the four-round exchange: bit 2, 3, 4 set when that stage's angle is here */
-  double theta, omega, a2, a3, a4;
+  vsm_exchange_sample m; /* what the neighbour sent for this step */
 } nb_slot;
 
 typedef struct {
@@ -61,16 +63,6 @@ typedef struct {
   size_t n_dp, cap_dp;
   double *dp; /* this node's power increments at this step, in order */
 } tick_slot;
-
-/* The one-round exchange: a copy of the coordinator's Network sample, and per node of the
- * two-hop neighbourhood its States; per neighbour, what its own round A needs. */
-typedef struct {
-  uint32_t run;
-  size_t n, m;
-  vsm_NetNode *nodes; /* [n] */
-  uint32_t *off, *idx; /* [n+1], [m] */
-  double *K, *phi;     /* [m] */
-} net_copy;
 
 typedef struct {
   long long step; /* -1 = empty */
@@ -100,9 +92,9 @@ typedef struct {
   /* configuration from the coordinator */
   int have_cfg, cfg_rejected;
   int joined; /* run partition readers exist */
-  int zoh;    /* coupling_mode zoh: neighbours' step-start angles at every stage, no Stage */
-  int alg_fleet; /* Config.rounds 4: some law is algebraic: every stage angle is exchanged
-                    (unless zoh) and a row is complete only after stage 1 */
+  vsm_exchange exchange; /* the run's exchange (Config.exchange, vsm_exchange.h) */
+  int zoh;       /* the zoh exchange: neighbours' step-start angles at every stage, no Stage */
+  int four;      /* the four-round exchange: every stage angle is a Stage of its own */
   int stage;     /* staged: the RK4 stage (0..3) whose angles are awaited */
   char reason[256];
   uint32_t n_nodes;
@@ -145,13 +137,14 @@ typedef struct {
   /* the one-round exchange (Config.hop): every node of the two-hop neighbourhood H */
   int hop;                      /* 1: this run exchanges one round per step */
   int have_net;                 /* the Network of our run is here and built */
-  net_copy nets[4];             /* Networks seen before our Config told us the run */
+  vsm_wire_network nets[4];     /* Networks seen before our Config told us the run */
   size_t n_nets;
-  net_copy net;                 /* ours (owns the arrays hopnb points into) */
+  vsm_wire_network net;         /* ours (owns the arrays hopnb points into) */
   member_t *mem;                /* [n_mem], sorted by id */
   size_t n_mem;
   hopnb_t *hnb;                 /* [k]: each neighbour's round A inputs */
-  double *hbuf1, *hbuf2, *ha3, *ha4; /* scratch [max degree], neighbours' stage-3/4 angles [k] */
+  double *hbuf1, *hbuf2;        /* scratch [max degree] */
+  double *ha1, *ha2, *ha3, *ha4; /* [k] the neighbours' four stage angles */
   int pending;                  /* PEND_*: a write that would have blocked, for the main thread */
   vsm_State pend_state;
   vsm_Stage pend_stage;
@@ -167,16 +160,6 @@ static nb_t *find_nb(node_ctx *c, uint32_t id) {
     if (c->nb[j].id == id)
       return &c->nb[j];
   return NULL;
-}
-
-/* A node's model from the wire (a Config's or a NetNode's fields). */
-static vsm_node_params params_from_wire(double M, double D, double Kp, double Ki, double tau,
-                                        uint8_t controller, const vsm_LawParams *w) {
-  return (vsm_node_params){.M = M, .D = D, .Kp = Kp, .Ki = Ki, .tau = tau,
-                           .ctrl = controller == 1 ? VSM_CTRL_PI_WASHOUT : VSM_CTRL_NONE,
-                           .law = w->type < VSM_N_LAWS ? (vsm_law_id)w->type : VSM_LAW_VSM,
-                           .mp = w->mp, .tau_f = w->tau_f, .eta = w->eta, .v_set = w->v_set,
-                           .R = w->R, .T_g = w->T_g};
 }
 
 /* --- sample handlers ---------------------------------------------------------------------- */
@@ -196,46 +179,56 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
     return;
   c->have_cfg = 1;
   c->run = cfg->run;
-  if (cfg->status != 0) {
+  vsm_node_config nc;
+  const int drc = vsm_codec_config_decode(cfg, &nc);
+  if (drc != VSM_OK) {
     c->cfg_rejected = 1;
-    snprintf(c->reason, sizeof c->reason, "%s", cfg->reason ? cfg->reason : "(no reason given)");
+    snprintf(c->reason, sizeof c->reason, "%s", drc == VSM_ENOMEM ? "out of memory"
+                                                 : "the coordinator's Config is malformed");
     return;
   }
-  c->n_nodes = cfg->n_nodes;
-  c->dt = cfg->dt;
-  c->steps = cfg->steps;
-  c->step_timeout = cfg->step_timeout;
-  c->realtime = cfg->realtime;
-  c->p = params_from_wire(cfg->M, cfg->D, cfg->Kp, cfg->Ki, cfg->tau, cfg->controller, &cfg->law);
-  c->P = cfg->P0;
-  c->theta0 = cfg->theta0;
-  c->k = cfg->neighbors._length;
-  c->ref_delay = (long)cfg->ref_delay;
-  c->zoh = cfg->zoh != 0;
-  c->hop = cfg->hop != 0;
-  c->alg_fleet = cfg->rounds == 4;
+  if (nc.rejected) {
+    c->cfg_rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "%s", nc.reason);
+    return;
+  }
+  c->n_nodes = nc.n_nodes;
+  c->dt = nc.dt;
+  c->steps = nc.steps;
+  c->step_timeout = nc.step_timeout;
+  c->realtime = nc.realtime;
+  c->p = nc.p;
+  c->P = nc.P0;
+  c->theta0 = nc.theta0;
+  c->k = nc.k;
+  c->ref_delay = nc.ref_delay;
+  c->exchange = nc.exchange;
+  c->zoh = nc.exchange == VSM_EXCHANGE_ZOH;
+  c->hop = nc.exchange == VSM_EXCHANGE_ONE_ROUND;
+  c->four = nc.exchange == VSM_EXCHANGE_FOUR_ROUND;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
   c->phibuf = calloc(c->k ? c->k : 1, sizeof *c->phibuf);
   if (!c->nb || !c->Kbuf || !c->abuf || !c->phibuf) {
+    vsm_codec_node_config_free(&nc);
     c->cfg_rejected = 1;
     snprintf(c->reason, sizeof c->reason, "out of memory");
     return;
   }
   for (size_t j = 0; j < c->k; j++) {
-    const vsm_Neighbor *nb = &cfg->neighbors._buffer[j];
+    const vsm_wire_neighbor *nb = &nc.nb[j];
     c->nb[j].id = nb->id;
     c->nb[j].K = nb->K;
     c->nb[j].theta0 = nb->theta0;
     c->Kbuf[j] = nb->K;
     c->phibuf[j] = nb->phi;
-    vsm_link_init(&c->nb[j].link, cfg->seed, nb->id, c->o->id, (long)nb->delay, cfg->jitter, cfg->dt,
-                  cfg->loss);
+    vsm_link_init(&c->nb[j].link, nc.seed, nb->id, c->o->id, nb->delay, nc.jitter, nc.dt, nc.loss);
     c->nb[j].held_step = -2;
     if (c->nb[j].link.dmax > c->dmax_in)
       c->dmax_in = c->nb[j].link.dmax;
   }
+  vsm_codec_node_config_free(&nc);
   /* Two rounds (delays): a neighbour may be its delay plus the coordinator's window ahead.
    * One round: every member of the two-hop neighbourhood waits for this node's State too (the
    * coupling is symmetric), so none is more than one step ahead of the step this node is on:
@@ -284,7 +277,7 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
     snprintf(c->abort_reason, sizeof c->abort_reason, "%s", t->reason ? t->reason : "");
     return;
   }
-  if (t->count == 0 || t->omega_ref._length != 3 * t->count || t->step < c->cur ||
+  if (!vsm_codec_tick_valid(t) || t->step < c->cur ||
       t->step + (long long)t->count > c->cur + c->tick_ring - c->ref_delay - 1 ||
       t->step + (long long)t->count > c->steps + 1) {
     c->dropped++;
@@ -300,10 +293,10 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
       continue;
     }
     s->step = step;
-    memcpy(s->wref, &t->omega_ref._buffer[3 * k], sizeof s->wref);
+    memcpy(s->wref, vsm_codec_tick_wref(t, k), sizeof s->wref);
     s->n_dp = 0;
-    for (uint32_t e = 0; e < t->events._length; e++) {
-      const vsm_Event *ev = &t->events._buffer[e];
+    for (size_t e = 0; e < vsm_codec_tick_n_events(t); e++) {
+      const vsm_Event *ev = vsm_codec_tick_event(t, e);
       if (ev->node != c->o->id || ev->step != step)
         continue;
       if (s->n_dp == s->cap_dp) {
@@ -365,8 +358,8 @@ static void on_state(void *ctx, const void *sample, int alive, double latency) {
     c->dropped++;
     return;
   }
-  s->theta = m->theta;
-  s->omega = m->omega;
+  s->m.theta = m->theta;
+  s->m.omega = m->omega;
   s->have_state = 1;
 }
 
@@ -416,49 +409,6 @@ static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double late
   s->p_m = m->p_m;
 }
 
-static void net_free(net_copy *n) {
-  free(n->nodes);
-  free(n->off);
-  free(n->idx);
-  free(n->K);
-  free(n->phi);
-  memset(n, 0, sizeof *n);
-}
-
-static int net_dup(net_copy *d, const vsm_Network *s) {
-  memset(d, 0, sizeof *d);
-  d->run = s->run;
-  d->n = s->nodes._length;
-  d->m = s->nb_idx._length;
-  if (s->nb_off._length != d->n + 1 || s->nb_K._length != d->m || s->nb_phi._length != d->m)
-    return VSM_EINVAL;
-  d->nodes = malloc((d->n + 1) * sizeof *d->nodes);
-  d->off = malloc((d->n + 1) * sizeof *d->off);
-  d->idx = malloc((d->m + 1) * sizeof *d->idx);
-  d->K = malloc((d->m + 1) * sizeof *d->K);
-  d->phi = malloc((d->m + 1) * sizeof *d->phi);
-  if (!d->nodes || !d->off || !d->idx || !d->K || !d->phi) {
-    net_free(d);
-    return VSM_ENOMEM;
-  }
-  memcpy(d->nodes, s->nodes._buffer, d->n * sizeof *d->nodes);
-  memcpy(d->off, s->nb_off._buffer, (d->n + 1) * sizeof *d->off);
-  memcpy(d->idx, s->nb_idx._buffer, d->m * sizeof *d->idx);
-  memcpy(d->K, s->nb_K._buffer, d->m * sizeof *d->K);
-  memcpy(d->phi, s->nb_phi._buffer, d->m * sizeof *d->phi);
-  for (size_t i = 0; i < d->n; i++)
-    if (d->off[i] > d->off[i + 1] || d->off[i + 1] > d->m) {
-      net_free(d);
-      return VSM_EINVAL;
-    }
-  for (size_t e = 0; e < d->m; e++)
-    if (d->idx[e] >= d->n) {
-      net_free(d);
-      return VSM_EINVAL;
-    }
-  return VSM_OK;
-}
-
 static int cmp_member(const void *a, const void *b) {
   const uint32_t x = ((const member_t *)a)->id, y = ((const member_t *)b)->id;
   return x < y ? -1 : x > y;
@@ -467,10 +417,10 @@ static int cmp_member(const void *a, const void *b) {
 /* Our two-hop neighbourhood and each neighbour's round A inputs, from c->net. The Network's
  * CSR is the coordinator's plan, so each neighbour's list is in its own summation order. */
 static int build_hop(node_ctx *c) {
-  const net_copy *n = &c->net;
+  const vsm_wire_network *n = &c->net;
   long self = -1;
   for (size_t i = 0; i < n->n; i++)
-    if (n->nodes[i].id == c->o->id)
+    if (n->id[i] == c->o->id)
       self = (long)i;
   if (self < 0 || n->off[self + 1] - n->off[self] != c->k)
     return VSM_EINVAL;
@@ -480,7 +430,7 @@ static int build_hop(node_ctx *c) {
   size_t cnt = 0, maxk = 0;
   for (uint32_t e = n->off[self]; e < n->off[self + 1]; e++) {
     const uint32_t j = n->idx[e];
-    if (n->nodes[j].id != c->nb[e - n->off[self]].id) {
+    if (n->id[j] != c->nb[e - n->off[self]].id) {
       free(in);
       return VSM_EINVAL; /* not the Config's neighbour order */
     }
@@ -498,14 +448,18 @@ static int build_hop(node_ctx *c) {
   c->hnb = calloc(c->k + 1, sizeof *c->hnb);
   c->hbuf1 = calloc(maxk + 1, sizeof(double));
   c->hbuf2 = calloc(maxk + 1, sizeof(double));
+  c->ha1 = calloc(c->k + 1, sizeof(double));
+  c->ha2 = calloc(c->k + 1, sizeof(double));
   c->ha3 = calloc(c->k + 1, sizeof(double));
   c->ha4 = calloc(c->k + 1, sizeof(double));
-  int rc = c->mem && c->hnb && c->hbuf1 && c->hbuf2 && c->ha3 && c->ha4 ? VSM_OK : VSM_ENOMEM;
+  int rc = c->mem && c->hnb && c->hbuf1 && c->hbuf2 && c->ha1 && c->ha2 && c->ha3 && c->ha4
+               ? VSM_OK
+               : VSM_ENOMEM;
   for (size_t i = 0; rc == VSM_OK && i < n->n; i++) {
     if (!in[i])
       continue;
     member_t *mb = &c->mem[c->n_mem++];
-    mb->id = n->nodes[i].id;
+    mb->id = n->id[i];
     mb->ring = malloc((size_t)c->nb_ring * sizeof *mb->ring);
     if (!mb->ring)
       rc = VSM_ENOMEM;
@@ -517,9 +471,8 @@ static int build_hop(node_ctx *c) {
   for (size_t e = 0; rc == VSM_OK && e < c->k; e++) {
     const uint32_t j = n->idx[n->off[self] + e];
     hopnb_t *h = &c->hnb[e];
-    const vsm_NetNode *nj = &n->nodes[j];
-    h->p = params_from_wire(nj->M, nj->D, nj->Kp, nj->Ki, nj->tau, nj->controller, &nj->law);
-    h->self = (size_t)(find_member(c, nj->id) - c->mem);
+    h->p = n->p[j];
+    h->self = (size_t)(find_member(c, n->id[j]) - c->mem);
     h->k = n->off[j + 1] - n->off[j];
     h->K = n->K + n->off[j];
     h->phi = n->phi + n->off[j];
@@ -530,14 +483,14 @@ static int build_hop(node_ctx *c) {
     }
     for (size_t q = 0; q < h->k; q++) {
       const uint32_t m = n->idx[n->off[j] + q];
-      h->nb[q] = m == (uint32_t)self ? -1 : (long)(find_member(c, n->nodes[m].id) - c->mem);
+      h->nb[q] = m == (uint32_t)self ? -1 : (long)(find_member(c, n->id[m]) - c->mem);
     }
   }
   free(in);
   return rc;
 }
 
-static void use_network(node_ctx *c, const net_copy *n) {
+static void use_network(node_ctx *c, const vsm_wire_network *n) {
   c->net = *n;
   if (build_hop(c) != VSM_OK) {
     c->cfg_rejected = 1;
@@ -552,15 +505,15 @@ static void on_network(void *ctx, const void *sample, int alive, double latency)
   const vsm_Network *nw = sample;
   if (!alive || c->have_net || (c->o->run && nw->run != c->o->run))
     return;
-  net_copy cp;
-  if (net_dup(&cp, nw) != VSM_OK)
+  vsm_wire_network cp;
+  if (vsm_codec_network_decode(nw, &cp) != VSM_OK)
     return;
   if (c->have_cfg && !c->cfg_rejected && c->hop && nw->run == c->run) {
     use_network(c, &cp);
     return;
   }
   if (c->have_cfg || c->n_nets == sizeof c->nets / sizeof c->nets[0]) {
-    net_free(&cp); /* not ours, or no room: a run of ours is announced at most once */
+    vsm_codec_network_free(&cp); /* not ours, or no room: a run of ours is announced at most once */
     return;
   }
   c->nets[c->n_nets++] = cp;
@@ -578,20 +531,20 @@ static void on_stage(void *ctx, const void *sample, int alive, double latency) {
     return;
   }
   if (m->part >= 2 && m->part <= 4) { /* the four-round exchange: one stage angle */
-    if (!c->alg_fleet || (s->parts >> m->part & 1u)) {
+    if (!c->four || (s->parts >> m->part & 1u)) {
       c->dropped++;
       return;
     }
-    *(m->part == 2 ? &s->a2 : m->part == 3 ? &s->a3 : &s->a4) = m->a3;
+    *(m->part == 2 ? &s->m.a2 : m->part == 3 ? &s->m.a3 : &s->m.a4) = m->a3;
     s->parts |= 1u << m->part;
     return;
   }
-  if (m->part != 0 || c->alg_fleet || s->have_stage) {
+  if (m->part != 0 || c->four || s->have_stage) {
     c->dropped++;
     return;
   }
-  s->a3 = m->a3;
-  s->a4 = m->a4;
+  s->m.a3 = m->a3;
+  s->m.a4 = m->a4;
   s->have_stage = 1;
 }
 
@@ -662,18 +615,13 @@ static int have(node_ctx *c, size_t j, int s) {
   if (sl->step != nb->src)
     return 0;
   if (nb->src == c->cur) {
-    if (s == 0 || c->zoh || (s == 1 && !c->alg_fleet))
+    if (s == 0 || c->zoh || (s == 1 && !c->four))
       return sl->have_state;
-    return c->alg_fleet ? (int)(sl->parts >> (s + 1) & 1u) : sl->have_stage;
+    return c->four ? (int)(sl->parts >> (s + 1) & 1u) : sl->have_stage;
   }
-  if (!sl->have_state || (!c->zoh && (c->alg_fleet ? (sl->parts & 0x1cu) != 0x1cu : !sl->have_stage)))
+  if (!sl->have_state || (!c->zoh && (c->four ? (sl->parts & 0x1cu) != 0x1cu : !sl->have_stage)))
     return 0;
-  vsm_stage_angles a;
-  vsm_rk4_angles12(sl->theta, sl->omega, c->dt, &a);
-  nb->held[0] = a.a[0];
-  nb->held[1] = c->zoh ? a.a[0] : c->alg_fleet ? sl->a2 : a.a[1];
-  nb->held[2] = c->zoh ? a.a[0] : sl->a3;
-  nb->held[3] = c->zoh ? a.a[0] : sl->a4;
+  vsm_exchange_angles(c->exchange, &sl->m, c->dt, nb->held);
   nb->held_step = nb->src;
   return 1;
 }
@@ -717,7 +665,8 @@ static void missing_list(node_ctx *c, int s, char *buf, size_t len) {
 static int flush_report(node_ctx *c) {
   if (c->n_report == 0 || c->pending)
     return VSM_OK;
-  vsm_Report rep = {c->run, c->o->id, c->report_first, {c->n_report, c->n_report, c->report, false}};
+  vsm_Report rep;
+  vsm_codec_report_encode(c->run, c->o->id, c->report_first, c->report, c->n_report, &rep);
   int rc = vsm_bus_try_write(c->bus, VSM_TOPIC_REPORT, &rep);
   if (rc == VSM_ETIMEOUT) {
     c->pending = PEND_REPORT; /* the main thread writes it, without the lock */
@@ -754,7 +703,8 @@ static int write_pending(node_ctx *c) {
   vsm_Stage sg = c->pend_stage;
   vsm_Row rows[REPORT_BLOCK];
   const uint32_t nr = c->n_report;
-  vsm_Report rep = {c->run, c->o->id, c->report_first, {nr, nr, rows, false}};
+  vsm_Report rep;
+  vsm_codec_report_encode(c->run, c->o->id, c->report_first, rows, nr, &rep);
   memcpy(rows, c->report, nr * sizeof *rows);
   pthread_mutex_unlock(&c->mu);
   const int rc = kind == PEND_STATE   ? vsm_bus_write(c->bus, VSM_TOPIC_STATE, &st)
@@ -877,8 +827,7 @@ static int publish_join(node_ctx *c, int phase) {
       lat[n].p99 = h->count ? vsm_histo_quantile(h, 0.99) : 0.0;
       n++;
     }
-    j.latencies._buffer = lat;
-    j.latencies._length = j.latencies._maximum = n;
+    vsm_codec_join_latencies(lat, n, &j);
     j.dropped = c->dropped;
   }
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_JOIN, &j);
@@ -886,34 +835,17 @@ static int publish_join(node_ctx *c, int phase) {
   return rc;
 }
 
+/* The coupling sum at RK4 stage `stage` from each neighbour's angle of that stage: the sample
+ * its link selected this step, an older one held, or the pre-t=0 history. */
 static double coupling(node_ctx *c, double theta_i, int stage) {
-  if (c->zoh)
-    stage = 0;
   for (size_t j = 0; j < c->k; j++) {
     const nb_slot *s = src_slot(c, j);
-    if (!s) {
+    if (!s)
       c->abuf[j] = c->nb[j].theta0;
-      continue;
-    }
-    if (c->nb[j].src != c->cur) {
-      c->abuf[j] = c->nb[j].held[stage];
-      continue;
-    }
-    switch (stage) {
-    case 0: c->abuf[j] = s->theta; break;
-    case 1: {
-      if (c->alg_fleet) {
-        c->abuf[j] = s->a2;
-        break;
-      }
-      vsm_stage_angles a;
-      vsm_rk4_angles12(s->theta, s->omega, c->dt, &a);
-      c->abuf[j] = a.a[1];
-      break;
-    }
-    case 2: c->abuf[j] = s->a3; break;
-    default: c->abuf[j] = s->a4; break;
-    }
+    else if (c->nb[j].src != c->cur)
+      c->abuf[j] = c->nb[j].held[vsm_exchange_stage_used(c->exchange, stage)];
+    else
+      c->abuf[j] = vsm_exchange_angle(c->exchange, &s->m, c->dt, stage);
   }
   return vsm_coupling_sum_phi(theta_i, c->k, c->Kbuf, c->phibuf, c->abuf);
 }
@@ -983,11 +915,11 @@ static int begin_step(node_ctx *c) {
     c->nb[j].src = vsm_link_advance(&c->nb[j].link, (long)c->cur);
   /* with an algebraic law in the run the row waits for stage 1 (and the last step exchanges
    * its states for it); otherwise the frequency is omega itself */
-  return c->alg_fleet ? 0 : add_row(c, c->y.omega);
+  return vsm_exchange_staged(c->exchange) ? 0 : add_row(c, c->y.omega);
 }
 
 /* Integrate stage by stage (an algebraic law in the run, or zoh), not in rounds A and B. */
-static int staged(const node_ctx *c) { return c->alg_fleet || c->zoh; }
+static int staged(const node_ctx *c) { return vsm_exchange_staged(c->exchange); }
 
 /* One RK4 stage of the staged integration (an algebraic law in the run, or zoh), once every
  * neighbour's stage-s angle is here: the stage, our next stage angle out (four-round
@@ -1001,7 +933,7 @@ static void staged_stage(node_ctx *c) {
   const double S = coupling(c, c->mine.a[s], s);
   const double a = vsm_rk4_stage(&c->p, &c->y, c->P, S, c->wref, c->dt, s, &c->w);
   c->progress++;
-  if (s == 0 && c->alg_fleet && add_row(c, c->w.k[0].theta)) {
+  if (s == 0 && add_row(c, c->w.k[0].theta)) {
     c->phase = PH_DONE;
     return;
   }
@@ -1041,26 +973,14 @@ static void hop_step(node_ctx *c) {
       c->hbuf1[q] = a->a[0];
       c->hbuf2[q] = a->a[1];
     }
-    const double S1 = vsm_coupling_sum_phi(j->a.a[0], h->k, h->K, h->phi, c->hbuf1);
-    const double S2 = vsm_coupling_sum_phi(j->a.a[1], h->k, h->K, h->phi, c->hbuf2);
     const vsm_node_state yj = {js->theta, js->omega, js->z, js->p_m};
-    vsm_rk4_work w;
-    vsm_stage_angles aj = j->a;
-    vsm_rk4_round_a(&h->p, &yj, js->P, S1, S2, c->wref, c->dt, &w, &aj);
-    c->ha3[e] = aj.a[2];
-    c->ha4[e] = aj.a[3];
+    vsm_exchange_round_a(&h->p, &yj, js->P, h->k, h->K, h->phi, c->hbuf1, c->hbuf2, c->wref, c->dt,
+                         &c->ha3[e], &c->ha4[e]);
+    c->ha1[e] = j->a.a[0];
+    c->ha2[e] = j->a.a[1];
   }
-  /* our own stage 1 and 2 sums, over our neighbours in our summation order */
-  for (size_t e = 0; e < c->k; e++)
-    c->abuf[e] = c->mem[c->hnb[e].self].a.a[0];
-  const double S1 = vsm_coupling_sum_phi(c->mine.a[0], c->k, c->Kbuf, c->phibuf, c->abuf);
-  for (size_t e = 0; e < c->k; e++)
-    c->abuf[e] = c->mem[c->hnb[e].self].a.a[1];
-  const double S2 = vsm_coupling_sum_phi(c->mine.a[1], c->k, c->Kbuf, c->phibuf, c->abuf);
-  vsm_rk4_round_a(&c->p, &c->y, c->P, S1, S2, c->wref, c->dt, &c->w, &c->mine);
-  const double S3 = vsm_coupling_sum_phi(c->mine.a[2], c->k, c->Kbuf, c->phibuf, c->ha3);
-  const double S4 = vsm_coupling_sum_phi(c->mine.a[3], c->k, c->Kbuf, c->phibuf, c->ha4);
-  vsm_rk4_round_b(&c->p, &c->y, c->P, S3, S4, c->wref, c->dt, &c->w, &c->y);
+  vsm_exchange_one_round_step(&c->p, &c->y, c->P, c->k, c->Kbuf, c->phibuf, c->ha1, c->ha2, c->ha3,
+                              c->ha4, c->wref, c->dt, &c->w);
 }
 
 static void advance(node_ctx *c) {
@@ -1421,11 +1341,13 @@ out:
   free(c.hnb);
   free(c.hbuf1);
   free(c.hbuf2);
+  free(c.ha1);
+  free(c.ha2);
   free(c.ha3);
   free(c.ha4);
-  net_free(&c.net);
+  vsm_codec_network_free(&c.net);
   for (size_t k = 0; k < c.n_nets; k++)
-    net_free(&c.nets[k]);
+    vsm_codec_network_free(&c.nets[k]);
   free(c.abuf);
   pthread_cond_destroy(&c.cv);
   pthread_mutex_destroy(&c.mu);
