@@ -54,7 +54,9 @@ target_include_directories(vsm_transport PUBLIC transport ${CMAKE_CURRENT_BINARY
 target_link_libraries(vsm_transport PRIVATE vsm_idl PUBLIC vsm_core CycloneDDS::ddsc)
 
 # --- programs -------------------------------------------------------------------------------
-add_executable(vsm-node nodes/vsm_node_main.c nodes/vsm_node.c nodes/vsm_spawn.c)
+add_executable(vsm-node nodes/vsm_node_main.c nodes/vsm_node.c nodes/vsm_node_config.c
+  nodes/vsm_node_rings.c nodes/vsm_node_lockstep.c nodes/vsm_node_writes.c
+  nodes/vsm_node_supervise.c nodes/vsm_spawn.c)
 target_include_directories(vsm-node PRIVATE nodes)
 target_link_libraries(vsm-node PRIVATE vsm_transport)
 
