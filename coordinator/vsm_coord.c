@@ -394,8 +394,7 @@ static void publish_status(coord_ctx *c, int state, double now) {
     rows[n].u = r->last[i].u;
     rows[n].p_e = r->pe[i];
   }
-  st.rows._buffer = rows;
-  st.rows._length = st.rows._maximum = n;
+  vsm_codec_status_rows(rows, n, &st);
   (void)vsm_bus_write(c->bus, VSM_TOPIC_STATUS, &st); /* best effort by design */
   free(rows);
   c->t_status = now;
@@ -460,8 +459,7 @@ static void reply(coord_ctx *c, const vsm_Request *q, int status, const char *te
     ev[ne].dP = delta[i];
     ne++;
   }
-  r.deltas._buffer = ev;
-  r.deltas._length = r.deltas._maximum = ne;
+  vsm_codec_reply_deltas(ev, ne, &r);
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_REPLY, &r);
   if (rc != VSM_OK)
     VSM_WARN("cannot answer request %016llx: %s", (unsigned long long)q->id, vsm_strstatus(rc));

@@ -13,6 +13,7 @@
 
 #include "vsm_bus.h"
 #include "vsm_cli.h"
+#include "vsm_codec.h"
 #include "vsm_log.h"
 #include "vsm_runfind.h"
 #include "vsm_status.h"
@@ -58,7 +59,7 @@ static void on_reply(void *ctx, const void *sample, int alive, double latency) {
   snprintf(r->text, sizeof r->text, "%s", rp->text && *rp->text ? rp->text : "(no reason given)");
   r->step = (long long)rp->step;
   r->t = rp->t;
-  r->n_dp = rp->deltas._length;
+  r->n_dp = vsm_codec_reply_n_deltas(rp);
   if (r->n_dp) {
     r->dp = malloc(r->n_dp * sizeof *r->dp);
     if (!r->dp) {
@@ -67,7 +68,7 @@ static void on_reply(void *ctx, const void *sample, int alive, double latency) {
       return;
     }
     for (size_t i = 0; i < r->n_dp; i++)
-      r->dp[i] = rp->deltas._buffer[i].dP;
+      r->dp[i] = vsm_codec_reply_delta(rp, i)->dP;
   }
 }
 

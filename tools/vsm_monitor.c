@@ -14,6 +14,7 @@
 
 #include "vsm_bus.h"
 #include "vsm_cli.h"
+#include "vsm_codec.h"
 #include "vsm_log.h"
 #include "vsm_runfind.h"
 #include "vsm_status.h"
@@ -78,18 +79,19 @@ static void on_status(void *ctx, const void *sample, int alive, double latency) 
   const int dup = s->have && (long long)st->step == s->last_step;
   if (dup && st->run_state == s->state)
     return;
-  if (st->rows._length > s->cap_rows) {
-    vsm_StatusRow *r = realloc(s->rows, st->rows._length * sizeof *r);
+  const size_t nr = vsm_codec_status_n_rows(st);
+  if (nr > s->cap_rows) {
+    vsm_StatusRow *r = realloc(s->rows, nr * sizeof *r);
     if (!r) {
       s->oom = 1;
       return;
     }
     s->rows = r;
-    s->cap_rows = st->rows._length;
+    s->cap_rows = nr;
   }
-  if (st->rows._length)
-    memcpy(s->rows, st->rows._buffer, st->rows._length * sizeof *s->rows);
-  s->n_rows = st->rows._length;
+  for (size_t k = 0; k < nr; k++)
+    s->rows[k] = *vsm_codec_status_row(st, k);
+  s->n_rows = nr;
   s->have = 1;
   s->step = (long long)st->step;
   s->steps = (long long)st->steps;

@@ -312,3 +312,23 @@ void vsm_codec_join_latency(const vsm_Join *j, size_t k, vsm_link_latency *l) {
   l->median = x->median;
   l->p99 = x->p99;
 }
+
+/* --- Status and Reply ------------------------------------------------------------------------ */
+
+void vsm_codec_status_rows(vsm_StatusRow *rows, uint32_t n, vsm_Status *st) {
+  st->rows._buffer = rows;
+  st->rows._length = st->rows._maximum = n;
+}
+
+size_t vsm_codec_status_n_rows(const vsm_Status *st) { return st->rows._length; }
+
+const vsm_StatusRow *vsm_codec_status_row(const vsm_Status *st, size_t k) { return &st->rows._buffer[k]; }
+
+void vsm_codec_reply_deltas(vsm_Event *ev, uint32_t n, vsm_Reply *r) {
+  r->deltas._buffer = ev;
+  r->deltas._length = r->deltas._maximum = n;
+}
+
+size_t vsm_codec_reply_n_deltas(const vsm_Reply *r) { return r->deltas._length; }
+
+const vsm_Event *vsm_codec_reply_delta(const vsm_Reply *r, size_t k) { return &r->deltas._buffer[k]; }

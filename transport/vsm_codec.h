@@ -3,7 +3,8 @@
  * (every node's parameters and the graph, for the one-round exchange) and Tick (a block of
  * granted steps: the reference at every stage time and the power increments), and decodes the
  * nodes' Reports and Joins; the node decodes Config, Network and Tick and encodes its Report
- * rows and leaving Join. No program fills or reads an IDL sequence (_buffer, _length) itself.
+ * rows and leaving Join; the coordinator's Status rows and Reply deltas are read by the tools
+ * through it too. No program fills or reads an IDL sequence (_buffer, _length) itself.
  *
  * Encoders fill a message whose sequences point into buffers the codec allocates; release
  * them with the matching _release call after the write. Decoders check the message's shape
@@ -111,5 +112,16 @@ void vsm_codec_join_latencies(vsm_Latency *lat, uint32_t n, vsm_Join *j);
 size_t vsm_codec_join_n_latencies(const vsm_Join *j);
 /* Incoming link k of the leaving node as a summary entry. */
 void vsm_codec_join_latency(const vsm_Join *j, size_t k, vsm_link_latency *out);
+
+/* --- Status and Reply: what observers and clients read ------------------------------------ */
+
+/* rows[n] into the Status; st points into rows. */
+void vsm_codec_status_rows(vsm_StatusRow *rows, uint32_t n, vsm_Status *st);
+size_t vsm_codec_status_n_rows(const vsm_Status *st);
+const vsm_StatusRow *vsm_codec_status_row(const vsm_Status *st, size_t k);
+/* ev[n] (the per-node increments applied at the request's step) into the Reply. */
+void vsm_codec_reply_deltas(vsm_Event *ev, uint32_t n, vsm_Reply *r);
+size_t vsm_codec_reply_n_deltas(const vsm_Reply *r);
+const vsm_Event *vsm_codec_reply_delta(const vsm_Reply *r, size_t k);
 
 #endif
