@@ -3,7 +3,7 @@
  * network is checked (bus numbers, statuses, dynamic data, connectivity); the first problem
  * found is the one reported, with its line. */
 #include "vsm_case.h"
-#include "vsm_cli.h"
+#include "vsm_file.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -73,9 +73,8 @@ static char *dupstr(const char *s) {
 
 /* A case or dynamic-data file's text, or NULL with the reason in err ("FILE: ..."). */
 static char *case_text(const char *path, size_t *len, char *err, size_t errlen) {
-  char why[256];
-  char *text = vsm_cli_read_file(path, CASE_MAX_FILE, len, why, sizeof why);
-  if (!text)
+  char why[256], *text;
+  if (vsm_file_read(path, CASE_MAX_FILE, &text, len, NULL, why, sizeof why) != VSM_OK)
     say(err, errlen, path, 0, "%s", why);
   return text;
 }

@@ -61,9 +61,4 @@ int vsm_cli_signal_text(const char *prog, char *buf, size_t len, long *sender);
 /* 64 random bits from /dev/urandom, or from the clock and the pid without it; never 0. */
 uint64_t vsm_cli_random64(void);
 
-/* The whole file, NUL-terminated, its length in *len (may be NULL); NULL when it cannot be
- * read or is larger than max_bytes, with the reason ("larger than N bytes", "cannot read: ...")
- * in err. The caller frees it. */
-char *vsm_cli_read_file(const char *path, size_t max_bytes, size_t *len, char *err, size_t errlen);
-
 #endif

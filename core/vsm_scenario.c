@@ -13,11 +13,11 @@
  * equilibrium solver once lines have losses). */
 #include "vsm_scenario.h"
 
+#include "vsm_file.h"
 #include "vsm_law.h"
 
 #include <cjson/cJSON.h>
 #include <ctype.h>
-#include <errno.h>
 #include <limits.h>
 #include <math.h>
 #include <stdarg.h>
@@ -1163,50 +1163,14 @@ int vsm_scenario_load(const char *path, vsm_scenario *s, char *err, size_t errle
     err[0] = '\0';
   if (!path || !s)
     return scn_fail(&c, "no scenario file given");
-  FILE *f = fopen(path, "rb");
-  if (!f) {
-    int e = errno;
-    scn_fail(&c, "cannot read: %s", strerror(e));
-    return VSM_EIO;
-  }
-  size_t cap = 4096, len = 0;
-  char *buf = malloc(cap);
-  if (!buf) {
-    fclose(f);
-    return scn_nomem(&c);
-  }
-  for (;;) {
-    if (len == cap) {
-      if (cap > VSM_SCN_MAX_FILE)
-        break; /* one byte more than allowed has been read */
-      size_t ncap = cap * 2 > VSM_SCN_MAX_FILE + 1 ? VSM_SCN_MAX_FILE + 1 : cap * 2;
-      char *nb = realloc(buf, ncap);
-      if (!nb) {
-        free(buf);
-        fclose(f);
-        return scn_nomem(&c);
-      }
-      buf = nb;
-      cap = ncap;
-    }
-    size_t want = cap - len;
-    size_t got = fread(buf + len, 1, want, f);
-    len += got;
-    if (got < want) {
-      if (ferror(f)) {
-        int e = errno;
-        free(buf);
-        fclose(f);
-        scn_fail(&c, "cannot read: %s", strerror(e));
-        return VSM_EIO;
-      }
-      break; /* end of file */
-    }
-  }
-  fclose(f);
-  if (len > VSM_SCN_MAX_FILE) {
-    free(buf);
-    return scn_fail(&c, "file is larger than 16 MiB");
+  char *buf;
+  size_t len;
+  vsm_file_failure why;
+  switch (vsm_file_read(path, VSM_SCN_MAX_FILE, &buf, &len, &why, NULL, 0)) {
+  case VSM_OK: break;
+  case VSM_ENOMEM: return scn_nomem(&c);
+  case VSM_EINVAL: return scn_fail(&c, "file is larger than 16 MiB");
+  default: scn_fail(&c, "cannot read: %s", strerror(why.sys_errno)); return VSM_EIO;
   }
   int rc = vsm_scenario_parse(buf, len, path, s, err, errlen);
   free(buf);

@@ -7,21 +7,29 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "vsm_file.h"
 #include "vsm_log.h"
+#include "vsm_status.h"
+
+#define REPORT_MAX_FILE (1024u * 1024u * 1024u) /* largest summary.json read, bytes */
 
 static cJSON *load(const char *dir) {
   char path[4096];
   snprintf(path, sizeof path, "%s/summary.json", dir);
-  FILE *f = fopen(path, "rb");
-  if (!f) {
-    VSM_ERROR("%s: cannot read", path);
-    return NULL;
+  char *text, reason[64];
+  vsm_file_failure why;
+  if (vsm_file_read(path, REPORT_MAX_FILE, &text, NULL, &why, reason, sizeof reason) != VSM_OK) {
+    if (why.step == VSM_FILE_OPEN) {
+      VSM_ERROR("%s: cannot read", path);
+      return NULL;
+    }
+    if (why.step != VSM_FILE_READ) {
+      VSM_ERROR("%s: %s", path, reason);
+      return NULL;
+    }
   }
-  static char buf[1 << 20];
-  size_t n = fread(buf, 1, sizeof buf - 1, f);
-  fclose(f);
-  buf[n] = 0;
-  cJSON *j = cJSON_Parse(buf);
+  cJSON *j = text ? cJSON_Parse(text) : NULL; /* opened but unreadable (a directory): no summary */
+  free(text);
   if (!j || !cJSON_IsArray(cJSON_GetObjectItem(j, "nodes")) ||
       cJSON_GetArraySize(cJSON_GetObjectItem(j, "nodes")) < 2)
     VSM_ERROR("%s: not a vsmsync summary with at least 2 nodes", path);

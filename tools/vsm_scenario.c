@@ -10,7 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "vsm_cli.h"
+#include "vsm_file.h"
 #include "vsm_log.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
@@ -113,8 +113,8 @@ int main(int argc, char **argv) {
   }
   const char *in = argv[optind];
   char why[256];
-  char *text = vsm_cli_read_file(in, 16u << 20, NULL, why, sizeof why); /* the loader's limit */
-  if (!text) {
+  char *text;
+  if (vsm_file_read(in, 16u << 20, &text, NULL, NULL, why, sizeof why) != VSM_OK) { /* the loader's limit */
     VSM_ERROR("%s: %s", in, why);
     return 2;
   }

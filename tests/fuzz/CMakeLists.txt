@@ -17,7 +17,7 @@ file(GLOB VSM_FUZZ_LAWS CONFIGURE_DEPENDS ${VSM_FUZZ_SRC}/numerics/vsm_law*.c)
 add_executable(fuzz_scenario
   ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_scenario.c
   ${VSM_FUZZ_SRC}/core/vsm_scenario.c ${VSM_FUZZ_SRC}/core/vsm_plan.c
-  ${VSM_FUZZ_SRC}/core/vsm_events.c
+  ${VSM_FUZZ_SRC}/core/vsm_events.c ${VSM_FUZZ_SRC}/core/vsm_file.c
   ${VSM_FUZZ_SRC}/numerics/vsm_status.c ${VSM_FUZZ_SRC}/numerics/vsm_model.c ${VSM_FUZZ_LAWS}
   ${VSM_FUZZ_SRC}/numerics/vsm_rk4.c ${VSM_FUZZ_SRC}/numerics/vsm_network.c
   ${VSM_FUZZ_SRC}/numerics/vsm_equilibrium.c ${VSM_FUZZ_SRC}/numerics/vsm_metrics.c
@@ -31,7 +31,7 @@ target_link_libraries(fuzz_scenario PRIVATE PkgConfig::CJSON GSL::gsl m)
 # The MATPOWER case reader and the grid reduction (vsm-grid's path).
 add_executable(fuzz_case
   ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_case.c
-  ${VSM_FUZZ_SRC}/core/vsm_case.c ${VSM_FUZZ_SRC}/numerics/vsm_grid.c
+  ${VSM_FUZZ_SRC}/core/vsm_case.c ${VSM_FUZZ_SRC}/core/vsm_file.c ${VSM_FUZZ_SRC}/numerics/vsm_grid.c
   ${VSM_FUZZ_SRC}/numerics/vsm_status.c)
 target_include_directories(fuzz_case PRIVATE ${VSM_FUZZ_SRC}/core ${VSM_FUZZ_SRC}/numerics)
 target_compile_options(fuzz_case PRIVATE ${VSM_FUZZ_FLAGS})

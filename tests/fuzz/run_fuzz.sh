@@ -72,7 +72,7 @@ case "$target" in
     # the laws (nodes[].type): every numerics/vsm_law*.c, so a new law needs no edit here
     laws=()
     for f in "$src"/numerics/vsm_law*.c; do laws+=("numerics/${f##*/}"); done
-    sources=(core/vsm_scenario.c core/vsm_plan.c core/vsm_events.c
+    sources=(core/vsm_scenario.c core/vsm_plan.c core/vsm_events.c core/vsm_file.c
       numerics/vsm_status.c numerics/vsm_model.c "${laws[@]}" numerics/vsm_rk4.c
       numerics/vsm_network.c numerics/vsm_equilibrium.c numerics/vsm_metrics.c
       numerics/vsm_delay.c numerics/vsm_histo.c tests/fuzz/fuzz_scenario.c)
@@ -83,7 +83,7 @@ case "$target" in
     crash_dir="$src/tests/data/fuzz/case_crashers"
     dict="$here/case.dict"
     seed_globs=("$src"/cases/*.m "$src"/tests/data/grid/*.m)
-    sources=(core/vsm_case.c numerics/vsm_grid.c numerics/vsm_status.c tests/fuzz/fuzz_case.c)
+    sources=(core/vsm_case.c core/vsm_file.c numerics/vsm_grid.c numerics/vsm_status.c tests/fuzz/fuzz_case.c)
     ;;
   *) echo "run_fuzz.sh: --target must be scenario or case (got '$target')" >&2; exit 2 ;;
 esac
