@@ -1,17 +1,11 @@
-/* vsm_case: MATPOWER case files (format version 2) and the generators' dynamic data, read
- * and turned into the swing network of the generators (numerics/vsm_grid.h does the maths).
- *
- * The reader takes the subset of MATLAB a case file uses: a `function mpc = caseN` header,
- * `%` comments, `...` continuations, scalars (`mpc.baseMVA = 100;`), strings
- * (`mpc.version = '2';`), matrices `mpc.X = [ ... ];` with rows separated by `;` and/or new
- * lines and entries by blanks or commas, and cell arrays `{ ... }` (skipped). It keeps
- * mpc.baseMVA, mpc.ref_freq (default 60 Hz), mpc.bus, mpc.gen, mpc.branch and mpc.gen_dyn
- * (one row [x'_d H D] per mpc.gen row, the layout of the Nishikawa-Motter data sets); other
- * fields (gencost, areas, bus_name, ...) are read and ignored. Every error is one line
- * "<file>:<line>: <problem>", e.g.
- *   case39.m:57: mpc.branch row has 12 columns, expected at least 13
- * Out-of-service generators and branches, isolated buses (type 4) and what hangs on them are
- * skipped, each reported through the note callback. */
+/* vsm_case: a MATPOWER case turned into the swing network of its generators, in two steps.
+ * vsm_case_network() takes the case's matrices (vsm_matpower) and the generators' dynamic data
+ * (mpc.gen_dyn, or a vsm_dyn CSV) and checks and builds the in-service network as numerics
+ * types; vsm_case_swing_build() runs the maths of numerics/vsm_grid.h on it (Ybus, the
+ * mismatch of the case's solution or a power flow, the Kron reduction, the swing parameters)
+ * and refuses what a scenario cannot hold. Out-of-service generators and branches, isolated
+ * buses (type 4) and what hangs on them are skipped, each reported through the note callback;
+ * every error is one line "<file>:<line>: <problem>" naming the case's (or the CSV's) line. */
 #ifndef VSM_CASE_H
 #define VSM_CASE_H
 
@@ -19,51 +13,12 @@
 #include <stdbool.h>
 #include <stddef.h>
 
+#include "vsm_dyn.h"
 #include "vsm_grid.h"
-
-typedef struct {
-  bool present;
-  int line;      /* line of "mpc.X =" */
-  size_t rows;   /* data rows */
-  size_t cols;   /* entries per row (the rows are rectangular) */
-  double *v;     /* [rows*cols], row-major */
-  int *row_line; /* [rows] line where each row starts */
-} vsm_case_matrix;
-
-typedef struct {
-  char *path;          /* label in messages */
-  int lines;           /* lines in the file */
-  double baseMVA;      /* MVA */
-  int baseMVA_line;    /* 0 when absent */
-  double ref_freq;     /* Hz, 60 when absent */
-  vsm_case_matrix bus, gen, branch, gen_dyn;
-} vsm_case;
-
-/* Dynamic data from a CSV file "bus,xd_prime,H,D" (one row per generator bus). */
-typedef struct {
-  char *path;
-  size_t n;
-  unsigned *bus;  /* bus numbers */
-  double *xd, *H, *D;
-  int *line;
-} vsm_case_dyn;
+#include "vsm_matpower.h"
 
 /* Receives the notes about what was skipped or assumed (one line each, no newline). */
 typedef void (*vsm_case_note_fn)(void *ctx, const char *msg);
-
-/* Parse a case file's text; label names it in messages. VSM_OK, or VSM_EINVAL / VSM_ENOMEM
- * with one line in err and *c zeroed. Release with vsm_case_free(). */
-int vsm_case_parse(const char *text, size_t len, const char *label, vsm_case *c, char *err,
-                   size_t errlen);
-/* Read a file and parse it (VSM_EIO when it cannot be read). */
-int vsm_case_load(const char *path, vsm_case *c, char *err, size_t errlen);
-void vsm_case_free(vsm_case *c);
-
-/* Read a dynamic-data CSV file (header "bus,xd_prime,H,D", then one row per bus). */
-int vsm_case_dyn_load(const char *path, vsm_case_dyn *d, char *err, size_t errlen);
-int vsm_case_dyn_parse(const char *text, size_t len, const char *label, vsm_case_dyn *d,
-                       char *err, size_t errlen);
-void vsm_case_dyn_free(vsm_case_dyn *d);
 
 /* The network: in-service buses, branches and generators as numerics types, with the bus
  * numbers and source lines kept for messages. */
@@ -80,7 +35,7 @@ typedef struct {
  * the branches' and generators' buses, x'_d > 0, H > 0, D >= 0, one generator per bus, a
  * reference bus, positive baseMVA and ref_freq, and that the network is not islanded.
  * VSM_OK or VSM_EINVAL / VSM_ENOMEM with one line in err. Release with vsm_case_net_free(). */
-int vsm_case_network(const vsm_case *c, const vsm_case_dyn *dyn, vsm_case_net *net,
+int vsm_case_network(const vsm_matpower *c, const vsm_dyn *dyn, vsm_case_net *net,
                      vsm_case_note_fn note, void *note_ctx, char *err, size_t errlen);
 void vsm_case_net_free(vsm_case_net *net);
 
@@ -105,7 +60,7 @@ typedef struct {
  * reduction and the swing parameters. net is updated by the power flow. VSM_OK or VSM_EINVAL
  * / VSM_ENOCONV / VSM_ENOMEM with one line in err; on success release with
  * vsm_case_swing_free(). */
-int vsm_case_swing_build(const vsm_case *c, vsm_case_net *net, bool solve_pf,
+int vsm_case_swing_build(const vsm_matpower *c, vsm_case_net *net, bool solve_pf,
                          vsm_case_swing *sw, vsm_case_note_fn note, void *note_ctx, char *err,
                          size_t errlen);
 void vsm_case_swing_free(vsm_case_swing *sw);

@@ -1,6 +1,7 @@
-/* vsm-grid: a MATPOWER case in, a scenario out. Reads the case (core/vsm_case), checks or
- * solves its power flow, Kron-reduces the network to the generators' internal nodes
- * (numerics/vsm_grid) and writes the swing network as a scenario: node ids are the
+/* vsm-grid: a MATPOWER case in, a scenario out. Reads the case (core/vsm_matpower) and the
+ * --dyn CSV (core/vsm_dyn), builds the network (core/vsm_case), checks or solves its power
+ * flow, Kron-reduces the network to the generators' internal nodes (numerics/vsm_grid) and
+ * writes the swing network as a scenario: node ids are the
  * generators' bus numbers, every pair with K_ij > 0 is an edge {i, j, K, phi}. */
 #include <cjson/cJSON.h>
 #include <complex.h>
@@ -247,17 +248,17 @@ int main(int argc, char **argv) {
 
   char err[1024];
   int status = 2;
-  vsm_case cs;
-  vsm_case_dyn dyn = {0};
+  vsm_matpower cs;
+  vsm_dyn dyn = {0};
   vsm_case_net net = {0};
   vsm_case_swing sw = {0};
   cJSON *root = NULL;
   char *text = NULL;
-  if (vsm_case_load(path, &cs, err, sizeof err) != VSM_OK) {
+  if (vsm_matpower_load(path, &cs, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     return 2;
   }
-  if (dynpath && vsm_case_dyn_load(dynpath, &dyn, err, sizeof err) != VSM_OK) {
+  if (dynpath && vsm_dyn_load(dynpath, &dyn, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     goto done;
   }
@@ -327,7 +328,7 @@ done:
   cJSON_Delete(root);
   vsm_case_swing_free(&sw);
   vsm_case_net_free(&net);
-  vsm_case_dyn_free(&dyn);
-  vsm_case_free(&cs);
+  vsm_dyn_free(&dyn);
+  vsm_matpower_free(&cs);
   return status;
 }

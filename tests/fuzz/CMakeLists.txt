@@ -31,6 +31,7 @@ target_link_libraries(fuzz_scenario PRIVATE PkgConfig::CJSON GSL::gsl m)
 # The MATPOWER case reader and the grid reduction (vsm-grid's path).
 add_executable(fuzz_case
   ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_case.c
+  ${VSM_FUZZ_SRC}/core/vsm_matpower.c ${VSM_FUZZ_SRC}/core/vsm_dyn.c
   ${VSM_FUZZ_SRC}/core/vsm_case.c ${VSM_FUZZ_SRC}/core/vsm_file.c ${VSM_FUZZ_SRC}/numerics/vsm_grid.c
   ${VSM_FUZZ_SRC}/numerics/vsm_status.c)
 target_include_directories(fuzz_case PRIVATE ${VSM_FUZZ_SRC}/core ${VSM_FUZZ_SRC}/numerics)

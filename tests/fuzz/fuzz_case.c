@@ -3,11 +3,11 @@
  * One input is a case file, optionally followed by a dynamic-data CSV after a marker line:
  *   <case text> "\n@@dyn.csv\n" <CSV text>
  * For every input:
- *   1. vsm_case_parse() on the case part: VSM_OK, VSM_EINVAL or VSM_ENOMEM; on error one
+ *   1. vsm_matpower_parse() on the case part: VSM_OK, VSM_EINVAL or VSM_ENOMEM; on error one
  *      non-empty line "fuzz.m:..." and the struct zeroed; on success the invariants of
- *      vsm_case.h (bus, gen, branch present with their minimum columns, rectangular, row lines
+ *      vsm_matpower.h (bus, gen, branch present with their minimum columns, rectangular, row lines
  *      increasing within the file, gen_dyn one 3-column row per gen row);
- *   2. the CSV part (if any) through vsm_case_dyn_parse(), with the same message contract;
+ *   2. the CSV part (if any) through vsm_dyn_parse(), with the same message contract;
  *   3. when it parsed: vsm_case_network() (one line "<file>:..." on error; on success every
  *      index in range, x'_d > 0, H > 0, D >= 0, at least 2 generators, one per bus), then for
  *      networks of at most FZ_MAX_BUS buses vsm_case_swing_build() without and with the power
@@ -80,8 +80,8 @@ static int fzc_zero(const void *p, size_t n) {
   return 1;
 }
 
-static void fzc_matrix(fzc_ctx *c, const vsm_case *cs, const vsm_case_matrix *m, const char *name,
-                       size_t need) {
+static void fzc_matrix(fzc_ctx *c, const vsm_matpower *cs, const vsm_matpower_matrix *m,
+                       const char *name, size_t need) {
   FZC_REQUIRE(c, m->rows >= 1 && m->cols >= need, "mpc.%s accepted with %zux%zu", name, m->rows,
               m->cols);
   for (size_t r = 0; r < m->rows; r++) {
@@ -136,15 +136,15 @@ static int vsm_fuzz_case_one(const uint8_t *data, size_t size, char *why, size_t
       break;
     }
   char err[1024];
-  vsm_case cs;
+  vsm_matpower cs;
   memset(err, 'x', sizeof err);
-  int rc = vsm_case_parse(text, clen, FZC_LABEL, &cs, err, sizeof err);
+  int rc = vsm_matpower_parse(text, clen, FZC_LABEL, &cs, err, sizeof err);
   FZC_REQUIRE(&c, memchr(err, 0, sizeof err) != NULL, "parse: message not terminated");
   err[sizeof err - 1] = 0;
   if (rc != VSM_OK) {
     fzc_message(&c, "parse", rc, err, FZC_LABEL);
     FZC_REQUIRE(&c, fzc_zero(&cs, sizeof cs), "parse: struct not zeroed after an error");
-    vsm_case_free(&cs);
+    vsm_matpower_free(&cs);
   } else {
     FZC_REQUIRE(&c, err[0] == 0, "parse: message on success: %s", err);
     FZC_REQUIRE(&c, cs.baseMVA > 0 && isfinite(cs.baseMVA) && cs.ref_freq > 0, "scalars");
@@ -156,10 +156,10 @@ static int vsm_fuzz_case_one(const uint8_t *data, size_t size, char *why, size_t
       FZC_REQUIRE(&c, cs.gen_dyn.cols == 3 && cs.gen_dyn.rows == cs.gen.rows, "gen_dyn shape");
     }
   }
-  vsm_case_dyn dyn = {0};
+  vsm_dyn dyn = {0};
   int have_dyn = 0;
   if (csv) {
-    int drc = vsm_case_dyn_parse(csv, csvlen, FZC_DYN_LABEL, &dyn, err, sizeof err);
+    int drc = vsm_dyn_parse(csv, csvlen, FZC_DYN_LABEL, &dyn, err, sizeof err);
     if (drc == VSM_OK) {
       have_dyn = 1;
       FZC_REQUIRE(&c, dyn.n >= 1, "csv accepted with no rows");
@@ -226,9 +226,9 @@ static int vsm_fuzz_case_one(const uint8_t *data, size_t size, char *why, size_t
       }
       vsm_case_net_free(&net);
     }
-    vsm_case_free(&cs);
+    vsm_matpower_free(&cs);
   }
-  vsm_case_dyn_free(&dyn);
+  vsm_dyn_free(&dyn);
   return c.bad != 0;
 }
 

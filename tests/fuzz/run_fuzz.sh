@@ -83,7 +83,8 @@ case "$target" in
     crash_dir="$src/tests/data/fuzz/case_crashers"
     dict="$here/case.dict"
     seed_globs=("$src"/cases/*.m "$src"/tests/data/grid/*.m)
-    sources=(core/vsm_case.c core/vsm_file.c numerics/vsm_grid.c numerics/vsm_status.c tests/fuzz/fuzz_case.c)
+    sources=(core/vsm_matpower.c core/vsm_dyn.c core/vsm_case.c core/vsm_file.c
+      numerics/vsm_grid.c numerics/vsm_status.c tests/fuzz/fuzz_case.c)
     ;;
   *) echo "run_fuzz.sh: --target must be scenario or case (got '$target')" >&2; exit 2 ;;
 esac

@@ -1,6 +1,6 @@
-/* test_case: the MATPOWER case reader (core/vsm_case) on small texts: the MATLAB subset
- * (comments, continuations, rows split by ';' and/or new lines, commas, cell arrays and other
- * fields skipped), the network built from it (statuses, isolated buses, bus-number mapping,
+/* test_case: the MATPOWER case reader (core/vsm_matpower) and the dynamic-data CSV
+ * (core/vsm_dyn) on small texts: the MATLAB subset (comments, continuations, rows split by ';'
+ * and/or new lines, commas, cell arrays and other fields skipped), the network built from it (statuses, isolated buses, bus-number mapping,
  * dynamic data from mpc.gen_dyn or CSV) and every refusal as one line "<file>:<line>: ...". */
 #include <stdio.h>
 #include <stdlib.h>
@@ -34,8 +34,8 @@ static const char *base_case =
     "mpc.bus_name = { 'A'; 'B}'; 'C' };\n"                                   /* 19 */
     "mpc.gen_dyn = [0.1 5 1; 0.2 4 1];\n";                                   /* 20 */
 
-static int parse(const char *text, vsm_case *c, char *err, size_t n) {
-  return vsm_case_parse(text, strlen(text), "t.m", c, err, n);
+static int parse(const char *text, vsm_matpower *c, char *err, size_t n) {
+  return vsm_matpower_parse(text, strlen(text), "t.m", c, err, n);
 }
 
 /* Replace the first occurrence of `from` in base_case by `to`. */
@@ -62,7 +62,7 @@ static void count_note(void *ctx, const char *msg) {
 
 /* Parse and build; returns the rc of the failing stage; err gets its message. */
 static int build(const char *text, char *err, size_t n, vsm_case_swing *sw_out) {
-  vsm_case c;
+  vsm_matpower c;
   int rc = parse(text, &c, err, n);
   if (rc != VSM_OK)
     return rc;
@@ -77,12 +77,12 @@ static int build(const char *text, char *err, size_t n, vsm_case_swing *sw_out) 
       vsm_case_swing_free(&sw);
     vsm_case_net_free(&net);
   }
-  vsm_case_free(&c);
+  vsm_matpower_free(&c);
   return rc;
 }
 
 static void test_good(void) {
-  vsm_case c;
+  vsm_matpower c;
   char err[512] = "x";
   CHECK(parse(base_case, &c, err, sizeof err) == VSM_OK, "base case parses: %s", err);
   CHECK(err[0] == 0, "no message on success");
@@ -113,13 +113,13 @@ static void test_good(void) {
   CHECK(sw.K[1] > 0 && sw.K[1] == sw.K[2], "symmetric K");
   vsm_case_swing_free(&sw);
   vsm_case_net_free(&net);
-  vsm_case_free(&c);
+  vsm_matpower_free(&c);
 
   /* dynamic data from CSV instead of gen_dyn gives the same network */
   char *nodyn = edit("mpc.gen_dyn = [0.1 5 1; 0.2 4 1];\n", "");
   const char *csv = "bus,xd_prime,H,D\n10,0.1,5,1\n20, 0.2, 4, 1\n99,1,1,1\n";
-  vsm_case_dyn d;
-  CHECK(vsm_case_dyn_parse(csv, strlen(csv), "d.csv", &d, err, sizeof err) == VSM_OK,
+  vsm_dyn d;
+  CHECK(vsm_dyn_parse(csv, strlen(csv), "d.csv", &d, err, sizeof err) == VSM_OK,
         "csv: %s", err);
   CHECK(parse(nodyn, &c, err, sizeof err) == VSM_OK, "no gen_dyn parses");
   CHECK(vsm_case_network(&c, NULL, &net, NULL, NULL, err, sizeof err) == VSM_EINVAL &&
@@ -131,8 +131,8 @@ static void test_good(void) {
   CHECK(notes == 1, "the CSV row for bus 99 is noted (%d)", notes);
   CHECK(net.g.gen[1].xd == 0.2 && net.g.gen[1].H == 4, "csv values used");
   vsm_case_net_free(&net);
-  vsm_case_free(&c);
-  vsm_case_dyn_free(&d);
+  vsm_matpower_free(&c);
+  vsm_dyn_free(&d);
   free(nodyn);
 
   /* out of service and isolated: skipped and noted; with branch 20-30 out, bus 20 is an
@@ -211,26 +211,26 @@ static void test_bad(void) {
       {"bus,xd_prime,H,D\n", "no data rows"},
   };
   for (size_t k = 0; k < sizeof bad_csv / sizeof bad_csv[0]; k++) {
-    vsm_case_dyn d;
+    vsm_dyn d;
     char err[512] = "";
-    int rc = vsm_case_dyn_parse(bad_csv[k].csv, strlen(bad_csv[k].csv), "d.csv", &d, err, sizeof err);
+    int rc = vsm_dyn_parse(bad_csv[k].csv, strlen(bad_csv[k].csv), "d.csv", &d, err, sizeof err);
     CHECK(rc == VSM_EINVAL && strstr(err, bad_csv[k].want), "csv %zu: %s", k, err);
   }
   /* a CSV value out of range, reported with its line */
   {
     char *nodyn = edit("mpc.gen_dyn = [0.1 5 1; 0.2 4 1];\n", "");
     const char *csv = "bus,xd_prime,H,D\n10,0.1,5,1\n20,0.2,0,1\n";
-    vsm_case_dyn d;
-    vsm_case c;
+    vsm_dyn d;
+    vsm_matpower c;
     vsm_case_net net;
     char err[512] = "";
-    CHECK(vsm_case_dyn_parse(csv, strlen(csv), "d.csv", &d, err, sizeof err) == VSM_OK, "csv");
+    CHECK(vsm_dyn_parse(csv, strlen(csv), "d.csv", &d, err, sizeof err) == VSM_OK, "csv");
     CHECK(parse(nodyn, &c, err, sizeof err) == VSM_OK, "parse");
     CHECK(vsm_case_network(&c, &d, &net, NULL, NULL, err, sizeof err) == VSM_EINVAL &&
               strstr(err, "d.csv:3: generator on bus 20: H must be > 0 (got 0)"),
           "csv H <= 0: %s", err);
-    vsm_case_free(&c);
-    vsm_case_dyn_free(&d);
+    vsm_matpower_free(&c);
+    vsm_dyn_free(&d);
     free(nodyn);
   }
   /* a series capacitor between two machines: Y_red,12 = -1/(j(0.1 - 0.5 + 0.1)) has a
@@ -247,9 +247,9 @@ static void test_bad(void) {
           "capacitive transfer admittance refused: %s", err2);
   }
   /* a missing file */
-  vsm_case c;
+  vsm_matpower c;
   char err[512] = "";
-  CHECK(vsm_case_load("/nonexistent/x.m", &c, err, sizeof err) == VSM_EIO &&
+  CHECK(vsm_matpower_load("/nonexistent/x.m", &c, err, sizeof err) == VSM_EIO &&
             strncmp(err, "/nonexistent/x.m: cannot read", 29) == 0,
         "missing file: %s", err);
 }

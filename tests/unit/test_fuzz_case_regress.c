@@ -3,7 +3,7 @@
  * crashed or broke a contract) replayed under the normal build, so a fixed bug stays fixed
  * without clang or libFuzzer.
  *
- * Every file goes through vsm_case_load(), which must return VSM_OK (no message) or
+ * Every file goes through vsm_matpower_load(), which must return VSM_OK (no message) or
  * VSM_EINVAL / VSM_EIO with one line starting "<path>:", and through the fuzz target's whole
  * check (tests/fuzz/fuzz_case.c, included here: parse, CSV, network, reduction with and without
  * the power flow), which must report no broken contract. Needs VSM_SOURCE_DIR (ctest sets it). */
@@ -58,12 +58,12 @@ static size_t replay_dir(const char *sub, int required) {
       continue;
     }
     /* the loader's contract */
-    vsm_case cs;
+    vsm_matpower cs;
     char err[1024] = "";
-    int rc = vsm_case_load(path, &cs, err, sizeof err);
+    int rc = vsm_matpower_load(path, &cs, err, sizeof err);
     if (rc == VSM_OK) {
       CHECK(err[0] == 0, "%s/%s: message on success", sub, names[k]);
-      vsm_case_free(&cs);
+      vsm_matpower_free(&cs);
     } else {
       size_t l = strlen(path);
       CHECK((rc == VSM_EINVAL || rc == VSM_EIO) && strncmp(err, path, l) == 0 && err[l] == ':' &&
