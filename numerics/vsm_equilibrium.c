@@ -72,6 +72,27 @@ static int lu_solve(gsl_matrix *J, gsl_permutation *perm, double *b, gsl_vector 
   return 0;
 }
 
+/* The weighted Laplacian L = dP_e/dtheta at th into the zeroed n x n matrix L: L_ij =
+ * -K_ij cos(th_i - th_j - phi_ij) for j != i, L_ii = -sum_j L_ij; phi NULL means phi = 0 (then
+ * L is symmetric). */
+static void laplacian(size_t n, const double *K, const double *phi, const double *th,
+                      gsl_matrix *L) {
+  for (size_t i = 0; i < n; i++) {
+    double d = 0.0;
+    for (size_t j = 0; j < n; j++) {
+      if (j == i || K[i * n + j] == 0.0)
+        continue;
+      double a = th[i] - th[j];
+      if (phi)
+        a -= phi[i * n + j];
+      double c = K[i * n + j] * cos(a);
+      gsl_matrix_set(L, i, j, -c);
+      d += c;
+    }
+    gsl_matrix_set(L, i, i, d);
+  }
+}
+
 /* Second-smallest eigenvalue of the weighted Laplacian at th (the first is 0). */
 static double laplacian_lambda2(size_t n, const double *K, const double *th) {
   gsl_matrix *L = gsl_matrix_calloc(n, n);
@@ -79,17 +100,7 @@ static double laplacian_lambda2(size_t n, const double *K, const double *th) {
   gsl_eigen_symm_workspace *ws = gsl_eigen_symm_alloc(n);
   double l2 = NAN;
   if (L && ev && ws) {
-    for (size_t i = 0; i < n; i++) {
-      double d = 0.0;
-      for (size_t j = 0; j < n; j++) {
-        if (j == i || K[i * n + j] == 0.0)
-          continue;
-        double c = K[i * n + j] * cos(th[i] - th[j]);
-        gsl_matrix_set(L, i, j, -c);
-        d += c;
-      }
-      gsl_matrix_set(L, i, i, d);
-    }
+    laplacian(n, K, NULL, th, L);
     if (gsl_eigen_symm(L, ev, ws) == 0) {
       gsl_sort_vector(ev);
       l2 = gsl_vector_get(ev, 1);
@@ -252,17 +263,7 @@ static double jacobian_lambda2(size_t n, const double *K, const double *phi, con
   gsl_eigen_nonsymm_workspace *ws = gsl_eigen_nonsymm_alloc(n);
   double l2 = NAN;
   if (L && ev && ws) {
-    for (size_t i = 0; i < n; i++) {
-      double d = 0.0;
-      for (size_t j = 0; j < n; j++) {
-        if (j == i || K[i * n + j] == 0.0)
-          continue;
-        double c = K[i * n + j] * cos(th[i] - th[j] - phi[i * n + j]);
-        gsl_matrix_set(L, i, j, -c);
-        d += c;
-      }
-      gsl_matrix_set(L, i, i, d);
-    }
+    laplacian(n, K, phi, th, L);
     if (gsl_eigen_nonsymm(L, ev, ws) == 0) {
       size_t z = 0;
       for (size_t k = 1; k < n; k++)
