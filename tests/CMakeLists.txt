@@ -14,6 +14,29 @@ foreach(src ${VSM_UNIT_TESTS})
     ENVIRONMENT "VSM_SOURCE_DIR=${CMAKE_SOURCE_DIR};VSM_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()
 
+# The fuzz seeds that are the repository's own inputs (cases/*.m and tests/data/grid/*.m;
+# scenarios/*.json and tests/data/scenarios/*.json: the globs run_fuzz.sh seeds from) are not
+# kept a second time under tests/data/fuzz: the build copies them into fuzz-seeds/case and
+# fuzz-seeds/scenario, which test_fuzz_case_regress and test_fuzz_regress replay beside the
+# kept corpus. The directories are made afresh, so a removed input goes too.
+file(GLOB VSM_FUZZ_CASE_SEEDS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/cases/*.m
+     ${CMAKE_SOURCE_DIR}/tests/data/grid/*.m)
+file(GLOB VSM_FUZZ_SCENARIO_SEEDS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/scenarios/*.json
+     ${CMAKE_SOURCE_DIR}/tests/data/scenarios/*.json)
+set(VSM_FUZZ_SEEDS ${CMAKE_BINARY_DIR}/fuzz-seeds)
+add_custom_command(OUTPUT ${VSM_FUZZ_SEEDS}/stamp
+  COMMAND ${CMAKE_COMMAND} -E remove_directory ${VSM_FUZZ_SEEDS}/case
+  COMMAND ${CMAKE_COMMAND} -E remove_directory ${VSM_FUZZ_SEEDS}/scenario
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${VSM_FUZZ_SEEDS}/case ${VSM_FUZZ_SEEDS}/scenario
+  COMMAND ${CMAKE_COMMAND} -E copy ${VSM_FUZZ_CASE_SEEDS} ${VSM_FUZZ_SEEDS}/case
+  COMMAND ${CMAKE_COMMAND} -E copy ${VSM_FUZZ_SCENARIO_SEEDS} ${VSM_FUZZ_SEEDS}/scenario
+  COMMAND ${CMAKE_COMMAND} -E touch ${VSM_FUZZ_SEEDS}/stamp
+  DEPENDS ${VSM_FUZZ_CASE_SEEDS} ${VSM_FUZZ_SCENARIO_SEEDS}
+  COMMENT "Copying the cases and scenarios into fuzz-seeds/")
+add_custom_target(vsm_fuzz_seeds ALL DEPENDS ${VSM_FUZZ_SEEDS}/stamp)
+add_dependencies(test_fuzz_regress vsm_fuzz_seeds)
+add_dependencies(test_fuzz_case_regress vsm_fuzz_seeds)
+
 add_executable(json_get integration/json_get.c)
 target_link_libraries(json_get PRIVATE PkgConfig::CJSON)
 set_target_properties(json_get PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -15,7 +15,8 @@
 #                    timeouts and OOMs; 1 (default): one process, stops at the first finding
 #   --update-corpus  afterwards minimise (-merge=1 -use_counters=0: by edge coverage, to
 #                    keep it small) the run's corpus back into
-#                    tests/data/fuzz/corpus (hand-made seed-* files are always kept)
+#                    tests/data/fuzz/corpus (hand-made seed-* files are always kept; copies
+#                    of the repository's seed files are not: the build copies those)
 #   --keep           keep the scratch directory (printed) instead of removing it
 #
 # The run uses a scratch copy of the target's corpus plus the repository's files of its kind
@@ -189,7 +190,10 @@ if [ "$update" = 1 ]; then
     find "$corpus_dir" -maxdepth 1 -type f ! -name 'seed-*' -delete
     for f in "$merged"/*; do
       b=$(basename "$f")
-      case "$b" in seed-*) ;; *) cp -- "$f" "$corpus_dir/$b" ;; esac
+      case "$b" in seed-*) continue ;; esac
+      # a repository file the run was seeded with is not kept twice (the build copies it)
+      for s in "${seed_globs[@]}"; do cmp -s -- "$f" "$s" && continue 2; done
+      cp -- "$f" "$corpus_dir/$b"
     done
     echo "run_fuzz: corpus now $(find "$corpus_dir" -type f | wc -l) files," \
       "$(du -sk "$corpus_dir" | cut -f1) KiB"

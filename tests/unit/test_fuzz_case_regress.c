@@ -1,12 +1,14 @@
 /* test_fuzz_case_regress: the case-reader inputs kept from fuzzing (tests/data/fuzz/case_corpus:
  * hand-made seed-* files and a minimised corpus; tests/data/fuzz/case_crashers: inputs that once
- * crashed or broke a contract) replayed under the normal build, so a fixed bug stays fixed
- * without clang or libFuzzer.
+ * crashed or broke a contract) and the fuzzer's seeds that are repository files (the .m files of
+ * cases/ and tests/data/grid/, which the build copies into <build>/fuzz-seeds/case) replayed under the
+ * normal build, so a fixed bug stays fixed without clang or libFuzzer.
  *
  * Every file goes through vsm_matpower_load(), which must return VSM_OK (no message) or
  * VSM_EINVAL / VSM_EIO with one line starting "<path>:", and through the fuzz target's whole
  * check (tests/fuzz/fuzz_case.c, included here: parse, CSV, network, reduction with and without
- * the power flow), which must report no broken contract. Needs VSM_SOURCE_DIR (ctest sets it). */
+ * the power flow), which must report no broken contract. Needs VSM_SOURCE_DIR and VSM_BUILD_DIR
+ * (ctest sets them; defaults "." and "build"). */
 #include <dirent.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -23,16 +25,22 @@ static const char *source_dir(void) {
   return d && d[0] ? d : ".";
 }
 
+static const char *build_dir(void) {
+  const char *d = getenv("VSM_BUILD_DIR");
+  return d && d[0] ? d : "build";
+}
+
 static int cmp_name(const void *a, const void *b) {
   return strcmp(*(char *const *)a, *(char *const *)b);
 }
 
-static size_t replay_dir(const char *sub, int required) {
+/* Every file of base/sub (named sub/<file> in messages); returns how many. */
+static size_t replay_dir(const char *base, const char *sub, int required) {
   char dir[2048];
-  snprintf(dir, sizeof dir, "%s/tests/data/fuzz/%s", source_dir(), sub);
+  snprintf(dir, sizeof dir, "%s/%s", base, sub);
   DIR *d = opendir(dir);
   if (required)
-    CHECK(d != NULL, "%s: cannot open (set VSM_SOURCE_DIR to the source tree)", dir);
+    CHECK(d != NULL, "%s: cannot open (set VSM_SOURCE_DIR and VSM_BUILD_DIR)", dir);
   if (!d)
     return 0;
   char *names[4096];
@@ -86,8 +94,11 @@ static size_t replay_dir(const char *sub, int required) {
 }
 
 int main(void) {
-  size_t nc = replay_dir("case_corpus", 1);
-  size_t nx = replay_dir("case_crashers", 0);
-  printf("case fuzz regress: %zu corpus inputs, %zu crashers\n", nc, nx);
+  char kept[2048];
+  snprintf(kept, sizeof kept, "%s/tests/data/fuzz", source_dir());
+  size_t nc = replay_dir(kept, "case_corpus", 1);
+  size_t nx = replay_dir(kept, "case_crashers", 0);
+  size_t ns = replay_dir(build_dir(), "fuzz-seeds/case", 1);
+  printf("case fuzz regress: %zu corpus inputs, %zu crashers, %zu case files\n", nc, nx, ns);
   return vsm_test_done();
 }

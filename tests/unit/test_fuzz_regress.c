@@ -1,13 +1,16 @@
 /* test_fuzz_regress: the inputs kept from fuzzing (tests/data/fuzz/corpus: a minimised corpus;
- * tests/data/fuzz/crashers: inputs that once crashed or broke a contract) replayed under the
- * normal build, so a fixed bug stays fixed without clang or libFuzzer.
+ * tests/data/fuzz/crashers: inputs that once crashed or broke a contract) and the fuzzer's
+ * seeds that are repository files (the .json files of scenarios/ and tests/data/scenarios/,
+ * which the build copies into <build>/fuzz-seeds/scenario) replayed under the normal build, so a fixed
+ * bug stays fixed without clang or libFuzzer.
  *
  * Every file goes through vsm_scenario_load(), which must return VSM_OK (and no message) or
  * VSM_EINVAL / VSM_EIO with one non-empty line starting "<path>:"; then through the fuzz
  * target's whole check (tests/fuzz/fuzz_scenario.c, included here: parse, plan and
  * equilibrium, links, events.csv round trip and replay), which must report no broken
  * contract. Crashes show up as this program crashing (run it under -fsanitize=address,
- * undefined to see memory errors). Needs VSM_SOURCE_DIR (ctest sets it; default "."). */
+ * undefined to see memory errors). Needs VSM_SOURCE_DIR and VSM_BUILD_DIR (ctest sets them;
+ * defaults "." and "build"). */
 #include <dirent.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -24,6 +27,11 @@
 static const char *source_dir(void) {
   const char *d = getenv("VSM_SOURCE_DIR");
   return d && d[0] ? d : ".";
+}
+
+static const char *build_dir(void) {
+  const char *d = getenv("VSM_BUILD_DIR");
+  return d && d[0] ? d : "build";
 }
 
 static int cmp_name(const void *a, const void *b) {
@@ -126,15 +134,15 @@ static void check_loader(const char *path, const char *name) {
   vsm_scenario_free(&s); /* zeroed after a failure: freeing must be harmless */
 }
 
-/* Every file of tests/data/fuzz/<sub>; returns how many. */
-static size_t replay_dir(const char *sub, int required) {
+/* Every file of base/sub (named sub/<file> in messages); returns how many. */
+static size_t replay_dir(const char *base, const char *sub, int required) {
   char dir[2048];
-  snprintf(dir, sizeof dir, "%s/tests/data/fuzz/%s", source_dir(), sub);
+  snprintf(dir, sizeof dir, "%s/%s", base, sub);
   size_t n = 0;
   int ok = 0;
   char **names = list_dir(dir, &n, &ok);
   if (required)
-    CHECK(ok && n > 0, "%s: no inputs (set VSM_SOURCE_DIR to the source tree)", dir);
+    CHECK(ok && n > 0, "%s: no inputs (set VSM_SOURCE_DIR and VSM_BUILD_DIR)", dir);
   for (size_t i = 0; names && names[i]; i++) {
     char path[4096], label[2300];
     snprintf(path, sizeof path, "%s/%s", dir, names[i]);
@@ -173,9 +181,12 @@ static void test_unreadable(void) {
 }
 
 int main(void) {
-  size_t nc = replay_dir("corpus", 1);
-  size_t nx = replay_dir("crashers", 0);
+  char kept[2048];
+  snprintf(kept, sizeof kept, "%s/tests/data/fuzz", source_dir());
+  size_t nc = replay_dir(kept, "corpus", 1);
+  size_t nx = replay_dir(kept, "crashers", 0);
+  size_t ns = replay_dir(build_dir(), "fuzz-seeds/scenario", 1);
   test_unreadable();
-  printf("fuzz regress: %zu corpus inputs, %zu crashers\n", nc, nx);
+  printf("fuzz regress: %zu corpus inputs, %zu crashers, %zu scenario files\n", nc, nx, ns);
   return vsm_test_done();
 }
