@@ -177,11 +177,9 @@ fail:
 int vsm_dyn_load(const char *path, vsm_dyn *d, char *err, size_t errlen) {
   memset(d, 0, sizeof *d);
   size_t len = 0;
-  char why[256], *text;
-  if (vsm_file_read(path, DYN_MAX_FILE, &text, &len, NULL, why, sizeof why) != VSM_OK) {
-    vsm_file_say(err, errlen, path, 0, "%s", why);
+  char *text;
+  if (vsm_file_text(path, DYN_MAX_FILE, &text, &len, err, errlen) != VSM_OK)
     return VSM_EIO;
-  }
   int rc = vsm_dyn_parse(text, len, path, d, err, errlen);
   free(text);
   return rc;

@@ -82,6 +82,15 @@ int vsm_file_read(const char *path, size_t max_bytes, char **out, size_t *len,
   return VSM_OK;
 }
 
+int vsm_file_text(const char *path, size_t max_bytes, char **out, size_t *len, char *err,
+                  size_t errlen) {
+  char why[256];
+  if (vsm_file_read(path, max_bytes, out, len, NULL, why, sizeof why) == VSM_OK)
+    return VSM_OK;
+  vsm_file_say(err, errlen, path, 0, "%s", why);
+  return VSM_EIO;
+}
+
 void vsm_file_say(char *err, size_t errlen, const char *label, int line, const char *fmt, ...) {
   if (!err || errlen == 0)
     return;

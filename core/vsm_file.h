@@ -37,6 +37,11 @@ typedef struct {
 int vsm_file_read(const char *path, size_t max_bytes, char **out, size_t *len,
                   vsm_file_failure *why, char *err, size_t errlen);
 
+/* vsm_file_read() for the readers that name the file in every message: on failure err gets
+ * "<path>: <reason>" (vsm_file_say) and the status is VSM_EIO, whatever the step. */
+int vsm_file_text(const char *path, size_t max_bytes, char **out, size_t *len, char *err,
+                  size_t errlen);
+
 /* "<label>:<line>: <message>" into err (line <= 0: "<label>: <message>"), made one line:
  * control characters, which the input may have put in label or message, become '?'. */
 void VSM_FILE_PRINTF(5, 6) vsm_file_say(char *err, size_t errlen, const char *label, int line,

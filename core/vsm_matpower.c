@@ -489,11 +489,9 @@ fail:
 int vsm_matpower_load(const char *path, vsm_matpower *c, char *err, size_t errlen) {
   memset(c, 0, sizeof *c);
   size_t len = 0;
-  char why[256], *text;
-  if (vsm_file_read(path, MATPOWER_MAX_FILE, &text, &len, NULL, why, sizeof why) != VSM_OK) {
-    vsm_file_say(err, errlen, path, 0, "%s", why);
+  char *text;
+  if (vsm_file_text(path, MATPOWER_MAX_FILE, &text, &len, err, errlen) != VSM_OK)
     return VSM_EIO;
-  }
   int rc = vsm_matpower_parse(text, len, path, c, err, errlen);
   free(text);
   return rc;
