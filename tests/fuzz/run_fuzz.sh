@@ -15,7 +15,8 @@
 #                    timeouts and OOMs; 1 (default): one process, stops at the first finding
 #   --update-corpus  afterwards minimise (-merge=1 -use_counters=0: by edge coverage, to
 #                    keep it small) the run's corpus back into
-#                    tests/data/fuzz/corpus (hand-made seed-* files are always kept)
+#                    tests/data/fuzz/corpus (hand-made seed-* files are always kept; copies
+#                    of the repository's seed files are not: the build copies those)
 #   --keep           keep the scratch directory (printed) instead of removing it
 #
 # The run uses a scratch copy of the target's corpus plus the repository's files of its kind
@@ -72,7 +73,7 @@ case "$target" in
     # the laws (nodes[].type): every numerics/vsm_law*.c, so a new law needs no edit here
     laws=()
     for f in "$src"/numerics/vsm_law*.c; do laws+=("numerics/${f##*/}"); done
-    sources=(core/vsm_scenario.c core/vsm_plan.c core/vsm_events.c
+    sources=(core/vsm_scenario.c core/vsm_plan.c core/vsm_events.c core/vsm_file.c
       numerics/vsm_status.c numerics/vsm_model.c "${laws[@]}" numerics/vsm_rk4.c
       numerics/vsm_network.c numerics/vsm_equilibrium.c numerics/vsm_metrics.c
       numerics/vsm_delay.c numerics/vsm_histo.c tests/fuzz/fuzz_scenario.c)
@@ -83,7 +84,8 @@ case "$target" in
     crash_dir="$src/tests/data/fuzz/case_crashers"
     dict="$here/case.dict"
     seed_globs=("$src"/cases/*.m "$src"/tests/data/grid/*.m)
-    sources=(core/vsm_case.c numerics/vsm_grid.c numerics/vsm_status.c tests/fuzz/fuzz_case.c)
+    sources=(core/vsm_matpower.c core/vsm_dyn.c core/vsm_case.c core/vsm_file.c
+      numerics/vsm_grid.c numerics/vsm_status.c tests/fuzz/fuzz_case.c)
     ;;
   *) echo "run_fuzz.sh: --target must be scenario or case (got '$target')" >&2; exit 2 ;;
 esac
@@ -188,7 +190,10 @@ if [ "$update" = 1 ]; then
     find "$corpus_dir" -maxdepth 1 -type f ! -name 'seed-*' -delete
     for f in "$merged"/*; do
       b=$(basename "$f")
-      case "$b" in seed-*) ;; *) cp -- "$f" "$corpus_dir/$b" ;; esac
+      case "$b" in seed-*) continue ;; esac
+      # a repository file the run was seeded with is not kept twice (the build copies it)
+      for s in "${seed_globs[@]}"; do cmp -s -- "$f" "$s" && continue 2; done
+      cp -- "$f" "$corpus_dir/$b"
     done
     echo "run_fuzz: corpus now $(find "$corpus_dir" -type f | wc -l) files," \
       "$(du -sk "$corpus_dir" | cut -f1) KiB"
