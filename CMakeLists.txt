@@ -81,6 +81,9 @@ add_executable(vsm-report tools/vsm_report.c)
 target_link_libraries(vsm-report PRIVATE vsm_core)
 add_executable(vsm-grid tools/vsm_grid.c)
 target_link_libraries(vsm-grid PRIVATE vsm_core)
+# the one JSON reader of the launch scripts and the tests
+add_executable(vsm-json tools/vsm_json.c)
+target_link_libraries(vsm-json PRIVATE vsm_core)
 
 # --- benchmarks (bench/README.md) ----------------------------------------------------------
 add_executable(vsm-ring-floor bench/ring_floor.c)

@@ -40,7 +40,7 @@ while [[ $# -gt 0 ]]; do
     *) echo "$prog: error: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
-[[ $domain =~ ^[0-9]+$ ]] && ((domain <= 228)) || { echo "$prog: error: --domain must be in [0, 228] (got '$domain')" >&2; exit 2; }
+if ! [[ $domain =~ ^[0-9]+$ ]] || ((domain > 228)); then echo "$prog: error: --domain must be in [0, 228] (got '$domain')" >&2; exit 2; fi
 command -v ddsperf >/dev/null || { echo "$prog: error: ddsperf not found (apt-get install cyclonedds-tools)" >&2; exit 2; }
 command -v gnuplot >/dev/null || { echo "$prog: error: gnuplot not found (apt-get install gnuplot-nox)" >&2; exit 2; }
 [[ -x $BUILD_DIR/vsm-node ]] || { echo "$prog: error: $BUILD_DIR/vsm-node not found: build first" >&2; exit 2; }
@@ -119,8 +119,8 @@ for cfg in "${configs[@]}"; do
     echo "$prog: error: the $name run failed; see $dir.log and $dir/logs" >&2
     exit 1
   fi
-  su=$("$BUILD_DIR/json_get" "$dir/summary.json" startup_seconds)
-  wall=$("$BUILD_DIR/json_get" "$dir/summary.json" wall_seconds)
+  su=$("$BUILD_DIR/vsm-json" "$dir/summary.json" startup_seconds)
+  wall=$("$BUILD_DIR/vsm-json" "$dir/summary.json" wall_seconds)
   # per node: "N steps; max RSS X MB; CPU U s user + S s system; ..." (the first "CPU")
   read -r cpu rss < <(awk '/max RSS/ { u = ""; for (i = 1; i <= NF; i++) { if ($i == "RSS") r = $(i + 1); if ($i == "CPU" && u == "") { u = $(i + 1); s = $(i + 5) } }
                                    cpu += u + s; if (r > rmax) rmax = r }

@@ -197,11 +197,11 @@ else
   ((domain_base + jobs - 1 <= 229)) || domain_base=$((230 - jobs))
 fi
 
-for b in vsm-scenario json_get vsm-coordinator vsm-node; do
+for b in vsm-scenario vsm-json vsm-coordinator vsm-node; do
   [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake --build build)" >&2; exit 2; }
 done
 [[ -r $scenario && -f $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
-jget() { "$BUILD_DIR/json_get" "$1" "$2"; }
+jget() { "$BUILD_DIR/vsm-json" "$1" "$2"; }
 dt=$(jget "$scenario" dt 2>/dev/null) || { echo "$prog: error: $scenario: no readable dt (is it a scenario?)" >&2; exit 2; }
 if ! is_num "$dt" || ! awk -v d="$dt" 'BEGIN { exit !(d > 0) }'; then echo "$prog: error: $scenario: dt must be > 0 (got '$dt')" >&2; exit 2; fi
 max_steps=$(awk -v m="$max_delay" -v d="$dt" 'BEGIN { printf "%d", m / d + 1e-9 }')

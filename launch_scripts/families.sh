@@ -124,7 +124,7 @@ if ((build)); then
   echo "$prog: building in $BUILD_DIR" >&2
   vsm_build "$repo" "$BUILD_DIR" || die_setup "build failed (run cmake --build $BUILD_DIR to see why)"
 fi
-for b in vsm-scenario vsm-coordinator vsm-node vsm-reference json_get; do
+for b in vsm-scenario vsm-coordinator vsm-node vsm-reference vsm-json; do
   [[ -x $BUILD_DIR/$b ]] || die_setup "$BUILD_DIR/$b not found: build first (cmake --build $BUILD_DIR)"
 done
 command -v gnuplot >/dev/null 2>&1 || die_setup "gnuplot is not installed (apt-get install gnuplot-nox)"
@@ -159,7 +159,7 @@ for fleet in "${FLEETS[@]}"; do
 done
 
 # --- metrics (computed as each run finishes, while the next one runs) --------------------------
-jv() { "$B/json_get" "$1/summary.json" "$2" 2>/dev/null || echo null; }
+jv() { "$B/vsm-json" "$1/summary.json" "$2" 2>/dev/null || echo null; }
 # settling to the final state: seconds from EV_T until every node's |omega - omega(t_end)| stays
 # within 2 % of the largest such deviation after EV_T (0 when nothing moved by more than 1e-9
 # rad/s; null: not by t_end)
@@ -183,7 +183,9 @@ follow_ref() {
     END { if (tin == "") print "null"; else printf "%.4f\n", tin - t0 }' "$1/coi.csv"
 }
 crossings() { # the nodes' zero crossings, summed (summary.json nodes[].zero_crossings)
-  jv "$1" nodes | grep -o '"zero_crossings":[0-9]*' | awk -F: '{ s += $2 } END { print s + 0 }'
+  local z s=0
+  for z in $("$B/vsm-json" "$1/summary.json" 'nodes.*.zero_crossings' 2>/dev/null); do s=$((s + z)); done
+  echo "$s"
 }
 # f4: %.4f, no "-0.0000"; null as a dash
 f4() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "") { print "–"; exit } x = sprintf("%.4f", v); if (x == "-0.0000") x = "0.0000"; print x }'; }
@@ -363,7 +365,7 @@ gp_head() {
 # fleet_figure FLEET COLUMN YLABEL NAME: three panels (cases), every node, natural solid, PI dashed
 fleet_figure() {
   local fleet=$1 col=$2 ylab=$3 name=$4 case ctrl sep n i lab dt
-  n=$("$B/json_get" "$OUT/runs/$fleet/step_natural/summary.json" n_nodes 2>/dev/null || echo 3)
+  n=$("$B/vsm-json" "$OUT/runs/$fleet/step_natural/summary.json" n_nodes 2>/dev/null || echo 3)
   read -r -a types <<<"${NODE_NAMES[$fleet]:-}"
   {
     gp_head "$F/${fleet}_$name.png" "1000,1150"

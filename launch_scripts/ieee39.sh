@@ -91,7 +91,7 @@ if ((build)); then
   echo "$prog: building in $BUILD_DIR" >&2
   vsm_build "$repo" "$BUILD_DIR" || { echo "$prog: error: build failed (run cmake --build $BUILD_DIR to see why)" >&2; exit 2; }
 fi
-for b in vsm-grid vsm-scenario vsm-coordinator vsm-node vsm-reference vsm-compare vsm-analyze json_get; do
+for b in vsm-grid vsm-scenario vsm-coordinator vsm-node vsm-reference vsm-compare vsm-analyze vsm-json; do
   [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake --build $BUILD_DIR)" >&2; exit 2; }
 done
 export VSM_BUILD_DIR=$BUILD_DIR
@@ -118,7 +118,7 @@ done
 ((status == 0)) || { echo "$prog: error: a run failed; see $OUT/*/logs" >&2; exit 1; }
 
 # --- report ----------------------------------------------------------------------------------
-jv() { "$B/json_get" "$1/summary.json" "$2" 2>/dev/null || echo "?"; }
+jv() { "$B/vsm-json" "$1/summary.json" "$2" 2>/dev/null || echo "?"; }
 # fmt VALUE [DIGITS]: a number as %.4f (or %.Ng), null as "–"
 fmt() { awk -v v="$1" -v f="${2:-%.4f}" 'BEGIN { if (v == "null" || v == "?") print "–"; else printf f "\n", v }'; }
 hz() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "?") print "–"; else printf "%.4f rad/s (%.4f Hz)\n", v, v / (2 * atan2(0, -1)) }'; }

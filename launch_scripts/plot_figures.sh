@@ -8,6 +8,8 @@
 set -euo pipefail
 
 readonly PROG="plot_figures.sh"
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+json="${VSM_BUILD_DIR:-$(dirname "$here")/build}/vsm-json"
 
 usage() {
     cat <<'EOF'
@@ -33,8 +35,8 @@ an integer id). Nodes are discovered from the CSV; they are labelled "Osc. k"
 with k = id+1 when ids start at 0, otherwise k = id.
 
 The disturbance time is marked with a dotted vertical line when it is given
-with --disturbance-time, or found in DIR/summary.json (keys such as t_first_disturbance, t_step,
-step_time, t0, disturbance_time, possibly nested).
+with --disturbance-time, or found in DIR/summary.json (t_first_disturbance, read
+with vsm-json from $VSM_BUILD_DIR, default the repository's build/).
 
 Exit status: 0 every PNG written and non-empty; 1 failure; 2 usage error.
 EOF
@@ -48,6 +50,14 @@ die_usage() {
 die() {
     printf '%s: error: %s\n' "$PROG" "$1" >&2
     exit 1
+}
+
+# clean TEXT: whitespace runs as one space, no leading or trailing space, at most 60 characters
+clean() {
+    local words=()
+    read -r -a words <<<"$1" || true
+    local s="${words[*]}"
+    printf '%s' "${s:0:60}"
 }
 
 # ---------------------------------------------------------------- arguments
@@ -200,51 +210,15 @@ split_run() {
     fi
     sort -n -u "$tmp/$tag.ids.unsorted" >"$tmp/$tag.ids"
 
-    # Optional metadata from summary.json: scenario, controller, disturbance time.
-    local scen="" ctrl="" tdist=""
-    if [[ -f "$dir/summary.json" ]] && command -v python3 >/dev/null 2>&1; then
-        local meta
-        meta="$(python3 - "$dir/summary.json" <<'PY' 2>/dev/null || true
-import json, sys
-try:
-    with open(sys.argv[1]) as f:
-        d = json.load(f)
-except Exception:
-    sys.exit(0)
-def name(v):
-    if isinstance(v, dict):
-        for k in ("name", "id", "type", "kind"):
-            if isinstance(v.get(k), str):
-                return v[k]
-        return ""
-    return v if isinstance(v, str) else ("" if v is None else str(v))
-keys = ("t_first_disturbance", "t_step", "step_time", "t_disturbance", "disturbance_time",
-        "t_dist", "t0_step", "step_t0", "t0")
-def find(v, depth=0):
-    if depth > 4:
-        return None
-    if isinstance(v, dict):
-        for k in keys:
-            x = v.get(k)
-            if isinstance(x, (int, float)) and not isinstance(x, bool):
-                return float(x)
-        for x in v.values():
-            r = find(x, depth + 1)
-            if r is not None:
-                return r
-    return None
-t = find(d) if isinstance(d, dict) else None
-s = name(d.get("scenario")) if isinstance(d, dict) else ""
-c = name(d.get("controller")) if isinstance(d, dict) else ""
-clean = lambda x: " ".join(str(x).split())[:60]
-print(clean(s)); print(clean(c)); print("" if t is None else repr(t))
-PY
-)"
-        if [[ -n "$meta" ]]; then
-            scen="$(sed -n 1p <<<"$meta")"
-            ctrl="$(sed -n 2p <<<"$meta")"
-            tdist="$(sed -n 3p <<<"$meta")"
-        fi
+    # Optional metadata from summary.json (read with vsm-json): scenario, controller,
+    # disturbance time (as Python's repr writes it: 3.0), whitespace collapsed, 60 characters.
+    local scen="" ctrl="" tdist="" meta=()
+    if [[ -f "$dir/summary.json" && -x "$json" ]] &&
+        mapfile -t meta < <("$json" --shortest --default "" "$dir/summary.json" scenario controller \
+            t_first_disturbance 2>/dev/null) && ((${#meta[@]} == 3)); then
+        scen="$(clean "${meta[0]}")"
+        ctrl="$(clean "${meta[1]}")"
+        [[ "${meta[2]}" == null ]] || tdist="$(clean "${meta[2]}")"
     fi
     [[ -z "$t_dist_override" ]] || tdist="$t_dist_override"
     printf '%s\n' "$scen" >"$tmp/$tag.scenario"

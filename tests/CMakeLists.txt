@@ -14,10 +14,6 @@ foreach(src ${VSM_UNIT_TESTS})
     ENVIRONMENT "VSM_SOURCE_DIR=${CMAKE_SOURCE_DIR};VSM_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()
 
-add_executable(json_get integration/json_get.c)
-target_link_libraries(json_get PRIVATE PkgConfig::CJSON)
-set_target_properties(json_get PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-
 # security_probe: DDS reader and loopback capture for test_security.sh (docs/security.md).
 add_executable(security_probe integration/security_probe.c)
 target_include_directories(security_probe PRIVATE ${CMAKE_BINARY_DIR}/generated)

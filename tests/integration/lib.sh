@@ -30,7 +30,7 @@ check() { # check "description" command...
   shift
   if "$@"; then pass "$what"; else fail "$what"; fi
 }
-jget() { "$BIN/json_get" "$1" "$2"; }
+jget() { "$BIN/vsm-json" "$1" "$2"; }
 # Numeric checks refuse anything that is not a number (an empty value from a missing key must
 # fail the check, not compare as 0).
 _num() {
