@@ -84,6 +84,9 @@ target_link_libraries(vsm-grid PRIVATE vsm_core)
 # the one JSON reader of the launch scripts and the tests
 add_executable(vsm-json tools/vsm_json.c)
 target_link_libraries(vsm-json PRIVATE vsm_core)
+# the metrics of a finished run that summary.json does not hold (the studies' tables)
+add_executable(vsm-metrics tools/vsm_metrics.c)
+target_link_libraries(vsm-metrics PRIVATE vsm_core)
 
 # --- benchmarks (bench/README.md) ----------------------------------------------------------
 add_executable(vsm-ring-floor bench/ring_floor.c)

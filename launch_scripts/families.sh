@@ -124,7 +124,7 @@ if ((build)); then
   echo "$prog: building in $BUILD_DIR" >&2
   vsm_build "$repo" "$BUILD_DIR" || die_setup "build failed (run cmake --build $BUILD_DIR to see why)"
 fi
-for b in vsm-scenario vsm-coordinator vsm-node vsm-reference vsm-json; do
+for b in vsm-scenario vsm-coordinator vsm-node vsm-reference vsm-json vsm-metrics; do
   [[ -x $BUILD_DIR/$b ]] || die_setup "$BUILD_DIR/$b not found: build first (cmake --build $BUILD_DIR)"
 done
 command -v gnuplot >/dev/null 2>&1 || die_setup "gnuplot is not installed (apt-get install gnuplot-nox)"
@@ -158,35 +158,16 @@ for fleet in "${FLEETS[@]}"; do
   done
 done
 
-# --- metrics (computed as each run finishes, while the next one runs) --------------------------
-jv() { "$B/vsm-json" "$1/summary.json" "$2" 2>/dev/null || echo null; }
-# settling to the final state: seconds from EV_T until every node's |omega - omega(t_end)| stays
-# within 2 % of the largest such deviation after EV_T (0 when nothing moved by more than 1e-9
-# rad/s; null: not by t_end)
-settle_final() {
-  awk -F, -v t0="$EV_T" '
-    FNR == 1 { next }
-    FNR == NR { fin[$2] = $4; tl = $1; next }
-    $1 + 0 >= t0 { d = $4 - fin[$2]; if (d < 0) d = -d; n++; tt[n] = $1; dd[n] = d; if (d > pk) pk = d }
-    END {
-      if (pk <= 1e-9) { print 0; exit }  # nothing moved beyond rounding
-      last = t0
-      for (k = 1; k <= n; k++) if (dd[k] > 0.02 * pk) last = tt[k]
-      if (last >= tl) print "null"; else printf "%.4f\n", last - t0
-    }' "$1/trajectory.csv" "$1/trajectory.csv"
-}
-# following the reference: seconds from EV_T until the COI frequency stays within 5 % of the
-# reference step of omega_ref (null: never by t_end)
-follow_ref() {
-  awk -F, -v t0="$EV_T" -v w="$REF_DW" '
-    NR > 1 && $1 + 0 >= t0 { d = $2 - w; if (d < 0) d = -d; if (d > 0.05 * w) tin = ""; else if (tin == "") tin = $1 }
-    END { if (tin == "") print "null"; else printf "%.4f\n", tin - t0 }' "$1/coi.csv"
-}
-crossings() { # the nodes' zero crossings, summed (summary.json nodes[].zero_crossings)
-  local z s=0
-  for z in $("$B/vsm-json" "$1/summary.json" 'nodes.*.zero_crossings' 2>/dev/null); do s=$((s + z)); done
-  echo "$s"
-}
+# --- metrics (read as each run finishes, while the next one runs) ----------------------------
+# From summary.json and vsm-metrics (computed in C from the run's trajectory.csv and coi.csv),
+# read with vsm-json: settling to the final state (seconds from EV_T until every node's
+# |omega - omega(t_end)| stays within 2 % of its largest value after EV_T; 0 when nothing moved
+# by more than 1e-9 rad/s; null: not by t_end), following the reference (seconds from EV_T until
+# the COI frequency stays within 5 % of REF_DW; null: never by t_end), the zero crossings summed
+# over the nodes, the mixed fleet's steady shares.
+x4() { awk -v v="$1" 'BEGIN { printf "%.4f\n", v }'; }
+SUMMARY_KEYS=(status peak_abs_omega settling_time tracking_error omega_ref_final max_abs_theta_rel
+  synchronous_frequency.final wall_seconds 'nodes.*.zero_crossings')
 # f4: %.4f, no "-0.0000"; null as a dash
 f4() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "") { print "–"; exit } x = sprintf("%.4f", v); if (x == "-0.0000") x = "0.0000"; print x }'; }
 f2() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "") print "not settled"; else printf "%.2f\n", v }'; }
@@ -234,19 +215,25 @@ declare -A ROW=() CSVROW=()
 # row RUN: its line of results.csv and its cells of results.md (from summary.json, trajectory.csv
 # and coi.csv of the DDS run)
 row() {
-  local run=$1 fleet=${1%%_*} rest=${1#*_} case ctrl dds peak te th sf zc fr follow=""
+  local run=$1 fleet=${1%%_*} rest=${1#*_} case ctrl dds sf zc=0 z fr=null follow="" m=() v=()
   case=${rest%_*} ctrl=${rest#*_} dds=$OUT/runs/$fleet/$rest
   if [[ ${SAME[$run]} == failed ]]; then
     CSVROW[$run]="$fleet,$case,$ctrl,failed,,,,,,,,,,failed,"
     ROW[$run]="| run failed | – | – | – | – |$([[ $case != ref ]] || echo " – |") failed |"
     return
   fi
-  peak=$(jv "$dds" peak_abs_omega) te=$(jv "$dds" tracking_error) th=$(jv "$dds" max_abs_theta_rel)
-  sf=$(settle_final "$dds") zc=$(crossings "$dds") fr=null
-  [[ $case != ref ]] || fr=$(follow_ref "$dds")
-  CSVROW[$run]="$fleet,$case,$ctrl,$(jv "$dds" status),$peak,$(jv "$dds" settling_time),$sf,$te,$(jv "$dds" omega_ref_final),$th,$zc,$fr,$(jv "$dds" synchronous_frequency.final),${SAME[$run]},$(jv "$dds" wall_seconds)"
+  # summary.json: v[0..8] = SUMMARY_KEYS, null where missing; zc: the crossings summed
+  mapfile -t v < <("$B/vsm-json" --default null "$dds/summary.json" "${SUMMARY_KEYS[@]}" 2>/dev/null)
+  ((${#v[@]} == ${#SUMMARY_KEYS[@]})) || v=(null null null null null null null null "")
+  for z in ${v[8]}; do [[ ! $z =~ ^[0-9]+$ ]] || zc=$((zc + z)); done
+  mapfile -t m < <("$B/vsm-metrics" "$dds" --t0 "$EV_T" --ref-step "$REF_DW" 2>/dev/null |
+    "$B/vsm-json" --default null - settling_final.still settling_final.seconds follow_ref.seconds 2>/dev/null)
+  ((${#m[@]} == 3)) || m=(false null null)
+  if [[ ${m[0]} == true ]]; then sf=0; elif [[ ${m[1]} == null ]]; then sf=null; else sf=$(x4 "${m[1]}"); fi
+  if [[ $case == ref && ${m[2]} != null ]]; then fr=$(x4 "${m[2]}"); fi
+  CSVROW[$run]="$fleet,$case,$ctrl,${v[0]},${v[1]},${v[2]},$sf,${v[3]},${v[4]},${v[5]},$zc,$fr,${v[6]},${SAME[$run]},${v[7]}"
   [[ $case != ref ]] || follow=" $(if [[ $fr == null ]]; then echo never; else printf '%.2f' "$fr"; fi) |"
-  ROW[$run]="| $(f4 "$peak") | $(f2 "$sf") | $(f4 "$te") | $(f4 "$th") | $zc |$follow ${SAME[$run]} |"
+  ROW[$run]="| $(f4 "${v[1]}") | $(f2 "$sf") | $(f4 "${v[3]}") | $(f4 "${v[5]}") | $zc |$follow ${SAME[$run]} |"
 }
 # finish RUN STATUS: the reference run and the bit-for-bit comparison of a finished DDS run
 finish() {
@@ -297,10 +284,10 @@ for fleet in "${FLEETS[@]}"; do
 done
 
 # mixed fleet: each unit's steady share of the unbalanced step, Delta(P - p_e) = alpha_i Omega
+# (vsm-metrics --share), as "a / b / c / d"
 share() {
-  awk -F, -v node="$EV_NODE" -v dp="$EV_DP" 'NR > 1 { if (!($2 in pe0)) { pe0[$2] = $9; ids[++n] = $2 } pe[$2] = $9 }
-    END { for (k = 1; k <= n; k++) { s = -(pe[ids[k]] - pe0[ids[k]]); if (ids[k] == node) s += dp; printf "%s%.4f", (k > 1 ? " / " : ""), s }; print "" }' \
-    "$1/trajectory.csv"
+  "$B/vsm-metrics" "$1" --share "$EV_NODE:$EV_DP" | "$B/vsm-json" - 'share.*.value' |
+    awk '{ for (k = 1; k <= NF; k++) printf "%s%.4f", (k > 1 ? " / " : ""), $k; print "" }'
 }
 
 declare -A CASE_TITLE=(

@@ -123,28 +123,33 @@ jv() { "$B/vsm-json" "$1/summary.json" "$2" 2>/dev/null || echo "?"; }
 fmt() { awk -v v="$1" -v f="${2:-%.4f}" 'BEGIN { if (v == "null" || v == "?") print "–"; else printf f "\n", v }'; }
 hz() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "?") print "–"; else printf "%.4f rad/s (%.4f Hz)\n", v, v / (2 * atan2(0, -1)) }'; }
 # settling to the final state: seconds after the disturbance until max_i |omega_i - omega_i(t_end)|
-# stays within 2 % of its largest value (from trajectory.csv, so to its output interval)
+# stays within 2 % of its largest value (vsm-metrics, from trajectory.csv, so to its output
+# interval)
 settle_final() {
-  awk -F, -v td="$DIST_T" 'NR > 1 { n++; t[n] = $1; id[n] = $2; w[n] = $4; last[$2] = $4 }
-    END {
-      for (k = 1; k <= n; k++) if (t[k] >= td) { d = w[k] - last[id[k]]; if (d < 0) d = -d; if (d > pk) pk = d }
-      ts = td
-      for (k = 1; k <= n; k++) if (t[k] >= td) { d = w[k] - last[id[k]]; if (d < 0) d = -d; if (d > 0.02 * pk) ts = t[k] }
-      if (ts >= t[n]) print "not settled by t_end"; else printf "%.2f\n", ts - td
-    }' "$1/trajectory.csv"
+  local m=()
+  mapfile -t m < <("$B/vsm-metrics" "$1" --t0 "$DIST_T" | "$B/vsm-json" - settling_final.settled settling_final.seconds)
+  if [[ ${m[0]:-} != true ]]; then echo "not settled by t_end"; else fmt "${m[1]}" %.2f; fi
 }
 settle0() { local s; s=$(jv "$1" settling_time); if [[ $s == null ]]; then echo "not settled"; else fmt "$s" %.2f; fi; }
-# small-signal modes at the post-disturbance point (vsm-analyze's table: #, re, im, damping, Hz)
+# small-signal modes at the post-disturbance point: the table in scenarios/CASE.modes.txt, the
+# values from vsm-analyze --json. The inter-area mode: the least damped oscillatory mode below
+# 0.8 Hz (bus 39, the rest of the interconnection, against the New England machines; the local
+# modes are at 0.9-1.5 Hz).
+declare -A MODES=()
 for case in natural pi; do
   "$B/vsm-analyze" "$OUT/scenarios/$case.json" >"$OUT/scenarios/$case.modes.txt" 2>&1 || status=1
+  MODES[$case]=$("$B/vsm-analyze" "$OUT/scenarios/$case.json" --json --least-damped-below 0.8 2>/dev/null |
+    "$B/vsm-json" --default null - least_damped_below.damping least_damped_below.freq_hz \
+      least_damped.damping least_damped.freq_hz 2>/dev/null | tr '\n' ' ') || true
 done
-# inter-area mode: the least damped oscillatory mode below 0.8 Hz (bus 39, the rest of the
-# interconnection, against the New England machines; the local modes are at 0.9-1.5 Hz)
-inter_area() {
-  awk '$1 ~ /^[0-9]+$/ && $3 + 0 > 0 && $5 + 0 < 0.8 && (z == "" || $4 + 0 < z + 0) { f = $5; z = $4 }
-    END { if (z == "") print "–"; else printf "%.3f (%.3f Hz)\n", z, f }' "$OUT/scenarios/$1.modes.txt"
+# mode_cell DAMPING HZ: "0.066 (0.607 Hz)", or "–" without such a mode; both rounded first as
+# vsm-analyze's table prints them (DIGITS decimals), as this report has always shown them
+mode_cell() {
+  awk -v z="$1" -v f="$2" -v d="$3" 'BEGIN { if (z == "null" || z == "") { print "–"; exit }
+    z = sprintf("%." d "f", z) + 0; f = sprintf("%." d "f", f) + 0; printf "%.3f (%.3f Hz)\n", z, f }'
 }
-least() { awk '/^least damped mode/ { printf "%.3f (%.3f Hz)\n", $(NF - 2), $(NF - 1) }' "$OUT/scenarios/$1.modes.txt"; }
+inter_area() { local m; read -r -a m <<<"${MODES[$1]}"; mode_cell "${m[0]:-}" "${m[1]:-}" 5; }
+least() { local m; read -r -a m <<<"${MODES[$1]}"; [[ -z ${m[2]:-} ]] || mode_cell "${m[2]}" "${m[3]}" 4; }
 
 N=$OUT/natural P=$OUT/pi
 {

@@ -165,3 +165,53 @@ void vsm_metrics_free(vsm_metrics *m) {
   free(m->suffix);
   memset(m, 0, sizeof *m);
 }
+
+int vsm_metrics_settling_final(size_t n_rows, const double *t, const size_t *node,
+                               const double *omega, size_t n_nodes, double t0,
+                               vsm_settling_final *r) {
+  if (n_rows == 0 || n_nodes == 0)
+    return VSM_EINVAL;
+  double *fin = malloc(n_nodes * sizeof *fin);
+  if (!fin)
+    return VSM_ENOMEM;
+  for (size_t k = 0; k < n_rows; k++) {
+    if (node[k] >= n_nodes) {
+      free(fin);
+      return VSM_EINVAL;
+    }
+    fin[node[k]] = omega[k];
+  }
+  double pk = 0.0;
+  for (size_t k = 0; k < n_rows; k++)
+    if (t[k] >= t0)
+      pk = fmax(pk, fabs(omega[k] - fin[node[k]]));
+  double last = t0;
+  for (size_t k = 0; k < n_rows; k++)
+    if (t[k] >= t0 && fabs(omega[k] - fin[node[k]]) > VSM_SETTLING_BAND * pk)
+      last = t[k];
+  free(fin);
+  r->peak = pk;
+  r->still = pk <= VSM_STILL_OMEGA;
+  r->settled = last < t[n_rows - 1];
+  r->seconds = last - t0;
+  return VSM_OK;
+}
+
+bool vsm_metrics_time_within(size_t n_rows, const double *t, const double *w, double t0,
+                             double target, double frac, double *seconds) {
+  bool in = false;
+  double since = 0.0;
+  for (size_t k = 0; k < n_rows; k++) {
+    if (!(t[k] >= t0))
+      continue;
+    if (fabs(w[k] - target) > frac * fabs(target))
+      in = false;
+    else if (!in) {
+      in = true;
+      since = t[k];
+    }
+  }
+  if (in)
+    *seconds = since - t0;
+  return in;
+}

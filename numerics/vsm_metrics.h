@@ -68,4 +68,30 @@ double vsm_metrics_growth_rate(const vsm_metrics *m, size_t i);
 double vsm_metrics_node_peak(const vsm_metrics *m, size_t i);
 void vsm_metrics_free(vsm_metrics *m);
 
+/* --- metrics of a stored trajectory (the studies' tables; the rows of trajectory.csv and
+ * coi.csv as they were written, so the numbers are those of the files) -------------------- */
+
+#define VSM_STILL_OMEGA 1e-9 /* rad/s: a network that moved less than this did not move */
+
+typedef struct {
+  double peak;    /* max over nodes and rows at t >= t0 of |omega_i - omega_i(t_end)|, rad/s */
+  bool still;     /* peak <= VSM_STILL_OMEGA: nothing moved beyond rounding */
+  bool settled;   /* the last row outside the band is before the final row */
+  double seconds; /* that row's t minus t0 (t0 if no row is outside the band); s */
+} vsm_settling_final;
+
+/* Settling to the final state: rows (t[k], node[k], omega[k]), k < n_rows, in time order, node
+ * an index < n_nodes; omega_i(t_end) is node i's value in its last row. The band is
+ * VSM_SETTLING_BAND of the peak deviation (strictly greater is outside). VSM_EINVAL if a node
+ * index is out of range or n_rows is 0. */
+int vsm_metrics_settling_final(size_t n_rows, const double *t, const size_t *node,
+                               const double *omega, size_t n_nodes, double t0,
+                               vsm_settling_final *r);
+
+/* Following a reference: the first time at or after t0 from which every later value of w
+ * (rows (t[k], w[k]) in time order) stays within frac * |target| of target, minus t0 (s);
+ * false if the last row is outside. */
+bool vsm_metrics_time_within(size_t n_rows, const double *t, const double *w, double t0,
+                             double target, double frac, double *seconds);
+
 #endif

@@ -31,7 +31,7 @@
 
 static void usage(FILE *f) {
   fprintf(f,
-          "usage: vsm-analyze SCENARIO.json [--json] [--max-delay S]\n"
+          "usage: vsm-analyze SCENARIO.json [--json] [--max-delay S] [--least-damped-below F]\n"
           "Small-signal analysis at the post-disturbance equilibrium (the state the network\n"
           "settles to after all disturbances): the modes of the linearised network with their\n"
           "damping ratios and frequencies and the states that take part most in each\n"
@@ -46,6 +46,9 @@ static void usage(FILE *f) {
           "  -j, --json          print one JSON object instead of the tables\n"
           "  -d, --max-delay S   search the critical delay up to S seconds (default 2.0,\n"
           "                      0 < S <= %g)\n"
+          "  -b, --least-damped-below F  also the least damped oscillatory mode below F Hz\n"
+          "                      (e.g. an inter-area mode; JSON least_damped_below, null if\n"
+          "                      none)\n"
           "  -h, --help          this text\n"
           "Participation of a state in a mode: |v_s w_s| (right and left eigenvectors),\n"
           "normalised to sum 1 over the states; shown when >= %g %%, up to %d (for a repeated\n"
@@ -76,7 +79,21 @@ typedef struct {
   double alpha_delay;
   double max_delay;
   const vsm_critical_delay *cd;
+  double below_hz; /* --least-damped-below: Hz, 0 if not asked */
 } report;
+
+/* The least damped oscillatory mode (im > 0) below r->below_hz, the first of equals in the
+ * modes' order; SIZE_MAX if there is none. */
+static size_t least_below(const report *r) {
+  size_t best = SIZE_MAX;
+  for (size_t k = 0; k < r->n_modes; k++) {
+    const vsm_mode *m = &r->modes[k];
+    if (m->im > 0.0 && m->freq_hz < r->below_hz &&
+        (best == SIZE_MAX || m->damping < r->modes[best].damping))
+      best = k;
+  }
+  return best;
+}
 
 /* "omega3": the state's kind and its node's id */
 static void state_label(const report *r, size_t c, char *buf, size_t len) {
@@ -188,6 +205,14 @@ static int print_json(const report *r) {
   for (size_t k = 0; k < r->n_modes; k++)
     cJSON_AddItemToArray(ma, mode_json(r, &r->modes[k], k));
   cJSON_AddItemToObject(o, "least_damped", mode_json(r, &r->modes[r->least], r->least));
+  if (r->below_hz > 0.0) {
+    size_t k = least_below(r);
+    cJSON_AddNumberToObject(o, "least_damped_below_hz", r->below_hz);
+    if (k != SIZE_MAX)
+      cJSON_AddItemToObject(o, "least_damped_below", mode_json(r, &r->modes[k], k));
+    else
+      cJSON_AddNullToObject(o, "least_damped_below");
+  }
   cJSON_AddNumberToObject(o, "spectral_abscissa", r->modes[0].re);
   cJSON_AddBoolToObject(o, "stable", r->modes[0].re < 0.0);
   cJSON_AddNumberToObject(o, "coupling_delay", r->coupling);
@@ -248,6 +273,15 @@ static void print_text(const report *r) {
   const vsm_mode *l = &r->modes[r->least];
   printf("least damped mode: %.6f %s %.6fj 1/s, damping ratio %.4f, %.4f Hz\n", l->re,
          l->im != 0.0 ? "+-" : "+", fabs(l->im), l->damping, l->freq_hz);
+  if (r->below_hz > 0.0) {
+    size_t k = least_below(r);
+    if (k == SIZE_MAX)
+      printf("least damped mode below %g Hz: none\n", r->below_hz);
+    else
+      printf("least damped mode below %g Hz: %.6f +- %.6fj 1/s, damping ratio %.4f, %.4f Hz\n",
+             r->below_hz, r->modes[k].re, r->modes[k].im, r->modes[k].damping,
+             r->modes[k].freq_hz);
+  }
   printf("stability without delay: %s (spectral abscissa %.6g 1/s)\n",
          r->modes[0].re < 0.0 ? "stable" : "unstable", r->modes[0].re);
   if (r->coupling > 0.0) {
@@ -277,18 +311,25 @@ int main(int argc, char **argv) {
   vsm_log_init("vsm-analyze", VSM_LOG_INFO);
   static const struct option opts[] = {{"json", no_argument, NULL, 'j'},
                                        {"max-delay", required_argument, NULL, 'd'},
+                                       {"least-damped-below", required_argument, NULL, 'b'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
   int json = 0, c;
-  double max_delay = 2.0;
+  double max_delay = 2.0, below_hz = 0.0;
   opterr = 0;
-  while ((c = getopt_long(argc, argv, ":jd:h", opts, NULL)) != -1) {
+  while ((c = getopt_long(argc, argv, ":jd:b:h", opts, NULL)) != -1) {
     switch (c) {
     case 'j': json = 1; break;
     case 'd':
       if (vsm_cli_double(optarg, 0.0, MAX_DELAY_LIMIT, &max_delay) != 0 || !(max_delay > 0.0)) {
         VSM_ERROR("--max-delay needs a number of seconds in (0, %g] (got '%s')",
                   MAX_DELAY_LIMIT, optarg);
+        return 2;
+      }
+      break;
+    case 'b':
+      if (vsm_cli_double(optarg, 0.0, 1e6, &below_hz) != 0 || !(below_hz > 0.0)) {
+        VSM_ERROR("--least-damped-below needs a frequency in Hz > 0 (got '%s')", optarg);
         return 2;
       }
       break;
@@ -350,7 +391,7 @@ int main(int argc, char **argv) {
     A[k] = A0[k] + A1[k];
   vsm_analysis_states(s.n, plan.params, st);
   report r = {&s, &plan, dim, st, modes, NULL, 0, 0, s.delay.coupling, NULL, 0, -INFINITY,
-              max_delay, NULL};
+              max_delay, NULL, below_hz};
   rc = vsm_analysis_modes(dim, A, modes, &r.n_modes, &r.least);
   if (rc != VSM_OK || r.n_modes == 0) {
     VSM_ERROR("%s: eigenvalue computation failed: %s", s.path, vsm_strstatus(rc));

@@ -2,6 +2,7 @@
  * scripts and the tests read summary.json, scenario files and the tools' --json output with one
  * reader (no python, no grep on JSON text):
  *   vsm-json summary.json peak_abs_omega nodes.0.p_m delay.links
+ *   vsm-analyze case.json --json | vsm-json - least_damped.damping      (- is stdin)
  * A path component is an object key, or an array index when the value so far is an array
  * ("nodes.0.p_m"), and "*" stands for every element of an array or member of an object: its
  * values print on the path's one line, separated by spaces ("nodes.*.zero_crossings" -> "3 2 3").
@@ -24,7 +25,8 @@
 static void usage(FILE *f) {
   fprintf(f,
           "usage: vsm-json [--default TEXT] [--shortest] FILE PATH...\n"
-          "Print the value at each dotted PATH of the JSON FILE, one line per PATH.\n"
+          "Print the value at each dotted PATH of the JSON FILE (- for stdin), one line per\n"
+          "PATH.\n"
           "A component is an object key or, inside an array, an index (nodes.0.p_m); \"*\"\n"
           "is every element of an array or member of an object, their values on the path's\n"
           "line separated by spaces (nodes.*.zero_crossings); the empty path is the whole\n"
@@ -41,7 +43,7 @@ static void usage(FILE *f) {
 
 /* The whole file as a NUL-terminated string, NULL with a message on failure. */
 static char *slurp(const char *path) {
-  FILE *f = fopen(path, "rb");
+  FILE *f = strcmp(path, "-") ? fopen(path, "rb") : stdin;
   if (!f) {
     VSM_ERROR("%s: cannot read", path);
     return NULL;
@@ -72,7 +74,8 @@ static char *slurp(const char *path) {
     free(buf);
     buf = NULL;
   }
-  fclose(f);
+  if (f != stdin)
+    fclose(f);
   if (buf)
     buf[n] = 0;
   return buf;

@@ -15,7 +15,12 @@
  *     ringing (1.5% of it) does not count;
  *   - a steady tail of +-1e-15 noise flipping sign every sample adds no crossings and no
  *     memory;
- *   - hand-made samples exactly at the band edge (settling: at or above; crossing: beyond). */
+ *   - hand-made samples exactly at the band edge (settling: at or above; crossing: beyond);
+ *   - the stored-trajectory metrics: settling to the final state of two nodes relaxing
+ *     exponentially to different final values (the last sample outside 2 % of the largest
+ *     deviation, within a step of the analytic crossing), nothing moving (still), t0 after
+ *     the last row (not settled), rows before t0 ignored; and the time a signal stays within
+ *     5 % of a target (re-entering resets it). */
 #include <math.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -460,7 +465,64 @@ static void test_band_edges(void) {
   }
 }
 
+/* rows of two nodes: omega_i(t) = f_i + c_i e^{-(t - t0)} for t >= t0, a large swing before */
+static void test_settling_final(void) {
+  enum { N = 2 * 1001 };
+  static double t[N], w[N];
+  static size_t node[N];
+  const double dt = 0.01, t0 = 2.0, f[2] = {0.3, -0.1}, c[2] = {1.0, -0.5};
+  size_t n = 0;
+  for (int k = 0; k <= 1000 - 1; k++)
+    for (size_t i = 0; i < 2; i++) {
+      double tk = k * dt;
+      t[n] = tk, node[n] = i;
+      w[n++] = tk < t0 ? 10.0 : f[i] + c[i] * exp(-(tk - t0)); /* 10: before t0, ignored */
+    }
+  vsm_settling_final r;
+  CHECK(vsm_metrics_settling_final(n, t, node, w, 2, t0, &r) == VSM_OK, "settling_final rc");
+  /* node 0 dominates: its deviation c (e^{-s} - e^{-s_end}); the band is 2 % of the peak */
+  double s_end = t[n - 1] - t0, pk = c[0] * (1.0 - exp(-s_end));
+  CHECK_NEAR(r.peak, pk, 1e-12, "settling_final: peak");
+  CHECK(r.settled && !r.still, "settling_final: settled, moved");
+  double last = 0.0;
+  for (size_t k = 0; k < n; k++)
+    if (t[k] >= t0 && fabs(w[k] - w[n - 2 + node[k]]) > 0.02 * pk)
+      last = t[k] - t0;
+  CHECK(r.seconds == last, "settling_final: %.17g vs brute force %.17g", r.seconds, last);
+  CHECK(fabs(r.seconds - log(1.0 / (0.02 * (1.0 - exp(-s_end)) + exp(-s_end)))) <= dt,
+        "settling_final: %.17g within a step of the analytic crossing", r.seconds);
+  /* nothing moves after t0 */
+  for (size_t k = 0; k < n; k++)
+    if (t[k] >= t0)
+      w[k] = f[node[k]];
+  CHECK(vsm_metrics_settling_final(n, t, node, w, 2, t0, &r) == VSM_OK && r.still &&
+            r.settled && r.seconds == 0.0 && r.peak == 0.0,
+        "settling_final: still (peak %g)", r.peak);
+  /* every node's last row is its final value, so only a t0 at or after the last row leaves
+   * the run unsettled */
+  CHECK(vsm_metrics_settling_final(n, t, node, w, 2, 100.0, &r) == VSM_OK && !r.settled &&
+            r.seconds == 0.0,
+        "settling_final: t0 after the last row: not settled");
+  node[0] = 2;
+  CHECK(vsm_metrics_settling_final(n, t, node, w, 2, t0, &r) == VSM_EINVAL,
+        "settling_final: node index out of range refused");
+  CHECK(vsm_metrics_settling_final(0, t, node, w, 2, t0, &r) == VSM_EINVAL,
+        "settling_final: no rows refused");
+}
+
+static void test_time_within(void) {
+  const double t[] = {0, 1, 2, 3, 4, 5, 6}, w[] = {0, 0.2, 0.098, 0.11, 0.096, 0.104, 0.1};
+  double s = -1.0;
+  /* within 5 % of 0.1 ([0.095, 0.105]) from t = 2, out at 3, in again from 4 */
+  CHECK(vsm_metrics_time_within(7, t, w, 1.0, 0.1, 0.05, &s) && s == 3.0,
+        "time_within: from t = 4, 3 s after t0 (got %g)", s);
+  CHECK(!vsm_metrics_time_within(6, t, w, 1.0, 0.2, 0.05, &s), "time_within: never near 0.2");
+  CHECK(!vsm_metrics_time_within(4, t, w, 0.0, 0.1, 0.05, &s), "time_within: out in the last row");
+}
+
 int main(void) {
+  test_settling_final();
+  test_time_within();
   test_damped_cosine();
   test_pure_decay();
   test_unsettled();
