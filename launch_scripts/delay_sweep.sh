@@ -84,19 +84,15 @@ Example: $prog scenarios/paper_natural.json --param coupling --values 0,0.2,0.4,
 EOF
 }
 
-die_usage() {
-  echo "$prog: error: $*" >&2
-  exit 2
-}
-die() {
-  echo "$prog: error: $*" >&2
-  exit 1
-}
-warn() { echo "$prog: warning: $*" >&2; }
-note() { echo "$prog: $*" >&2; }
+# shellcheck source=launch_scripts/vsm_lib.sh
+source "$here/vsm_lib.sh"
+die_usage() { vsm_err "$@"; exit 2; }
+die() { vsm_err "$@"; exit 1; }
+warn() { vsm_warn "$@"; }
+note() { vsm_note "$@"; }
 
-need_value() { [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "option $1 needs a value"; }
-is_num() { [[ $1 =~ ^([0-9]+([.][0-9]*)?|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]]; }
+need_value() { vsm_has_value "$@" || die_usage "option $1 needs a value"; }
+is_num() { [[ $1 != +* ]] && vsm_is_num "$1"; } # no sign here: "+1" is refused
 # %.10g: a canonical spelling of a value (0.050 -> 0.05), used in names, the CSV and JSON.
 canon() { awk -v v="$1" 'BEGIN { printf "%.10g", v + 0 }'; }
 
@@ -212,46 +208,15 @@ fi
 
 # ---------------------------------------------------------------- state and cleanup
 stage=$(mktemp -d "${TMPDIR:-/tmp}/delay_sweep.XXXXXX")
-declare -A task_slot=() task_dir=() task_kind=() task_name=() task_start=() task_ctrl=() task_steps=()
-free_slots=()
-for ((s = 0; s < jobs; s++)); do free_slots+=("$s"); done
+declare -A task_kind=() task_name=() task_start=() task_ctrl=() task_steps=()
+vsm_jobs_init "$jobs"
 
-# Stop only what this script started: the run_scenario.sh processes still running. TERM asks
-# each to stop its run (its coordinator aborts and the nodes follow); a second TERM makes it
-# stop its processes (TERM, then KILL after 3 s); then KILL whatever is left of them and of the
-# PIDs they recorded in their pids files.
-# shellcheck disable=SC2317  # invoked through the EXIT trap
-wait_gone() { # wait_gone TENTHS PID...: until none of the PIDs is alive, at most TENTHS/10 s
-  local n=$1 p any
-  shift
-  for ((; n > 0; n--)); do
-    any=0
-    for p in "$@"; do kill -0 "$p" 2>/dev/null && any=1; done
-    ((any)) || return 0
-    sleep 0.1
-  done
-  return 1
-}
+# Stop only what this script started: the run_scenario.sh processes still running and the PIDs
+# they recorded in their pids files (vsm_jobs_stop).
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 cleanup() {
-  local p q alive=()
   trap '' INT TERM
-  for p in "${!task_slot[@]}"; do
-    if kill -0 "$p" 2>/dev/null; then alive+=("$p"); kill -TERM "$p" 2>/dev/null || true; fi
-  done
-  if ((${#alive[@]})); then
-    if ! wait_gone 50 "${alive[@]}"; then
-      for p in "${alive[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
-      wait_gone 50 "${alive[@]}" || true
-    fi
-    for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
-    for p in "${alive[@]}"; do
-      [[ -f ${task_dir[$p]}/pids ]] || continue
-      while read -r q; do
-        if [[ $q =~ ^[0-9]+$ ]]; then kill -KILL "$q" 2>/dev/null || true; fi
-      done <"${task_dir[$p]}/pids"
-    done
-  fi
+  vsm_jobs_stop
   wait 2>/dev/null || true
   rm -rf -- "$stage"
 }
@@ -311,31 +276,30 @@ declare -A case_index=()
 i=0
 for name in "${cases[@]}"; do i=$((i + 1)); case_index[$name]=$i; queue+=("case:$name"); done
 
-# launch KIND NAME DIR: start run_scenario.sh on DIR/scenario.json in a free slot.
+# launch KIND NAME DIR: start run_scenario.sh on DIR/scenario.json in the free slot VSM_SLOT.
 launch() {
-  local kind=$1 name=$2 dir=$3 slot=${free_slots[0]} pid
-  free_slots=("${free_slots[@]:1}")
-  "$RS" "$dir/scenario.json" --out "$dir" --domain $((domain_base + slot)) --build "$BUILD_DIR" --quiet \
-    >"$dir/run_scenario.log" 2>&1 &
-  pid=$!
-  task_slot[$pid]=$slot task_dir[$pid]=$dir task_kind[$pid]=$kind task_name[$pid]=$name
-  task_start[$pid]=$EPOCHREALTIME
+  local kind=$1 name=$2 dir=$3
+  vsm_jobs_start "$dir" "$dir/run_scenario.log" \
+    "$RS" "$dir/scenario.json" --out "$dir" --domain $((domain_base + VSM_SLOT)) --build "$BUILD_DIR" --quiet
+  task_kind[$VSM_JOB_PID]=$kind task_name[$VSM_JOB_PID]=$name task_start[$VSM_JOB_PID]=$EPOCHREALTIME
 }
 
-# Read a finished run's summary into r_* (stable, metrics); return 1 if it is unusable.
+# Read a finished run's summary into r_* (stable, metrics) with one vsm-json call; return 1 if
+# it is unusable.
 read_summary() {
-  local f=$1/summary.json i=0 zc
+  local f=$1/summary.json v=() zc
   [[ -f $f ]] || return 1
-  r_peak=$(jget "$f" peak_abs_omega) && r_settle=$(jget "$f" settling_time) &&
-    r_theta=$(jget "$f" max_abs_theta_rel) && r_stable=$(jget "$f" stable) || return 1
+  mapfile -t v < <("$BUILD_DIR/vsm-json" "$f" peak_abs_omega settling_time max_abs_theta_rel stable \
+    'nodes.*.zero_crossings' 2>/dev/null)
+  ((${#v[@]} == 5)) && [[ -n ${v[4]} ]] || return 1
+  r_peak=${v[0]} r_settle=${v[1]} r_theta=${v[2]} r_stable=${v[3]}
   [[ $r_settle != null ]] || r_settle=""
   [[ $r_stable == true || $r_stable == false ]] || return 1
   r_zc=0
-  while zc=$(jget "$f" "nodes.$i.zero_crossings" 2>/dev/null); do
+  for zc in ${v[4]}; do
     [[ $zc =~ ^[0-9]+$ ]] || return 1
-    r_zc=$((r_zc + zc)) i=$((i + 1))
+    r_zc=$((r_zc + zc))
   done
-  ((i > 0))
 }
 
 fail_run() { # fail_run WHAT DIR RC
@@ -422,30 +386,26 @@ if ((critical)); then
 fi
 
 note "$n_cases case(s)$( ((critical)) && echo " + critical search for ${controllers[*]}"), up to $jobs at once on DDS domains $domain_base-$((domain_base + jobs - 1)); outputs in $out"
-while ((${#queue[@]})) || ((${#task_slot[@]})); do
-  while ((${#queue[@]})) && ((${#free_slots[@]})); do
+while ((${#queue[@]})) || vsm_jobs_running; do
+  while ((${#queue[@]})) && vsm_jobs_free; do
     item=${queue[0]}
     queue=("${queue[@]:1}")
     if [[ $item == case:* ]]; then
       name=${item#case:}
-      note "case ${case_index[$name]}/$n_cases $name: started (domain $((domain_base + free_slots[0])))"
+      note "case ${case_index[$name]}/$n_cases $name: started (domain $((domain_base + VSM_SLOT)))"
       launch case "$name" "$out/cases/$name"
     else
       IFS=: read -r _ c n <<<"$item"
       v=$(steps_value "$n")
-      note "critical $c: running $param delay $v s ($n steps, domain $((domain_base + free_slots[0])))"
+      note "critical $c: running $param delay $v s ($n steps, domain $((domain_base + VSM_SLOT)))"
       launch crit "$c" "$out/critical/$c/$plabel-$v"
-      last=$!
-      task_ctrl[$last]=$c task_steps[$last]=$n
+      task_ctrl[$VSM_JOB_PID]=$c task_steps[$VSM_JOB_PID]=$n
     fi
   done
-  done_pid="" rc=0
-  wait -n -p done_pid "${!task_slot[@]}" || rc=$?
-  [[ -n $done_pid ]] || die "lost track of the running cases"
+  vsm_jobs_wait || die "lost track of the running cases"
+  done_pid=$VSM_JOB_PID rc=$VSM_JOB_RC dir=$VSM_JOB_DIR
   wall=$(awk -v a="${task_start[$done_pid]}" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.3f", b - a }')
-  kind=${task_kind[$done_pid]} name=${task_name[$done_pid]} dir=${task_dir[$done_pid]}
-  free_slots+=("${task_slot[$done_pid]}")
-  unset "task_slot[$done_pid]"
+  kind=${task_kind[$done_pid]} name=${task_name[$done_pid]}
   if [[ $kind == case ]]; then
     what="case ${case_index[$name]}/$n_cases $name"
     ((rc == 0)) || fail_run "$what" "$dir" "$rc"

@@ -76,13 +76,14 @@ theta_rel, three cases, natural solid and PI dashed; overlay_omega.png: node 1 o
 Exit status: 0 ok, 1 a run failed or differs from the reference, 2 usage error or setup failed.
 EOF
 }
-die_usage() { echo "$prog: error: $* (see --help)" >&2; exit 2; }
-die_setup() { echo "$prog: error: $*" >&2; exit 2; }
-is_num() { [[ $1 =~ ^[+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]]; }
+# shellcheck source=launch_scripts/vsm_lib.sh
+source "$here/vsm_lib.sh"
+die_usage() { vsm_err "$* (see --help)"; exit 2; }
+die_setup() { vsm_err "$@"; exit 2; }
 while [[ $# -gt 0 ]]; do
   case $1 in
     --out | --domain | --jobs | --t-end | --tau-f | --build)
-      [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "$1 needs a value"
+      vsm_has_value "$@" || die_usage "$1 needs a value"
       case $1 in
         --out) OUT=$2 ;;
         --domain) DOMAIN=$2 ;;
@@ -102,10 +103,10 @@ if ((quick)); then
   [[ -z $T_END ]] || die_usage "--quick and --t-end exclude each other"
   T_END=$QUICK_T_END
 fi
-if [[ -n $T_END ]] && ! { is_num "$T_END" && awk -v t="$T_END" -v e="$EV_T" 'BEGIN { exit !(t > e && t <= 1e5) }'; }; then
+if [[ -n $T_END ]] && ! { vsm_is_num "$T_END" && awk -v t="$T_END" -v e="$EV_T" 'BEGIN { exit !(t > e && t <= 1e5) }'; }; then
   die_usage "--t-end must be a number > $EV_T s, the time of the events, and <= 1e5 (got '$T_END')"
 fi
-if [[ -n $TAU_F ]] && ! { is_num "$TAU_F" && awk -v t="$TAU_F" 'BEGIN { exit !(t <= 1e3) }'; }; then
+if [[ -n $TAU_F ]] && ! { vsm_is_num "$TAU_F" && awk -v t="$TAU_F" 'BEGIN { exit !(t <= 1e3) }'; }; then
   die_usage "--tau-f must be a number >= 0 and <= 1000 s (got '$TAU_F')"
 fi
 if ! [[ $JOBS =~ ^[0-9]+$ ]] || ((10#$JOBS < 1 || 10#$JOBS > 8)); then
@@ -173,31 +174,18 @@ f4() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "") { print "–"; exit } 
 f2() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "") print "not settled"; else printf "%.2f\n", v }'; }
 
 # --- runs ------------------------------------------------------------------------------------
-# Up to JOBS runs at once, run_scenario.sh in job slot k on DDS domain DOMAIN + k. On any exit
-# the runs still going are stopped (TERM asks each run_scenario.sh to stop its run, a second
-# TERM and then KILL after VSM_GRACE-like waits; only the PIDs started here and those they
-# recorded in their pids files).
-declare -A task_slot=() task_run=() SAME=()
-free_slots=()
-for ((k = 0; k < JOBS; k++)); do free_slots+=("$k"); done
+# Up to JOBS runs at once, run_scenario.sh in job slot k on DDS domain DOMAIN + k (vsm_lib.sh's
+# scheduler). On any exit the runs still going are stopped (vsm_jobs_stop: TERM asks each
+# run_scenario.sh to stop its run, a second TERM and then KILL; only the PIDs started here and
+# those they recorded in their pids files).
+declare -A task_run=() SAME=()
+vsm_jobs_init "$JOBS"
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 cleanup() {
-  local p q alive=()
   trap '' INT TERM
-  for p in "${!task_slot[@]}"; do kill -0 "$p" 2>/dev/null && alive+=("$p"); done
-  if ((${#alive[@]})); then
-    vsm_stop_pids 10 "${alive[@]}"
-    for p in "${alive[@]}"; do
-      [[ -f $OUT/runs/${task_run[$p]/_//}/pids ]] || continue
-      while read -r q; do
-        if [[ $q =~ ^[0-9]+$ ]]; then kill -KILL "$q" 2>/dev/null || true; fi
-      done <"$OUT/runs/${task_run[$p]/_//}/pids"
-    done
-  fi
+  vsm_jobs_stop
   wait 2>/dev/null || true
 }
-# shellcheck source=launch_scripts/procs.sh
-source "$here/procs.sh"
 trap cleanup EXIT
 trap 'echo "$prog: interrupted; stopping the runs" >&2; exit 130' INT TERM
 
@@ -253,25 +241,22 @@ finish() {
   fi
   row "$run"
 }
-while ((${#queue[@]})) || ((${#task_slot[@]})); do
-  while ((${#queue[@]})) && ((${#free_slots[@]})); do
-    run=${queue[0]} slot=${free_slots[0]}
-    queue=("${queue[@]:1}") free_slots=("${free_slots[@]:1}")
+while ((${#queue[@]})) || vsm_jobs_running; do
+  while ((${#queue[@]})) && vsm_jobs_free; do
+    run=${queue[0]}
+    queue=("${queue[@]:1}")
     k=$((k + 1))
     dds=$OUT/runs/${run/_//}
     mkdir -p "$dds"
-    echo "$prog: [$k/$n_runs] ${run//_/ } (domain $((DOMAIN + slot)))" >&2
-    "$here/run_scenario.sh" "$OUT/scenarios/$run.json" --out "$dds" --domain $((DOMAIN + slot)) \
-      --build "$B" --quiet >"$dds/run_scenario.log" 2>&1 &
-    task_slot[$!]=$slot task_run[$!]=$run
+    echo "$prog: [$k/$n_runs] ${run//_/ } (domain $((DOMAIN + VSM_SLOT)))" >&2
+    vsm_jobs_start "$dds" "$dds/run_scenario.log" "$here/run_scenario.sh" "$OUT/scenarios/$run.json" \
+      --out "$dds" --domain $((DOMAIN + VSM_SLOT)) --build "$B" --quiet
+    task_run[$VSM_JOB_PID]=$run
   done
-  done_pid="" rc=0
-  wait -n -p done_pid "${!task_slot[@]}" || rc=$?
-  [[ -n $done_pid ]] || { echo "$prog: error: lost track of the running runs" >&2; exit 1; }
-  free_slots+=("${task_slot[$done_pid]}")
-  run=${task_run[$done_pid]}
-  unset "task_slot[$done_pid]" "task_run[$done_pid]"
-  finish "$run" "$rc"
+  vsm_jobs_wait || { vsm_err "lost track of the running runs"; exit 1; }
+  run=${task_run[$VSM_JOB_PID]}
+  unset "task_run[$VSM_JOB_PID]"
+  finish "$run" "$VSM_JOB_RC"
 done
 echo "$prog: runs done in $((SECONDS - t_start)) s" >&2
 

@@ -56,12 +56,13 @@ check, the metrics table, small-signal modes), DIR/figures/*.png.
 Exit status: 0 ok, 1 a run or check failed, 2 usage error or setup failed.
 EOF
 }
-die_usage() { echo "$prog: error: $*" >&2; echo "$prog: see --help" >&2; exit 2; }
-is_num() { [[ $1 =~ ^[+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]]; }
+# shellcheck source=launch_scripts/vsm_lib.sh
+source "$here/vsm_lib.sh"
+die_usage() { vsm_err "$@"; echo "$prog: see --help" >&2; exit 2; }
 while [[ $# -gt 0 ]]; do
   case $1 in
     --out | --kp | --ki | --tau | --domain | --t-end)
-      [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "$1 needs a value"
+      vsm_has_value "$@" || die_usage "$1 needs a value"
       case $1 in
         --out) OUT=$2 ;;
         --kp) KP=$2 ;;
@@ -77,7 +78,7 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 for v in "--kp:$KP" "--ki:$KI" "--tau:$TAU" "--t-end:$T_END"; do
-  is_num "${v#*:}" || die_usage "${v%%:*} must be a non-negative number (got '${v#*:}')"
+  vsm_is_num "${v#*:}" || die_usage "${v%%:*} must be a non-negative number (got '${v#*:}')"
 done
 awk -v t="$TAU" 'BEGIN { exit !(t > 0) }' || die_usage "--tau must be > 0 (got '$TAU')"
 awk -v t="$T_END" -v d="$DIST_T" 'BEGIN { exit !(t > d) }' ||
