@@ -76,13 +76,14 @@ theta_rel, three cases, natural solid and PI dashed; overlay_omega.png: node 1 o
 Exit status: 0 ok, 1 a run failed or differs from the reference, 2 usage error or setup failed.
 EOF
 }
-die_usage() { echo "$prog: error: $* (see --help)" >&2; exit 2; }
-die_setup() { echo "$prog: error: $*" >&2; exit 2; }
-is_num() { [[ $1 =~ ^[+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]]; }
+# shellcheck source=launch_scripts/vsm_lib.sh
+source "$here/vsm_lib.sh"
+die_usage() { vsm_err "$* (see --help)"; exit 2; }
+die_setup() { vsm_err "$@"; exit 2; }
 while [[ $# -gt 0 ]]; do
   case $1 in
     --out | --domain | --jobs | --t-end | --tau-f | --build)
-      [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "$1 needs a value"
+      vsm_has_value "$@" || die_usage "$1 needs a value"
       case $1 in
         --out) OUT=$2 ;;
         --domain) DOMAIN=$2 ;;
@@ -102,10 +103,10 @@ if ((quick)); then
   [[ -z $T_END ]] || die_usage "--quick and --t-end exclude each other"
   T_END=$QUICK_T_END
 fi
-if [[ -n $T_END ]] && ! { is_num "$T_END" && awk -v t="$T_END" -v e="$EV_T" 'BEGIN { exit !(t > e && t <= 1e5) }'; }; then
+if [[ -n $T_END ]] && ! { vsm_is_num "$T_END" && awk -v t="$T_END" -v e="$EV_T" 'BEGIN { exit !(t > e && t <= 1e5) }'; }; then
   die_usage "--t-end must be a number > $EV_T s, the time of the events, and <= 1e5 (got '$T_END')"
 fi
-if [[ -n $TAU_F ]] && ! { is_num "$TAU_F" && awk -v t="$TAU_F" 'BEGIN { exit !(t <= 1e3) }'; }; then
+if [[ -n $TAU_F ]] && ! { vsm_is_num "$TAU_F" && awk -v t="$TAU_F" 'BEGIN { exit !(t <= 1e3) }'; }; then
   die_usage "--tau-f must be a number >= 0 and <= 1000 s (got '$TAU_F')"
 fi
 if ! [[ $JOBS =~ ^[0-9]+$ ]] || ((10#$JOBS < 1 || 10#$JOBS > 8)); then
@@ -124,7 +125,7 @@ if ((build)); then
   echo "$prog: building in $BUILD_DIR" >&2
   vsm_build "$repo" "$BUILD_DIR" || die_setup "build failed (run cmake --build $BUILD_DIR to see why)"
 fi
-for b in vsm-scenario vsm-coordinator vsm-node vsm-reference json_get; do
+for b in vsm-scenario vsm-coordinator vsm-node vsm-reference vsm-json vsm-metrics; do
   [[ -x $BUILD_DIR/$b ]] || die_setup "$BUILD_DIR/$b not found: build first (cmake --build $BUILD_DIR)"
 done
 command -v gnuplot >/dev/null 2>&1 || die_setup "gnuplot is not installed (apt-get install gnuplot-nox)"
@@ -158,63 +159,33 @@ for fleet in "${FLEETS[@]}"; do
   done
 done
 
-# --- metrics (computed as each run finishes, while the next one runs) --------------------------
-jv() { "$B/json_get" "$1/summary.json" "$2" 2>/dev/null || echo null; }
-# settling to the final state: seconds from EV_T until every node's |omega - omega(t_end)| stays
-# within 2 % of the largest such deviation after EV_T (0 when nothing moved by more than 1e-9
-# rad/s; null: not by t_end)
-settle_final() {
-  awk -F, -v t0="$EV_T" '
-    FNR == 1 { next }
-    FNR == NR { fin[$2] = $4; tl = $1; next }
-    $1 + 0 >= t0 { d = $4 - fin[$2]; if (d < 0) d = -d; n++; tt[n] = $1; dd[n] = d; if (d > pk) pk = d }
-    END {
-      if (pk <= 1e-9) { print 0; exit }  # nothing moved beyond rounding
-      last = t0
-      for (k = 1; k <= n; k++) if (dd[k] > 0.02 * pk) last = tt[k]
-      if (last >= tl) print "null"; else printf "%.4f\n", last - t0
-    }' "$1/trajectory.csv" "$1/trajectory.csv"
-}
-# following the reference: seconds from EV_T until the COI frequency stays within 5 % of the
-# reference step of omega_ref (null: never by t_end)
-follow_ref() {
-  awk -F, -v t0="$EV_T" -v w="$REF_DW" '
-    NR > 1 && $1 + 0 >= t0 { d = $2 - w; if (d < 0) d = -d; if (d > 0.05 * w) tin = ""; else if (tin == "") tin = $1 }
-    END { if (tin == "") print "null"; else printf "%.4f\n", tin - t0 }' "$1/coi.csv"
-}
-crossings() { # the nodes' zero crossings, summed (summary.json nodes[].zero_crossings)
-  jv "$1" nodes | grep -o '"zero_crossings":[0-9]*' | awk -F: '{ s += $2 } END { print s + 0 }'
-}
+# --- metrics (read as each run finishes, while the next one runs) ----------------------------
+# From summary.json and vsm-metrics (computed in C from the run's trajectory.csv and coi.csv),
+# read with vsm-json: settling to the final state (seconds from EV_T until every node's
+# |omega - omega(t_end)| stays within 2 % of its largest value after EV_T; 0 when nothing moved
+# by more than 1e-9 rad/s; null: not by t_end), following the reference (seconds from EV_T until
+# the COI frequency stays within 5 % of REF_DW; null: never by t_end), the zero crossings summed
+# over the nodes, the mixed fleet's steady shares.
+x4() { awk -v v="$1" 'BEGIN { printf "%.4f\n", v }'; }
+SUMMARY_KEYS=(status peak_abs_omega settling_time tracking_error omega_ref_final max_abs_theta_rel
+  synchronous_frequency.final wall_seconds 'nodes.*.zero_crossings')
 # f4: %.4f, no "-0.0000"; null as a dash
 f4() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "") { print "–"; exit } x = sprintf("%.4f", v); if (x == "-0.0000") x = "0.0000"; print x }'; }
 f2() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "") print "not settled"; else printf "%.2f\n", v }'; }
 
 # --- runs ------------------------------------------------------------------------------------
-# Up to JOBS runs at once, run_scenario.sh in job slot k on DDS domain DOMAIN + k. On any exit
-# the runs still going are stopped (TERM asks each run_scenario.sh to stop its run, a second
-# TERM and then KILL after VSM_GRACE-like waits; only the PIDs started here and those they
-# recorded in their pids files).
-declare -A task_slot=() task_run=() SAME=()
-free_slots=()
-for ((k = 0; k < JOBS; k++)); do free_slots+=("$k"); done
+# Up to JOBS runs at once, run_scenario.sh in job slot k on DDS domain DOMAIN + k (vsm_lib.sh's
+# scheduler). On any exit the runs still going are stopped (vsm_jobs_stop: TERM asks each
+# run_scenario.sh to stop its run, a second TERM and then KILL; only the PIDs started here and
+# those they recorded in their pids files).
+declare -A task_run=() SAME=()
+vsm_jobs_init "$JOBS"
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 cleanup() {
-  local p q alive=()
   trap '' INT TERM
-  for p in "${!task_slot[@]}"; do kill -0 "$p" 2>/dev/null && alive+=("$p"); done
-  if ((${#alive[@]})); then
-    vsm_stop_pids 10 "${alive[@]}"
-    for p in "${alive[@]}"; do
-      [[ -f $OUT/runs/${task_run[$p]/_//}/pids ]] || continue
-      while read -r q; do
-        if [[ $q =~ ^[0-9]+$ ]]; then kill -KILL "$q" 2>/dev/null || true; fi
-      done <"$OUT/runs/${task_run[$p]/_//}/pids"
-    done
-  fi
+  vsm_jobs_stop
   wait 2>/dev/null || true
 }
-# shellcheck source=launch_scripts/procs.sh
-source "$here/procs.sh"
 trap cleanup EXIT
 trap 'echo "$prog: interrupted; stopping the runs" >&2; exit 130' INT TERM
 
@@ -232,19 +203,25 @@ declare -A ROW=() CSVROW=()
 # row RUN: its line of results.csv and its cells of results.md (from summary.json, trajectory.csv
 # and coi.csv of the DDS run)
 row() {
-  local run=$1 fleet=${1%%_*} rest=${1#*_} case ctrl dds peak te th sf zc fr follow=""
+  local run=$1 fleet=${1%%_*} rest=${1#*_} case ctrl dds sf zc=0 z fr=null follow="" m=() v=()
   case=${rest%_*} ctrl=${rest#*_} dds=$OUT/runs/$fleet/$rest
   if [[ ${SAME[$run]} == failed ]]; then
     CSVROW[$run]="$fleet,$case,$ctrl,failed,,,,,,,,,,failed,"
     ROW[$run]="| run failed | – | – | – | – |$([[ $case != ref ]] || echo " – |") failed |"
     return
   fi
-  peak=$(jv "$dds" peak_abs_omega) te=$(jv "$dds" tracking_error) th=$(jv "$dds" max_abs_theta_rel)
-  sf=$(settle_final "$dds") zc=$(crossings "$dds") fr=null
-  [[ $case != ref ]] || fr=$(follow_ref "$dds")
-  CSVROW[$run]="$fleet,$case,$ctrl,$(jv "$dds" status),$peak,$(jv "$dds" settling_time),$sf,$te,$(jv "$dds" omega_ref_final),$th,$zc,$fr,$(jv "$dds" synchronous_frequency.final),${SAME[$run]},$(jv "$dds" wall_seconds)"
+  # summary.json: v[0..8] = SUMMARY_KEYS, null where missing; zc: the crossings summed
+  mapfile -t v < <("$B/vsm-json" --default null "$dds/summary.json" "${SUMMARY_KEYS[@]}" 2>/dev/null)
+  ((${#v[@]} == ${#SUMMARY_KEYS[@]})) || v=(null null null null null null null null "")
+  for z in ${v[8]}; do [[ ! $z =~ ^[0-9]+$ ]] || zc=$((zc + z)); done
+  mapfile -t m < <("$B/vsm-metrics" "$dds" --t0 "$EV_T" --ref-step "$REF_DW" 2>/dev/null |
+    "$B/vsm-json" --default null - settling_final.still settling_final.seconds follow_ref.seconds 2>/dev/null)
+  ((${#m[@]} == 3)) || m=(false null null)
+  if [[ ${m[0]} == true ]]; then sf=0; elif [[ ${m[1]} == null ]]; then sf=null; else sf=$(x4 "${m[1]}"); fi
+  if [[ $case == ref && ${m[2]} != null ]]; then fr=$(x4 "${m[2]}"); fi
+  CSVROW[$run]="$fleet,$case,$ctrl,${v[0]},${v[1]},${v[2]},$sf,${v[3]},${v[4]},${v[5]},$zc,$fr,${v[6]},${SAME[$run]},${v[7]}"
   [[ $case != ref ]] || follow=" $(if [[ $fr == null ]]; then echo never; else printf '%.2f' "$fr"; fi) |"
-  ROW[$run]="| $(f4 "$peak") | $(f2 "$sf") | $(f4 "$te") | $(f4 "$th") | $zc |$follow ${SAME[$run]} |"
+  ROW[$run]="| $(f4 "${v[1]}") | $(f2 "$sf") | $(f4 "${v[3]}") | $(f4 "${v[5]}") | $zc |$follow ${SAME[$run]} |"
 }
 # finish RUN STATUS: the reference run and the bit-for-bit comparison of a finished DDS run
 finish() {
@@ -264,25 +241,22 @@ finish() {
   fi
   row "$run"
 }
-while ((${#queue[@]})) || ((${#task_slot[@]})); do
-  while ((${#queue[@]})) && ((${#free_slots[@]})); do
-    run=${queue[0]} slot=${free_slots[0]}
-    queue=("${queue[@]:1}") free_slots=("${free_slots[@]:1}")
+while ((${#queue[@]})) || vsm_jobs_running; do
+  while ((${#queue[@]})) && vsm_jobs_free; do
+    run=${queue[0]}
+    queue=("${queue[@]:1}")
     k=$((k + 1))
     dds=$OUT/runs/${run/_//}
     mkdir -p "$dds"
-    echo "$prog: [$k/$n_runs] ${run//_/ } (domain $((DOMAIN + slot)))" >&2
-    "$here/run_scenario.sh" "$OUT/scenarios/$run.json" --out "$dds" --domain $((DOMAIN + slot)) \
-      --build "$B" --quiet >"$dds/run_scenario.log" 2>&1 &
-    task_slot[$!]=$slot task_run[$!]=$run
+    echo "$prog: [$k/$n_runs] ${run//_/ } (domain $((DOMAIN + VSM_SLOT)))" >&2
+    vsm_jobs_start "$dds" "$dds/run_scenario.log" "$here/run_scenario.sh" "$OUT/scenarios/$run.json" \
+      --out "$dds" --domain $((DOMAIN + VSM_SLOT)) --build "$B" --quiet
+    task_run[$VSM_JOB_PID]=$run
   done
-  done_pid="" rc=0
-  wait -n -p done_pid "${!task_slot[@]}" || rc=$?
-  [[ -n $done_pid ]] || { echo "$prog: error: lost track of the running runs" >&2; exit 1; }
-  free_slots+=("${task_slot[$done_pid]}")
-  run=${task_run[$done_pid]}
-  unset "task_slot[$done_pid]" "task_run[$done_pid]"
-  finish "$run" "$rc"
+  vsm_jobs_wait || { vsm_err "lost track of the running runs"; exit 1; }
+  run=${task_run[$VSM_JOB_PID]}
+  unset "task_run[$VSM_JOB_PID]"
+  finish "$run" "$VSM_JOB_RC"
 done
 echo "$prog: runs done in $((SECONDS - t_start)) s" >&2
 
@@ -295,10 +269,10 @@ for fleet in "${FLEETS[@]}"; do
 done
 
 # mixed fleet: each unit's steady share of the unbalanced step, Delta(P - p_e) = alpha_i Omega
+# (vsm-metrics --share), as "a / b / c / d"
 share() {
-  awk -F, -v node="$EV_NODE" -v dp="$EV_DP" 'NR > 1 { if (!($2 in pe0)) { pe0[$2] = $9; ids[++n] = $2 } pe[$2] = $9 }
-    END { for (k = 1; k <= n; k++) { s = -(pe[ids[k]] - pe0[ids[k]]); if (ids[k] == node) s += dp; printf "%s%.4f", (k > 1 ? " / " : ""), s }; print "" }' \
-    "$1/trajectory.csv"
+  "$B/vsm-metrics" "$1" --share "$EV_NODE:$EV_DP" | "$B/vsm-json" - 'share.*.value' |
+    awk '{ for (k = 1; k <= NF; k++) printf "%s%.4f", (k > 1 ? " / " : ""), $k; print "" }'
 }
 
 declare -A CASE_TITLE=(
@@ -363,7 +337,7 @@ gp_head() {
 # fleet_figure FLEET COLUMN YLABEL NAME: three panels (cases), every node, natural solid, PI dashed
 fleet_figure() {
   local fleet=$1 col=$2 ylab=$3 name=$4 case ctrl sep n i lab dt
-  n=$("$B/json_get" "$OUT/runs/$fleet/step_natural/summary.json" n_nodes 2>/dev/null || echo 3)
+  n=$("$B/vsm-json" "$OUT/runs/$fleet/step_natural/summary.json" n_nodes 2>/dev/null || echo 3)
   read -r -a types <<<"${NODE_NAMES[$fleet]:-}"
   {
     gp_head "$F/${fleet}_$name.png" "1000,1150"

@@ -56,12 +56,13 @@ check, the metrics table, small-signal modes), DIR/figures/*.png.
 Exit status: 0 ok, 1 a run or check failed, 2 usage error or setup failed.
 EOF
 }
-die_usage() { echo "$prog: error: $*" >&2; echo "$prog: see --help" >&2; exit 2; }
-is_num() { [[ $1 =~ ^[+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]]; }
+# shellcheck source=launch_scripts/vsm_lib.sh
+source "$here/vsm_lib.sh"
+die_usage() { vsm_err "$@"; echo "$prog: see --help" >&2; exit 2; }
 while [[ $# -gt 0 ]]; do
   case $1 in
     --out | --kp | --ki | --tau | --domain | --t-end)
-      [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "$1 needs a value"
+      vsm_has_value "$@" || die_usage "$1 needs a value"
       case $1 in
         --out) OUT=$2 ;;
         --kp) KP=$2 ;;
@@ -77,7 +78,7 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 for v in "--kp:$KP" "--ki:$KI" "--tau:$TAU" "--t-end:$T_END"; do
-  is_num "${v#*:}" || die_usage "${v%%:*} must be a non-negative number (got '${v#*:}')"
+  vsm_is_num "${v#*:}" || die_usage "${v%%:*} must be a non-negative number (got '${v#*:}')"
 done
 awk -v t="$TAU" 'BEGIN { exit !(t > 0) }' || die_usage "--tau must be > 0 (got '$TAU')"
 awk -v t="$T_END" -v d="$DIST_T" 'BEGIN { exit !(t > d) }' ||
@@ -91,7 +92,7 @@ if ((build)); then
   echo "$prog: building in $BUILD_DIR" >&2
   vsm_build "$repo" "$BUILD_DIR" || { echo "$prog: error: build failed (run cmake --build $BUILD_DIR to see why)" >&2; exit 2; }
 fi
-for b in vsm-grid vsm-scenario vsm-coordinator vsm-node vsm-reference vsm-compare vsm-analyze json_get; do
+for b in vsm-grid vsm-scenario vsm-coordinator vsm-node vsm-reference vsm-compare vsm-analyze vsm-json; do
   [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake --build $BUILD_DIR)" >&2; exit 2; }
 done
 export VSM_BUILD_DIR=$BUILD_DIR
@@ -118,33 +119,38 @@ done
 ((status == 0)) || { echo "$prog: error: a run failed; see $OUT/*/logs" >&2; exit 1; }
 
 # --- report ----------------------------------------------------------------------------------
-jv() { "$B/json_get" "$1/summary.json" "$2" 2>/dev/null || echo "?"; }
+jv() { "$B/vsm-json" "$1/summary.json" "$2" 2>/dev/null || echo "?"; }
 # fmt VALUE [DIGITS]: a number as %.4f (or %.Ng), null as "–"
 fmt() { awk -v v="$1" -v f="${2:-%.4f}" 'BEGIN { if (v == "null" || v == "?") print "–"; else printf f "\n", v }'; }
 hz() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "?") print "–"; else printf "%.4f rad/s (%.4f Hz)\n", v, v / (2 * atan2(0, -1)) }'; }
 # settling to the final state: seconds after the disturbance until max_i |omega_i - omega_i(t_end)|
-# stays within 2 % of its largest value (from trajectory.csv, so to its output interval)
+# stays within 2 % of its largest value (vsm-metrics, from trajectory.csv, so to its output
+# interval)
 settle_final() {
-  awk -F, -v td="$DIST_T" 'NR > 1 { n++; t[n] = $1; id[n] = $2; w[n] = $4; last[$2] = $4 }
-    END {
-      for (k = 1; k <= n; k++) if (t[k] >= td) { d = w[k] - last[id[k]]; if (d < 0) d = -d; if (d > pk) pk = d }
-      ts = td
-      for (k = 1; k <= n; k++) if (t[k] >= td) { d = w[k] - last[id[k]]; if (d < 0) d = -d; if (d > 0.02 * pk) ts = t[k] }
-      if (ts >= t[n]) print "not settled by t_end"; else printf "%.2f\n", ts - td
-    }' "$1/trajectory.csv"
+  local m=()
+  mapfile -t m < <("$B/vsm-metrics" "$1" --t0 "$DIST_T" | "$B/vsm-json" - settling_final.settled settling_final.seconds)
+  if [[ ${m[0]:-} != true ]]; then echo "not settled by t_end"; else fmt "${m[1]}" %.2f; fi
 }
 settle0() { local s; s=$(jv "$1" settling_time); if [[ $s == null ]]; then echo "not settled"; else fmt "$s" %.2f; fi; }
-# small-signal modes at the post-disturbance point (vsm-analyze's table: #, re, im, damping, Hz)
+# small-signal modes at the post-disturbance point: the table in scenarios/CASE.modes.txt, the
+# values from vsm-analyze --json. The inter-area mode: the least damped oscillatory mode below
+# 0.8 Hz (bus 39, the rest of the interconnection, against the New England machines; the local
+# modes are at 0.9-1.5 Hz).
+declare -A MODES=()
 for case in natural pi; do
   "$B/vsm-analyze" "$OUT/scenarios/$case.json" >"$OUT/scenarios/$case.modes.txt" 2>&1 || status=1
+  MODES[$case]=$("$B/vsm-analyze" "$OUT/scenarios/$case.json" --json --least-damped-below 0.8 2>/dev/null |
+    "$B/vsm-json" --default null - least_damped_below.damping least_damped_below.freq_hz \
+      least_damped.damping least_damped.freq_hz 2>/dev/null | tr '\n' ' ') || true
 done
-# inter-area mode: the least damped oscillatory mode below 0.8 Hz (bus 39, the rest of the
-# interconnection, against the New England machines; the local modes are at 0.9-1.5 Hz)
-inter_area() {
-  awk '$1 ~ /^[0-9]+$/ && $3 + 0 > 0 && $5 + 0 < 0.8 && (z == "" || $4 + 0 < z + 0) { f = $5; z = $4 }
-    END { if (z == "") print "–"; else printf "%.3f (%.3f Hz)\n", z, f }' "$OUT/scenarios/$1.modes.txt"
+# mode_cell DAMPING HZ: "0.066 (0.607 Hz)", or "–" without such a mode; both rounded first as
+# vsm-analyze's table prints them (DIGITS decimals), as this report has always shown them
+mode_cell() {
+  awk -v z="$1" -v f="$2" -v d="$3" 'BEGIN { if (z == "null" || z == "") { print "–"; exit }
+    z = sprintf("%." d "f", z) + 0; f = sprintf("%." d "f", f) + 0; printf "%.3f (%.3f Hz)\n", z, f }'
 }
-least() { awk '/^least damped mode/ { printf "%.3f (%.3f Hz)\n", $(NF - 2), $(NF - 1) }' "$OUT/scenarios/$1.modes.txt"; }
+inter_area() { local m; read -r -a m <<<"${MODES[$1]}"; mode_cell "${m[0]:-}" "${m[1]:-}" 5; }
+least() { local m; read -r -a m <<<"${MODES[$1]}"; [[ -z ${m[2]:-} ]] || mode_cell "${m[2]}" "${m[3]}" 4; }
 
 N=$OUT/natural P=$OUT/pi
 {

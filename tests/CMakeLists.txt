@@ -37,10 +37,6 @@ add_custom_target(vsm_fuzz_seeds ALL DEPENDS ${VSM_FUZZ_SEEDS}/stamp)
 add_dependencies(test_fuzz_regress vsm_fuzz_seeds)
 add_dependencies(test_fuzz_case_regress vsm_fuzz_seeds)
 
-add_executable(json_get integration/json_get.c)
-target_link_libraries(json_get PRIVATE PkgConfig::CJSON)
-set_target_properties(json_get PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-
 # security_probe: DDS reader and loopback capture for test_security.sh (docs/security.md).
 add_executable(security_probe integration/security_probe.c)
 target_include_directories(security_probe PRIVATE ${CMAKE_BINARY_DIR}/generated)
