@@ -61,6 +61,10 @@ add_executable(vsm-node nodes/vsm_node_main.c nodes/vsm_node.c nodes/vsm_node_co
 target_include_directories(vsm-node PRIVATE nodes)
 target_link_libraries(vsm-node PRIVATE vsm_transport)
 
+add_executable(vsm-relay relay/vsm_relay_main.c relay/vsm_relay.c)
+target_include_directories(vsm-relay PRIVATE relay)
+target_link_libraries(vsm-relay PRIVATE vsm_transport)
+
 add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c coordinator/vsm_coord.c)
 target_include_directories(vsm-coordinator PRIVATE coordinator)
 target_link_libraries(vsm-coordinator PRIVATE vsm_transport)

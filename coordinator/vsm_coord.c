@@ -82,6 +82,8 @@ typedef struct {
   FILE *progress;            /* NULL: no progress display */
   double startup_seconds;    /* launch to clock start; -1 until the clock starts */
   int hop;                   /* the one-round exchange (Network published) */
+  node_slot relay;           /* the run's relay (plan.relay): a member like a node, Join node 0 */
+  char exchange_buf[48];     /* "one-round, relay" */
   const char *exchange;      /* summary.json "exchange": one-round, two-round, four-round, zoh */
   unsigned long long trace_dropped; /* trace samples an observer was too slow to take */
   int watching;              /* vsm_bus_watch_run is on: foreign endpoints are noticed */
@@ -130,10 +132,69 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
   vsm_codec_config_release(&cfg);
 }
 
+/* The relay's Join (node 0): answered with the relay's Config when the plan has a relay and
+ * none has joined yet; it is lost, ready and leaving like a node. */
+static void relay_join(coord_ctx *c, const vsm_Join *j, int alive) {
+  node_slot *ns = &c->relay;
+  if (!alive) {
+    if (ns->nonce == j->nonce && !ns->left && !ns->lost) {
+      ns->lost = 1;
+      if (!c->lost_any)
+        snprintf(c->lost_msg, sizeof c->lost_msg, "the relay (pid %d) was lost at step %lld",
+                 (int)ns->pid, c->next_rec);
+      c->lost_any = 1;
+    }
+    return;
+  }
+  if (j->run != 0 && j->run != c->run)
+    return;
+  if (j->phase == 0) {
+    char why[160];
+    vsm_Config cfg;
+    if (!c->plan.relay) {
+      snprintf(why, sizeof why, "run %08x has no relay (its exchange is %s)", (unsigned)c->run,
+               c->exchange ? c->exchange : vsm_exchange_name(c->plan.exchange));
+      VSM_WARN("refused a relay (pid %d): this run has none", (int)j->pid);
+      vsm_codec_config_reject(0, j->nonce, c->run, why, &cfg);
+    } else if (ns->nonce && ns->nonce != j->nonce) {
+      snprintf(why, sizeof why, "run %08x already has its relay (pid %d)", (unsigned)c->run, (int)ns->pid);
+      VSM_WARN("refused a second relay (pid %d; the relay is pid %d)", (int)j->pid, (int)ns->pid);
+      vsm_codec_config_reject(0, j->nonce, c->run, why, &cfg);
+    } else if (!ns->nonce) {
+      ns->nonce = j->nonce;
+      ns->pid = j->pid;
+      ns->have_guid = vsm_bus_sample_origin(c->bus, &ns->guid) == VSM_OK;
+      VSM_DEBUG("the relay joined (pid %d)", (int)j->pid);
+      if (vsm_codec_config_relay(&c->plan, j->nonce, c->run, c->o->step_timeout, &cfg) != VSM_OK) {
+        VSM_ERROR("out of memory answering the relay");
+        return;
+      }
+      cfg.realtime = c->o->realtime;
+    } else {
+      return; /* its hello again: the transient-local Config covers it */
+    }
+    const int rc = vsm_bus_write(c->bus, VSM_TOPIC_CONFIG, &cfg);
+    if (rc != VSM_OK)
+      VSM_ERROR("cannot answer the relay: %s", vsm_strstatus(rc));
+    vsm_codec_config_release(&cfg);
+  } else if (ns->nonce == j->nonce) {
+    if (j->phase == 1)
+      ns->ready = 1;
+    else if (j->phase == 2) {
+      ns->left = 1;
+      ns->dropped = j->dropped;
+    }
+  }
+}
+
 static void on_join(void *ctx, const void *sample, int alive, double latency) {
   coord_ctx *c = ctx;
   (void)latency;
   const vsm_Join *j = sample;
+  if (j->node == 0) {
+    relay_join(c, j, alive);
+    return;
+  }
   long idx = index_of(c, j->node);
   node_slot *ns = idx >= 0 ? &c->nodes[idx] : NULL;
   if (!alive) {
@@ -678,6 +739,8 @@ static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, 
 static int is_member(const coord_ctx *c, const vsm_guid *g) {
   if (!memcmp(g->v, c->self.v, sizeof g->v))
     return 1;
+  if (c->relay.have_guid && !memcmp(g->v, c->relay.guid.v, sizeof g->v))
+    return 1;
   for (size_t i = 0; i < c->n; i++)
     if (c->nodes[i].have_guid && !memcmp(g->v, c->nodes[i].guid.v, sizeof g->v))
       return 1;
@@ -755,12 +818,16 @@ static void missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
     if (miss)
       used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", c->s.nodes[i].id);
   }
+  if (c->plan.relay && (what == 0 ? !c->relay.nonce : what == 1 ? !c->relay.ready : 0) && used + 16 < len)
+    snprintf(buf + used, len - used, "%sthe relay", used ? " and " : "");
 }
 
 static int all_ready(coord_ctx *c) {
   for (size_t i = 0; i < c->n; i++)
     if (!c->nodes[i].ready)
       return 0;
+  if (c->plan.relay && !c->relay.ready)
+    return 0;
   int r, w;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || r < (int)c->n)
     return 0;
@@ -1131,8 +1198,11 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_ERROR("cannot publish the network for the one-round exchange: %s", vsm_strstatus(rc));
     goto done;
   }
-  c.exchange = vsm_exchange_name(c.plan.exchange);
-  VSM_DEBUG("exchange: %s", c.exchange);
+  snprintf(c.exchange_buf, sizeof c.exchange_buf, "%s%s", vsm_exchange_name(c.plan.exchange),
+           c.plan.relay ? ", relay" : "");
+  c.exchange = c.exchange_buf;
+  VSM_INFO("exchange: %s, %s (%s)", vsm_exchange_name(c.plan.exchange),
+           c.plan.relay ? "through the relay" : "direct", c.plan.relay_why);
   announce(&c, 0);
   if (c.final >= 0)
     VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",

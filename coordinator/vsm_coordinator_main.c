@@ -122,9 +122,15 @@ static int check_scenario(const char *path, const char *replay, int layout, unsi
     VSM_ERROR("out of memory placing %zu nodes on %u CPUs", s.n, ncpu);
     rc = 1;
   }
+  /* with a relay (position N + 1) a node talks to it alone, and it to every node */
   for (size_t i = 0; rc == 0 && i < s.n; i++) {
     printf("%u", s.nodes[i].id);
-    if (layout && peer) {
+    if (layout && peer && plan.relay) {
+      printf(" %zu ", i + 1);
+      if (slot)
+        printf("%u ", slot[i]);
+      printf("%zu", s.n + 1);
+    } else if (layout && peer) {
       memset(peer, 0, s.n);
       for (size_t e = plan.nb_off[i]; e < plan.nb_off[i + 1]; e++) {
         const size_t j = plan.nb_idx[e];
@@ -143,6 +149,12 @@ static int check_scenario(const char *path, const char *replay, int layout, unsi
           first = 0;
         }
     }
+    putchar('\n');
+  }
+  if (rc == 0 && layout && plan.relay) { /* the relay: no CPU slot of its own ("-") */
+    printf("relay %zu %s", s.n + 1, slot ? "- " : "");
+    for (size_t j = 0; j < s.n; j++)
+      printf("%s%zu", j ? "," : "", j + 1);
     putchar('\n');
   }
   free(peer);
@@ -186,7 +198,9 @@ static void usage(FILE *f) {
           "      --dds-layout       as --check, each line 'ID POS PEER_POS,...' (positions 1..N\n"
           "                         in scenario order; peers: the neighbours, and with the\n"
           "                         one-round exchange theirs): what run_scenario.sh turns into\n"
-          "                         VSM_DDS_INDEX / VSM_DDS_PEERS (docs/protocol.md, section 9)\n"
+          "                         VSM_DDS_INDEX / VSM_DDS_PEERS (docs/protocol.md, section 9);\n"
+          "                         a run through the relay: every node's peer is the relay,\n"
+          "                         and a last line 'relay N+1 PEER_POS,...' names it\n"
           "      --cpus N           with --dds-layout: 'ID POS SLOT PEER_POS,...', SLOT the block\n"
           "                         (0..B-1, B <= N, at least 2 nodes a block) of the coupling\n"
           "                         graph, neighbours together (core/vsm_place.h): the CPU that\n"

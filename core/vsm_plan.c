@@ -325,6 +325,14 @@ int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errl
   const char *ex = getenv("VSM_EXCHANGE");
   plan->exchange = vsm_exchange_choose(s->zoh, vsm_plan_algebraic(plan), plan->has_delay,
                                        ex && !strcmp(ex, "two-round"));
+  unsigned char *mark = malloc(n + 1);
+  if (!mark) {
+    rc = VSM_ENOMEM;
+    goto fail;
+  }
+  plan->relay = vsm_route_relay(s->route, plan->exchange, n, plan->nb_off, plan->nb_idx, mark,
+                                plan->relay_why, sizeof plan->relay_why) != 0;
+  free(mark);
 
   rc = check_islands(plan, err, errlen);
   if (rc != VSM_OK)

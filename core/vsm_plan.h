@@ -43,6 +43,8 @@ typedef struct {
   bool has_delay;          /* any link delay, jitter or loss (else the exact coupling) */
   long ref_delay;          /* reference delay, steps */
   vsm_exchange exchange;   /* how the nodes exchange angles: decided here, once (vsm_exchange.h) */
+  bool relay;              /* the samples travel through the run's relay (vsm_route_relay) */
+  char relay_why[96];      /* why (or why not), for the coordinator's log */
   double *theta0;          /* [n] initial angles, rad */
   double *coi_w;           /* [n] centre-of-inertia weights: each law's inertia (vsm, sg: M;
                               droop: tau_f / mp; dvoc: 0), all 1 when they sum to 0 */

@@ -348,7 +348,8 @@ static long lookup_id(const vsm_scn_id_entry *tab, size_t n, unsigned id) {
 
 static const char *const top_keys[] = {"name", "dt", "t_end", "output_interval", "controller",
                                        "omega_ref", "nodes", "coupling", "disturbances",
-                                       "allow_imbalance", "delay", "coupling_mode", NULL};
+                                       "allow_imbalance", "delay", "coupling_mode", "exchange",
+                                       NULL};
 static const char *const node_keys[] = {"id", "type", "controller", "P", "Kp", "Ki", "tau", NULL}; /* and the law's */
 static const char *const coupling_keys[] = {"all_to_all", "edges", "phi", NULL};
 static const char *const edge_keys[] = {"i", "j", "K", "phi", NULL};
@@ -1034,6 +1035,16 @@ static int parse_header(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
     else if (strcmp(mode->valuestring, "exact") != 0)
       return scn_fail(c, "coupling_mode must be \"exact\" or \"zoh\" (got %s)",
                       fmt_str(q, mode->valuestring));
+  }
+
+  const cJSON *route = cJSON_GetObjectItemCaseSensitive(root, "exchange");
+  s->route = VSM_ROUTE_AUTO;
+  if (route) {
+    if (!cJSON_IsString(route) || !route->valuestring)
+      return scn_fail(c, "exchange must be a string (got %s)", type_name(route));
+    if (vsm_route_parse(route->valuestring, &s->route) != 0)
+      return scn_fail(c, "exchange must be \"auto\", \"direct\" or \"relay\" (got %s)",
+                      fmt_str(q, route->valuestring));
   }
 
   if ((rc = parse_omega_ref(c, root, s)))

@@ -20,6 +20,9 @@
  *     base powers must be |Omega| <= 1e-4 rad/s (checked by vsm_plan_build, not here).
  *   coupling_mode ("exact" default | "zoh"): zoh holds the neighbours' angles of the step start
  *     over the whole step (one exchange per step, first-order accurate; see vsm_rk4.h).
+ *   exchange ("auto" default | "direct" | "relay"): how the nodes' samples travel, each to the
+ *     nodes that use it or bundled through the run's relay; auto decides from the
+ *     neighbourhood sizes (vsm_route_relay, numerics/vsm_exchange.h).
  *   omega_ref may also be a schedule: one object or a list of objects in increasing t, each
  *     {t, value} (a step to value at t) or {t, ramp_to, over} (linear from the value at t to
  *     ramp_to over `over` > 0 seconds; it must end by the next item's t); t on the step grid,
@@ -36,6 +39,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
+#include "vsm_exchange.h"
 #include "vsm_model.h"
 
 typedef struct {
@@ -92,6 +96,7 @@ typedef struct {
   vsm_controller controller;
   bool allow_imbalance;
   bool zoh;            /* coupling_mode "zoh": neighbours' angles held over each step */
+  vsm_route route;     /* "exchange": auto (default), direct, or through the relay */
   size_t n;            /* number of nodes, >= 2 */
   vsm_scn_node *nodes; /* [n], in file order */
   double *K;           /* [n*n] symmetric coupling, row-major by node index, zero diagonal */

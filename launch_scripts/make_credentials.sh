@@ -4,7 +4,7 @@
 #   launch_scripts/make_credentials.sh DIR --scenario SCENARIO.json [options]
 #
 # Creates in DIR a CA (identity CA and permissions CA in one), one identity (EC P-256 key and
-# certificate signed by the CA) per scenario node and for the coordinator, the injector
+# certificate signed by the CA) per scenario node and for the coordinator, the relay of a dense run, the injector
 # (vsm-inject) and the monitor (vsm-monitor), the governance document and one permissions
 # document per identity, both signed by the CA (S/MIME, as Cyclone DDS reads them), and per
 # identity a Cyclone DDS config: the loopback settings of launch_scripts/cyclonedds-loopback.xml
@@ -32,7 +32,7 @@ Create DDS Security credentials for SCENARIO's run in DIR (created if missing).
   --force           replace existing credentials in DIR (the CA too)
   -h, --help        this text
 Layout: DIR/ca/{ca.pem,ca.key}, DIR/governance.{xml,p7s}, and for each identity NAME in
-coordinator, injector, monitor, node-<id>: DIR/NAME/{key.pem,cert.pem,permissions.xml,
+coordinator, relay, injector, monitor, node-<id>: DIR/NAME/{key.pem,cert.pem,permissions.xml,
 permissions.p7s,cyclonedds.xml}. Keep DIR/ca/ca.key private: whoever has it can mint identities.
 Security plugins are taken from \$VSM_DDS_SECURITY_DIR (now $PLUGIN_DIR).
 Exit status: 0 ok, 1 openssl failed, 2 usage error.
@@ -165,6 +165,11 @@ rules_for() { # the allow rule's criteria for an identity
       crit publish vsm vsm_join
       crit subscribe vsm vsm_config vsm_network
       crit publish 'vsm.run.*' vsm_state vsm_stage vsm_report
+      crit subscribe 'vsm.run.*' vsm_tick vsm_state vsm_stage vsm_bundle ;;
+    relay) # a dense run's relay (vsm-relay): every node's State and Stage in, bundles out
+      crit publish vsm vsm_join
+      crit subscribe vsm vsm_config
+      crit publish 'vsm.run.*' vsm_bundle
       crit subscribe 'vsm.run.*' vsm_tick vsm_state vsm_stage ;;
     injector)
       crit publish vsm vsm_request
@@ -176,7 +181,7 @@ rules_for() { # the allow rule's criteria for an identity
   printf '        <subscribe><topics><topic>vsm_*</topic></topics></subscribe>\n'
 }
 
-names=(coordinator injector monitor)
+names=(coordinator relay injector monitor)
 for id in $ids; do names+=("node-$id"); done
 for name in "${names[@]}"; do
   d=$dir/$name

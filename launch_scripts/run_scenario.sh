@@ -121,7 +121,7 @@ if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain mus
 if [[ -n $run ]] && { ! [[ $run =~ ^[0-9a-fA-F]{1,8}$ ]] || ((16#$run == 0)); }; then
   die_usage "--run must be a non-zero hex number of at most 8 digits (got '$run')"
 fi
-for b in vsm-coordinator vsm-node; do
+for b in vsm-coordinator vsm-node vsm-relay; do
   [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake -S . -B build && cmake --build build)" >&2; exit 2; }
 done
 [[ -r $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
@@ -152,10 +152,15 @@ fi
 layout=$("$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" --domain "$DOMAIN" ${run:+--run "$run"} \
   ${cpus[0]:+--cpus "${#cpus[@]}"} "${coord_flags[@]}") || exit 2
 # read in this shell: every external command here is a fork and an exec before the run starts
-ids="" n_nodes=0
+# (a dense run's relay comes last: "relay POS [-] PEERS", docs/protocol.md section 3)
+ids="" n_nodes=0 relay_pos="" relay_nbs=""
 declare -A node_slot=() node_cpu=() node_pos=() node_nbs=()
 while read -r id pos a b; do
   [[ -n $id ]] || continue
+  if [[ $id == relay ]]; then
+    relay_pos=$pos relay_nbs=${b:-$a}
+    continue
+  fi
   if ((${#cpus[@]})); then node_slot[$id]=$a node_nbs[$id]=${b:-}; else node_nbs[$id]=${a:-}; fi
   node_pos[$id]=$pos ids+="${ids:+ }$id" n_nodes=$((n_nodes + 1))
 done <<<"$layout"
@@ -164,8 +169,8 @@ senv=()
 if [[ -n $secure ]]; then
   [[ -d $secure ]] || die_usage "--secure: no directory $secure"
   secure=$(cd "$secure" && pwd)
-  for name in coordinator $ids; do
-    [[ $name == coordinator ]] || name=node-$name
+  for name in coordinator ${relay_pos:+relay} $ids; do
+    [[ $name == coordinator || $name == relay ]] || name=node-$name
     [[ -r $secure/$name/cyclonedds.xml ]] ||
       { echo "$prog: error: $secure/$name/cyclonedds.xml missing: run make_credentials.sh $secure --scenario $scenario" >&2; exit 2; }
   done
@@ -208,6 +213,8 @@ if command -v setsid >/dev/null && [[ $- != *m* ]]; then detach=(setsid); fi
 # discovery pairs instead of O(N^2), which is what lets 100+ nodes start on two cores.
 # A user's own CYCLONEDDS_URI (or --secure) keeps Cyclone's own discovery.
 base=""
+n_procs=$((n_nodes + 1)) # the coordinator and the nodes, and the relay if the run has one
+[[ -z $relay_pos ]] || n_procs=$((n_procs + 1))
 # launchers on one domain choose their blocks one at a time, each holding the lock until its
 # processes have bound their ports (a process whose index is taken anyway falls back to a free
 # one and full discovery: slower, same result). Children never inherit the lock's descriptor.
@@ -220,12 +227,12 @@ if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]] && command -v ss >/dev/null; then
   declare -A busy=()
   while read -r i; do busy[$i]=1; done < <(ss -Hlun 2>/dev/null |
     awk -v lo="$lo" '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p < lo + 240) print int((p - lo) / 2)}')
-  for ((b = 119 - n_nodes; b >= 0; b--)); do
+  for ((b = 120 - n_procs; b >= 0; b--)); do
     free=1
-    for ((i = b; i <= b + n_nodes; i++)); do [[ -z ${busy[$i]:-} ]] || { free=0; break; }; done
+    for ((i = b; i < b + n_procs; i++)); do [[ -z ${busy[$i]:-} ]] || { free=0; break; }; done
     if ((free)); then base=$b; break; fi
   done
-  [[ -n $base ]] || echo "$prog: warning: no block of $((n_nodes + 1)) free participant indices on domain $DOMAIN; every process discovers every other one (slower start)" >&2
+  [[ -n $base ]] || echo "$prog: warning: no block of $n_procs free participant indices on domain $DOMAIN; every process discovers every other one (slower start)" >&2
 fi
 declare -A dds_index=() dds_peers=()
 if [[ -n $base ]]; then
@@ -237,6 +244,11 @@ if [[ -n $base ]]; then
   # the coordinator sends discovery to every index: its nodes, and tools (vsm-monitor,
   # vsm-inject) whenever they started; nodes answer it, tools answer it
   dds_index[coordinator]=$base dds_peers[coordinator]='*'
+  if [[ -n $relay_pos ]]; then
+    peers=$base
+    for p in ${relay_nbs//,/ }; do peers+=",$((base + p))"; done
+    dds_index[relay]=$((base + relay_pos)) dds_peers[relay]=$peers
+  fi
 fi
 # layout_env ID: lenv=(the environment of one process: its discovery layout), set in this
 # shell (a $(...) per process is a fork each, 119 of them in a large run)
@@ -307,6 +319,16 @@ start_coordinator() {
   pids+=("$coord_pid") names+=(coordinator)
   left[$coord_pid]=$((${#pids[@]} - 1))
 }
+# the relay of a dense run (vsm-relay): started after the coordinator, supervised like it
+start_relay() {
+  [[ -n $relay_pos ]] || return 0
+  identity relay
+  layout_env relay
+  "${detach[@]}" env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-relay" --run "$run" --domain "$DOMAIN" \
+    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/relay.log" 2>&1 {lock_fd}>&- &
+  pids+=($!) names+=(relay)
+  left[$!]=$((${#pids[@]} - 1))
+}
 # --spawn fork: one `vsm-node --spawn` forks every node (nodes/vsm_spawn.h); its "ID PID" lines
 # give the nodes' PIDs, and each node's exit status appears as logs/.status/PID
 spawn_nodes() {
@@ -363,17 +385,17 @@ VSM_LAUNCH_TIME=${EPOCHREALTIME:-$(date +%s.%N)}
 VSM_LAUNCH_TIME=${VSM_LAUNCH_TIME/[!0-9]/.} # EPOCHREALTIME has the locale's decimal point
 export VSM_LAUNCH_TIME
 if ((nodes_first)); then
-  start_nodes; pause; start_coordinator
+  start_nodes; pause; start_relay; pause; start_coordinator
 else
-  start_coordinator; pause; start_nodes
+  start_coordinator; pause; start_relay; pause; start_nodes
 fi
 printf '%s\n' "${pids[@]}" >"$out/pids"
 # hand the domain lock on once our block is bound (or after a while: a failed start is
 # reported below, and a later launcher then just sees what is bound)
 if [[ -n $base ]]; then
-  want=$((n_nodes + 1)) t_lock=$((SECONDS + 10 + n_nodes / 10))
+  want=$n_procs t_lock=$((SECONDS + 10 + n_nodes / 10))
   while ((SECONDS < t_lock)); do
-    got=$(ss -Hlun 2>/dev/null | awk -v lo=$((lo + 2 * base)) -v hi=$((lo + 2 * (base + n_nodes))) \
+    got=$(ss -Hlun 2>/dev/null | awk -v lo=$((lo + 2 * base)) -v hi=$((lo + 2 * (base + n_procs - 1))) \
       '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p <= hi && (p - lo) % 2 == 0) c++} END {print c + 0}') ||
       got=0 # a Ctrl-C kills ss and awk too: the trap, not set -e, decides
     ((got < want)) || break

@@ -24,8 +24,16 @@ static int cfg_ready(node_ctx *c) { return c->have_cfg && (c->cfg_rejected || !c
 
 static int wired_ready(node_ctx *c) {
   /* every neighbour reads our State/Stage and we read each neighbour's (the coupling is
-   * symmetric); the coordinator reads our Report and writes our Tick */
+   * symmetric), or with a relay the relay reads ours and writes our Bundles; the coordinator
+   * reads our Report and writes our Tick */
   int r, w, k = c->hop ? (int)c->n_mem : (int)c->k;
+  if (c->relay) {
+    if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < 1 ||
+        vsm_bus_matched(c->bus, VSM_TOPIC_BUNDLE, &r, &w) != VSM_OK || w < 1 ||
+        (!c->hop && (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < 1)))
+      return 0;
+    k = 0; /* the neighbour checks below are the relay's now */
+  }
   if (k > 0 && (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < k || w < k))
     return 0;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || r < 1)
@@ -107,16 +115,18 @@ int vsm_node_run(const vsm_node_opts *o) {
             (unsigned)c.n_nodes, c.k, c.steps);
   /* the exchange goes only to the nodes that use it: the neighbours, and in the one-round
    * exchange the two-hop neighbourhood */
-  const size_t n_ex = c.hop ? c.n_mem : c.k;
+  /* (with a relay, only to the relay, self 0, and back from it as Bundles) */
+  const size_t n_ex = c.relay ? 1 : c.hop ? c.n_mem : c.k;
   const unsigned ex_mask = VSM_BIT(VSM_TOPIC_STATE) | (c.hop ? 0u : VSM_BIT(VSM_TOPIC_STAGE));
   uint32_t *nb_ids = calloc(n_ex + 1, sizeof *nb_ids);
   for (size_t j = 0; nb_ids && j < n_ex; j++)
-    nb_ids[j] = c.hop ? c.mem[j].id : c.nb[j].id;
+    nb_ids[j] = c.relay ? 0u : c.hop ? c.mem[j].id : c.nb[j].id;
   rc = nb_ids ? vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_TICK), VSM_BIT(VSM_TOPIC_REPORT))
               : VSM_ENOMEM;
   if (rc == VSM_OK) /* the neighbour exchange goes only to the neighbours */
     rc = vsm_bus_route_node(c.bus, c.run, o->id, nb_ids, n_ex,
-                            ex_mask, ex_mask); /* one round: no Stage endpoints at all */
+                            c.relay ? VSM_BIT(VSM_TOPIC_BUNDLE) : ex_mask,
+                            ex_mask); /* one round: no Stage endpoints at all */
   free(nb_ids);
   if (rc != VSM_OK) {
     VSM_ERROR("cannot join run %08x: %s", (unsigned)c.run, vsm_strstatus(rc));

@@ -61,6 +61,7 @@ void node_on_config(void *ctx, const void *sample, int alive, double latency) {
   c->zoh = nc.exchange == VSM_EXCHANGE_ZOH;
   c->hop = nc.exchange == VSM_EXCHANGE_ONE_ROUND;
   c->four = nc.exchange == VSM_EXCHANGE_FOUR_ROUND;
+  c->relay = nc.relay;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);

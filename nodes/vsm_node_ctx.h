@@ -92,6 +92,8 @@ typedef struct {
   vsm_exchange exchange; /* the run's exchange (Config.exchange, vsm_exchange.h) */
   int zoh;       /* the zoh exchange: neighbours' step-start angles at every stage, no Stage */
   int four;      /* the four-round exchange: every stage angle is a Stage of its own */
+  int relay;     /* the exchange goes through the run's relay: Bundles in, not the neighbours' */
+  int relay_lost; /* the relay's Bundle writer disappeared */
   int stage;     /* staged: the RK4 stage (0..3) whose angles are awaited */
   char reason[256];
   uint32_t n_nodes;
@@ -157,6 +159,7 @@ void node_use_network(node_ctx *c, const vsm_wire_network *n);
 void node_on_network(void *ctx, const void *sample, int alive, double latency);
 
 /* vsm_node_rings.c */
+void node_on_bundle(void *ctx, const void *sample, int alive, double latency);
 long node_ring_size(long need);
 void node_on_tick(void *ctx, const void *sample, int alive, double latency);
 void node_on_state(void *ctx, const void *sample, int alive, double latency);
@@ -175,6 +178,7 @@ void node_advance(node_ctx *c);
 void node_on_tick_data(void *arg);
 void node_on_state_data(void *arg);
 void node_on_stage_data(void *arg);
+void node_on_bundle_data(void *arg);
 int node_listener_safe(const node_ctx *c);
 
 /* vsm_node_writes.c */

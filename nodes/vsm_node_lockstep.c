@@ -240,9 +240,10 @@ void node_advance(node_ctx *c) {
 
 /* Listener entry points (Cyclone's receive thread): take what arrived, then advance. */
 static void take_locked(node_ctx *c, vsm_topic t) {
-  int rc = t == VSM_TOPIC_TICK    ? vsm_bus_take(c->bus, t, node_on_tick, c)
-           : t == VSM_TOPIC_STATE ? vsm_bus_take(c->bus, t, node_on_state, c)
-                                  : vsm_bus_take(c->bus, t, node_on_stage, c);
+  int rc = t == VSM_TOPIC_TICK     ? vsm_bus_take(c->bus, t, node_on_tick, c)
+           : t == VSM_TOPIC_STATE  ? vsm_bus_take(c->bus, t, node_on_state, c)
+           : t == VSM_TOPIC_BUNDLE ? vsm_bus_take(c->bus, t, node_on_bundle, c)
+                                   : vsm_bus_take(c->bus, t, node_on_stage, c);
   if (rc < 0 && !c->failed) {
     c->failed = VSM_EDDS;
     snprintf(c->fail_msg, sizeof c->fail_msg, "DDS read failed at step %lld", c->cur);
@@ -255,7 +256,8 @@ static void on_data(node_ctx *c, vsm_topic t) {
   const int before = c->phase;
   if (!c->stopped)
     node_advance(c);
-  if (c->phase != before || c->pending || c->ended || c->aborted || c->coord_lost || c->failed)
+  if (c->phase != before || c->pending || c->ended || c->aborted || c->coord_lost || c->failed ||
+      c->relay_lost)
     pthread_cond_signal(&c->cv); /* the main thread watches, it does not compute */
   pthread_mutex_unlock(&c->mu);
 }
@@ -265,6 +267,8 @@ void node_on_tick_data(void *arg) { on_data(arg, VSM_TOPIC_TICK); }
 void node_on_state_data(void *arg) { on_data(arg, VSM_TOPIC_STATE); }
 
 void node_on_stage_data(void *arg) { on_data(arg, VSM_TOPIC_STAGE); }
+
+void node_on_bundle_data(void *arg) { on_data(arg, VSM_TOPIC_BUNDLE); }
 
 /* Whether the lockstep may run in the receive thread: the unacknowledged data a writer can
  * hold (the coordinator's window plus the longest look-ahead a delay allows, in States, Stages

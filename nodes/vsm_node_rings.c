@@ -281,3 +281,22 @@ void node_missing_list(node_ctx *c, int s, char *buf, size_t len) {
     if (!have(c, j, s))
       used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", (unsigned)c->nb[j].id);
 }
+
+/* A relay's Bundle: the samples it carries, each as if it had come on its own (the same
+ * windows, checks and rings), so a relayed run computes with the very same doubles. */
+void node_on_bundle(void *ctx, const void *sample, int alive, double latency) {
+  node_ctx *c = ctx;
+  const vsm_Bundle *b = sample;
+  if (!alive) {
+    c->relay_lost = 1;
+    return;
+  }
+  if (b->run != c->run) {
+    c->dropped++;
+    return;
+  }
+  for (size_t k = 0; k < vsm_codec_bundle_n_states(b); k++)
+    node_on_state(c, vsm_codec_bundle_state(b, k), 1, latency);
+  for (size_t k = 0; k < vsm_codec_bundle_n_stages(b); k++)
+    node_on_stage(c, vsm_codec_bundle_stage(b, k), 1, latency);
+}

@@ -34,9 +34,13 @@ static int drain(node_ctx *c) {
     return VSM_OK;
   if ((rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, node_on_tick, c)) < 0)
     return VSM_EDDS;
-  if (c->k > 0 && ((rc = vsm_bus_take(c->bus, VSM_TOPIC_STATE, node_on_state, c)) < 0 ||
-                   (!c->hop && (rc = vsm_bus_take(c->bus, VSM_TOPIC_STAGE, node_on_stage, c)) < 0)))
+  if (c->relay) {
+    if (vsm_bus_take(c->bus, VSM_TOPIC_BUNDLE, node_on_bundle, c) < 0)
+      return VSM_EDDS;
+  } else if (c->k > 0 && ((rc = vsm_bus_take(c->bus, VSM_TOPIC_STATE, node_on_state, c)) < 0 ||
+                          (!c->hop && (rc = vsm_bus_take(c->bus, VSM_TOPIC_STAGE, node_on_stage, c)) < 0))) {
     return VSM_EDDS;
+  }
   return VSM_OK;
 }
 
@@ -88,6 +92,15 @@ int node_wait_for(node_ctx *c, ready_fn ready, double timeout, const char *what)
     /* After the last step a neighbour that leaves is done, not lost: only the coordinator's
      * END matters then. And a neighbour that left may have seen an END (an early end) that
      * has not reached us yet: give the coordinator's word a moment before calling it lost. */
+    if (c->relay_lost && ready != node_end_ready) {
+      if (lost_since == 0.0)
+        lost_since = vsm_cli_now();
+      if (vsm_cli_now() - lost_since >= 1.0) {
+        VSM_ERROR("lost the run's relay (its writer disappeared) while waiting for %s at step %lld",
+                  what, c->cur);
+        return VSM_ELOST;
+      }
+    }
     for (size_t j = 0; j < c->k && ready != node_end_ready; j++)
       if (c->nb[j].lost) {
         if (lost_since == 0.0)
@@ -129,8 +142,10 @@ int node_integrate(node_ctx *c) {
   c->listener = !(drive && !strcmp(drive, "waitset")) && node_listener_safe(c);
   if (c->listener &&
       (vsm_bus_listen(c->bus, VSM_TOPIC_TICK, node_on_tick_data, c) != VSM_OK ||
-       (c->k > 0 && (vsm_bus_listen(c->bus, VSM_TOPIC_STATE, node_on_state_data, c) != VSM_OK ||
-                     (!c->hop && vsm_bus_listen(c->bus, VSM_TOPIC_STAGE, node_on_stage_data, c) != VSM_OK))))) {
+       (c->relay ? vsm_bus_listen(c->bus, VSM_TOPIC_BUNDLE, node_on_bundle_data, c) != VSM_OK
+        : c->k > 0 &&
+            (vsm_bus_listen(c->bus, VSM_TOPIC_STATE, node_on_state_data, c) != VSM_OK ||
+             (!c->hop && vsm_bus_listen(c->bus, VSM_TOPIC_STAGE, node_on_stage_data, c) != VSM_OK))))) {
     VSM_ERROR("cannot attach the lockstep listeners");
     return VSM_EDDS;
   }
@@ -184,6 +199,16 @@ int node_integrate(node_ctx *c) {
     /* a neighbour that left may have seen an END (an early end) that has not reached us yet:
      * give the coordinator's word a moment before calling it lost */
     uint32_t lost = 0;
+    if (c->relay_lost) {
+      if (lost_since == 0.0)
+        lost_since = now;
+      if (now - lost_since >= 1.0) {
+        VSM_ERROR("lost the run's relay (its writer disappeared) while waiting for %s",
+                  node_phase_what(c, what, sizeof what));
+        rc = VSM_ELOST;
+        break;
+      }
+    }
     for (size_t j = 0; j < c->k && !lost; j++)
       if (c->nb[j].lost)
         lost = c->nb[j].id;

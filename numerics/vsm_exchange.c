@@ -1,6 +1,9 @@
 /* vsm_exchange: the exchange rules of a distributed step; see vsm_exchange.h. */
 #include "vsm_exchange.h"
 
+#include <stdio.h>
+#include <string.h>
+
 #include "vsm_model.h"
 
 vsm_exchange vsm_exchange_choose(int zoh, int algebraic, int delayed, int two_round) {
@@ -82,4 +85,53 @@ void vsm_exchange_reference(const double *broadcast, double at0, double out[3]) 
   } else {
     out[0] = out[1] = out[2] = at0;
   }
+}
+
+const char *vsm_route_name(vsm_route r) {
+  static const char *const names[] = {"auto", "direct", "relay"};
+  return (unsigned)r < 3 ? names[r] : NULL;
+}
+
+int vsm_route_parse(const char *name, vsm_route *out) {
+  for (int r = 0; r < 3; r++)
+    if (!strcmp(name, vsm_route_name((vsm_route)r))) {
+      *out = (vsm_route)r;
+      return 0;
+    }
+  return -1;
+}
+
+int vsm_route_relay(vsm_route asked, vsm_exchange x, size_t n, const size_t *nb_off,
+                    const size_t *nb_idx, unsigned char *mark, char *why, size_t len) {
+  if (asked != VSM_ROUTE_AUTO) {
+    snprintf(why, len, "the scenario asks for it (\"exchange\": \"%s\")", vsm_route_name(asked));
+    return asked == VSM_ROUTE_RELAY;
+  }
+  double sum = 0.0; /* deliveries per round, direct */
+  for (size_t i = 0; i < n; i++) {
+    if (x != VSM_EXCHANGE_ONE_ROUND) {
+      sum += (double)(nb_off[i + 1] - nb_off[i]);
+      continue;
+    }
+    memset(mark, 0, n);
+    size_t h = 0;
+    for (size_t e = nb_off[i]; e < nb_off[i + 1]; e++) {
+      const size_t j = nb_idx[e];
+      h += !mark[j];
+      mark[j] = 1;
+      for (size_t f = nb_off[j]; f < nb_off[j + 1]; f++) {
+        const size_t m = nb_idx[f];
+        if (m != i && !mark[m]) {
+          mark[m] = 1;
+          h++;
+        }
+      }
+    }
+    sum += (double)h;
+  }
+  const double mean = sum / (double)n, limit = 2.0 * VSM_ROUTE_RELAY_RATIO;
+  const int relay = mean >= limit;
+  snprintf(why, len, "auto: a mean %s of %.1f nodes %s %g", x == VSM_EXCHANGE_ONE_ROUND ? "two-hop neighbourhood" : "neighbourhood", mean,
+           relay ? ">=" : "<", limit);
+  return relay;
 }

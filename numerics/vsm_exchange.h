@@ -82,6 +82,31 @@ void vsm_exchange_one_round_step(const vsm_node_params *p, vsm_node_state *y, do
                                  const double *nb_a2, const double *nb_a3, const double *nb_a4,
                                  const double wref[3], double h, vsm_rk4_work *w);
 
+/* --- how the samples travel: directly, or through the run's relay -------------------------
+ * Direct: each node's State (and Stage) goes to every node that uses it, one delivery each:
+ * per round sum_i |H_i| deliveries, H_i node i's neighbourhood in that exchange (the
+ * neighbours; in the one-round exchange the two-hop neighbourhood). A grid reduced to its
+ * generators is dense (all-to-all), and that is N(N-1). Relay: every node sends its sample to
+ * the relay, which sends one bundle of the step's samples to every node: 2N deliveries per
+ * round, one more hop. The scenario's "exchange" asks for one or the other, or "auto". */
+typedef enum { VSM_ROUTE_AUTO = 0, VSM_ROUTE_DIRECT = 1, VSM_ROUTE_RELAY = 2 } vsm_route;
+
+/* "auto", "direct", "relay" (the scenario's key); NULL if unknown. vsm_route_parse: -1 if the
+ * name is none of them. */
+const char *vsm_route_name(vsm_route r);
+int vsm_route_parse(const char *name, vsm_route *out);
+
+/* Auto takes the relay when the direct exchange's deliveries per round reach this many times
+ * the relay's (sum_i |H_i| >= VSM_ROUTE_RELAY_RATIO x 2N, i.e. a mean neighbourhood of at least
+ * 2 x VSM_ROUTE_RELAY_RATIO); measured in bench/README.md ("relay crossover"). */
+#define VSM_ROUTE_RELAY_RATIO 2.5
+
+/* Whether the run of n nodes (CSR adjacency nb_off, nb_idx) under exchange x goes through the
+ * relay, as `asked`; why[len] says why in words ("auto: mean neighbourhood 53.0 >= 8").
+ * Allocates nothing: the two-hop sizes are counted with mark[n] (scratch, any content). */
+int vsm_route_relay(vsm_route asked, vsm_exchange x, size_t n, const size_t *nb_off,
+                    const size_t *nb_idx, unsigned char *mark, char *why, size_t len);
+
 /* The reference a node tracks at step n, out[3] at t_n, t_n + h/2, t_n + h: the broadcast
  * values of step n - ref_delay (broadcast, when that step is >= 0), and before t = 0 the
  * broadcast value at t = 0 (at0) at all three times. */

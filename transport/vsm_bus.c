@@ -48,10 +48,11 @@ static _Thread_local struct {
 static const dds_topic_descriptor_t *const descs[VSM_TOPIC_COUNT] = {
     &vsm_Join_desc,   &vsm_Config_desc,  &vsm_Tick_desc,  &vsm_State_desc, &vsm_Stage_desc,
     &vsm_Report_desc, &vsm_RunInfo_desc, &vsm_Request_desc, &vsm_Reply_desc, &vsm_Status_desc,
-    &vsm_Network_desc, &vsm_Trace_desc};
+    &vsm_Network_desc, &vsm_Trace_desc, &vsm_Bundle_desc};
 static const char *const names[VSM_TOPIC_COUNT] = {
     "vsm_join",   "vsm_config", "vsm_tick",    "vsm_state", "vsm_stage",
-    "vsm_report", "vsm_run",    "vsm_request", "vsm_reply", "vsm_status", "vsm_network", "vsm_trace"};
+    "vsm_report", "vsm_run",    "vsm_request", "vsm_reply", "vsm_status", "vsm_network", "vsm_trace",
+    "vsm_bundle"};
 
 static int is_handshake(int t) {
   return t == VSM_TOPIC_JOIN || t == VSM_TOPIC_CONFIG || t == VSM_TOPIC_RUN ||
@@ -408,9 +409,12 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
   if (rc != VSM_OK)
     return rc;
   dds_qos_t *q = qos_lockstep();
-  for (int t = VSM_TOPIC_STATE; t <= VSM_TOPIC_STAGE && rc == VSM_OK; t++)
+  static const int routed[] = {VSM_TOPIC_STATE, VSM_TOPIC_STAGE, VSM_TOPIC_BUNDLE};
+  for (size_t r = 0; r < sizeof routed / sizeof routed[0] && rc == VSM_OK; r++) {
+    const int t = routed[r];
     rc = endpoints(bus, t, bus->subn, bus->pubn, q, k > 0 && (read_mask & VSM_BIT(t)),
                    (write_mask & VSM_BIT(t)) != 0);
+  }
   dds_delete_qos(q);
   return rc;
 }

@@ -29,6 +29,7 @@ typedef enum {
   VSM_TOPIC_STATUS,  /* run partition: best-effort progress for monitors */
   VSM_TOPIC_NETWORK, /* "vsm" partition: the whole network, for the one-round exchange */
   VSM_TOPIC_TRACE,   /* run partition: the trajectory rows, for observers */
+  VSM_TOPIC_BUNDLE,  /* "vsm.run.<id>.n0": the relay's bundles of a dense run (routed) */
   VSM_TOPIC_COUNT
 } vsm_topic;
 
@@ -91,9 +92,11 @@ const char *vsm_bus_error(const vsm_bus *bus);
  * `run`. */
 int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned write_mask);
 
-/* A node's neighbour exchange (STATE, STAGE): it publishes in its own partition
+/* A node's neighbour exchange (STATE, STAGE, BUNDLE): it publishes in its own partition
  * "vsm.run.<id>.n<self>" and subscribes to its k neighbours' partitions only, so every sample
- * goes to the nodes that use it (O(N k) deliveries per step, not O(N^2)). */
+ * goes to the nodes that use it (O(N k) deliveries per step, not O(N^2)). The relay of a dense
+ * run is self 0: it reads every node's partition and writes the bundles in its own, which is
+ * the only one a node of that run reads (nbs = {0}). */
 int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t *nbs, size_t k,
                        unsigned read_mask, unsigned write_mask);
 

@@ -58,6 +58,7 @@ int vsm_codec_config_encode(const vsm_plan *p, size_t i, uint32_t node, uint64_t
   cfg->seed = s->delay.seed;
   cfg->ref_delay = p->ref_delay;
   cfg->exchange = (uint8_t)p->exchange;
+  cfg->relay = p->relay ? 1 : 0;
   cfg->realtime = realtime;
   cfg->n_nodes = (uint32_t)p->n;
   cfg->dt = s->dt;
@@ -73,6 +74,29 @@ int vsm_codec_config_encode(const vsm_plan *p, size_t i, uint32_t node, uint64_t
   cfg->theta0 = p->theta0[i];
   cfg->neighbors._buffer = nbs;
   cfg->neighbors._length = cfg->neighbors._maximum = (uint32_t)k;
+  cfg->step_timeout = step_timeout;
+  return VSM_OK;
+}
+
+int vsm_codec_config_relay(const vsm_plan *p, uint64_t nonce, uint32_t run, double step_timeout,
+                           vsm_Config *cfg) {
+  memset(cfg, 0, sizeof *cfg);
+  cfg->node = 0;
+  cfg->nonce = nonce;
+  cfg->run = run;
+  cfg->reason = (char *)"";
+  vsm_Neighbor *nbs = calloc(p->n ? p->n : 1, sizeof *nbs);
+  if (!nbs)
+    return VSM_ENOMEM;
+  for (size_t i = 0; i < p->n; i++)
+    nbs[i].id = p->s->nodes[i].id;
+  cfg->exchange = (uint8_t)p->exchange;
+  cfg->relay = 1;
+  cfg->n_nodes = (uint32_t)p->n;
+  cfg->dt = p->s->dt;
+  cfg->steps = p->s->steps;
+  cfg->neighbors._buffer = nbs;
+  cfg->neighbors._length = cfg->neighbors._maximum = (uint32_t)p->n;
   cfg->step_timeout = step_timeout;
   return VSM_OK;
 }
@@ -118,6 +142,7 @@ int vsm_codec_config_decode(const vsm_Config *in, vsm_node_config *c) {
   c->seed = in->seed;
   c->ref_delay = (long)in->ref_delay;
   c->exchange = (vsm_exchange)in->exchange;
+  c->relay = in->relay != 0;
   c->k = in->neighbors._length;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   if (!c->nb)
@@ -312,6 +337,36 @@ void vsm_codec_join_latency(const vsm_Join *j, size_t k, vsm_link_latency *l) {
   l->median = x->median;
   l->p99 = x->p99;
 }
+
+/* --- Bundle --------------------------------------------------------------------------------- */
+
+void vsm_codec_bundle_states(uint32_t run, long long step, vsm_State *st, uint32_t n, vsm_Bundle *b) {
+  memset(b, 0, sizeof *b);
+  b->run = run;
+  b->step = step;
+  b->kind = 0;
+  b->states._buffer = st;
+  b->states._length = b->states._maximum = n;
+}
+
+void vsm_codec_bundle_stages(uint32_t run, long long step, int part, vsm_Stage *sg, uint32_t n,
+                             vsm_Bundle *b) {
+  memset(b, 0, sizeof *b);
+  b->run = run;
+  b->step = step;
+  b->kind = 1;
+  b->part = (uint8_t)part;
+  b->stages._buffer = sg;
+  b->stages._length = b->stages._maximum = n;
+}
+
+size_t vsm_codec_bundle_n_states(const vsm_Bundle *b) { return b->states._length; }
+
+const vsm_State *vsm_codec_bundle_state(const vsm_Bundle *b, size_t k) { return &b->states._buffer[k]; }
+
+size_t vsm_codec_bundle_n_stages(const vsm_Bundle *b) { return b->stages._length; }
+
+const vsm_Stage *vsm_codec_bundle_stage(const vsm_Bundle *b, size_t k) { return &b->stages._buffer[k]; }
 
 /* --- Status and Reply ------------------------------------------------------------------------ */
 

@@ -51,11 +51,16 @@ typedef struct {
   uint64_t seed;
   long ref_delay;         /* steps */
   vsm_exchange exchange;
+  int relay;              /* the exchange goes through the run's relay (Bundle) */
 } vsm_node_config;
 
 /* Node index i's Config of the plan, answering Join (node, nonce) in run `run`. */
 int vsm_codec_config_encode(const vsm_plan *plan, size_t i, uint32_t node, uint64_t nonce,
                             uint32_t run, double step_timeout, double realtime, vsm_Config *out);
+/* The relay's Config: the run's exchange, its nodes' ids in the plan's order (as neighbours,
+ * K 0), the steps and the step timeout. */
+int vsm_codec_config_relay(const vsm_plan *plan, uint64_t nonce, uint32_t run,
+                           double step_timeout, vsm_Config *out);
 /* A refusal: status 1 and the reason (not copied: it must outlive the write). */
 void vsm_codec_config_reject(uint32_t node, uint64_t nonce, uint32_t run, const char *reason,
                              vsm_Config *out);
@@ -112,6 +117,17 @@ void vsm_codec_join_latencies(vsm_Latency *lat, uint32_t n, vsm_Join *j);
 size_t vsm_codec_join_n_latencies(const vsm_Join *j);
 /* Incoming link k of the leaving node as a summary entry. */
 void vsm_codec_join_latency(const vsm_Join *j, size_t k, vsm_link_latency *out);
+
+/* --- Bundle: the relay's samples of one step ------------------------------------------------ */
+
+/* States st[n] of `step` (kind 0), or Stages sg[n] of one part (kind 1); b points into them. */
+void vsm_codec_bundle_states(uint32_t run, long long step, vsm_State *st, uint32_t n, vsm_Bundle *b);
+void vsm_codec_bundle_stages(uint32_t run, long long step, int part, vsm_Stage *sg, uint32_t n,
+                             vsm_Bundle *b);
+size_t vsm_codec_bundle_n_states(const vsm_Bundle *b);
+const vsm_State *vsm_codec_bundle_state(const vsm_Bundle *b, size_t k);
+size_t vsm_codec_bundle_n_stages(const vsm_Bundle *b);
+const vsm_Stage *vsm_codec_bundle_stage(const vsm_Bundle *b, size_t k);
 
 /* --- Status and Reply: what observers and clients read ------------------------------------ */
 

@@ -5,7 +5,10 @@
  *       neighbour's round A from the States alone, then its own step; 200 steps of that equal
  *       the central reference solver (vsm_network) bit for bit, and differ from it when a
  *       neighbour's round A takes the stage-1 angles for stage 2 (so the check can fail);
- *   (d) the pre-t = 0 reference rule. */
+ *   (d) the pre-t = 0 reference rule;
+ *   (e) the route: what the scenario asks for, and auto's rule from the neighbourhood sizes
+ *       (a ring stays direct, all-to-all goes through the relay from 6 nodes up, the two-hop
+ *       neighbourhood counts in the one-round exchange). */
 #include <string.h>
 
 #include "vsm_exchange.h"
@@ -157,7 +160,49 @@ static void test_reference(void) {
   CHECK(vsm_exchange_ref_source(10, 3) == 7 && vsm_exchange_ref_source(2, 3) < 0, "source step");
 }
 
+/* CSR of a ring or all-to-all network of n nodes (neighbours in index order) */
+static void graph(size_t n, int a2a, size_t *o, size_t *x) {
+  size_t e = 0;
+  for (size_t i = 0; i < n; i++) {
+    o[i] = e;
+    for (size_t j = 0; j < n; j++)
+      if (j != i && (a2a || j == (i + 1) % n || (j + 1) % n == i))
+        x[e++] = j;
+  }
+  o[n] = e;
+}
+
+static void test_route(void) {
+  size_t o[65], x[64 * 64];
+  unsigned char mark[64];
+  char why[96];
+  vsm_route r;
+  CHECK(vsm_route_parse("relay", &r) == 0 && r == VSM_ROUTE_RELAY && vsm_route_parse("auto", &r) == 0 &&
+            r == VSM_ROUTE_AUTO && vsm_route_parse("direct", &r) == 0 && r == VSM_ROUTE_DIRECT,
+        "route names");
+  CHECK(vsm_route_parse("Relay", &r) != 0 && vsm_route_parse("", &r) != 0, "unknown route names refused");
+  graph(64, 0, o, x);
+  CHECK(!vsm_route_relay(VSM_ROUTE_AUTO, VSM_EXCHANGE_ONE_ROUND, 64, o, x, mark, why, sizeof why),
+        "a 64-ring stays direct: %s", why);
+  CHECK(strstr(why, "two-hop neighbourhood of 4.0") != NULL, "the ring's two-hop size: %s", why);
+  CHECK(vsm_route_relay(VSM_ROUTE_RELAY, VSM_EXCHANGE_ONE_ROUND, 64, o, x, mark, why, sizeof why),
+        "asked for, a ring goes through the relay");
+  graph(5, 1, o, x);
+  CHECK(!vsm_route_relay(VSM_ROUTE_AUTO, VSM_EXCHANGE_TWO_ROUND, 5, o, x, mark, why, sizeof why),
+        "all-to-all 5 stays direct: %s", why);
+  graph(6, 1, o, x);
+  CHECK(vsm_route_relay(VSM_ROUTE_AUTO, VSM_EXCHANGE_TWO_ROUND, 6, o, x, mark, why, sizeof why),
+        "all-to-all 6 goes through the relay: %s", why);
+  graph(54, 1, o, x);
+  CHECK(vsm_route_relay(VSM_ROUTE_AUTO, VSM_EXCHANGE_ONE_ROUND, 54, o, x, mark, why, sizeof why) &&
+            strstr(why, "of 53.0") != NULL,
+        "all-to-all 54: %s", why);
+  CHECK(!vsm_route_relay(VSM_ROUTE_DIRECT, VSM_EXCHANGE_ONE_ROUND, 54, o, x, mark, why, sizeof why),
+        "asked for, all-to-all 54 stays direct");
+}
+
 int main(void) {
+  test_route();
   test_choose();
   test_angles();
   test_one_round();

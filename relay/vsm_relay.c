@@ -1,0 +1,641 @@
+/* vsm_relay: gather a step's samples of one kind from every node and write them as one Bundle;
+ * see vsm_relay.h and docs/protocol.md (section 3, "The relay"). */
+#include "vsm_relay.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "vsm_bus.h"
+#include "vsm_cli.h"
+#include "vsm_codec.h"
+#include "vsm_log.h"
+#include "vsm_status.h"
+
+/* Kinds of bundle: 0 the States, 1..4 the Stages of part 0 (round B), 2, 3, 4 (four-round). */
+#define N_KINDS 5
+
+static int kind_of_part(unsigned part) { return part == 0 ? 1 : part >= 2 && part <= 4 ? (int)part : -1; }
+static int part_of_kind(int kind) { return kind == 1 ? 0 : kind; }
+
+/* The kinds an exchange has. */
+static unsigned kinds_of(vsm_exchange x) {
+  switch (x) {
+  case VSM_EXCHANGE_TWO_ROUND: return 0x3u;
+  case VSM_EXCHANGE_FOUR_ROUND: return 0x1u | 0x4u | 0x8u | 0x10u;
+  default: return 0x1u;
+  }
+}
+
+/* One step's samples. Slots are a ring indexed by step: no node is further ahead of the
+ * slowest than the coordinator's window (it grants steps only after every node's rows of the
+ * steps before), so a slot is free again long before the ring comes round. */
+typedef struct {
+  long long step;          /* -1 = empty */
+  uint32_t have[N_KINDS];  /* samples here, per kind */
+  unsigned sent;           /* bit k: the bundle of kind k was written */
+  unsigned char *got;      /* [N_KINDS * n] which node's sample of each kind is here */
+  vsm_State *st;           /* [n] in node order */
+  vsm_Stage *sg;           /* [4 * n] parts 0, 2, 3, 4 */
+} slot;
+
+typedef struct {
+  long long step;
+  int kind;
+} bundle_ref;
+
+typedef struct {
+  const vsm_relay_opts *o;
+  vsm_bus *bus;
+  uint64_t nonce;
+  uint32_t run;
+  int have_cfg, rejected, joined;
+  char reason[256];
+  size_t n;
+  uint32_t *ids;         /* [n] the nodes, in the Config's order */
+  uint32_t *sorted;      /* [n] ascending, and each one's index */
+  size_t *sorted_idx;
+  vsm_exchange exchange;
+  unsigned kinds;        /* the kinds this run's exchange has */
+  double step_timeout, dt, realtime;
+  slot *ring;
+  long R;
+  bundle_ref *q;         /* [R * N_KINDS] complete bundles not yet written, in order */
+  size_t q_head, q_len, q_cap;
+  int pending;           /* the front of q would have blocked: the main thread writes it */
+  int ended, aborted, coord_lost, failed;
+  char abort_reason[256], fail_msg[192];
+  uint32_t lost_node;
+  unsigned long long dropped_foreign, dropped_bad, bundles, pending_writes;
+  long long newest;      /* the newest step with a complete State bundle */
+  pthread_mutex_t mu;
+  pthread_cond_t cv;
+} relay_ctx;
+
+static long ring_size(long need) {
+  long r = 16;
+  while (r < need)
+    r *= 2;
+  return r;
+}
+
+static long index_of(const relay_ctx *c, uint32_t id) {
+  size_t lo = 0, hi = c->n;
+  while (lo < hi) {
+    const size_t mid = (lo + hi) / 2;
+    if (c->sorted[mid] < id)
+      lo = mid + 1;
+    else
+      hi = mid;
+  }
+  return lo < c->n && c->sorted[lo] == id ? (long)c->sorted_idx[lo] : -1;
+}
+
+/* --- configuration -------------------------------------------------------------------------- */
+
+static int set_up(relay_ctx *c, const vsm_node_config *nc) {
+  c->n = nc->k;
+  c->exchange = nc->exchange;
+  c->kinds = kinds_of(nc->exchange);
+  c->step_timeout = nc->step_timeout;
+  c->dt = nc->dt;
+  c->realtime = nc->realtime;
+  c->ids = calloc(c->n + 1, sizeof *c->ids);
+  c->sorted = calloc(c->n + 1, sizeof *c->sorted);
+  c->sorted_idx = calloc(c->n + 1, sizeof *c->sorted_idx);
+  c->R = ring_size(VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 16);
+  c->ring = calloc((size_t)c->R, sizeof *c->ring);
+  c->q_cap = (size_t)c->R * N_KINDS;
+  c->q = calloc(c->q_cap, sizeof *c->q);
+  if (!c->ids || !c->sorted || !c->sorted_idx || !c->ring || !c->q)
+    return VSM_ENOMEM;
+  for (size_t i = 0; i < c->n; i++)
+    c->ids[i] = nc->nb[i].id;
+  /* ascending ids with their indices (insertion sort: once, and n <= a domain's nodes) */
+  for (size_t i = 0; i < c->n; i++) {
+    size_t k = i;
+    while (k > 0 && c->sorted[k - 1] > c->ids[i]) {
+      c->sorted[k] = c->sorted[k - 1];
+      c->sorted_idx[k] = c->sorted_idx[k - 1];
+      k--;
+    }
+    c->sorted[k] = c->ids[i];
+    c->sorted_idx[k] = i;
+  }
+  for (long r = 0; r < c->R; r++) {
+    slot *s = &c->ring[r];
+    s->step = -1;
+    s->got = calloc(N_KINDS * c->n, 1);
+    s->st = calloc(c->n, sizeof *s->st);
+    s->sg = c->kinds != 1u ? calloc(4 * c->n, sizeof *s->sg) : NULL; /* no Stages: one round */
+    if (!s->got || !s->st || (c->kinds != 1u && !s->sg))
+      return VSM_ENOMEM;
+  }
+  c->newest = -1;
+  return VSM_OK;
+}
+
+static void on_config(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  relay_ctx *c = ctx;
+  const vsm_Config *cfg = sample;
+  if (!alive) {
+    if (c->have_cfg && cfg->node == 0 && cfg->nonce == c->nonce)
+      c->coord_lost = 1;
+    return;
+  }
+  if (c->have_cfg || cfg->node != 0 || cfg->nonce != c->nonce || (c->o->run && cfg->run != c->o->run))
+    return;
+  c->have_cfg = 1;
+  c->run = cfg->run;
+  vsm_node_config nc;
+  const int rc = vsm_codec_config_decode(cfg, &nc);
+  if (rc != VSM_OK || nc.rejected || !nc.relay) {
+    c->rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "%s",
+             rc == VSM_ENOMEM ? "out of memory"
+             : rc != VSM_OK   ? "the coordinator's Config is malformed"
+             : nc.rejected    ? nc.reason
+                              : "this run has no relay");
+    vsm_codec_node_config_free(&nc);
+    return;
+  }
+  if (set_up(c, &nc) != VSM_OK) {
+    c->rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "out of memory");
+  }
+  vsm_codec_node_config_free(&nc);
+}
+
+/* --- the samples ------------------------------------------------------------------------------ */
+
+static void fail(relay_ctx *c, int rc, const char *fmt, long long step) {
+  if (c->failed)
+    return;
+  c->failed = rc;
+  snprintf(c->fail_msg, sizeof c->fail_msg, fmt, step);
+}
+
+/* The slot for a sample of `step`, or NULL (counted) when it cannot be kept. */
+static slot *slot_for(relay_ctx *c, long long step) {
+  slot *s = &c->ring[step & (c->R - 1)];
+  if (s->step == step)
+    return s;
+  if (s->step > step || step < 0) {
+    c->dropped_bad++; /* older than what the slot holds: a stray */
+    return NULL;
+  }
+  if (s->step >= 0 && s->sent != c->kinds) {
+    /* the ring came round before that step's bundles went out: cannot happen within the
+     * coordinator's window; the run stops on its step timeout rather than mix steps */
+    c->dropped_bad++;
+    fail(c, VSM_EINVAL, "samples of step %lld arrived while an older step was still gathered", step);
+    return NULL;
+  }
+  s->step = step;
+  s->sent = 0;
+  memset(s->have, 0, sizeof s->have);
+  memset(s->got, 0, N_KINDS * c->n);
+  return s;
+}
+
+/* Write the complete bundles in the order they completed, until one would block. */
+static void flush(relay_ctx *c) {
+  while (c->q_len && !c->pending && !c->failed) {
+    const bundle_ref *b = &c->q[c->q_head];
+    slot *s = &c->ring[b->step & (c->R - 1)];
+    vsm_Bundle bd;
+    if (b->kind == 0)
+      vsm_codec_bundle_states(c->run, b->step, s->st, (uint32_t)c->n, &bd);
+    else
+      vsm_codec_bundle_stages(c->run, b->step, part_of_kind(b->kind), s->sg + (size_t)(b->kind - 1) * c->n,
+                              (uint32_t)c->n, &bd);
+    const int rc = vsm_bus_try_write(c->bus, VSM_TOPIC_BUNDLE, &bd);
+    if (rc == VSM_ETIMEOUT) {
+      c->pending = 1;
+      pthread_cond_signal(&c->cv);
+      return;
+    }
+    if (rc != VSM_OK) {
+      fail(c, rc, "writing the bundle of step %lld failed", b->step);
+      return;
+    }
+    s->sent |= 1u << b->kind;
+    c->bundles++;
+    c->q_head = (c->q_head + 1) % c->q_cap;
+    c->q_len--;
+  }
+}
+
+static void complete(relay_ctx *c, slot *s, int kind) {
+  if (c->q_len == c->q_cap) {
+    fail(c, VSM_ENOMEM, "more complete bundles than the ring holds at step %lld", s->step);
+    return;
+  }
+  c->q[(c->q_head + c->q_len) % c->q_cap] = (bundle_ref){s->step, kind};
+  c->q_len++;
+  if (kind == 0 && s->step > c->newest)
+    c->newest = s->step;
+}
+
+static void on_state(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  relay_ctx *c = ctx;
+  const vsm_State *m = sample;
+  const long i = index_of(c, m->node);
+  if (!alive) {
+    if (i >= 0 && !c->lost_node && !c->ended)
+      c->lost_node = m->node;
+    return;
+  }
+  if (i < 0 || m->run != c->run) {
+    c->dropped_foreign++;
+    return;
+  }
+  slot *s = slot_for(c, m->step);
+  if (!s)
+    return;
+  if (s->got[(size_t)i]) {
+    c->dropped_bad++; /* a duplicate */
+    return;
+  }
+  s->got[(size_t)i] = 1;
+  s->st[i] = *m;
+  if (++s->have[0] == c->n)
+    complete(c, s, 0);
+}
+
+static void on_stage(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  relay_ctx *c = ctx;
+  const vsm_Stage *m = sample;
+  const long i = index_of(c, m->node);
+  if (!alive) {
+    if (i >= 0 && !c->lost_node && !c->ended)
+      c->lost_node = m->node;
+    return;
+  }
+  const int kind = kind_of_part(m->part);
+  if (i < 0 || m->run != c->run) {
+    c->dropped_foreign++;
+    return;
+  }
+  if (kind < 0 || !(c->kinds >> kind & 1u)) {
+    c->dropped_bad++;
+    return;
+  }
+  slot *s = slot_for(c, m->step);
+  if (!s)
+    return;
+  unsigned char *got = &s->got[(size_t)kind * c->n + (size_t)i];
+  if (*got) {
+    c->dropped_bad++;
+    return;
+  }
+  *got = 1;
+  s->sg[(size_t)(kind - 1) * c->n + (size_t)i] = *m;
+  if (++s->have[kind] == c->n)
+    complete(c, s, kind);
+}
+
+static void on_tick(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  relay_ctx *c = ctx;
+  const vsm_Tick *t = sample;
+  if (!alive) {
+    c->coord_lost = 1;
+    return;
+  }
+  if (t->run != c->run)
+    return;
+  if (t->kind == 1)
+    c->ended = 1;
+  else if (t->kind == 2) {
+    c->aborted = 1;
+    snprintf(c->abort_reason, sizeof c->abort_reason, "%s", t->reason ? t->reason : "");
+  }
+}
+
+/* Listener entry points (Cyclone's receive thread). */
+static void on_data(relay_ctx *c, vsm_topic t) {
+  pthread_mutex_lock(&c->mu);
+  const int rc = vsm_bus_take(c->bus, t,
+                              t == VSM_TOPIC_STATE   ? on_state
+                              : t == VSM_TOPIC_STAGE ? on_stage
+                                                     : on_tick,
+                              c);
+  if (rc < 0)
+    fail(c, VSM_EDDS, "DDS read failed (newest step %lld)", c->newest);
+  flush(c);
+  if (c->pending || c->ended || c->aborted || c->coord_lost || c->failed || c->lost_node)
+    pthread_cond_signal(&c->cv);
+  pthread_mutex_unlock(&c->mu);
+}
+static void on_state_data(void *arg) { on_data(arg, VSM_TOPIC_STATE); }
+static void on_stage_data(void *arg) { on_data(arg, VSM_TOPIC_STAGE); }
+static void on_tick_data(void *arg) { on_data(arg, VSM_TOPIC_TICK); }
+
+/* The main thread's half of a write that would have blocked (called with the lock held). */
+static void write_pending(relay_ctx *c) {
+  const bundle_ref b = c->q[c->q_head];
+  slot *s = &c->ring[b.step & (c->R - 1)];
+  vsm_Bundle bd;
+  if (b.kind == 0)
+    vsm_codec_bundle_states(c->run, b.step, s->st, (uint32_t)c->n, &bd);
+  else
+    vsm_codec_bundle_stages(c->run, b.step, part_of_kind(b.kind), s->sg + (size_t)(b.kind - 1) * c->n,
+                            (uint32_t)c->n, &bd);
+  pthread_mutex_unlock(&c->mu); /* the receive thread must stay free for the acknowledgements */
+  const int rc = vsm_bus_write(c->bus, VSM_TOPIC_BUNDLE, &bd);
+  pthread_mutex_lock(&c->mu);
+  c->pending_writes++;
+  if (rc != VSM_OK) {
+    fail(c, rc, "writing the bundle of step %lld failed", b.step);
+    return;
+  }
+  s->sent |= 1u << b.kind;
+  c->bundles++;
+  c->q_head = (c->q_head + 1) % c->q_cap;
+  c->q_len--;
+  c->pending = 0;
+  flush(c);
+}
+
+/* --- the handshake ---------------------------------------------------------------------------- */
+
+static int publish_join(relay_ctx *c, int phase) {
+  vsm_Join j;
+  memset(&j, 0, sizeof j);
+  j.node = 0;
+  j.nonce = c->nonce;
+  j.run = c->o->run ? c->o->run : c->run;
+  j.pid = (int32_t)getpid();
+  j.phase = (uint8_t)phase;
+  if (phase == 2)
+    j.dropped = c->dropped_foreign + c->dropped_bad;
+  return vsm_bus_write(c->bus, VSM_TOPIC_JOIN, &j);
+}
+
+static int wired(relay_ctx *c) {
+  int r, w, n = (int)c->n;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || w < n)
+    return 0;
+  if (c->exchange != VSM_EXCHANGE_ONE_ROUND &&
+      (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || w < n))
+    return 0;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_BUNDLE, &r, &w) != VSM_OK || r < n)
+    return 0;
+  return vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) == VSM_OK && w >= 1;
+}
+
+/* Wait (main thread, waitset) for the Config (what = 0) or the wiring (what = 1). */
+static int wait_handshake(relay_ctx *c, int what, double timeout) {
+  const double deadline = vsm_cli_now() + timeout;
+  for (;;) {
+    pthread_mutex_lock(&c->mu);
+    int rc = vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, on_config, c);
+    if (rc >= 0 && c->joined)
+      rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c);
+    const int done = what == 0 ? c->have_cfg : wired(c);
+    const int aborted = c->aborted, lost = c->coord_lost;
+    pthread_mutex_unlock(&c->mu);
+    if (rc < 0) {
+      VSM_ERROR("DDS read failed while waiting for %s", what ? "the run's nodes" : "a configuration");
+      return VSM_EDDS;
+    }
+    if (done)
+      return VSM_OK;
+    if (aborted) {
+      VSM_ERROR("the coordinator aborted the run before it started: %s", c->abort_reason);
+      return VSM_EREJECT;
+    }
+    if (lost) {
+      VSM_ERROR("lost the coordinator (its writer disappeared) while waiting for %s",
+                what ? "the run's nodes" : "a configuration");
+      return VSM_ELOST;
+    }
+    if (*c->o->stop) {
+      VSM_ERROR("interrupted while waiting for %s", what ? "the run's nodes" : "a configuration");
+      return VSM_EINTR;
+    }
+    const double rem = deadline - vsm_cli_now();
+    if (rem <= 0) {
+      if (what == 0) {
+        VSM_ERROR("timed out after %.1f s waiting for a coordinator's configuration for the relay "
+                  "on domain %u%s", timeout, (unsigned)c->o->domain,
+                  c->o->run ? " (run given by --run)" : "");
+      } else {
+        int r = -1, w = -1;
+        vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w);
+        VSM_ERROR("timed out after %.1f s waiting for the run's %zu nodes to be discovered (%d "
+                  "of their State writers matched)", timeout, c->n, w < 0 ? 0 : w);
+      }
+      return VSM_ETIMEOUT;
+    }
+    if (vsm_bus_wait(c->bus, rem < VSM_BUS_WAIT_SLICE ? rem : VSM_BUS_WAIT_SLICE) < 0) {
+      VSM_ERROR("DDS wait failed");
+      return VSM_EDDS;
+    }
+  }
+}
+
+/* The nodes whose sample of the oldest incomplete bundle is missing, for a timeout message. */
+static void missing(relay_ctx *c, char *buf, size_t len, long long *step, int *kind) {
+  buf[0] = 0;
+  *step = -1;
+  *kind = 0;
+  const slot *best = NULL;
+  for (long r = 0; r < c->R; r++) {
+    const slot *s = &c->ring[r];
+    if (s->step >= 0 && s->sent != c->kinds &&
+        (!best || s->step < best->step))
+      best = s;
+  }
+  if (!best)
+    return;
+  *step = best->step;
+  for (int k = 0; k < N_KINDS; k++)
+    if ((c->kinds >> k & 1u) && best->have[k] < c->n) {
+      *kind = k;
+      size_t used = 0;
+      for (size_t i = 0; i < c->n && used + 16 < len; i++)
+        if (!best->got[(size_t)k * c->n + i])
+          used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", (unsigned)c->ids[i]);
+      return;
+    }
+}
+
+/* The lockstep: the listeners do the work; the main thread writes what would have blocked and
+ * watches. 0: the run ended, negative: failed or aborted (logged). */
+static int relay_lockstep(relay_ctx *c) {
+  if (vsm_bus_listen(c->bus, VSM_TOPIC_STATE, on_state_data, c) != VSM_OK ||
+      (c->exchange != VSM_EXCHANGE_ONE_ROUND &&
+       vsm_bus_listen(c->bus, VSM_TOPIC_STAGE, on_stage_data, c) != VSM_OK) ||
+      vsm_bus_listen(c->bus, VSM_TOPIC_TICK, on_tick_data, c) != VSM_OK) {
+    VSM_ERROR("cannot attach the relay's listeners");
+    return VSM_EDDS;
+  }
+  /* what arrived before the listeners */
+  on_data(c, VSM_TOPIC_STATE);
+  if (c->exchange != VSM_EXCHANGE_ONE_ROUND)
+    on_data(c, VSM_TOPIC_STAGE);
+  on_data(c, VSM_TOPIC_TICK);
+  /* no deadline of its own beyond the nodes' (the coordinator names a stuck step first; a
+   * lost coordinator is seen by its lease): twice theirs, with the pacing's slack */
+  const double limit = 4.0 * c->step_timeout + (c->realtime > 0 ? 2.0 * c->dt / c->realtime : 0.0);
+  unsigned long long seen = ~0ull;
+  double since = vsm_cli_now(), lost_since = 0.0;
+  int rc = VSM_OK;
+  pthread_mutex_lock(&c->mu);
+  for (;;) {
+    if (c->pending)
+      write_pending(c);
+    const double now = vsm_cli_now();
+    if (c->bundles != seen) {
+      seen = c->bundles;
+      since = now;
+    }
+    if (c->failed) {
+      VSM_ERROR("%s", c->fail_msg);
+      rc = c->failed;
+      break;
+    }
+    if (c->ended)
+      break;
+    if (c->aborted) {
+      VSM_ERROR("the coordinator aborted the run after %llu bundles: %s", c->bundles, c->abort_reason);
+      rc = VSM_EREJECT;
+      break;
+    }
+    if (c->coord_lost) {
+      VSM_ERROR("lost the coordinator (its writer disappeared); newest step bundled %lld", c->newest);
+      rc = VSM_ELOST;
+      break;
+    }
+    if (c->lost_node) { /* the coordinator aborts the run; give its word a moment */
+      if (lost_since == 0.0)
+        lost_since = now;
+      if (now - lost_since > 2.0 + c->step_timeout) {
+        VSM_ERROR("lost node %u (its writer disappeared); newest step bundled %lld",
+                  (unsigned)c->lost_node, c->newest);
+        rc = VSM_ELOST;
+        break;
+      }
+    }
+    if (*c->o->stop) {
+      VSM_ERROR("interrupted after %llu bundles (newest step %lld)", c->bundles, c->newest);
+      rc = VSM_EINTR;
+      break;
+    }
+    if (c->bundles > 0 && now - since > limit) {
+      char miss[256];
+      long long step;
+      int kind;
+      missing(c, miss, sizeof miss, &step, &kind);
+      if (step >= 0 && miss[0]) {
+        VSM_ERROR("timed out after %.1f s waiting for the %s of step %lld from node(s) %s", limit,
+                  kind == 0 ? "States" : "Stages", step, miss);
+        rc = VSM_ETIMEOUT;
+        break;
+      }
+      since = now; /* nothing is missing: the run is between steps (a pause, the end) */
+    }
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    ts.tv_nsec += 100 * 1000 * 1000;
+    if (ts.tv_nsec >= 1000000000L) {
+      ts.tv_sec++;
+      ts.tv_nsec -= 1000000000L;
+    }
+    pthread_cond_timedwait(&c->cv, &c->mu, &ts);
+  }
+  pthread_mutex_unlock(&c->mu);
+  return rc;
+}
+
+static void release(relay_ctx *c) {
+  for (long r = 0; c->ring && r < c->R; r++) {
+    free(c->ring[r].got);
+    free(c->ring[r].st);
+    free(c->ring[r].sg);
+  }
+  free(c->ring);
+  free(c->q);
+  free(c->ids);
+  free(c->sorted);
+  free(c->sorted_idx);
+}
+
+int vsm_relay_run(const vsm_relay_opts *o) {
+  relay_ctx c;
+  memset(&c, 0, sizeof c);
+  pthread_mutex_init(&c.mu, NULL);
+  pthread_cond_init(&c.cv, NULL);
+  c.o = o;
+  c.nonce = vsm_cli_random64();
+  int status = 1, rc;
+  char name[64];
+  const int nl = snprintf(name, sizeof name, "vsm-relay");
+  if (o->run)
+    snprintf(name + nl, sizeof name - (size_t)nl, " run %08x", (unsigned)o->run);
+  if ((rc = vsm_bus_open(&c.bus, o->domain, name, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
+      VSM_OK) {
+    VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain,
+              vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
+    goto out;
+  }
+  if (vsm_bus_layout_fallback(c.bus))
+    VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
+             "ephemeral port): using a free one", (unsigned)o->domain);
+  if ((rc = publish_join(&c, 0)) != VSM_OK) {
+    VSM_ERROR("cannot announce the relay: %s", vsm_strstatus(rc));
+    goto out;
+  }
+  if (wait_handshake(&c, 0, o->start_timeout) != VSM_OK)
+    goto out;
+  if (c.rejected) {
+    VSM_ERROR("refused by the coordinator of run %08x: %s", (unsigned)c.run, c.reason);
+    status = 2;
+    goto out;
+  }
+  VSM_DEBUG("relay of run %08x: %zu nodes, %s exchange", (unsigned)c.run, c.n,
+            vsm_exchange_name(c.exchange));
+  const unsigned rd = VSM_BIT(VSM_TOPIC_STATE) |
+                      (c.exchange != VSM_EXCHANGE_ONE_ROUND ? VSM_BIT(VSM_TOPIC_STAGE) : 0u);
+  if ((rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_TICK), 0)) != VSM_OK ||
+      (rc = vsm_bus_route_node(c.bus, c.run, 0, c.ids, c.n, rd, VSM_BIT(VSM_TOPIC_BUNDLE))) != VSM_OK) {
+    VSM_ERROR("cannot join run %08x: %s", (unsigned)c.run, vsm_strstatus(rc));
+    goto out;
+  }
+  c.joined = 1;
+  if (wait_handshake(&c, 1, o->start_timeout + 0.5 * (double)c.n) != VSM_OK)
+    goto out;
+  if ((rc = publish_join(&c, 1)) != VSM_OK) {
+    VSM_ERROR("cannot report ready: %s", vsm_strstatus(rc));
+    goto out;
+  }
+  if (relay_lockstep(&c) != VSM_OK)
+    goto out;
+  if (c.dropped_foreign || c.dropped_bad)
+    VSM_INFO("dropped %llu stray samples (%llu foreign)", c.dropped_foreign + c.dropped_bad,
+             c.dropped_foreign);
+  struct rusage ru;
+  if (getrusage(RUSAGE_SELF, &ru) == 0)
+    VSM_INFO("%llu bundles up to step %lld; max RSS %.1f MB; CPU %.3f s user + %.3f s system; "
+             "%llu writes waited", c.bundles, c.newest, (double)ru.ru_maxrss / 1024.0,
+             (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec,
+             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec, c.pending_writes);
+  publish_join(&c, 2);
+  status = 0;
+out:
+  vsm_bus_close(c.bus);
+  release(&c);
+  pthread_cond_destroy(&c.cv);
+  pthread_mutex_destroy(&c.mu);
+  return status;
+}

@@ -1,0 +1,106 @@
+#!/usr/bin/env bash
+# test_relay: the relay of dense runs (relay/vsm_relay.h, docs/protocol.md section 3). Relayed
+# runs equal vsm-reference at tolerance 0 in every exchange (one-round chosen by auto on an
+# all-to-all network; two-round with delays, jitter and loss; four-round with a mixed fleet;
+# zoh), and equal the direct run of the same scenario; a ring stays direct under auto. A relay
+# killed (-9) or stopped (-STOP) mid-run aborts the run naming it (exit 1), with nothing left
+# behind; a relay started by hand for a run without one is refused (exit 2); a bad "exchange"
+# value and bad vsm-relay flags are usage errors (exit 2) naming the key or flag.
+source "$(dirname "$0")/lib.sh"
+RS=$SRC/launch_scripts/run_scenario.sh
+D=$SRC/tests/data/scenarios
+
+# all-to-all N, PI, a balanced step at 0.1 s (make_network.sh's generator is for rings)
+a2a() { # a2a N T_END [EXCHANGE]
+  local n=$1 i p nodes=""
+  for ((i = 1; i <= n; i++)); do
+    p=0.5
+    ((i % 2)) || p=-0.5
+    ((n % 2 == 0 || i < n)) || p=0
+    nodes+="${nodes:+,}{\"id\":$i,\"M\":1.$((i % 5)),\"D\":1.$((i % 3)),\"P\":$p,\"Kp\":2,\"Ki\":1,\"tau\":1}"
+  done
+  printf '{"name":"a2a%s","dt":0.001,"t_end":%s,"output_interval":0.01,"controller":"pi_washout",%s"nodes":[%s],"coupling":{"all_to_all":2},"disturbances":[{"t":0.1,"node":1,"dP":0.5,"balanced":true}]}\n' \
+    "$n" "$2" "${3:+\"exchange\":\"$3\",}" "$nodes"
+}
+# with_exchange IN OUT VALUE: the scenario with "exchange" set
+with_exchange() { sed 's/^{/{"exchange":"'"$3"'",/' "$1" >"$2"; }
+same_as_reference() { # same_as_reference SCENARIO RUNDIR
+  "$BIN/vsm-reference" "$1" --out "$2.ref" --quiet >/dev/null 2>&1 &&
+    cmp -s "$2/trajectory.csv" "$2.ref/trajectory.csv" && cmp -s "$2/coi.csv" "$2.ref/coi.csv"
+}
+
+# --- auto: all-to-all 10 goes through the relay, bit-identical to the reference and to direct
+a2a 10 0.5 >"$TMP/a10.json"
+check "all-to-all 10 (auto): exits 0" "$RS" "$TMP/a10.json" --out "$TMP/a10" --quiet
+check "all-to-all 10 (auto): summary says one-round, relay" test "$(jget "$TMP/a10/summary.json" exchange)" = "one-round, relay"
+check "all-to-all 10 (auto): the coordinator says why" grep -q "through the relay (auto: a mean two-hop neighbourhood of 9.0 nodes >= 5)" "$TMP/a10/logs/coordinator.log"
+check "all-to-all 10 (auto): equal to vsm-reference" same_as_reference "$TMP/a10.json" "$TMP/a10"
+check "all-to-all 10 (auto): the relay bundled every step" grep -q "relay: 500 bundles up to step 499" "$TMP/a10/logs/relay.log"
+a2a 10 0.5 direct >"$TMP/a10d.json"
+check "all-to-all 10 direct: exits 0" "$RS" "$TMP/a10d.json" --out "$TMP/a10d" --quiet
+check "all-to-all 10 direct: summary says one-round" test "$(jget "$TMP/a10d/summary.json" exchange)" = "one-round"
+check "all-to-all 10: direct and relay give the same trajectory" cmp -s "$TMP/a10/trajectory.csv" "$TMP/a10d/trajectory.csv"
+check "direct: no relay process" test ! -e "$TMP/a10d/logs/relay.log"
+
+# --- a ring stays direct under auto
+check "ring6 (auto): exits 0" "$RS" "$D/ring6_pi.json" --out "$TMP/ring" --quiet
+check "ring6 (auto): direct" test "$(jget "$TMP/ring/summary.json" exchange)" = "one-round"
+
+# --- every exchange through the relay
+for s in delay_ring ring4_lossy mixed4 mixed4_delay mixed4_zoh; do
+  with_exchange "$D/$s.json" "$TMP/$s.json" relay
+  check "$s through the relay: exits 0" "$RS" "$TMP/$s.json" --out "$TMP/$s" --quiet
+  check "$s through the relay: equal to vsm-reference" same_as_reference "$TMP/$s.json" "$TMP/$s"
+done
+check "delay_ring: two-round, relay" test "$(jget "$TMP/delay_ring/summary.json" exchange)" = "two-round, relay"
+check "ring4_lossy (jitter, loss): two-round, relay" test "$(jget "$TMP/ring4_lossy/summary.json" exchange)" = "two-round, relay"
+check "mixed4: four-round, relay" test "$(jget "$TMP/mixed4/summary.json" exchange)" = "four-round, relay"
+check "mixed4_zoh: zoh, relay" test "$(jget "$TMP/mixed4_zoh/summary.json" exchange)" = "zoh, relay"
+
+# --- the relay killed, and stopped, mid-run: the run aborts naming it, nothing is left
+a2a 10 60 >"$TMP/long.json"
+for how in KILL STOP; do
+  out=$TMP/lost-$how
+  "$RS" "$TMP/long.json" --out "$out" --quiet >"$out.log" 2>&1 &
+  rs=$!
+  BG_PIDS+=("$rs")
+  relay=""
+  if wait_clock "$out"; then
+    read -r relay _ < <(grep -n '' "$out/pids" | sed -n 's/^2://p') || true
+  fi
+  check "SIG$how: the relay is the run's second process" grep -qs "vsm-relay" "/proc/${relay:-0}/cmdline"
+  [[ -z $relay ]] || kill "-$how" "$relay"
+  rc=0
+  wait "$rs" || rc=$?
+  [[ $how != STOP || -z $relay ]] || kill -CONT "$relay" 2>/dev/null || true
+  check "SIG$how to the relay: the run fails (exit 1, got $rc)" test "$rc" = 1
+  check "SIG$how to the relay: aborted" test "$(jget "$out/summary.json" status)" = aborted
+  check "SIG$how to the relay: the reason names it" grep -Eq '"reason":[[:space:]]*"the relay \(pid '"$relay"'\) was lost at step' "$out/summary.json"
+  check "SIG$how to the relay: nothing left" none_alive "$out/pids"
+done
+
+# --- a relay for a run that has none is refused; bad input
+"$RS" "$D/ring6_pi.json" --out "$TMP/norelay" --quiet --t-end inf --run 5eed1 >"$TMP/norelay.log" 2>&1 &
+rs=$!
+BG_PIDS+=("$rs")
+if wait_clock "$TMP/norelay"; then
+  rc=0
+  "$BIN/vsm-relay" --run 5eed1 --start-timeout 10 >"$TMP/hand-relay.log" 2>&1 || rc=$?
+  check "a relay for a direct run: refused (exit 2, got $rc)" test "$rc" = 2
+  check "a relay for a direct run: says why" grep -q "run 0005eed1 has no relay" "$TMP/hand-relay.log"
+else
+  fail "the direct run for the hand-started relay did not start"
+fi
+kill -TERM "$rs" 2>/dev/null || true
+wait "$rs" 2>/dev/null || true
+with_exchange "$D/ring6_pi.json" "$TMP/bad.json" bundled
+rc=0
+msg=$("$RS" "$TMP/bad.json" --out "$TMP/bad" 2>&1) || rc=$?
+check "a bad exchange: usage error (exit 2, got $rc)" test "$rc" = 2
+check "a bad exchange: one line naming the key" contains "$msg" 'exchange must be "auto", "direct" or "relay" (got "bundled")'
+rc=0
+msg=$("$BIN/vsm-relay" --bogus 2>&1) || rc=$?
+check "vsm-relay --bogus: exit 2 (got $rc)" test "$rc" = 2
+check "vsm-relay --bogus: names the flag" contains "$msg" "--bogus"
+check "vsm-relay --help: exit 0" "$BIN/vsm-relay" --help
+finish
