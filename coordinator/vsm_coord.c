@@ -51,8 +51,8 @@ typedef struct {
 
 typedef struct {
   const vsm_coord_opts *o;
-  vsm_scenario s;
-  vsm_plan plan;
+  const vsm_scenario *s;     /* the run's (vsm_run) */
+  vsm_plan *plan;            /* the run's: requests add to it */
   vsm_recorder rec;
   vsm_bus *bus;
   uint32_t run;
@@ -73,7 +73,7 @@ typedef struct {
   int stop_requested;        /* a clean stop was asked for */
   int signals_seen;          /* SIGINT/SIGTERM handled so far */
   int finished;              /* the lockstep is over: requests are refused */
-  vsm_event_log events;      /* everything applied, for events.csv and the summary */
+  vsm_event_log *events;     /* the run's: everything applied, for events.csv and the summary */
   uint64_t *handled;         /* request ids answered */
   size_t n_handled, cap_handled;
   double t_run_start;        /* wall time the clock started */
@@ -119,7 +119,7 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
   vsm_Config cfg;
   if (reject)
     vsm_codec_config_reject(j->node, j->nonce, c->run, reject, &cfg);
-  else if (vsm_codec_config_encode(&c->plan, (size_t)idx, j->node, j->nonce, c->run,
+  else if (vsm_codec_config_encode(c->plan, (size_t)idx, j->node, j->nonce, c->run,
                                    c->o->step_timeout, c->o->realtime, &cfg) != VSM_OK) {
     VSM_ERROR("out of memory answering node %u", (unsigned)j->node);
     return;
@@ -154,9 +154,9 @@ static void on_join(void *ctx, const void *sample, int alive, double latency) {
       size_t used = 0;
       char ids[128] = "";
       for (size_t i = 0; i < c->n && used + 12 < sizeof ids; i++)
-        used += (size_t)snprintf(ids + used, sizeof ids - used, "%s%u", i ? ", " : "", c->s.nodes[i].id);
+        used += (size_t)snprintf(ids + used, sizeof ids - used, "%s%u", i ? ", " : "", c->s->nodes[i].id);
       snprintf(why, sizeof why, "node %u is not in scenario %s (nodes %s%s)", (unsigned)j->node,
-               c->s.name, ids, used + 12 >= sizeof ids ? ", ..." : "");
+               c->s->name, ids, used + 12 >= sizeof ids ? ", ..." : "");
       VSM_WARN("refused a process claiming node %u (pid %d): unknown id", (unsigned)j->node, (int)j->pid);
       send_config(c, j, -1, why);
     } else if (ns->nonce && ns->nonce != j->nonce) {
@@ -332,9 +332,9 @@ static int publish_network(coord_ctx *c) {
   if (!ids)
     return VSM_ENOMEM;
   for (size_t i = 0; i < c->n; i++)
-    ids[i] = c->s.nodes[i].id;
+    ids[i] = c->s->nodes[i].id;
   vsm_Network net;
-  int rc = vsm_codec_network_encode(&c->plan, ids, c->run, &net);
+  int rc = vsm_codec_network_encode(c->plan, ids, c->run, &net);
   free(ids);
   if (rc != VSM_OK)
     return rc;
@@ -358,9 +358,9 @@ static void announce(coord_ctx *c, int state) {
   vsm_RunInfo ri;
   memset(&ri, 0, sizeof ri);
   ri.run = c->run;
-  ri.scenario = c->s.name;
+  ri.scenario = c->s->name;
   ri.n_nodes = (uint32_t)c->n;
-  ri.dt = c->s.dt;
+  ri.dt = c->s->dt;
   ri.steps = c->final;
   ri.run_state = (uint8_t)state;
   ri.pid = (int32_t)getpid();
@@ -383,12 +383,12 @@ static void publish_status(coord_ctx *c, int state, double now) {
   st.run = c->run;
   st.step = r->last_step;
   st.steps = c->final;
-  st.t = (double)r->last_step * c->s.dt;
+  st.t = (double)r->last_step * c->s->dt;
   st.rate = now > c->t_status ? (double)(r->last_step - c->status_step) / (now - c->t_status) : 0.0;
   st.run_state = (uint8_t)state;
   uint32_t n = 0;
   for (size_t i = 0; i < c->n; i++, n++) {
-    rows[n].id = c->s.nodes[i].id;
+    rows[n].id = c->s->nodes[i].id;
     rows[n].omega = r->last[i].omega;
     rows[n].theta_rel = r->theta_rel[i];
     rows[n].u = r->last[i].u;
@@ -404,14 +404,14 @@ static void publish_status(coord_ctx *c, int state, double now) {
 static void show_progress(coord_ctx *c, double now, int last) {
   if (!c->progress)
     return;
-  const double t = (double)(c->next_rec > 0 ? c->next_rec - 1 : 0) * c->s.dt;
+  const double t = (double)(c->next_rec > 0 ? c->next_rec - 1 : 0) * c->s->dt;
   const double wall = now - c->t_run_start;
   const double rate = wall > 0 ? (double)c->next_rec / wall : 0.0;
   if (c->final >= 0) {
     const double pct = 100.0 * (double)c->next_rec / (double)(c->final + 1);
     const double eta = rate > 0 ? (double)(c->final + 1 - c->next_rec) / rate : 0.0;
     fprintf(c->progress, "\r%s: t = %9.3f s of %.3f s  %5.1f%%  %8.0f steps/s  ETA %6.1f s ",
-            vsm_log_name(), t, (double)c->final * c->s.dt, pct, rate, eta);
+            vsm_log_name(), t, (double)c->final * c->s->dt, pct, rate, eta);
   } else {
     fprintf(c->progress, "\r%s: t = %9.3f s (open-ended)  %8.0f steps/s ", vsm_log_name(), t, rate);
   }
@@ -448,14 +448,14 @@ static void reply(coord_ctx *c, const vsm_Request *q, int status, const char *te
   r.status = (uint8_t)status;
   r.text = (char *)(text ? text : "");
   r.step = step;
-  r.t = (double)step * c->s.dt;
+  r.t = (double)step * c->s->dt;
   vsm_Event *ev = calloc(c->n + 1, sizeof *ev);
   uint32_t ne = 0;
   for (size_t i = 0; ev && delta && i < c->n; i++) {
     if (delta[i] == 0.0)
       continue;
     ev[ne].step = step;
-    ev[ne].node = c->s.nodes[i].id;
+    ev[ne].node = c->s->nodes[i].id;
     ev[ne].dP = delta[i];
     ne++;
   }
@@ -479,9 +479,9 @@ static void request_stop(coord_ctx *c, long long step, const char *source) {
   c->final = step;
   c->stop_requested = 1;
   vsm_recorder_set_final(&c->rec, (long)step);
-  vsm_events_add(&c->events, (long)step, VSM_EV_STOP, 0, 0.0, false, source);
+  vsm_events_add(c->events, (long)step, VSM_EV_STOP, 0, 0.0, false, source);
   VSM_INFO("run %08x stops at t = %.3f s (step %lld) (%s)", (unsigned)c->run,
-           (double)step * c->s.dt, step, source);
+           (double)step * c->s->dt, step, source);
   announce(c, c->next_tick < 0 ? 0 : 1);
 }
 
@@ -505,7 +505,7 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
     return;
   }
   /* times become steps only once they are known to fit (llround of a huge value is UB) */
-  const double dt = c->s.dt;
+  const double dt = c->s->dt;
   if (q->at >= 0) {
     if (q->at / dt > (double)lim + 0.5) {
       if (q->kind == 2) { /* a stop after the end: the run ends sooner anyway */
@@ -552,31 +552,31 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
       size_t used = 0;
       char ids[128] = "";
       for (size_t i = 0; i < c->n && used + 12 < sizeof ids; i++)
-        used += (size_t)snprintf(ids + used, sizeof ids - used, "%s%u", i ? ", " : "", c->s.nodes[i].id);
+        used += (size_t)snprintf(ids + used, sizeof ids - used, "%s%u", i ? ", " : "", c->s->nodes[i].id);
       snprintf(why, sizeof why, "node %u is not in the run (nodes %s)", (unsigned)q->node, ids);
       reply(c, q, 1, why, -1, NULL);
       return;
     }
     double *delta = calloc(c->n, sizeof *delta), *undo = calloc(c->n, sizeof *undo);
-    int rc = delta && undo ? vsm_plan_add_disturbance(&c->plan, (long)step, (size_t)idx, q->value,
+    int rc = delta && undo ? vsm_plan_add_disturbance(c->plan, (long)step, (size_t)idx, q->value,
                                                       q->balanced, delta)
                            : VSM_ENOMEM;
     if (rc == VSM_OK)
-      rc = vsm_events_add(&c->events, (long)step, VSM_EV_DP, q->node, q->value, q->balanced, src);
-    const int end_fits = q->duration / c->s.dt <= (double)(lim - step);
-    const long long end = end_fits ? step + llround(q->duration / c->s.dt) : lim + 1;
+      rc = vsm_events_add(c->events, (long)step, VSM_EV_DP, q->node, q->value, q->balanced, src);
+    const int end_fits = q->duration / c->s->dt <= (double)(lim - step);
+    const long long end = end_fits ? step + llround(q->duration / c->s->dt) : lim + 1;
     if (rc == VSM_OK && q->duration > 0 && end <= lim) {
       char s2[96];
       snprintf(s2, sizeof s2, "%s (pulse end)", src);
-      rc = vsm_plan_add_disturbance(&c->plan, (long)end, (size_t)idx, -q->value, q->balanced, undo);
+      rc = vsm_plan_add_disturbance(c->plan, (long)end, (size_t)idx, -q->value, q->balanced, undo);
       if (rc == VSM_OK)
-        rc = vsm_events_add(&c->events, (long)end, VSM_EV_DP, q->node, -q->value, q->balanced, s2);
+        rc = vsm_events_add(c->events, (long)end, VSM_EV_DP, q->node, -q->value, q->balanced, s2);
     }
     if (rc != VSM_OK) {
       reply(c, q, 1, "out of memory", -1, NULL);
     } else {
       /* the metrics count from the run's first disturbance, as a replay of this run will */
-      c->rec.m.t0 = c->plan.t_first;
+      c->rec.m.t0 = c->plan->t_first;
       VSM_INFO("applied at step %lld: node %u dP = %+g%s (%s)", step, (unsigned)q->node, q->value,
                q->balanced ? ", balanced" : "", src);
       reply(c, q, 0, NULL, step, delta);
@@ -584,8 +584,8 @@ static void on_request(void *ctx, const void *sample, int alive, double latency)
     free(delta);
     free(undo);
   } else if (q->kind == 1) {
-    if (vsm_plan_add_ref_override(&c->plan, (long)step, q->value) != VSM_OK ||
-        vsm_events_add(&c->events, (long)step, VSM_EV_OMEGA_REF, 0, q->value, false, src) != VSM_OK) {
+    if (vsm_plan_add_ref_override(c->plan, (long)step, q->value) != VSM_OK ||
+        vsm_events_add(c->events, (long)step, VSM_EV_OMEGA_REF, 0, q->value, false, src) != VSM_OK) {
       reply(c, q, 1, "out of memory", -1, NULL);
       return;
     }
@@ -644,23 +644,23 @@ static void on_report(void *ctx, const void *sample, int alive, double latency) 
 /* Grant steps [step, step + count) (kind 0), or end/abort the run (kind 1/2, count 0). */
 static int publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason) {
   size_t ne = 0, cap = 0;
-  if (c->ev_next < c->plan.n_ev && c->plan.ev[c->ev_next].step < step) {
+  if (c->ev_next < c->plan->n_ev && c->plan->ev[c->ev_next].step < step) {
     VSM_ERROR("internal error: an event for step %ld was added after step %lld was granted",
-              c->plan.ev[c->ev_next].step, step);
+              c->plan->ev[c->ev_next].step, step);
     return VSM_EINVAL;
   }
-  for (size_t e = c->ev_next; e < c->plan.n_ev && c->plan.ev[e].step < step + count; e++)
+  for (size_t e = c->ev_next; e < c->plan->n_ev && c->plan->ev[e].step < step + count; e++)
     cap++;
   free(c->evbuf);
   c->evbuf = calloc(cap + 1, sizeof *c->evbuf);
   if (!c->evbuf)
     return VSM_ENOMEM;
   for (uint32_t k = 0; k < count; k++) {
-    vsm_plan_omega_ref(&c->plan, (long)(step + k), &c->refbuf[3 * k]);
-    while (c->ev_next < c->plan.n_ev && c->plan.ev[c->ev_next].step == step + k) {
-      const vsm_plan_event *e = &c->plan.ev[c->ev_next++];
+    vsm_plan_omega_ref(c->plan, (long)(step + k), &c->refbuf[3 * k]);
+    while (c->ev_next < c->plan->n_ev && c->plan->ev[c->ev_next].step == step + k) {
+      const vsm_plan_event *e = &c->plan->ev[c->ev_next++];
       c->evbuf[ne].step = e->step;
-      c->evbuf[ne].node = c->s.nodes[e->node].id;
+      c->evbuf[ne].node = c->s->nodes[e->node].id;
       c->evbuf[ne].dP = e->dP;
       ne++;
     }
@@ -753,7 +753,7 @@ static void missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
                : what == 2 ? !(c->nodes[i].left || c->nodes[i].lost)
                            : !(r->step == c->next_rec && r->got[i]);
     if (miss)
-      used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", c->s.nodes[i].id);
+      used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", c->s->nodes[i].id);
   }
 }
 
@@ -865,7 +865,7 @@ static int lockstep(coord_ctx *c) {
      * clock: step n may start once realtime * wall >= n dt */
     long long pace = LLONG_MAX;
     if (c->o->realtime > 0)
-      pace = (long long)floor(c->o->realtime * (now - t0) / c->s.dt);
+      pace = (long long)floor(c->o->realtime * (now - t0) / c->s->dt);
     while (c->next_tick <= lim && c->next_tick <= pace) {
       long long count = lim + 1 - c->next_tick;
       if (count > VSM_TICK_BATCH)
@@ -892,7 +892,7 @@ static int lockstep(coord_ctx *c) {
       int rc = vsm_recorder_push(&c->rec, (long)c->next_rec, r->rows);
       if (rc == VSM_EUNSTABLE) {
         snprintf(c->lost_msg, sizeof c->lost_msg, "diverged at t = %.6g s: stopped early",
-                 (double)c->next_rec * c->s.dt);
+                 (double)c->next_rec * c->s->dt);
         c->final = c->next_rec; /* the END tick tells the nodes */
         return rc;
       }
@@ -941,7 +941,7 @@ static int lockstep(coord_ctx *c) {
     }
     double wait = 0.1;
     if (c->o->realtime > 0) {
-      const double due = t0 + (double)(c->next_tick) * c->s.dt / c->o->realtime - now;
+      const double due = t0 + (double)(c->next_tick) * c->s->dt / c->o->realtime - now;
       if (due < wait)
         wait = due > 0.0005 ? due : 0.0005;
     }
@@ -951,12 +951,12 @@ static int lockstep(coord_ctx *c) {
 }
 
 static int setup(coord_ctx *c, char *err, size_t errlen) {
-  const size_t n = c->s.n;
+  const size_t n = c->s->n;
   c->n = n;
   c->nodes = calloc(n, sizeof *c->nodes);
   c->ids_sorted = calloc(n, sizeof *c->ids_sorted);
   c->idx_sorted = calloc(n, sizeof *c->idx_sorted);
-  c->evbuf = calloc(c->plan.n_ev + 1, sizeof *c->evbuf);
+  c->evbuf = calloc(c->plan->n_ev + 1, sizeof *c->evbuf);
   if (!c->nodes || !c->ids_sorted || !c->idx_sorted || !c->evbuf)
     goto nomem;
   for (int r = 0; r < ROW_RING; r++) {
@@ -968,12 +968,12 @@ static int setup(coord_ctx *c, char *err, size_t errlen) {
   }
   for (size_t i = 0; i < n; i++) { /* insertion sort: ids are few and mostly sorted */
     size_t k = i;
-    while (k > 0 && c->ids_sorted[k - 1] > c->s.nodes[i].id) {
+    while (k > 0 && c->ids_sorted[k - 1] > c->s->nodes[i].id) {
       c->ids_sorted[k] = c->ids_sorted[k - 1];
       c->idx_sorted[k] = c->idx_sorted[k - 1];
       k--;
     }
-    c->ids_sorted[k] = c->s.nodes[i].id;
+    c->ids_sorted[k] = c->s->nodes[i].id;
     c->idx_sorted[k] = i;
   }
   return VSM_OK;
@@ -996,75 +996,20 @@ static void teardown(coord_ctx *c) {
   free(c->foreign);
 }
 
-int vsm_coord_run(const vsm_coord_opts *o) {
+int vsm_coord_run(const vsm_coord_opts *o, vsm_run *run) {
   coord_ctx c;
   memset(&c, 0, sizeof c);
   c.o = o;
+  c.s = &run->s;
+  c.plan = &run->plan;
+  c.events = &run->events;
+  c.final = run->final;
   char err[1024];
-  if (vsm_scenario_load(o->scenario, &c.s, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    return 2;
-  }
-  if (vsm_bus_check_capacity(c.s.n, err, sizeof err) != 0) { /* refused before any DDS traffic */
-    VSM_ERROR("%s: %s", o->scenario, err);
-    vsm_scenario_free(&c.s);
-    return 2;
-  }
-  if (!isnan(o->t_end)) { /* --t-end: a different end, or an open-ended run */
-    if (isinf(o->t_end)) {
-      c.s.t_end = INFINITY;
-      c.s.steps = LONG_MAX / 4;
-    } else {
-      c.s.t_end = o->t_end;
-      c.s.steps = lround(o->t_end / c.s.dt);
-    }
-  }
-  if (vsm_plan_build(&c.s, &c.plan, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    vsm_scenario_free(&c.s);
-    return 2;
-  }
-  c.final = isinf(c.s.t_end) ? -1 : c.s.steps;
-  if (o->replay) {
-    /* the recorded events replace the scenario's disturbances; a recorded stop ends the run
-     * where it ended */
-    vsm_event_log rlog = {0};
-    long stop = -1;
-    int rrc = vsm_events_read_csv(o->replay, &rlog, err, sizeof err);
-    for (size_t k = 0; rrc == VSM_OK && k < rlog.n; k++)
-      if (rlog.v[k].kind == VSM_EV_STOP && (stop < 0 || rlog.v[k].step < stop))
-        stop = rlog.v[k].step;
-    if (rrc == VSM_OK && stop >= 0) {
-      c.s.steps = stop;
-      c.s.t_end = (double)stop * c.s.dt;
-      c.final = stop;
-    }
-    if (rrc == VSM_OK)
-      rrc = vsm_events_apply(&rlog, o->replay, &c.plan, &stop, err, sizeof err);
-    if (rrc == VSM_OK && c.final < 0) {
-      snprintf(err, sizeof err, "%s: an open-ended run can only be replayed from a file with a stop event",
-               o->replay);
-      rrc = VSM_EINVAL;
-    }
-    if (rrc != VSM_OK) {
-      VSM_ERROR("%s", err);
-      vsm_events_free(&rlog);
-      vsm_plan_free(&c.plan);
-      vsm_scenario_free(&c.s);
-      return 2;
-    }
-    c.events = rlog;
-  } else if (vsm_events_add_scenario(&c.events, &c.s) != VSM_OK) {
-    VSM_ERROR("out of memory");
-    vsm_plan_free(&c.plan);
-    vsm_scenario_free(&c.s);
-    return 2;
-  }
   int status = 1, have_rec = 0;
   char defdir[512];
   const char *out = o->out;
   if (!out) {
-    snprintf(defdir, sizeof defdir, "out/%s", c.s.name);
+    snprintf(defdir, sizeof defdir, "out/%s", c.s->name);
     out = defdir;
   }
   if (setup(&c, err, sizeof err) != VSM_OK) {
@@ -1095,13 +1040,13 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   }
   /* the outputs only once the id is ours: a refused coordinator with the same --out must not
    * truncate the running run's files */
-  if (rc == VSM_OK && vsm_recorder_open(&c.rec, &c.plan, out, err, sizeof err) != VSM_OK) {
+  if (rc == VSM_OK && vsm_recorder_open(&c.rec, c.plan, out, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     goto done;
   }
   if (rc == VSM_OK) {
     have_rec = 1;
-    vsm_recorder_set_final(&c.rec, c.final >= 0 ? (long)c.final : c.s.steps);
+    vsm_recorder_set_final(&c.rec, c.final >= 0 ? (long)c.final : c.s->steps);
   }
   if (rc == VSM_OK)
     rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_REPORT),
@@ -1119,7 +1064,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
   if (vsm_bus_layout_fallback(c.bus))
     VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
              "ephemeral port): using a free one", (unsigned)o->domain);
-  c.hop = c.plan.exchange == VSM_EXCHANGE_ONE_ROUND;
+  c.hop = c.plan->exchange == VSM_EXCHANGE_ONE_ROUND;
   /* the lockstep topics this run has (the one-round exchange has no Stage), for strangers */
   const unsigned steptopics = VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATE) |
                               VSM_BIT(VSM_TOPIC_REPORT) | (c.hop ? 0u : VSM_BIT(VSM_TOPIC_STAGE));
@@ -1131,16 +1076,16 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_ERROR("cannot publish the network for the one-round exchange: %s", vsm_strstatus(rc));
     goto done;
   }
-  c.exchange = vsm_exchange_name(c.plan.exchange);
+  c.exchange = vsm_exchange_name(c.plan->exchange);
   VSM_DEBUG("exchange: %s", c.exchange);
   announce(&c, 0);
   if (c.final >= 0)
     VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",
-             (unsigned)c.run, c.s.name, c.n, c.final, (unsigned)o->domain);
+             (unsigned)c.run, c.s->name, c.n, c.final, (unsigned)o->domain);
   else
     VSM_INFO("run %08x: scenario %s, %zu nodes, open-ended (stop with SIGINT or vsm-inject --stop), "
              "domain %u; waiting for nodes",
-             (unsigned)c.run, c.s.name, c.n, (unsigned)o->domain);
+             (unsigned)c.run, c.s->name, c.n, (unsigned)o->domain);
   c.startup_seconds = -1.0;
   rc = lockstep(&c);
   if (c.id_taken) { /* before our clock: the run that has the id is not touched by us */
@@ -1208,7 +1153,7 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     c.dropped_bad += c.nodes[i].dropped;
   }
   fin.latency = lat;
-  fin.events = &c.events;
+  fin.events = c.events;
   fin.dropped_foreign = c.dropped_foreign;
   fin.dropped_invalid = c.dropped_bad;
   vsm_foreign_endpoint *fe = calloc(c.n_foreign + 1, sizeof *fe);
@@ -1228,12 +1173,12 @@ int vsm_coord_run(const vsm_coord_opts *o) {
     VSM_INFO("dropped %llu samples of other runs/unknown nodes and %llu out-of-window or invalid",
              c.dropped_foreign, c.dropped_bad);
   /* events after the last recorded step (a stop, an early end) never applied */
-  vsm_events_trim(&c.events, c.rec.last_step);
-  vsm_plan_trim(&c.plan, c.rec.last_step);
-  vsm_plan_update_final_eq(&c.plan);
+  vsm_events_trim(c.events, c.rec.last_step);
+  vsm_plan_trim(c.plan, c.rec.last_step);
+  vsm_plan_update_final_eq(c.plan);
   char evpath[4200];
   snprintf(evpath, sizeof evpath, "%s/events.csv", out);
-  if (vsm_events_write_csv(&c.events, c.s.dt, evpath, err, sizeof err) != VSM_OK) {
+  if (vsm_events_write_csv(c.events, c.s->dt, evpath, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     rc = VSM_EIO;
   }
@@ -1254,11 +1199,8 @@ done:
   if (have_rec)
     vsm_recorder_free(&c.rec);
   teardown(&c);
-  vsm_events_free(&c.events);
   free(c.handled);
   if (c.progress && c.progress != stderr && c.progress != o->progress_to)
     fclose(c.progress);
-  vsm_plan_free(&c.plan);
-  vsm_scenario_free(&c.s);
   return status;
 }

@@ -17,9 +17,9 @@
 #include <stdio.h>
 #include <stdint.h>
 
+#include "vsm_run.h"
 
 typedef struct {
-  const char *scenario;  /* path */
   const char *out;       /* output directory, NULL = out/<name> */
   uint32_t domain;
   uint32_t run;          /* 0 = pick a random run id */
@@ -30,18 +30,17 @@ typedef struct {
   int progress;          /* progress on the terminal even when stderr is not one */
   FILE *progress_to;     /* progress here instead (--progress-fd), NULL: as above */
   double realtime;       /* pace: simulated time = realtime x wall time; 0 = as fast as possible */
-  double t_end;          /* override of the scenario's t_end: NAN none, INFINITY open-ended */
-  const char *replay;    /* events.csv to replay instead of the scenario's disturbances */
   double launch_wall;    /* wall-clock time (vsm_cli_wall) of the run's launch, for startup_seconds */
   volatile sig_atomic_t *stop; /* count of SIGINT/SIGTERM/SIGHUP received */
   /* what the last signal was and who sent it, for the reason (NULL: "a signal") */
   void (*signal_text)(char *buf, size_t len);
-  int force_size;        /* --force-size: write outputs of any estimated size */
 } vsm_coord_opts;
 
-/* Exit status: 0 ok (also a run that diverged and was stopped early: status "unstable"),
- * 1 run failed or aborted, 2 invalid scenario or replay file. An open-ended run (t_end inf)
- * ends cleanly on the first SIGINT/SIGTERM or a stop request; a second signal aborts. */
-int vsm_coord_run(const vsm_coord_opts *opts);
+/* Run the described run (core/vsm_run: the scenario with its length, the plan, the events):
+ * run-time requests add to its plan and events, and its end trims them. Exit status: 0 ok
+ * (also a run that diverged and was stopped early: status "unstable"), 1 run failed or
+ * aborted, 2 the run id is another coordinator's. An open-ended run (t_end inf) ends cleanly
+ * on the first SIGINT/SIGTERM or a stop request; a second signal aborts. */
+int vsm_coord_run(const vsm_coord_opts *opts, vsm_run *run);
 
 #endif

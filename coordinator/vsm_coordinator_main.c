@@ -1,4 +1,6 @@
-/* vsm-coordinator: the run's coordinator process. Parses flags and runs vsm_coord_run(). */
+/* vsm-coordinator: the run's coordinator process. Parses flags, describes the run once
+ * (core/vsm_run: the scenario with its overrides, the plan, the discovery layout) and runs
+ * vsm_coord_run() on it, or prints the layout (--check, --dds-layout). */
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -11,11 +13,7 @@
 #include "vsm_cli.h"
 #include "vsm_coord.h"
 #include "vsm_log.h"
-#include "vsm_events.h"
-#include "vsm_place.h"
-#include "vsm_plan.h"
-#include "vsm_recorder.h"
-#include "vsm_scenario.h"
+#include "vsm_run.h"
 #include "vsm_status.h"
 
 static volatile sig_atomic_t stop_flag;
@@ -46,110 +44,42 @@ static void signal_text(char *buf, size_t len) {
   fclose(f);
 }
 
-/* --t-end T must be a whole number of the scenario's steps, and the trajectory must fit the
- * output limit (unless forced). t_end: NAN for the scenario's own. */
-static int check_run_length(const char *path, double t_end, int force) {
-  char err[1024];
-  vsm_scenario s = {0};
-  if (vsm_scenario_load(path, &s, err, sizeof err) != VSM_OK) {
-    VSM_ERROR("%s", err);
-    return 2;
+/* The coordinator's own refusals of a scenario, before its plan is built: more nodes than one
+ * DDS domain holds, and (--check, --dds-layout: before any process starts) DDS settings from
+ * the environment that the processes would refuse. */
+static int admit(const vsm_scenario *s, void *arg, char *err, size_t errlen) {
+  const int *check = arg;
+  char why[1024];
+  if (vsm_bus_check_capacity(s->n, why, sizeof why) != 0) {
+    snprintf(err, errlen, "%s: %s", s->path, why);
+    return -1;
   }
-  int rc = 0;
-  double steps = (double)s.steps;
-  if (isfinite(t_end)) {
-    const double q = t_end / s.dt;
-    const double k = floor(q + 0.5);
-    steps = k;
-    if (k < 1 || fabs(q - k) > 1e-9 * fmax(1.0, k)) {
-      VSM_ERROR("--t-end must be a whole number of steps of dt = %g (got %g); nearest valid values "
-                "are %.15g and %.15g",
-                s.dt, t_end, fmax(1.0, floor(q)) * s.dt, fmax(1.0, ceil(q)) * s.dt);
-      rc = 2;
-    }
-  }
-  const double bytes = isinf(t_end) ? 0.0 : vsm_recorder_estimate_bytes(steps, s.output_every, s.n);
-  if (rc == 0 && !force && bytes > VSM_OUTPUT_LIMIT) {
-    VSM_ERROR("%s: the outputs would take about %.3g GB (t_end %g s, output_interval %g s, %zu "
-              "nodes), more than the %.0f GB limit: use a longer output_interval or a shorter "
-              "t_end, or give --force-size",
-              path, bytes / 1e9, (double)steps * s.dt, s.output_interval, s.n, VSM_OUTPUT_LIMIT / 1e9);
-    rc = 2;
-  }
-  vsm_scenario_free(&s);
-  return rc;
+  if (*check && vsm_bus_check_env(err, errlen) != 0)
+    return -1;
+  return 0;
 }
 
-/* --check: everything the run would refuse (scenario, initial equilibrium, replay file),
- * refused now, before any process starts. */
-static int check_scenario(const char *path, const char *replay, int layout, unsigned ncpu) {
-  char err[1024];
-  vsm_scenario s = {0};
-  vsm_plan plan;
-  if (vsm_plan_load(path, &s, &plan, err, sizeof err) != VSM_OK) {
+/* --check: the node ids one per line; --dds-layout: each node's position (1..N, the
+ * coordinator is 0), with --cpus its CPU slot, and its discovery peers' positions, from which
+ * a launcher gives every process its discovery peers. */
+static int print_layout(vsm_run *run, int layout, unsigned ncpu) {
+  char err[256];
+  if (layout && vsm_run_layout(run, ncpu, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
-    return 2;
+    return 1;
   }
-  int rc = 0;
-  if (vsm_bus_check_capacity(s.n, err, sizeof err) != 0) {
-    VSM_ERROR("%s: %s", path, err);
-    rc = 2;
-  }
-  if (rc == 0 && vsm_bus_check_env(err, sizeof err) != 0) {
-    VSM_ERROR("%s", err);
-    rc = 2;
-  }
-  if (rc == 0 && replay) {
-    vsm_event_log log = {0};
-    long stop = -1;
-    if (vsm_events_read_csv(replay, &log, err, sizeof err) != VSM_OK ||
-        vsm_events_apply(&log, replay, &plan, &stop, err, sizeof err) != VSM_OK) {
-      VSM_ERROR("%s", err);
-      rc = 2;
-    }
-    vsm_events_free(&log);
-  }
-  /* --dds-layout: each node's position (1..N, the coordinator is 0) and its neighbours'
-   * positions, from which a launcher gives every process its discovery peers */
-  /* With the one-round exchange a node also hears its neighbours' neighbours. */
-  const int hop = plan.exchange == VSM_EXCHANGE_ONE_ROUND;
-  unsigned char *peer = calloc(s.n + 1, 1);
-  /* --cpus N: each node's CPU slot, printed after its position: 0..B-1 for B blocks of the
-   * coupling graph, B = vsm_place_blocks(n, N) <= N (core/vsm_place.h) */
-  unsigned *slot = ncpu ? calloc(s.n + 1, sizeof *slot) : NULL;
-  if (rc == 0 && ncpu &&
-      (!slot || vsm_place(s.n, plan.nb_off, plan.nb_idx, vsm_place_blocks(s.n, ncpu), slot) != 0)) {
-    VSM_ERROR("out of memory placing %zu nodes on %u CPUs", s.n, ncpu);
-    rc = 1;
-  }
-  for (size_t i = 0; rc == 0 && i < s.n; i++) {
-    printf("%u", s.nodes[i].id);
-    if (layout && peer) {
-      memset(peer, 0, s.n);
-      for (size_t e = plan.nb_off[i]; e < plan.nb_off[i + 1]; e++) {
-        const size_t j = plan.nb_idx[e];
-        peer[j] = 1;
-        for (size_t f = plan.nb_off[j]; hop && f < plan.nb_off[j + 1]; f++)
-          peer[plan.nb_idx[f]] = 1;
-      }
-      peer[i] = 0;
+  for (size_t i = 0; i < run->s.n; i++) {
+    printf("%u", run->s.nodes[i].id);
+    if (layout) {
       printf(" %zu ", i + 1);
-      if (slot)
-        printf("%u ", slot[i]);
-      int first = 1;
-      for (size_t j = 0; j < s.n; j++)
-        if (peer[j]) {
-          printf("%s%zu", first ? "" : ",", j + 1);
-          first = 0;
-        }
+      if (run->slot)
+        printf("%u ", run->slot[i]);
+      for (size_t e = run->peer_off[i]; e < run->peer_off[i + 1]; e++)
+        printf("%s%zu", e > run->peer_off[i] ? "," : "", run->peer_idx[e] + 1);
     }
     putchar('\n');
   }
-  free(peer);
-  free(slot);
-  vsm_plan_free(&plan);
-  vsm_scenario_free(&s);
-  return rc;
+  return 0;
 }
 
 static void usage(FILE *f) {
@@ -218,8 +148,9 @@ int main(int argc, char **argv) {
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 5.0, .t_end = NAN, .stop = &stop_flag,
-                    .signal_text = signal_text};
+  vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 5.0, .stop = &stop_flag,
+                      .signal_text = signal_text};
+  vsm_run_request q = {.t_end = NAN, .size_rule = VSM_RUN_SIZE_ASKED, .admit = admit};
   char err[1024];
   double scale; /* slow machines (sanitizers, loaded CI) scale every default deadline */
   if (vsm_cli_env_scale(&scale, err, sizeof err) != 0) {
@@ -269,15 +200,15 @@ int main(int argc, char **argv) {
       break;
     case 'e':
       if (!strcmp(optarg, "inf")) {
-        o.t_end = INFINITY;
-      } else if (vsm_cli_double(optarg, 1e-9, 1e12, &o.t_end) != 0) {
+        q.t_end = INFINITY;
+      } else if (vsm_cli_double(optarg, 1e-9, 1e12, &q.t_end) != 0) {
         VSM_ERROR("--t-end must be a positive number of seconds or inf (got '%s')", optarg);
         return 2;
       }
       break;
-    case 'p': o.replay = optarg; break;
+    case 'p': q.replay = optarg; break;
     case 'P': o.progress = 1; break;
-    case 'F': o.force_size = 1; break;
+    case 'F': q.force_size = 1; break;
     case 'G': {
       long fd;
       if (vsm_cli_long(optarg, 3, 255, &fd) != 0) {
@@ -298,18 +229,27 @@ int main(int argc, char **argv) {
     VSM_ERROR("expected exactly one SCENARIO.json argument (see --help)");
     return 2;
   }
-  o.scenario = argv[optind];
+  q.scenario = argv[optind];
   if (ncpu && check < 2) {
     VSM_ERROR("--cpus only goes with --dds-layout (see --help)");
     return 2;
   }
-  if (check_run_length(o.scenario, o.t_end, o.force_size) != 0)
-    return 2;
-  if (check)
-    return check_scenario(o.scenario, o.replay, check > 1, ncpu);
   /* keep an inherited SIG_IGN for SIGINT/SIGHUP (started in the background by a script, which
-   * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script */
-  vsm_cli_signals(on_signal, 1);
+   * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script; a run counts
+   * a signal from here on, while its plan is built too */
+  if (!check)
+    vsm_cli_signals(on_signal, 1);
+  q.admit_arg = &check;
+  vsm_run run;
+  if (vsm_run_describe(&q, &run, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  if (check) {
+    const int rc = print_layout(&run, check > 1, ncpu);
+    vsm_run_free(&run);
+    return rc;
+  }
   /* start-up is measured from the launch: the launcher's time if it says (run_scenario.sh
    * exports VSM_LAUNCH_TIME, wall-clock seconds), else this process's start */
   o.launch_wall = t_launch;
@@ -321,5 +261,7 @@ int main(int argc, char **argv) {
   double v;
   if (lt && *lt && vsm_cli_double(lt, 0.0, 1e11, &v) == 0 && v <= t_launch && v > t_launch - 3600)
     o.launch_wall = v;
-  return vsm_coord_run(&o);
+  const int rc = vsm_coord_run(&o, &run);
+  vsm_run_free(&run);
+  return rc;
 }
