@@ -1,17 +1,16 @@
 /* vsm-reference: the scenario solved in one process with no DDS, writing the same outputs as
  * vsm-coordinator. Users check the co-simulation against it and measure its overhead. */
 #include <getopt.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "vsm_cli.h"
-#include "vsm_events.h"
 #include "vsm_log.h"
-#include "vsm_plan.h"
 #include "vsm_recorder.h"
 #include "vsm_refsim.h"
-#include "vsm_scenario.h"
+#include "vsm_run.h"
 #include "vsm_status.h"
 
 static void usage(FILE *f) {
@@ -57,67 +56,39 @@ int main(int argc, char **argv) {
     return 2;
   }
   char err[1024];
-  vsm_scenario s = {0};
-  vsm_plan plan;
+  const vsm_run_request q = {.scenario = argv[optind],
+                             .t_end = NAN,
+                             .replay = replay,
+                             .force_size = force_size,
+                             .size_rule = VSM_RUN_SIZE_RUN};
+  vsm_run run;
+  if (vsm_run_describe(&q, &run, err, sizeof err) != VSM_OK) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  const vsm_scenario *s = &run.s;
+  vsm_plan *plan = &run.plan;
+  vsm_event_log *events = &run.events;
   vsm_recorder rec;
-  int rc = vsm_plan_load(argv[optind], &s, &plan, err, sizeof err);
-  if (rc != VSM_OK) {
-    VSM_ERROR("%s", err);
-    return 2;
-  }
-  vsm_event_log events = {0};
-  if (replay) {
-    long stop = -1;
-    rc = vsm_events_read_csv(replay, &events, err, sizeof err);
-    for (size_t k = 0; rc == VSM_OK && k < events.n; k++)
-      if (events.v[k].kind == VSM_EV_STOP && (stop < 0 || events.v[k].step < stop))
-        stop = events.v[k].step;
-    if (rc == VSM_OK && stop >= 0) {
-      s.steps = stop;
-      s.t_end = (double)stop * s.dt;
-    }
-    if (rc == VSM_OK)
-      rc = vsm_events_apply(&events, replay, &plan, &stop, err, sizeof err);
-  } else {
-    rc = vsm_events_add_scenario(&events, &s);
-    if (rc != VSM_OK)
-      snprintf(err, sizeof err, "out of memory");
-  }
-  const double bytes = vsm_recorder_estimate_bytes((double)s.steps, s.output_every, s.n);
-  if (rc == VSM_OK && !force_size && bytes > VSM_OUTPUT_LIMIT) {
-    snprintf(err, sizeof err,
-             "%s: the outputs would take about %.3g GB (t_end %g s, output_interval %g s, %zu "
-             "nodes), more than the %.0f GB limit: use a longer output_interval or a shorter "
-             "t_end, or give --force-size",
-             argv[optind], bytes / 1e9, s.t_end, s.output_interval, s.n, VSM_OUTPUT_LIMIT / 1e9);
-    rc = VSM_EINVAL;
-  }
-  if (rc != VSM_OK) {
-    VSM_ERROR("%s", err);
-    vsm_events_free(&events);
-    vsm_plan_free(&plan);
-    vsm_scenario_free(&s);
-    return 2;
-  }
   char defdir[512];
   if (!out) {
-    snprintf(defdir, sizeof defdir, "out/%s-reference", s.name);
+    snprintf(defdir, sizeof defdir, "out/%s-reference", s->name);
     out = defdir;
   }
   int status = 1;
   double t0 = vsm_cli_now();
-  if (vsm_recorder_open(&rec, &plan, out, err, sizeof err) != VSM_OK) {
+  if (vsm_recorder_open(&rec, plan, out, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     goto done_plan;
   }
-  rc = vsm_refsim_run(&plan, &rec);
+  const int rc = vsm_refsim_run(plan, &rec);
   if (rc != VSM_OK && rc != VSM_EUNSTABLE) {
     VSM_ERROR("run failed: %s", vsm_strstatus(rc));
     goto done_rec;
   }
   char why[128] = "";
   if (rc == VSM_EUNSTABLE) {
-    snprintf(why, sizeof why, "diverged at t = %.6g s: stopped early", (double)rec.last_step * s.dt);
+    snprintf(why, sizeof why, "diverged at t = %.6g s: stopped early", (double)rec.last_step * s->dt);
     VSM_WARN("run %s", why);
   }
   vsm_recorder_final fin = {.mode = "reference",
@@ -125,13 +96,13 @@ int main(int argc, char **argv) {
                             .reason = why[0] ? why : NULL,
                             .wall_seconds = vsm_cli_now() - t0,
                             .startup_seconds = -1.0,
-                            .events = &events};
-  vsm_events_trim(&events, rec.last_step);
-  vsm_plan_trim(&plan, rec.last_step);
-  vsm_plan_update_final_eq(&plan);
+                            .events = events};
+  vsm_events_trim(events, rec.last_step);
+  vsm_plan_trim(plan, rec.last_step);
+  vsm_plan_update_final_eq(plan);
   char evpath[4200];
   snprintf(evpath, sizeof evpath, "%s/events.csv", out);
-  if (vsm_events_write_csv(&events, s.dt, evpath, err, sizeof err) != VSM_OK) {
+  if (vsm_events_write_csv(events, s->dt, evpath, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     goto done_rec;
   }
@@ -145,8 +116,6 @@ int main(int argc, char **argv) {
 done_rec:
   vsm_recorder_free(&rec);
 done_plan:
-  vsm_events_free(&events);
-  vsm_plan_free(&plan);
-  vsm_scenario_free(&s);
+  vsm_run_free(&run);
   return status;
 }
