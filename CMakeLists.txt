@@ -60,7 +60,10 @@ add_executable(vsm-node nodes/vsm_node_main.c nodes/vsm_node.c nodes/vsm_node_co
 target_include_directories(vsm-node PRIVATE nodes)
 target_link_libraries(vsm-node PRIVATE vsm_transport)
 
-add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c coordinator/vsm_coord.c)
+add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c coordinator/vsm_coord.c
+  coordinator/vsm_coord_runid.c coordinator/vsm_coord_handshake.c coordinator/vsm_coord_clock.c
+  coordinator/vsm_coord_collect.c coordinator/vsm_coord_requests.c coordinator/vsm_coord_audit.c
+  coordinator/vsm_coord_status.c coordinator/vsm_coord_summary.c)
 target_include_directories(vsm-coordinator PRIVATE coordinator)
 target_link_libraries(vsm-coordinator PRIVATE vsm_transport)
 

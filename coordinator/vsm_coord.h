@@ -1,6 +1,7 @@
 /* vsm_coord: the coordinator of one run (the logic behind vsm-coordinator's thin main).
  *
- * It owns the scenario: validates it, solves the initial angles, answers each node's Join with
+ * It runs a run described by core/vsm_run (the scenario validated with its overrides, the
+ * initial angles solved in the plan): it answers each node's Join with
  * that node's parameters and neighbour list (or a refusal: unknown or duplicate id), waits for
  * every node to be wired up (a deadline names the missing ones), then drives the lockstep
  * clock: a Tick grants a block of steps with the reference omega_ref at every stage time and
@@ -8,7 +9,8 @@
  * last step it has recorded. It collects every node's states (sent in Report blocks) into the
  * recorder (trajectory, metrics, summary), ends
  * the run with an END tick, and aborts with a reason (ABORT tick, status "aborted") if a node
- * is lost or a step does not complete within the step timeout. */
+ * is lost or a step does not complete within the step timeout. Its files, one concern each,
+ * are listed in vsm_coord_ctx.h. */
 #ifndef VSM_COORD_H
 #define VSM_COORD_H
 

@@ -1,0 +1,279 @@
+/* vsm_coord_clock: the lockstep clock. After the start phase (every node joined and wired up,
+ * a deadline that runs from the last progress), a Tick grants a block of steps with the
+ * reference omega_ref at every stage time and the power increments that apply at each step,
+ * never more than VSM_TICK_WINDOW steps ahead of the last recorded step and, when paced, not
+ * ahead of the wall clock. A step that does not complete within the step timeout, a lost node
+ * or a second signal aborts the run; the message names the node(s) missing. */
+#include "vsm_coord_ctx.h"
+
+#include <limits.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "vsm_cli.h"
+#include "vsm_log.h"
+#include "vsm_status.h"
+
+/* Grant steps [step, step + count) (kind 0), or end/abort the run (kind 1/2, count 0). */
+int coord_publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason) {
+  size_t ne = 0, cap = 0;
+  if (c->ev_next < c->plan->n_ev && c->plan->ev[c->ev_next].step < step) {
+    VSM_ERROR("internal error: an event for step %ld was added after step %lld was granted",
+              c->plan->ev[c->ev_next].step, step);
+    return VSM_EINVAL;
+  }
+  for (size_t e = c->ev_next; e < c->plan->n_ev && c->plan->ev[e].step < step + count; e++)
+    cap++;
+  free(c->evbuf);
+  c->evbuf = calloc(cap + 1, sizeof *c->evbuf);
+  if (!c->evbuf)
+    return VSM_ENOMEM;
+  for (uint32_t k = 0; k < count; k++) {
+    vsm_plan_omega_ref(c->plan, (long)(step + k), &c->refbuf[3 * k]);
+    while (c->ev_next < c->plan->n_ev && c->plan->ev[c->ev_next].step == step + k) {
+      const vsm_plan_event *e = &c->plan->ev[c->ev_next++];
+      c->evbuf[ne].step = e->step;
+      c->evbuf[ne].node = c->s->nodes[e->node].id;
+      c->evbuf[ne].dP = e->dP;
+      ne++;
+    }
+  }
+  vsm_Tick t;
+  vsm_codec_tick_encode(c->run, step, count, kind, reason, c->final, c->refbuf, c->evbuf, ne, &t);
+  return vsm_bus_write(c->bus, VSM_TOPIC_TICK, &t);
+}
+
+static void ignore_sample(void *ctx, const void *sample, int alive, double latency) {
+  (void)ctx;
+  (void)sample;
+  (void)alive;
+  (void)latency;
+}
+
+int coord_drain(coord_ctx *c) {
+  /* other coordinators' RunInfo first: before the clock, one that takes our id stops us
+   * before we answer another Join (c->id_taken); after it, the samples (ours too) are only
+   * taken, so that they do not keep waking every wait */
+  if (c->next_tick < 0) {
+    if (!c->id_taken && coord_run_id_lost(c, c->lost_msg, sizeof c->lost_msg))
+      c->id_taken = 1;
+    if (c->id_taken)
+      return VSM_OK;
+  } else if (vsm_bus_take(c->bus, VSM_TOPIC_RUN, ignore_sample, NULL) < 0) {
+    return VSM_EDDS;
+  }
+  if (c->watching && vsm_bus_take_endpoints(c->bus, coord_on_endpoint, c) < 0)
+    return VSM_EDDS;
+  if (vsm_bus_take(c->bus, VSM_TOPIC_JOIN, coord_on_join, c) < 0 ||
+      vsm_bus_take(c->bus, VSM_TOPIC_REQUEST, coord_on_request, c) < 0)
+    return VSM_EDDS;
+  if (vsm_bus_take(c->bus, VSM_TOPIC_REPORT, coord_on_report, c) < 0) /* before the clock: dropped */
+    return VSM_EDDS;
+  return VSM_OK;
+}
+
+void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
+  size_t used = 0;
+  buf[0] = 0;
+  const row_slot *r = &c->rows[c->next_rec % ROW_RING];
+  for (size_t i = 0; i < c->n && used + 16 < len; i++) {
+    int miss = what == 0 ? !c->nodes[i].nonce
+               : what == 1 ? !c->nodes[i].ready
+               : what == 2 ? !(c->nodes[i].left || c->nodes[i].lost)
+                           : !(r->step == c->next_rec && r->got[i]);
+    if (miss)
+      used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", c->s->nodes[i].id);
+  }
+}
+
+/* c->sig_msg: which signal, from whom (the launcher's note when it forwarded one). */
+static void note_signal(coord_ctx *c) {
+  c->signals_seen = (int)*c->o->stop;
+  if (c->o->signal_text)
+    c->o->signal_text(c->sig_msg, sizeof c->sig_msg);
+  else
+    snprintf(c->sig_msg, sizeof c->sig_msg, "a signal");
+}
+
+/* The start phase: every node joined and wired up. Start-up is a phase, not a step: the
+ * deadline runs from the last progress seen (a node joining, a node reporting ready), so a
+ * large run that is still discovering is never cut off, and a stuck one is named
+ * start_timeout after it stopped moving. */
+static int wait_for_nodes(coord_ctx *c) {
+  char miss[256];
+  c->next_tick = -1;
+  double last_move = vsm_cli_now();
+  int seen_joined = 0, seen_ready = 0;
+  for (;;) {
+    if (coord_drain(c) != VSM_OK)
+      return VSM_EDDS;
+    if (c->id_taken) /* before all_ready: the claim this drain took is not seen again below */
+      return VSM_EREJECT;
+    if (coord_all_ready(c))
+      return VSM_OK;
+    int nj = 0, nr = 0;
+    for (size_t i = 0; i < c->n; i++) {
+      nj += c->nodes[i].nonce != 0;
+      nr += c->nodes[i].ready;
+    }
+    if (nj != seen_joined || nr != seen_ready) {
+      seen_joined = nj;
+      seen_ready = nr;
+      last_move = vsm_cli_now();
+    }
+    if (c->lost_any)
+      return VSM_ELOST;
+    if (*c->o->stop) {
+      note_signal(c);
+      snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted while waiting for the nodes: %s",
+               c->sig_msg);
+      return VSM_EINTR;
+    }
+    double rem = last_move + c->o->start_timeout - vsm_cli_now();
+    if (rem <= 0) {
+      char ready[256];
+      coord_missing_nodes(c, 0, miss, sizeof miss);
+      coord_missing_nodes(c, 1, ready, sizeof ready);
+      if (miss[0])
+        snprintf(c->lost_msg, sizeof c->lost_msg,
+                 "start deadline passed (no progress for %.0f s): node(s) %s never joined",
+                 c->o->start_timeout, miss);
+      else if (ready[0])
+        snprintf(c->lost_msg, sizeof c->lost_msg,
+                 "start deadline passed (no progress for %.0f s): node(s) %s joined but never got wired up",
+                 c->o->start_timeout, ready);
+      else
+        snprintf(c->lost_msg, sizeof c->lost_msg,
+                 "start deadline passed (no progress for %.0f s): every node reported ready but the "
+                 "coordinator's own endpoints never matched all of them",
+                 c->o->start_timeout);
+      return VSM_ETIMEOUT;
+    }
+    /* the matches all_ready() checks wake no wait: short slices */
+    if (vsm_bus_wait(c->bus, rem < VSM_BUS_WAIT_SLICE ? rem : VSM_BUS_WAIT_SLICE) < 0)
+      return VSM_EDDS;
+  }
+}
+
+/* The clock starts, unless a claim of our id that takes it came in at the last moment. */
+static int start_clock(coord_ctx *c) {
+  if (coord_run_id_lost(c, c->lost_msg, sizeof c->lost_msg)) {
+    c->id_taken = 1;
+    return VSM_EREJECT;
+  }
+  c->next_tick = 0;
+  c->next_rec = 0;
+  coord_announce(c, 1);
+  const double t0 = vsm_cli_now();
+  c->startup_seconds = vsm_cli_wall() - c->o->launch_wall;
+  VSM_INFO("all %zu nodes ready: the clock starts %.3f s after launch", c->n, c->startup_seconds);
+  c->t_run_start = c->t_status = c->t_progress = t0;
+  return VSM_OK;
+}
+
+/* The last step the pace allows by now: step n may start once realtime * wall >= n dt
+ * (LLONG_MAX unpaced). */
+static long long paced_step(const coord_ctx *c, double now) {
+  if (c->o->realtime > 0)
+    return (long long)floor(c->o->realtime * (now - c->t_run_start) / c->s->dt);
+  return LLONG_MAX;
+}
+
+/* Grant: within the window, not past the last step, and (paced) not ahead of the wall clock. */
+static int grant(coord_ctx *c, long long pace) {
+  const long long lim = coord_last_step(c);
+  while (c->next_tick <= lim && c->next_tick <= pace) {
+    long long count = lim + 1 - c->next_tick;
+    if (count > VSM_TICK_BATCH)
+      count = VSM_TICK_BATCH;
+    if (pace != LLONG_MAX && c->next_tick + count - 1 > pace)
+      count = pace - c->next_tick + 1;
+    if (c->next_tick + count > c->next_rec + VSM_TICK_WINDOW)
+      break;
+    int rc = coord_publish_tick(c, c->next_tick, (uint32_t)count, 0, NULL);
+    if (rc != VSM_OK) {
+      snprintf(c->lost_msg, sizeof c->lost_msg, "publishing tick %lld failed: %s", c->next_tick,
+               vsm_strstatus(rc));
+      return rc;
+    }
+    c->next_tick += count;
+  }
+  return VSM_OK;
+}
+
+/* A signal since the last look: the first one ends an open-ended (or already stopping) run
+ * cleanly, any other aborts it (VSM_EINTR). */
+static int take_signal(coord_ctx *c) {
+  if (*c->o->stop <= c->signals_seen)
+    return VSM_OK;
+  note_signal(c);
+  if ((c->final < 0 || c->stop_requested) && c->signals_seen == 1) {
+    coord_request_stop(c, coord_earliest_step(c), c->sig_msg); /* open-ended: a signal ends it cleanly */
+    return VSM_OK;
+  }
+  /* no step here: the node and the log name the step the abort came at */
+  snprintf(c->lost_msg, sizeof c->lost_msg, "interrupted: %s", c->sig_msg);
+  return VSM_EINTR;
+}
+
+/* How long to wait for samples: 0.1 s, or less when the pace makes the next step due sooner. */
+static double wait_slice(const coord_ctx *c, double now) {
+  double wait = 0.1;
+  if (c->o->realtime > 0) {
+    const double due = c->t_run_start + (double)(c->next_tick) * c->s->dt / c->o->realtime - now;
+    if (due < wait)
+      wait = due > 0.0005 ? due : 0.0005;
+  }
+  return wait;
+}
+
+/* Returns VSM_OK when the run completed, else a status with c->lost_msg describing why. */
+int coord_lockstep(coord_ctx *c) {
+  char miss[256];
+  int rc = wait_for_nodes(c);
+  if (rc == VSM_OK)
+    rc = start_clock(c);
+  if (rc != VSM_OK)
+    return rc;
+  double last_progress = c->t_run_start;
+  for (;;) {
+    const long long pace = paced_step(c, vsm_cli_now());
+    if ((rc = grant(c, pace)) != VSM_OK)
+      return rc;
+    if (coord_drain(c) != VSM_OK)
+      return VSM_EDDS;
+    int progressed = 0;
+    if ((rc = coord_record_steps(c, &progressed)) != VSM_OK)
+      return rc;
+    if (c->final >= 0 && c->next_rec > c->final)
+      return VSM_OK;
+    if (c->lost_any)
+      return VSM_ELOST;
+    if ((rc = take_signal(c)) != VSM_OK)
+      return rc;
+    const double now = vsm_cli_now();
+    if (now - c->t_status >= 0.2)
+      coord_publish_status(c, 1, now);
+    if (now - c->t_progress >= 0.2)
+      coord_show_progress(c, now, 0);
+    if (progressed) {
+      last_progress = now;
+      continue;
+    }
+    /* paced: a step not yet due is not a stall */
+    const int waiting_for_clock = c->next_tick <= coord_last_step(c) && c->next_tick > pace &&
+                                  c->next_rec == c->next_tick;
+    if (waiting_for_clock)
+      last_progress = now;
+    if (now - last_progress > c->o->step_timeout) {
+      coord_missing_nodes(c, 3, miss, sizeof miss);
+      snprintf(c->lost_msg, sizeof c->lost_msg,
+               "step %lld did not complete within the step timeout (%.1f s): no state from node(s) %s",
+               c->next_rec, c->o->step_timeout, miss);
+      return VSM_ETIMEOUT;
+    }
+    if (vsm_bus_wait(c->bus, wait_slice(c, now)) < 0)
+      return VSM_EDDS;
+  }
+}

@@ -1,0 +1,151 @@
+/* vsm_coord_ctx: the state of one run's coordinator, shared by the files of vsm-coordinator
+ * (private).
+ *
+ *   vsm_coord.c            the run's assembly: the participant, the outputs, the wiring, the
+ *                          lockstep and the summary, in that order (vsm_coord_run)
+ *   vsm_coord_runid.c      the run id: its announcement (RunInfo) and the claim that no other
+ *                          coordinator has it, before the clock and until it starts
+ *   vsm_coord_handshake.c  the nodes' Join: answered with a Config (or a refusal), their
+ *                          ready and goodbye phases, and the one-round exchange's Network
+ *   vsm_coord_clock.c      the lockstep clock: the start phase, Tick grants within the window
+ *                          and the pace, the deadlines and the node(s) they name
+ *   vsm_coord_collect.c    the Report rows: held by step until every node's is here, then
+ *                          recorded in step order (and published on the trace topic)
+ *   vsm_coord_requests.c   run-time requests (vsm-inject): power steps, omega_ref, stops
+ *   vsm_coord_audit.c      foreign endpoints on the run's lockstep topics, named once
+ *   vsm_coord_status.c     the Status samples (vsm-monitor) and the progress line
+ *   vsm_coord_summary.c    the end of the run (END or ABORT tick, the nodes' goodbyes) and its
+ *                          summary (events.csv, summary.json, the power-sharing table)
+ * See vsm_coord.h for what the coordinator does and docs/protocol.md for the messages. */
+#ifndef VSM_COORD_CTX_H
+#define VSM_COORD_CTX_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "vsm_bus.h"
+#include "vsm_codec.h"
+#include "vsm_coord.h"
+#include "vsm_events.h"
+#include "vsm_plan.h"
+#include "vsm_recorder.h"
+#include "vsm_run.h"
+#include "vsm_scenario.h"
+
+#define ROW_RING (VSM_TICK_WINDOW + 4)
+
+typedef struct {
+  uint64_t nonce; /* 0 = unassigned */
+  int32_t pid;
+  int ready, left, lost;
+  size_t n_lat;
+  vsm_link_latency *lat; /* [n_lat] incoming links, reported when leaving */
+  unsigned long long dropped;
+  vsm_guid guid; /* its participant (from its hello), to tell its endpoints from strangers' */
+  int have_guid;
+} node_slot;
+
+/* A reader or writer on a lockstep topic that is not the coordinator's or an accepted node's. */
+typedef struct {
+  vsm_guid endpoint;
+  const char *topic; /* static (vsm_bus) */
+  int reader;
+  char participant[128]; /* name, or the GUID when it has none */
+  char guid[VSM_GUID_STRLEN];
+} foreign_ep;
+
+typedef struct {
+  long long step; /* -1 = empty */
+  size_t have;    /* how many nodes reported */
+  unsigned char *got;
+  vsm_sample *rows;
+} row_slot;
+
+typedef struct {
+  const vsm_coord_opts *o;
+  const vsm_scenario *s;     /* the run's (vsm_run) */
+  vsm_plan *plan;            /* the run's: requests add to it */
+  vsm_recorder rec;
+  vsm_bus *bus;
+  uint32_t run;
+  size_t n;
+  node_slot *nodes;
+  uint32_t *ids_sorted; /* ids in ascending order */
+  size_t *idx_sorted;   /* matching node indices */
+  row_slot rows[ROW_RING];
+  long long next_tick, next_rec;
+  size_t ev_next;
+  vsm_Event *evbuf;
+  double refbuf[3 * VSM_TICK_BATCH];
+  int lost_any;
+  char lost_msg[1024];
+  unsigned long long dropped_foreign, dropped_bad;
+  /* run-time control (issue: injection, pacing, open-ended runs) */
+  long long final;           /* the last step; -1 while open-ended */
+  int stop_requested;        /* a clean stop was asked for */
+  int signals_seen;          /* SIGINT/SIGTERM handled so far */
+  int finished;              /* the lockstep is over: requests are refused */
+  vsm_event_log *events;     /* the run's: everything applied, for events.csv and the summary */
+  uint64_t *handled;         /* request ids answered */
+  size_t n_handled, cap_handled;
+  double t_run_start;        /* wall time the clock started */
+  double t_status, t_progress;
+  long long status_step;
+  FILE *progress;            /* NULL: no progress display */
+  double startup_seconds;    /* launch to clock start; -1 until the clock starts */
+  int hop;                   /* the one-round exchange (Network published) */
+  const char *exchange;      /* summary.json "exchange": one-round, two-round, four-round, zoh */
+  unsigned long long trace_dropped; /* trace samples an observer was too slow to take */
+  int watching;              /* vsm_bus_watch_run is on: foreign endpoints are noticed */
+  vsm_guid self;             /* our own participant */
+  foreign_ep *foreign;       /* every foreign endpoint seen, in order */
+  size_t n_foreign, cap_foreign;
+  char sig_msg[512];         /* the last signal handled and who sent it */
+  char host[64];             /* for RunInfo */
+  int id_taken;              /* another coordinator has our run id (found after the probe) */
+} coord_ctx;
+
+/* vsm_coord_handshake.c */
+long coord_index_of(const coord_ctx *c, uint32_t id);
+int coord_id_list(const coord_ctx *c, char *buf, size_t len);
+void coord_on_join(void *ctx, const void *sample, int alive, double latency);
+int coord_all_ready(coord_ctx *c);
+int coord_all_left(coord_ctx *c);
+int coord_publish_network(coord_ctx *c);
+
+/* vsm_coord_runid.c */
+uint32_t coord_random_run_id(void);
+void coord_announce(coord_ctx *c, int state);
+int coord_claim_run_id(coord_ctx *c, char *err, size_t errlen);
+int coord_run_id_lost(coord_ctx *c, char *err, size_t errlen);
+
+/* vsm_coord_clock.c */
+int coord_publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason);
+int coord_drain(coord_ctx *c);
+void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len);
+int coord_lockstep(coord_ctx *c);
+
+/* vsm_coord_collect.c */
+void coord_on_report(void *ctx, const void *sample, int alive, double latency);
+int coord_record_steps(coord_ctx *c, int *progressed);
+void coord_publish_trace(void *ctx, long step, double t, uint32_t node, const double v[7]);
+
+/* vsm_coord_requests.c */
+long long coord_earliest_step(const coord_ctx *c);
+long long coord_last_step(const coord_ctx *c);
+void coord_request_stop(coord_ctx *c, long long step, const char *source);
+void coord_on_request(void *ctx, const void *sample, int alive, double latency);
+
+/* vsm_coord_audit.c */
+void coord_on_endpoint(void *ctx, const vsm_bus_endpoint *e);
+
+/* vsm_coord_status.c */
+void coord_open_progress(coord_ctx *c);
+void coord_publish_status(coord_ctx *c, int state, double now);
+void coord_show_progress(coord_ctx *c, double now, int last);
+
+/* vsm_coord_summary.c */
+int coord_finish(coord_ctx *c, int rc, const char *out);
+
+#endif
