@@ -34,7 +34,7 @@ target_link_libraries(vsm_numerics PUBLIC GSL::gsl m)
 add_library(vsm_core STATIC
   core/vsm_scenario.c core/vsm_recorder.c core/vsm_log.c core/vsm_cli.c core/vsm_plan.c
   core/vsm_refsim.c core/vsm_events.c core/vsm_matpower.c core/vsm_dyn.c core/vsm_case.c
-  core/vsm_place.c core/vsm_file.c)
+  core/vsm_place.c core/vsm_file.c core/vsm_run.c)
 target_include_directories(vsm_core PUBLIC core)
 target_link_libraries(vsm_core PUBLIC vsm_numerics PkgConfig::CJSON)
 
@@ -65,7 +65,10 @@ add_executable(vsm-relay relay/vsm_relay_main.c relay/vsm_relay.c)
 target_include_directories(vsm-relay PRIVATE relay)
 target_link_libraries(vsm-relay PRIVATE vsm_transport)
 
-add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c coordinator/vsm_coord.c)
+add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c coordinator/vsm_coord.c
+  coordinator/vsm_coord_runid.c coordinator/vsm_coord_handshake.c coordinator/vsm_coord_clock.c
+  coordinator/vsm_coord_collect.c coordinator/vsm_coord_requests.c coordinator/vsm_coord_audit.c
+  coordinator/vsm_coord_status.c coordinator/vsm_coord_summary.c)
 target_include_directories(vsm-coordinator PRIVATE coordinator)
 target_link_libraries(vsm-coordinator PRIVATE vsm_transport)
 
