@@ -173,8 +173,9 @@ int coord_all_ready(coord_ctx *c) {
       return 0;
   if (c->plan->relay && !c->relay.ready)
     return 0;
-  int r, w;
-  if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || r < (int)c->n)
+  int r, w; /* (the relay reads the Ticks too: it computes with their reference) */
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK ||
+      r < (int)c->n + (c->plan->relay ? 1 : 0))
     return 0;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || w < (int)c->n)
     return 0;

@@ -168,7 +168,7 @@ rules_for() { # the allow rule's criteria for an identity
       crit subscribe 'vsm.run.*' vsm_tick vsm_state vsm_stage vsm_bundle ;;
     relay) # a dense run's relay (vsm-relay): every node's State and Stage in, bundles out
       crit publish vsm vsm_join
-      crit subscribe vsm vsm_config
+      crit subscribe vsm vsm_config vsm_network
       crit publish 'vsm.run.*' vsm_bundle
       crit subscribe 'vsm.run.*' vsm_tick vsm_state vsm_stage ;;
     injector)

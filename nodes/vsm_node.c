@@ -30,7 +30,8 @@ static int wired_ready(node_ctx *c) {
   if (c->relay) {
     if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || r < 1 ||
         vsm_bus_matched(c->bus, VSM_TOPIC_BUNDLE, &r, &w) != VSM_OK || w < 1 ||
-        (!c->hop && (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < 1)))
+        (!c->hop && !c->relay_stages &&
+         (vsm_bus_matched(c->bus, VSM_TOPIC_STAGE, &r, &w) != VSM_OK || r < 1)))
       return 0;
     k = 0; /* the neighbour checks below are the relay's now */
   }
@@ -117,7 +118,8 @@ int vsm_node_run(const vsm_node_opts *o) {
    * exchange the two-hop neighbourhood */
   /* (with a relay, only to the relay, self 0, and back from it as Bundles) */
   const size_t n_ex = c.relay ? 1 : c.hop ? c.n_mem : c.k;
-  const unsigned ex_mask = VSM_BIT(VSM_TOPIC_STATE) | (c.hop ? 0u : VSM_BIT(VSM_TOPIC_STAGE));
+  const unsigned ex_mask =
+      VSM_BIT(VSM_TOPIC_STATE) | (c.hop || c.relay_stages ? 0u : VSM_BIT(VSM_TOPIC_STAGE));
   uint32_t *nb_ids = calloc(n_ex + 1, sizeof *nb_ids);
   for (size_t j = 0; nb_ids && j < n_ex; j++)
     nb_ids[j] = c.relay ? 0u : c.hop ? c.mem[j].id : c.nb[j].id;

@@ -62,6 +62,14 @@ void node_on_config(void *ctx, const void *sample, int alive, double latency) {
   c->hop = nc.exchange == VSM_EXCHANGE_ONE_ROUND;
   c->four = nc.exchange == VSM_EXCHANGE_FOUR_ROUND;
   c->relay = nc.relay;
+  if (c->relay && c->hop) {
+    /* the relay computes each neighbour's round A (the one-round exchange's work, O(k^2) per
+     * node, done once for all in O(N k)): the node then receives as in the two-round exchange,
+     * States and Stages, both in the one Bundle of the step */
+    c->relay_stages = 1;
+    c->hop = 0;
+    c->exchange = VSM_EXCHANGE_TWO_ROUND;
+  }
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);

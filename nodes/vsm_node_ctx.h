@@ -94,6 +94,8 @@ typedef struct {
   int four;      /* the four-round exchange: every stage angle is a Stage of its own */
   int relay;     /* the exchange goes through the run's relay: Bundles in, not the neighbours' */
   int relay_lost; /* the relay's Bundle writer disappeared */
+  int relay_stages; /* one round through the relay: it computes every node's round A and sends
+                       the stage-3/4 angles with the States (the node writes no Stage) */
   int stage;     /* staged: the RK4 stage (0..3) whose angles are awaited */
   char reason[256];
   uint32_t n_nodes;

@@ -210,7 +210,7 @@ void node_advance(node_ctx *c) {
       vsm_rk4_round_a(&c->p, &c->y, c->P, S1, S2, c->wref, c->dt, &c->w, &c->mine);
       c->phase = PH_STAGES;
       c->progress++;
-      if (!c->zoh) {
+      if (!c->zoh && !c->relay_stages) { /* (through the relay the relay computes these) */
         vsm_Stage sg = {c->run, c->o->id, c->cur, c->mine.a[2], c->mine.a[3], 0};
         if ((rc = node_lockstep_write(c, VSM_TOPIC_STAGE, &sg)) != VSM_OK) {
           fail_step(c, "stage angles", rc);

@@ -14,6 +14,7 @@
 #include "vsm_bus.h"
 #include "vsm_cli.h"
 #include "vsm_codec.h"
+#include "vsm_exchange.h"
 #include "vsm_log.h"
 #include "vsm_status.h"
 
@@ -73,6 +74,19 @@ typedef struct {
   uint32_t lost_node;
   unsigned long long dropped_foreign, dropped_bad, bundles, pending_writes;
   long long newest;      /* the newest step with a complete State bundle */
+  /* the one-round exchange: the relay computes every node's round A (vsm_exchange_round_a,
+   * each node's own arithmetic) and sends its stage-3/4 angles with the States */
+  int compute;
+  int have_net;
+  vsm_wire_network net;      /* ours: every node's parameters and the graph, in node order */
+  vsm_wire_network nets[4];  /* Networks seen before the Config named the run */
+  size_t n_nets;
+  long ref_delay;            /* steps */
+  long T;                    /* the tick ring: the reference of each granted step */
+  long long *tick_step;      /* [T] -1 = empty */
+  double *tick_wref;         /* [3 T] */
+  long long compute_next;    /* the next step whose States are to be completed */
+  double *a1, *a2, *b1, *b2; /* [n] scratch */
   pthread_mutex_t mu;
   pthread_cond_t cv;
 } relay_ctx;
@@ -102,6 +116,8 @@ static int set_up(relay_ctx *c, const vsm_node_config *nc) {
   c->n = nc->k;
   c->exchange = nc->exchange;
   c->kinds = kinds_of(nc->exchange);
+  c->compute = nc->exchange == VSM_EXCHANGE_ONE_ROUND;
+  c->ref_delay = nc->ref_delay;
   c->step_timeout = nc->step_timeout;
   c->dt = nc->dt;
   c->realtime = nc->realtime;
@@ -132,9 +148,25 @@ static int set_up(relay_ctx *c, const vsm_node_config *nc) {
     s->step = -1;
     s->got = calloc(N_KINDS * c->n, 1);
     s->st = calloc(c->n, sizeof *s->st);
-    s->sg = c->kinds != 1u ? calloc(4 * c->n, sizeof *s->sg) : NULL; /* no Stages: one round */
-    if (!s->got || !s->st || (c->kinds != 1u && !s->sg))
+    /* the one-round exchange's Stages are the relay's own (part 0): n of them */
+    s->sg = c->kinds != 1u ? calloc(4 * c->n, sizeof *s->sg)
+            : c->compute  ? calloc(c->n, sizeof *s->sg)
+                          : NULL;
+    if (!s->got || !s->st || ((c->kinds != 1u || c->compute) && !s->sg))
       return VSM_ENOMEM;
+  }
+  if (c->compute) {
+    c->T = ring_size(c->ref_delay + VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 8);
+    c->tick_step = malloc((size_t)c->T * sizeof *c->tick_step);
+    c->tick_wref = malloc((size_t)c->T * 3 * sizeof *c->tick_wref);
+    c->a1 = calloc(c->n, sizeof *c->a1);
+    c->a2 = calloc(c->n, sizeof *c->a2);
+    c->b1 = calloc(c->n, sizeof *c->b1);
+    c->b2 = calloc(c->n, sizeof *c->b2);
+    if (!c->tick_step || !c->tick_wref || !c->a1 || !c->a2 || !c->b1 || !c->b2)
+      return VSM_ENOMEM;
+    for (long t = 0; t < c->T; t++)
+      c->tick_step[t] = -1;
   }
   c->newest = -1;
   return VSM_OK;
@@ -172,6 +204,41 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   vsm_codec_node_config_free(&nc);
 }
 
+/* The one-round exchange: our run's Network, if it is the plan our Config came from. */
+static void use_network(relay_ctx *c, vsm_wire_network *w) {
+  int ok = w->n == c->n;
+  for (size_t i = 0; ok && i < c->n; i++)
+    ok = w->id[i] == c->ids[i];
+  if (!ok) {
+    c->rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "the coordinator's Network does not match its Config");
+    vsm_codec_network_free(w);
+    return;
+  }
+  c->net = *w;
+  c->have_net = 1;
+}
+
+static void on_network(void *ctx, const void *sample, int alive, double latency) {
+  (void)latency;
+  relay_ctx *c = ctx;
+  const vsm_Network *nw = sample;
+  if (!alive || c->have_net || (c->o->run && nw->run != c->o->run))
+    return;
+  vsm_wire_network w;
+  if (vsm_codec_network_decode(nw, &w) != VSM_OK)
+    return;
+  if (c->have_cfg && !c->rejected && c->compute && nw->run == c->run) {
+    use_network(c, &w);
+    return;
+  }
+  if (c->have_cfg || c->n_nets == sizeof c->nets / sizeof c->nets[0]) {
+    vsm_codec_network_free(&w); /* not ours, or no room: a run of ours is announced once */
+    return;
+  }
+  c->nets[c->n_nets++] = w;
+}
+
 /* --- the samples ------------------------------------------------------------------------------ */
 
 static void fail(relay_ctx *c, int rc, const char *fmt, long long step) {
@@ -204,17 +271,25 @@ static slot *slot_for(relay_ctx *c, long long step) {
   return s;
 }
 
+/* The Bundle of a complete kind (it points into the slot). */
+static slot *encode(relay_ctx *c, const bundle_ref *b, vsm_Bundle *bd) {
+  slot *s = &c->ring[b->step & (c->R - 1)];
+  if (b->kind == 0 && c->compute)
+    vsm_codec_bundle_round(c->run, b->step, s->st, s->sg, (uint32_t)c->n, bd);
+  else if (b->kind == 0)
+    vsm_codec_bundle_states(c->run, b->step, s->st, (uint32_t)c->n, bd);
+  else
+    vsm_codec_bundle_stages(c->run, b->step, part_of_kind(b->kind), s->sg + (size_t)(b->kind - 1) * c->n,
+                            (uint32_t)c->n, bd);
+  return s;
+}
+
 /* Write the complete bundles in the order they completed, until one would block. */
 static void flush(relay_ctx *c) {
   while (c->q_len && !c->pending && !c->failed) {
     const bundle_ref *b = &c->q[c->q_head];
-    slot *s = &c->ring[b->step & (c->R - 1)];
     vsm_Bundle bd;
-    if (b->kind == 0)
-      vsm_codec_bundle_states(c->run, b->step, s->st, (uint32_t)c->n, &bd);
-    else
-      vsm_codec_bundle_stages(c->run, b->step, part_of_kind(b->kind), s->sg + (size_t)(b->kind - 1) * c->n,
-                              (uint32_t)c->n, &bd);
+    slot *s = encode(c, b, &bd);
     const int rc = vsm_bus_try_write(c->bus, VSM_TOPIC_BUNDLE, &bd);
     if (rc == VSM_ETIMEOUT) {
       c->pending = 1;
@@ -243,6 +318,58 @@ static void complete(relay_ctx *c, slot *s, int kind) {
     c->newest = s->step;
 }
 
+/* The broadcast reference of `step` from its Tick, or NULL while that Tick is not here. */
+static const double *tick_ref(const relay_ctx *c, long long step) {
+  const long long t = step & (c->T - 1);
+  return c->tick_step[t] == step ? &c->tick_wref[3 * t] : NULL;
+}
+
+/* The one-round exchange: every node's round A, exactly as that node computes it (its state,
+ * P and parameters; its neighbours' stage-1/2 angles in its summation order; the reference as
+ * it reaches it), into the slot's Stages. */
+static void round_a(relay_ctx *c, slot *s, const double wref[3]) {
+  const vsm_wire_network *w = &c->net;
+  for (size_t i = 0; i < c->n; i++) {
+    vsm_stage_angles a;
+    vsm_rk4_angles12(s->st[i].theta, s->st[i].omega, c->dt, &a);
+    c->a1[i] = a.a[0];
+    c->a2[i] = a.a[1];
+  }
+  for (size_t j = 0; j < c->n; j++) {
+    const size_t k = w->off[j + 1] - w->off[j];
+    for (size_t q = 0; q < k; q++) {
+      const uint32_t m = w->idx[w->off[j] + q];
+      c->b1[q] = c->a1[m];
+      c->b2[q] = c->a2[m];
+    }
+    const vsm_State *x = &s->st[j];
+    const vsm_node_state y = {x->theta, x->omega, x->z, x->p_m};
+    double a3, a4;
+    vsm_exchange_round_a(&w->p[j], &y, x->P, k, w->K + w->off[j], w->phi + w->off[j], c->b1, c->b2,
+                         wref, c->dt, &a3, &a4);
+    s->sg[j] = (vsm_Stage){c->run, c->ids[j], s->step, a3, a4, 0};
+  }
+}
+
+/* The one-round exchange: complete the steps whose States are all here and whose reference
+ * is known, in step order (a State can come before the Tick its node acted on). */
+static void try_compute(relay_ctx *c) {
+  for (;;) {
+    slot *s = &c->ring[c->compute_next & (c->R - 1)];
+    if (s->step != c->compute_next || s->have[0] != c->n)
+      return;
+    const long long rs = vsm_exchange_ref_source((long)c->compute_next, c->ref_delay);
+    const double *b = tick_ref(c, rs >= 0 ? rs : 0);
+    if (!b)
+      return;
+    double wref[3];
+    vsm_exchange_reference(rs >= 0 ? b : NULL, b[0], wref);
+    round_a(c, s, wref);
+    complete(c, s, 0);
+    c->compute_next++;
+  }
+}
+
 static void on_state(void *ctx, const void *sample, int alive, double latency) {
   (void)latency;
   relay_ctx *c = ctx;
@@ -266,8 +393,12 @@ static void on_state(void *ctx, const void *sample, int alive, double latency) {
   }
   s->got[(size_t)i] = 1;
   s->st[i] = *m;
-  if (++s->have[0] == c->n)
-    complete(c, s, 0);
+  if (++s->have[0] == c->n) {
+    if (c->compute)
+      try_compute(c);
+    else
+      complete(c, s, 0);
+  }
 }
 
 static void on_stage(void *ctx, const void *sample, int alive, double latency) {
@@ -313,6 +444,14 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
   }
   if (t->run != c->run)
     return;
+  if (t->kind == 0 && c->compute && vsm_codec_tick_valid(t)) {
+    for (uint32_t k = 0; k < t->count; k++) {
+      const long long step = t->step + k, r = step & (c->T - 1);
+      c->tick_step[r] = step;
+      memcpy(&c->tick_wref[3 * r], vsm_codec_tick_wref(t, k), 3 * sizeof(double));
+    }
+    try_compute(c);
+  }
   if (t->kind == 1)
     c->ended = 1;
   else if (t->kind == 2) {
@@ -343,13 +482,8 @@ static void on_tick_data(void *arg) { on_data(arg, VSM_TOPIC_TICK); }
 /* The main thread's half of a write that would have blocked (called with the lock held). */
 static void write_pending(relay_ctx *c) {
   const bundle_ref b = c->q[c->q_head];
-  slot *s = &c->ring[b.step & (c->R - 1)];
   vsm_Bundle bd;
-  if (b.kind == 0)
-    vsm_codec_bundle_states(c->run, b.step, s->st, (uint32_t)c->n, &bd);
-  else
-    vsm_codec_bundle_stages(c->run, b.step, part_of_kind(b.kind), s->sg + (size_t)(b.kind - 1) * c->n,
-                            (uint32_t)c->n, &bd);
+  slot *s = encode(c, &b, &bd);
   pthread_mutex_unlock(&c->mu); /* the receive thread must stay free for the acknowledgements */
   const int rc = vsm_bus_write(c->bus, VSM_TOPIC_BUNDLE, &bd);
   pthread_mutex_lock(&c->mu);
@@ -399,9 +533,18 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
   for (;;) {
     pthread_mutex_lock(&c->mu);
     int rc = vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, on_config, c);
+    if (rc >= 0)
+      rc = vsm_bus_take(c->bus, VSM_TOPIC_NETWORK, on_network, c);
+    if (c->have_cfg && !c->rejected && c->compute && !c->have_net) /* one before our Config */
+      for (size_t k = 0; k < c->n_nets && !c->have_net; k++)
+        if (c->nets[k].run == c->run) {
+          vsm_wire_network w = c->nets[k];
+          c->nets[k] = c->nets[--c->n_nets];
+          use_network(c, &w);
+        }
     if (rc >= 0 && c->joined)
       rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c);
-    const int done = what == 0 ? c->have_cfg : wired(c);
+    const int done = what == 0 ? c->have_cfg && (c->rejected || !c->compute || c->have_net) : wired(c);
     const int aborted = c->aborted, lost = c->coord_lost;
     pthread_mutex_unlock(&c->mu);
     if (rc < 0) {
@@ -566,6 +709,15 @@ static void release(relay_ctx *c) {
   }
   free(c->ring);
   free(c->q);
+  free(c->tick_step);
+  free(c->tick_wref);
+  free(c->a1);
+  free(c->a2);
+  free(c->b1);
+  free(c->b2);
+  vsm_codec_network_free(&c->net);
+  for (size_t k = 0; k < c->n_nets; k++)
+    vsm_codec_network_free(&c->nets[k]);
   free(c->ids);
   free(c->sorted);
   free(c->sorted_idx);
@@ -583,8 +735,8 @@ int vsm_relay_run(const vsm_relay_opts *o) {
   const int nl = snprintf(name, sizeof name, "vsm-relay");
   if (o->run)
     snprintf(name + nl, sizeof name - (size_t)nl, " run %08x", (unsigned)o->run);
-  if ((rc = vsm_bus_open(&c.bus, o->domain, name, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
-      VSM_OK) {
+  if ((rc = vsm_bus_open(&c.bus, o->domain, name, VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_NETWORK),
+                         VSM_BIT(VSM_TOPIC_JOIN))) != VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain,
               vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
     goto out;

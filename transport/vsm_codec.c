@@ -95,6 +95,7 @@ int vsm_codec_config_relay(const vsm_plan *p, uint64_t nonce, uint32_t run, doub
   cfg->n_nodes = (uint32_t)p->n;
   cfg->dt = p->s->dt;
   cfg->steps = p->s->steps;
+  cfg->ref_delay = p->ref_delay;
   cfg->neighbors._buffer = nbs;
   cfg->neighbors._length = cfg->neighbors._maximum = (uint32_t)p->n;
   cfg->step_timeout = step_timeout;
@@ -347,6 +348,13 @@ void vsm_codec_bundle_states(uint32_t run, long long step, vsm_State *st, uint32
   b->kind = 0;
   b->states._buffer = st;
   b->states._length = b->states._maximum = n;
+}
+
+void vsm_codec_bundle_round(uint32_t run, long long step, vsm_State *st, vsm_Stage *sg, uint32_t n,
+                            vsm_Bundle *b) {
+  vsm_codec_bundle_states(run, step, st, n, b);
+  b->stages._buffer = sg;
+  b->stages._length = b->stages._maximum = n;
 }
 
 void vsm_codec_bundle_stages(uint32_t run, long long step, int part, vsm_Stage *sg, uint32_t n,

@@ -58,7 +58,7 @@ typedef struct {
 int vsm_codec_config_encode(const vsm_plan *plan, size_t i, uint32_t node, uint64_t nonce,
                             uint32_t run, double step_timeout, double realtime, vsm_Config *out);
 /* The relay's Config: the run's exchange, its nodes' ids in the plan's order (as neighbours,
- * K 0), the steps and the step timeout. */
+ * K 0), the steps, the reference delay and the step timeout. */
 int vsm_codec_config_relay(const vsm_plan *plan, uint64_t nonce, uint32_t run,
                            double step_timeout, vsm_Config *out);
 /* A refusal: status 1 and the reason (not copied: it must outlive the write). */
@@ -124,6 +124,10 @@ void vsm_codec_join_latency(const vsm_Join *j, size_t k, vsm_link_latency *out);
 void vsm_codec_bundle_states(uint32_t run, long long step, vsm_State *st, uint32_t n, vsm_Bundle *b);
 void vsm_codec_bundle_stages(uint32_t run, long long step, int part, vsm_Stage *sg, uint32_t n,
                              vsm_Bundle *b);
+/* The one-round exchange through the relay: the States and, computed by the relay, every
+ * node's round-B Stage (part 0), both of `step`, in one Bundle (kind 0). */
+void vsm_codec_bundle_round(uint32_t run, long long step, vsm_State *st, vsm_Stage *sg, uint32_t n,
+                            vsm_Bundle *b);
 size_t vsm_codec_bundle_n_states(const vsm_Bundle *b);
 const vsm_State *vsm_codec_bundle_state(const vsm_Bundle *b, size_t k);
 size_t vsm_codec_bundle_n_stages(const vsm_Bundle *b);
