@@ -8,19 +8,22 @@
 # against N x k with the fitted growth law) and prints the table. Prints figures only: it never
 # fails because something is slow (exit 1: a run or ddsperf failed; 2: usage, missing tools).
 #
-#   bench/scale.sh [--quick] [--long] [--domain D] [--out DIR]
+#   bench/scale.sh [--quick] [--long] [--exchange auto|direct|relay] [--domain D] [--out DIR]
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(dirname "$here")
 BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 prog=scale.sh
-domain=90 out=$here/results quick=0 long=0 plot_only=0
+domain=90 out=$here/results quick=0 long=0 plot_only=0 exchange=auto
 usage() {
   cat <<EOF
 usage: $prog [--quick] [--long] [--domain D] [--out DIR]
 Scale benchmark: rings of N = 3, 8, 16, 24, 32, 64, 118 and all-to-all of N = 3, 8, 10, 16,
-24, 32, each one distributed run, against ddsperf's listener round trip in the same run.
+24, 32, 54, 118, each one distributed run, against ddsperf's listener round trip in the same
+run.
   --quick      rings up to 24 and all-to-all up to 10 only
+  --exchange E the scenarios' "exchange": auto (default: the relay for the dense ones), direct
+               (no relay), relay (always): an A/B of the relay
   --long       also a 10^6-step open run of the paper case: node RSS at its end against a
                short run's (memory growth with run length)
   --domain D   DDS domain (default $domain; D and D+1 are used)
@@ -35,11 +38,14 @@ while [[ $# -gt 0 ]]; do
     --long) long=1; shift ;;
     --plot-only) plot_only=1; shift ;;
     --domain) domain=${2:?--domain needs a value}; shift 2 ;;
+    --exchange) exchange=${2:?--exchange needs a value}; shift 2 ;;
     --out) out=${2:?--out needs a value}; shift 2 ;;
     -h | --help) usage; exit 0 ;;
     *) echo "$prog: error: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
+[[ $exchange == auto || $exchange == direct || $exchange == relay ]] ||
+  { echo "$prog: error: --exchange must be auto, direct or relay (got '$exchange')" >&2; exit 2; }
 if ! [[ $domain =~ ^[0-9]+$ ]] || ((domain > 228)); then echo "$prog: error: --domain must be in [0, 228] (got '$domain')" >&2; exit 2; fi
 command -v ddsperf >/dev/null || { echo "$prog: error: ddsperf not found (apt-get install cyclonedds-tools)" >&2; exit 2; }
 command -v gnuplot >/dev/null || { echo "$prog: error: gnuplot not found (apt-get install gnuplot-nox)" >&2; exit 2; }
@@ -104,9 +110,9 @@ fi
 echo "$prog: ddsperf listener round trip ..." >&2
 rtt0=$(rtt before)
 configs=("ring 3" "ring 8" "ring 16" "ring 24" "all 3" "all 8" "all 10")
-((quick)) || configs+=("ring 32" "ring 64" "ring 118" "all 16" "all 24" "all 32")
+((quick)) || configs+=("ring 32" "ring 64" "ring 118" "all 16" "all 24" "all 32" "all 54" "all 118")
 csv=$out/scale.csv
-echo "topology,n,k,steps,startup_s,us_per_step,rtt_us,round_trips_per_step,cpu_s_per_step,node_rss_mb_max" >"$csv"
+echo "topology,n,k,steps,startup_s,us_per_step,rtt_us,round_trips_per_step,cpu_s_per_step,node_rss_mb_max,exchange" >"$csv"
 for cfg in "${configs[@]}"; do
   read -r topo n <<<"$cfg"
   k=$([[ $topo == ring ]] && echo 2 || echo $((n - 1)))
@@ -114,6 +120,7 @@ for cfg in "${configs[@]}"; do
   steps=$((n * k <= 64 ? 4000 : n * k <= 256 ? 1000 : 300))
   name=$topo$n dir=$out/scale/$topo$n
   "$repo/scenarios/make_network.sh" --topology "$topo" --nodes "$n" --steps "$steps" --out "$out/scale/$name.json"
+  sed -i 's/^{/{"exchange": "'"$exchange"'", /' "$out/scale/$name.json"
   echo "$prog: $name ($steps steps) ..." >&2
   if ! VSM_DOMAIN=$domain "$repo/launch_scripts/run_scenario.sh" "$out/scale/$name.json" --out "$dir" --quiet >"$dir.log" 2>&1; then
     echo "$prog: error: the $name run failed; see $dir.log and $dir/logs" >&2
@@ -121,12 +128,13 @@ for cfg in "${configs[@]}"; do
   fi
   su=$("$BUILD_DIR/vsm-json" "$dir/summary.json" startup_seconds)
   wall=$("$BUILD_DIR/vsm-json" "$dir/summary.json" wall_seconds)
-  # per node: "N steps; max RSS X MB; CPU U s user + S s system; ..." (the first "CPU")
+  ex=$("$BUILD_DIR/vsm-json" "$dir/summary.json" exchange)
+  # per node (and the relay): "...; max RSS X MB; CPU U s user + S s system; ..." (the first "CPU")
   read -r cpu rss < <(awk '/max RSS/ { u = ""; for (i = 1; i <= NF; i++) { if ($i == "RSS") r = $(i + 1); if ($i == "CPU" && u == "") { u = $(i + 1); s = $(i + 5) } }
                                    cpu += u + s; if (r > rmax) rmax = r }
-                            END { printf "%.6f %.1f\n", cpu, rmax }' "$dir"/logs/node-*.log)
-  awk -v t="$topo" -v n="$n" -v k="$k" -v st="$steps" -v su="$su" -v w="$wall" -v r="$rtt0" -v c="$cpu" -v m="$rss" \
-    'BEGIN { us = 1e6 * w / st; printf "%s,%d,%d,%d,%.3f,%.1f,%.1f,%.1f,%.6f,%.1f\n", t, n, k, st, su, us, r, us / r, c / st, m }' >>"$csv"
+                            END { printf "%.6f %.1f\n", cpu, rmax }' "$dir"/logs/node-*.log "$dir"/logs/relay.log 2>/dev/null)
+  awk -v t="$topo" -v n="$n" -v k="$k" -v st="$steps" -v su="$su" -v w="$wall" -v r="$rtt0" -v c="$cpu" -v m="$rss" -v x="$ex" \
+    'BEGIN { us = 1e6 * w / st; printf "%s,%d,%d,%d,%.3f,%.1f,%.1f,%.1f,%.6f,%.1f,%s\n", t, n, k, st, su, us, r, us / r, c / st, m, x }' >>"$csv"
 done
 if ((long)); then
   echo "$prog: 10^6-step open run (paper case) ..." >&2
