@@ -76,24 +76,43 @@ captured() {
   return "$rc"
 }
 
-# 2. plain run (with a probe reading it: the probe's positive control) and secure run, captured
-# (the probe reads until the run is over: a fixed window was too short for a sanitized build's
-# start-up)
-"$PROBE" listen --domain "$D" --run 5e1 --seconds 120 >"$TMP/probe-plain.out" 2>/dev/null &
-pp=$!
-BG_PIDS+=("$pp")
-sleep 0.3
-check "plain run exits 0" captured "$TMP/plain.cap" "$RS" "$sc" --out "$TMP/plain" --run 5e1 --quiet
+# 2. plain run (with a probe reading it: the probe's positive control) and secure run, captured.
+# The plain run is open-ended and stopped (cleanly, SIGTERM) once the probe has read every topic
+# and the coordinator has named the probe's State reader: a node learns of a probe that started
+# before it only from the probe's next periodic discovery message, so a fixed wait before a
+# short run raced it (issue 20). Both runs are compared with vsm-reference instead of each other.
+plain_run() {
+  local rs_pid rc=0 i
+  "$PROBE" listen --domain "$D" --run 5e1 --seconds 120 --until-data >"$TMP/probe-plain.out" 2>"$TMP/probe-plain.err" &
+  pp=$!
+  BG_PIDS+=("$pp")
+  "$RS" "$sc" --out "$TMP/plain" --run 5e1 --quiet --t-end inf >"$TMP/plain.out" 2>&1 &
+  rs_pid=$!
+  BG_PIDS+=("$rs_pid")
+  for ((i = 0; i < 600; i++)); do # the events the checks need, at most 60 s
+    if grep -qs "have data" "$TMP/probe-plain.err" &&
+      grep -qs 'foreign reader on vsm_state' "$TMP/plain/logs/coordinator.log"; then
+      break
+    fi
+    kill -0 "$rs_pid" 2>/dev/null || break
+    sleep 0.1
+  done
+  kill -TERM "$rs_pid" 2>/dev/null || true
+  wait "$rs_pid" || rc=$?
+  kill -TERM "$pp" 2>/dev/null || true
+  wait "$pp" || true
+  return "$rc"
+}
+check "plain run exits 0 (stopped once the probe read it)" captured "$TMP/plain.cap" plain_run
 plain_cap_rc=$cap_rc
-kill -TERM "$pp" 2>/dev/null || true
-wait "$pp" || true
 check "a plain probe reads a plain run: $(tr '\n' ' ' <"$TMP/probe-plain.out")" \
   test "$(awk '$2 > 0' "$TMP/probe-plain.out" | wc -l)" = 3
 check "and the plain run names the probe's State reader a foreign endpoint" \
   contains "$(jget "$TMP/plain/summary.json" foreign_endpoints)" '"topic":"vsm_state","kind":"reader"'
 check "secure run exits 0" captured "$TMP/secure.cap" "$RS" "$sc" --out "$TMP/secure" --run 5e2 --quiet --secure "$A"
 secure_cap_rc=$cap_rc
-check "secure run == plain run, bit for bit" cmp "$TMP/plain/trajectory.csv" "$TMP/secure/trajectory.csv"
+"$BIN/vsm-reference" "$sc" --out "$TMP/ref" --quiet >/dev/null 2>&1
+check "secure run == vsm-reference, bit for bit" cmp "$TMP/ref/trajectory.csv" "$TMP/secure/trajectory.csv"
 check "secure run: summary status ok" test "$(jget "$TMP/secure/summary.json" status)" = ok
 check "no process left behind" none_alive "$TMP/secure/pids"
 
