@@ -299,4 +299,11 @@ void node_on_bundle(void *ctx, const void *sample, int alive, double latency) {
     node_on_state(c, vsm_codec_bundle_state(b, k), 1, latency);
   for (size_t k = 0; k < vsm_codec_bundle_n_stages(b); k++)
     node_on_stage(c, vsm_codec_bundle_stage(b, k), 1, latency);
+  for (size_t k = 0; k < vsm_codec_bundle_n_angles(b); k++) {
+    vsm_State st;
+    vsm_Stage sg;
+    vsm_codec_bundle_angle(b, k, &st, &sg);
+    node_on_state(c, &st, 1, latency);
+    node_on_stage(c, &sg, 1, latency);
+  }
 }

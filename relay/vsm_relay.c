@@ -43,6 +43,7 @@ typedef struct {
   unsigned char *got;      /* [N_KINDS * n] which node's sample of each kind is here */
   vsm_State *st;           /* [n] in node order */
   vsm_Stage *sg;           /* [4 * n] parts 0, 2, 3, 4 */
+  vsm_Angles *an;          /* [n] the one-round exchange: what the relay computed */
 } slot;
 
 typedef struct {
@@ -124,7 +125,9 @@ static int set_up(relay_ctx *c, const vsm_node_config *nc) {
   c->ids = calloc(c->n + 1, sizeof *c->ids);
   c->sorted = calloc(c->n + 1, sizeof *c->sorted);
   c->sorted_idx = calloc(c->n + 1, sizeof *c->sorted_idx);
-  c->R = ring_size(VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 16);
+  /* undelayed (the one-round exchange) no node is more than a step ahead of the bundle it
+   * needs; with delays a node may look ahead by up to the coordinator's window */
+  c->R = c->compute ? 16 : ring_size(VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 16);
   c->ring = calloc((size_t)c->R, sizeof *c->ring);
   c->q_cap = (size_t)c->R * N_KINDS;
   c->q = calloc(c->q_cap, sizeof *c->q);
@@ -148,11 +151,9 @@ static int set_up(relay_ctx *c, const vsm_node_config *nc) {
     s->step = -1;
     s->got = calloc(N_KINDS * c->n, 1);
     s->st = calloc(c->n, sizeof *s->st);
-    /* the one-round exchange's Stages are the relay's own (part 0): n of them */
-    s->sg = c->kinds != 1u ? calloc(4 * c->n, sizeof *s->sg)
-            : c->compute  ? calloc(c->n, sizeof *s->sg)
-                          : NULL;
-    if (!s->got || !s->st || ((c->kinds != 1u || c->compute) && !s->sg))
+    s->sg = c->kinds != 1u ? calloc(4 * c->n, sizeof *s->sg) : NULL;
+    s->an = c->compute ? calloc(c->n, sizeof *s->an) : NULL; /* the one-round exchange's */
+    if (!s->got || !s->st || (c->kinds != 1u && !s->sg) || (c->compute && !s->an))
       return VSM_ENOMEM;
   }
   if (c->compute) {
@@ -275,7 +276,7 @@ static slot *slot_for(relay_ctx *c, long long step) {
 static slot *encode(relay_ctx *c, const bundle_ref *b, vsm_Bundle *bd) {
   slot *s = &c->ring[b->step & (c->R - 1)];
   if (b->kind == 0 && c->compute)
-    vsm_codec_bundle_round(c->run, b->step, s->st, s->sg, (uint32_t)c->n, bd);
+    vsm_codec_bundle_angles(c->run, b->step, s->an, (uint32_t)c->n, bd);
   else if (b->kind == 0)
     vsm_codec_bundle_states(c->run, b->step, s->st, (uint32_t)c->n, bd);
   else
@@ -347,7 +348,7 @@ static void round_a(relay_ctx *c, slot *s, const double wref[3]) {
     double a3, a4;
     vsm_exchange_round_a(&w->p[j], &y, x->P, k, w->K + w->off[j], w->phi + w->off[j], c->b1, c->b2,
                          wref, c->dt, &a3, &a4);
-    s->sg[j] = (vsm_Stage){c->run, c->ids[j], s->step, a3, a4, 0};
+    s->an[j] = (vsm_Angles){c->ids[j], x->theta, x->omega, a3, a4};
   }
 }
 
@@ -706,6 +707,7 @@ static void release(relay_ctx *c) {
     free(c->ring[r].got);
     free(c->ring[r].st);
     free(c->ring[r].sg);
+    free(c->ring[r].an);
   }
   free(c->ring);
   free(c->q);

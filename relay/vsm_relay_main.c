@@ -1,6 +1,7 @@
 /* vsm-relay: the relay of a dense run (relay/vsm_relay.h). Parses flags and runs
  * vsm_relay_run(); run_scenario.sh starts one when the plan says so. */
 #include <getopt.h>
+#include <malloc.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -33,6 +34,9 @@ static void usage(FILE *f) {
 }
 
 int main(int argc, char **argv) {
+  /* one malloc arena: Cyclone's threads would each get their own, and the relay's memory (its
+   * RSS, 10 MB at most for 54 nodes) is mostly Cyclone's per-peer state (bench/README.md) */
+  mallopt(M_ARENA_MAX, 1);
   vsm_log_init("relay", VSM_LOG_INFO);
   static const struct option opts[] = {{"run", required_argument, NULL, 'r'},
                                        {"domain", required_argument, NULL, 'd'},

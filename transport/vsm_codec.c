@@ -350,11 +350,21 @@ void vsm_codec_bundle_states(uint32_t run, long long step, vsm_State *st, uint32
   b->states._length = b->states._maximum = n;
 }
 
-void vsm_codec_bundle_round(uint32_t run, long long step, vsm_State *st, vsm_Stage *sg, uint32_t n,
-                            vsm_Bundle *b) {
-  vsm_codec_bundle_states(run, step, st, n, b);
-  b->stages._buffer = sg;
-  b->stages._length = b->stages._maximum = n;
+void vsm_codec_bundle_angles(uint32_t run, long long step, vsm_Angles *an, uint32_t n, vsm_Bundle *b) {
+  memset(b, 0, sizeof *b);
+  b->run = run;
+  b->step = step;
+  b->kind = 2;
+  b->angles._buffer = an;
+  b->angles._length = b->angles._maximum = n;
+}
+
+size_t vsm_codec_bundle_n_angles(const vsm_Bundle *b) { return b->angles._length; }
+
+void vsm_codec_bundle_angle(const vsm_Bundle *b, size_t k, vsm_State *st, vsm_Stage *sg) {
+  const vsm_Angles *a = &b->angles._buffer[k];
+  *st = (vsm_State){b->run, a->node, b->step, a->theta, a->omega, 0.0, 0.0, 0.0};
+  *sg = (vsm_Stage){b->run, a->node, b->step, a->a3, a->a4, 0};
 }
 
 void vsm_codec_bundle_stages(uint32_t run, long long step, int part, vsm_Stage *sg, uint32_t n,
