@@ -117,6 +117,28 @@ static void test_tick_report_join(void) {
         "report row");
   CHECK(!vsm_codec_report_row(&r, 1, &y), "a non-finite row is refused");
 
+  vsm_Angles an[2] = {{4u, 0.1, 0.2, 0.3, 0.4}, {9u, 1.1, 1.2, 1.3, 1.4}};
+  vsm_Bundle bd;
+  vsm_codec_bundle_angles(9u, 77, an, 2, &bd);
+  vsm_State st;
+  vsm_Stage sg;
+  CHECK(vsm_codec_bundle_n_angles(&bd) == 2 && vsm_codec_bundle_n_states(&bd) == 0 &&
+            vsm_codec_bundle_n_stages(&bd) == 0 && bd.kind == 2,
+        "an Angles bundle");
+  vsm_codec_bundle_angle(&bd, 1, &st, &sg);
+  CHECK(st.run == 9u && st.node == 9u && st.step == 77 && st.theta == 1.1 && st.omega == 1.2 &&
+            sg.run == 9u && sg.node == 9u && sg.step == 77 && sg.a3 == 1.3 && sg.a4 == 1.4 && sg.part == 0,
+        "an Angles entry is the State and the round-B Stage it stands for");
+  vsm_State sts[1] = {{9u, 3u, 5, 1, 2, 3, 4, 5}};
+  vsm_codec_bundle_states(9u, 5, sts, 1, &bd);
+  CHECK(bd.kind == 0 && vsm_codec_bundle_n_states(&bd) == 1 && vsm_codec_bundle_state(&bd, 0)->P == 4,
+        "a States bundle");
+  vsm_Stage sgs[1] = {{9u, 3u, 5, 1.5, 2.5, 3}};
+  vsm_codec_bundle_stages(9u, 5, 3, sgs, 1, &bd);
+  CHECK(bd.kind == 1 && bd.part == 3 && vsm_codec_bundle_n_stages(&bd) == 1 &&
+            vsm_codec_bundle_stage(&bd, 0)->a4 == 2.5,
+        "a Stages bundle");
+
   vsm_Latency lat[1] = {{7u, 100, 1e-5, 2e-5}};
   vsm_Join j;
   memset(&j, 0, sizeof j);
