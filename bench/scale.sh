@@ -56,23 +56,9 @@ source "$repo/launch_scripts/procs.sh"
 bg=()
 trap 'vsm_stop_pids 2 "${bg[@]}"' EXIT
 
-# ddsperf listener round trip (us, p50 of the per-second reports after the first), on loopback
-rtt() {
-  local log=$out/scale/ddsperf-$1.log pong rc=0
-  CYCLONEDDS_URI=file://$repo/launch_scripts/cyclonedds-loopback.xml ddsperf -i "$((domain + 1))" -D 9 pong listener >/dev/null 2>&1 &
-  pong=$!
-  bg+=("$pong")
-  sleep 0.3
-  CYCLONEDDS_URI=file://$repo/launch_scripts/cyclonedds-loopback.xml ddsperf -i "$((domain + 1))" -D 5 ping listener >"$log" 2>&1 || rc=$?
-  kill -TERM "$pong" 2>/dev/null || true
-  wait "$pong" 2>/dev/null || true
-  ((rc == 0)) || { echo "$prog: error: ddsperf ping failed; see $log" >&2; exit 1; }
-  local v
-  v=$(awk '/ 50% / { for (i = 1; i < NF; i++) if ($i == "50%") { v = $(i + 1); sub(/us$/, "", v); if (n++) print 2 * v } }' "$log" |
-    sort -g | awk '{ a[n++] = $1 } END { if (n) print a[int((n - 1) / 2)] }')
-  [[ -n $v ]] || { echo "$prog: error: no ddsperf report in $log" >&2; exit 1; }
-  echo "$v"
-}
+# shellcheck source=bench/lib.sh
+source "$here/lib.sh"
+rtt() { out=$out/scale vsm_bench_rtt "$1"; } # ddsperf's round trip, logs in $out/scale
 
 # the figure: us per step against N x k (remote deliveries per exchange round), with the
 # least-squares power law a (N k)^b
