@@ -121,7 +121,7 @@ if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain mus
 if [[ -n $run ]] && { ! [[ $run =~ ^[0-9a-fA-F]{1,8}$ ]] || ((16#$run == 0)); }; then
   die_usage "--run must be a non-zero hex number of at most 8 digits (got '$run')"
 fi
-for b in vsm-coordinator vsm-node vsm-relay; do
+for b in vsm-coordinator vsm-node vsm-relay vsm-ports; do
   [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake -S . -B build && cmake --build build)" >&2; exit 2; }
 done
 [[ -r $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
@@ -219,19 +219,12 @@ n_procs=$((n_nodes + 1)) # the coordinator and the nodes, and the relay if the r
 # processes have bound their ports (a process whose index is taken anyway falls back to a free
 # one and full discovery: slower, same result). Children never inherit the lock's descriptor.
 exec {lock_fd}>>"${TMPDIR:-/tmp}/vsmsync-domain-$DOMAIN.lock" || exec {lock_fd}>/dev/null
-if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]] && command -v ss >/dev/null; then
+if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]]; then
   if command -v flock >/dev/null && ! flock -w 60 "$lock_fd"; then
     echo "$prog: warning: another launcher held the domain $DOMAIN lock for 60 s; going on" >&2
   fi
-  lo=$((7410 + 250 * DOMAIN))
-  declare -A busy=()
-  while read -r i; do busy[$i]=1; done < <(ss -Hlun 2>/dev/null |
-    awk -v lo="$lo" '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p < lo + 240) print int((p - lo) / 2)}')
-  for ((b = 120 - n_procs; b >= 0; b--)); do
-    free=1
-    for ((i = b; i < b + n_procs; i++)); do [[ -z ${busy[$i]:-} ]] || { free=0; break; }; done
-    if ((free)); then base=$b; break; fi
-  done
+  # the highest block of free indices (vsm-ports: the port mapping and the kernel's table)
+  base=$("$BUILD_DIR/vsm-ports" --domain "$DOMAIN" --free "$n_procs") || base=""
   [[ -n $base ]] || echo "$prog: warning: no block of $n_procs free participant indices on domain $DOMAIN; every process discovers every other one (slower start)" >&2
 fi
 declare -A dds_index=() dds_peers=()
@@ -395,9 +388,8 @@ printf '%s\n' "${pids[@]}" >"$out/pids"
 if [[ -n $base ]]; then
   want=$n_procs t_lock=$((SECONDS + 10 + n_nodes / 10))
   while ((SECONDS < t_lock)); do
-    got=$(ss -Hlun 2>/dev/null | awk -v lo=$((lo + 2 * base)) -v hi=$((lo + 2 * (base + n_procs - 1))) \
-      '{n = split($4, a, ":"); p = a[n] + 0; if (p >= lo && p <= hi && (p - lo) % 2 == 0) c++} END {print c + 0}') ||
-      got=0 # a Ctrl-C kills ss and awk too: the trap, not set -e, decides
+    got=$("$BUILD_DIR/vsm-ports" --domain "$DOMAIN" --bound "$base" "$n_procs") ||
+      got=0 # a Ctrl-C kills it too: the trap, not set -e, decides
     ((got < want)) || break
     dead=0 # a process that already exited will never bind: stop waiting
     for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null || dead=1; done

@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "vsm_loopback_xml.h"
+#include "vsm_ports.h"
 #include "vsm_status.h"
 
 #define MAX_TAKE 64
@@ -153,9 +154,6 @@ static int partitioned(vsm_bus *bus, uint32_t n, const char **parts, dds_entity_
   return VSM_OK;
 }
 
-/* Cyclone's default port mapping: the unicast discovery port of participant index i on
- * domain d (PortBase 7400, DomainGain 250, ParticipantGain 2, offset d1 = 10). */
-static long discovery_port(uint32_t domain, long index) { return 7400 + 250L * domain + 10 + 2 * index; }
 
 static int parse_index(const char *s, const char **end, long *v) {
   char *e;
@@ -285,7 +283,7 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
   used += (size_t)(b - mid);
   for (size_t k = 0; k < n; k++)
     used += (size_t)snprintf(xml + used, cap - used, "<Peer address=\"127.0.0.1:%ld\"/>",
-                             discovery_port(domain, list[k]));
+                             vsm_ports_discovery(domain, list[k]));
   if (all_peers)
     used += (size_t)snprintf(xml + used, cap - used, "%s", any_peer);
   snprintf(xml + used, cap - used, "%s", b + strlen(any_peer));
