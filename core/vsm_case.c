@@ -70,13 +70,15 @@ void vsm_case_net_free(vsm_case_net *net) {
   free(net->bus_line);
   free(net->gen_line);
   free(net->gen_row);
+  free(net->gen_rule);
   memset(net, 0, sizeof *net);
 }
 
 #define ROW(m, r) ((m)->v + (r) * (m)->cols)
 
-int vsm_case_network(const vsm_matpower *c, const vsm_dyn *dyn, vsm_case_net *net,
-                     vsm_case_note_fn note, void *nctx, char *err, size_t errlen) {
+int vsm_case_network(const vsm_matpower *c, const vsm_dyn *dyn, vsm_dyn_rule rule,
+                     vsm_case_net *net, vsm_case_note_fn note, void *nctx, char *err,
+                     size_t errlen) {
   memset(net, 0, sizeof *net);
   if (err && errlen)
     err[0] = 0;
@@ -94,8 +96,10 @@ int vsm_case_network(const vsm_matpower *c, const vsm_dyn *dyn, vsm_case_net *ne
   net->g.gen = malloc((ngr ? ngr : 1) * sizeof *net->g.gen);
   net->gen_line = malloc((ngr ? ngr : 1) * sizeof *net->gen_line);
   net->gen_row = malloc((ngr ? ngr : 1) * sizeof *net->gen_row);
+  net->gen_rule = calloc(ngr ? ngr : 1, sizeof *net->gen_rule);
+  net->rule = rule;
   if (!map || !idx || !gen_at || !net->g.bus || !net->bus_id || !net->bus_line || !net->g.br ||
-      !net->g.gen || !net->gen_line || !net->gen_row) {
+      !net->g.gen || !net->gen_line || !net->gen_row || !net->gen_rule) {
     vsm_file_say(err, errlen, L, 0, "out of memory");
     goto fail;
   }
@@ -242,9 +246,10 @@ int vsm_case_network(const vsm_matpower *c, const vsm_dyn *dyn, vsm_case_net *ne
   if (dyn && Y->present)
     note_f(note, nctx, "%s: dynamic data from %s, not from mpc.gen_dyn", L,
            dyn->path ? dyn->path : "--dyn");
-  if (!dyn && !Y->present) {
+  if (!dyn && !Y->present && rule == VSM_DYN_RULE_NONE) {
     vsm_file_say(err, errlen, L, G->line,
-                 "no mpc.gen_dyn matrix [x'_d H D] and no dynamic-data file");
+                 "no mpc.gen_dyn matrix [x'_d H D], no dynamic-data file and no rule to "
+                 "estimate them (--dyn-rule)");
     goto fail;
   }
   size_t ng = 0;
@@ -289,16 +294,22 @@ int vsm_case_network(const vsm_matpower *c, const vsm_dyn *dyn, vsm_case_net *ne
     gen_at[br] = (long)r;
     double xd, H, D;
     const char *dl = L;
-    int dline;
-    if (dyn) {
-      size_t k = 0;
+    int dline = line;
+    size_t k = 0;
+    if (dyn)
       while (k < dyn->n && dyn->bus[k] != bus)
         k++;
-      if (k == dyn->n) {
-        vsm_file_say(err, errlen, dyn->path ? dyn->path : "--dyn", 0,
+    if ((dyn && k == dyn->n) || (!dyn && !Y->present)) {
+      /* no machine data: the rule's estimate from the case's Pg, refreshed from the solved
+       * Pg by vsm_case_swing_build() */
+      if (vsm_dyn_estimate(rule, gr[PG], &xd, &H, &D) != VSM_OK) {
+        vsm_file_say(err, errlen, dyn && dyn->path ? dyn->path : "--dyn", 0,
             "no row for the generator on bus %u (%s:%d)", bus, L, line);
         goto fail;
       }
+      net->gen_rule[ng] = 1;
+      net->n_rule++;
+    } else if (dyn) {
       xd = dyn->xd[k];
       H = dyn->H[k];
       D = dyn->D[k];
@@ -344,6 +355,11 @@ int vsm_case_network(const vsm_matpower *c, const vsm_dyn *dyn, vsm_case_net *ne
         note_f(note, nctx, "%s:%d: bus %u has no generator in service: row ignored",
                dyn->path ? dyn->path : "--dyn", dyn->line[k], dyn->bus[k]);
     }
+  if (net->n_rule)
+    note_f(note, nctx,
+           "%s: %zu of %zu generators have no machine data: x'_d, H, D from the %s rule on "
+           "their Pg",
+           L, net->n_rule, ng, vsm_dyn_rule_name(rule));
   if (ng < 2) {
     vsm_file_say(err, errlen, L, G->line,
                  "mpc.gen: %zu generator(s) in service, a scenario needs at least 2", ng);
@@ -468,6 +484,17 @@ int vsm_case_swing_build(const vsm_matpower *c, vsm_case_net *net, bool solve_pf
         sw->mismatch_case, sw->mismatch_bus, VSM_CASE_MAX_MISMATCH);
     goto fail;
   }
+  /* Estimated machine data from the Pg the reduction uses: after the power flow, the slack
+   * unit's solved output. */
+  for (size_t k = 0; k < ng; k++)
+    if (net->gen_rule && net->gen_rule[k] &&
+        vsm_dyn_estimate(net->rule, g->gen[k].Pg, &g->gen[k].xd, &g->gen[k].H,
+                         &g->gen[k].D) != VSM_OK) {
+      vsm_file_say(err, errlen, L, net->gen_line[k],
+                   "generator on bus %u: no estimate of its machine data (Pg %g MW)",
+                   net->bus_id[g->gen[k].bus], g->gen[k].Pg);
+      goto fail;
+    }
   rc = vsm_grid_reduce(g, Y, sw->E, sw->Yred);
   if (rc == VSM_ENOMEM) {
     vsm_file_say(err, errlen, L, 0, "out of memory");

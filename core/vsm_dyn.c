@@ -1,5 +1,5 @@
-/* vsm_dyn: the dynamic-data CSV reader; see vsm_dyn.h. Line by line: a row is split at its
- * commas, and the first row that is not four numbers may be the header. */
+/* vsm_dyn: the dynamic-data CSV reader and the estimating rules; see vsm_dyn.h. Line by line:
+ * a row is split at its commas, and the first row that is not four numbers may be the header. */
 #include "vsm_dyn.h"
 
 #include <errno.h>
@@ -183,4 +183,36 @@ int vsm_dyn_load(const char *path, vsm_dyn *d, char *err, size_t errlen) {
   int rc = vsm_dyn_parse(text, len, path, d, err, errlen);
   free(text);
   return rc;
+}
+
+int vsm_dyn_rule_parse(const char *name, vsm_dyn_rule *rule) {
+  if (name && strcmp(name, "none") == 0) {
+    *rule = VSM_DYN_RULE_NONE;
+    return VSM_OK;
+  }
+  if (name && strcmp(name, "nishikawa-motter") == 0) {
+    *rule = VSM_DYN_RULE_NISHIKAWA_MOTTER;
+    return VSM_OK;
+  }
+  return VSM_EINVAL;
+}
+
+const char *vsm_dyn_rule_name(vsm_dyn_rule rule) {
+  switch (rule) {
+  case VSM_DYN_RULE_NONE: return "none";
+  case VSM_DYN_RULE_NISHIKAWA_MOTTER: return "nishikawa-motter";
+  }
+  return "?";
+}
+
+int vsm_dyn_estimate(vsm_dyn_rule rule, double Pg, double *xd, double *H, double *D) {
+  if (rule != VSM_DYN_RULE_NISHIKAWA_MOTTER || !isfinite(Pg))
+    return VSM_EINVAL;
+  double a = fabs(Pg);
+  /* At Pg = 0 the power law is infinite and the min() gives 1 pu; said explicitly rather than
+   * left to pow(0, -1.3) = inf. */
+  *xd = a > 0.0 ? fmin(1.0, 92.8 * pow(a, -1.3)) : 1.0;
+  *H = fmax(0.1, 0.04 * a);
+  *D = 50.0;
+  return VSM_OK;
 }

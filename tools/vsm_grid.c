@@ -1,7 +1,7 @@
 /* vsm-grid: a MATPOWER case in, a scenario out. Reads the case (core/vsm_matpower) and the
- * --dyn CSV (core/vsm_dyn), builds the network (core/vsm_case), checks or solves its power
- * flow, Kron-reduces the network to the generators' internal nodes (numerics/vsm_grid) and
- * writes the swing network as a scenario: node ids are the
+ * --dyn CSV or the --dyn-rule (core/vsm_dyn), builds the network (core/vsm_case), checks or
+ * solves its power flow, Kron-reduces the network to the generators' internal nodes
+ * (numerics/vsm_grid) and writes the swing network as a scenario: node ids are the
  * generators' bus numbers, every pair with K_ij > 0 is an edge {i, j, K, phi}. */
 #include <cjson/cJSON.h>
 #include <complex.h>
@@ -29,13 +29,21 @@
 static void usage(FILE *f) {
   fprintf(f,
           "usage: vsm-grid CASE.m --out SCENARIO.json [--name NAME] [--dyn FILE]\n"
-          "                [--controller none|pi_washout --kp X --ki Y --tau Z] [--dt S]\n"
-          "                [--t-end S] [--output-interval S] [--solve-pf]\n"
-          "Reduce a MATPOWER case (format 2, with mpc.gen_dyn [x'_d H D] per generator or a\n"
-          "--dyn CSV) to the swing network of its generators and write it as a scenario.\n"
+          "                [--dyn-rule RULE] [--controller none|pi_washout --kp X --ki Y --tau Z]\n"
+          "                [--dt S] [--t-end S] [--output-interval S] [--solve-pf]\n"
+          "Reduce a MATPOWER case (format 2, with mpc.gen_dyn [x'_d H D] per generator, a\n"
+          "--dyn CSV or a --dyn-rule) to the swing network of its generators and write it as a\n"
+          "scenario.\n"
           "  -o, --out FILE        scenario to write (required)\n"
           "  -n, --name NAME       scenario name (default: the case file's name)\n"
           "  -y, --dyn FILE        dynamic data CSV: bus,xd_prime,H,D (instead of mpc.gen_dyn)\n"
+          "      --dyn-rule RULE   estimate x'_d, H, D of every generator that has no machine\n"
+          "                        data (no mpc.gen_dyn, no --dyn row): none (default: refused)\n"
+          "                        or nishikawa-motter, the default estimates of Nishikawa &\n"
+          "                        Motter (New J. Phys. 17 015012, 2015) from the unit's Pg in\n"
+          "                        MW after the power flow: x'_d = min(1, 92.8 |Pg|^-1.3) pu\n"
+          "                        on the case's base (1 at Pg = 0), H = max(0.1, 0.04 |Pg|) s,\n"
+          "                        D = 50 pu; the default name gains \"-nishikawa-motter\"\n"
           "  -c, --controller C    none (default) or pi_washout (needs --kp, --ki, --tau)\n"
           "      --kp X, --ki Y, --tau Z   PI washout gains for every node (pu s/rad, pu/rad, s)\n"
           "      --dt S            step (default %g s)\n"
@@ -156,10 +164,11 @@ static int write_reduction(const char *path, const vsm_case_swing *sw) {
 
 int main(int argc, char **argv) {
   vsm_log_init("vsm-grid", VSM_LOG_INFO);
-  enum { OPT_KP = 1000, OPT_KI, OPT_TAU, OPT_DT, OPT_TEND, OPT_OUTPUT };
+  enum { OPT_KP = 1000, OPT_KI, OPT_TAU, OPT_DT, OPT_TEND, OPT_OUTPUT, OPT_DYN_RULE };
   static const struct option opts[] = {{"out", required_argument, NULL, 'o'},
                                        {"name", required_argument, NULL, 'n'},
                                        {"dyn", required_argument, NULL, 'y'},
+                                       {"dyn-rule", required_argument, NULL, OPT_DYN_RULE},
                                        {"controller", required_argument, NULL, 'c'},
                                        {"kp", required_argument, NULL, OPT_KP},
                                        {"ki", required_argument, NULL, OPT_KI},
@@ -175,6 +184,7 @@ int main(int argc, char **argv) {
   const char *out = NULL, *name = NULL, *dynpath = NULL, *redpath = NULL;
   double dt = DEF_DT, t_end = DEF_T_END, output = DEF_OUTPUT, kp = NAN, ki = NAN, tau = NAN;
   int pi = 0, solve_pf = 0, c;
+  vsm_dyn_rule rule = VSM_DYN_RULE_NONE;
   opterr = 0;
   while ((c = getopt_long(argc, argv, ":o:n:y:c:r:sqh", opts, NULL)) != -1) {
     double *num = NULL, lo = 0.0, hi = 1e12;
@@ -189,6 +199,12 @@ int main(int argc, char **argv) {
       name = optarg;
       break;
     case 'y': dynpath = optarg; break;
+    case OPT_DYN_RULE:
+      if (vsm_dyn_rule_parse(optarg, &rule) != VSM_OK) {
+        VSM_ERROR("--dyn-rule must be one of %s (got '%s')", VSM_DYN_RULE_NAMES, optarg);
+        return 2;
+      }
+      break;
     case 'c':
       if (strcmp(optarg, "none") == 0) {
         pi = 0;
@@ -262,10 +278,14 @@ int main(int argc, char **argv) {
     VSM_ERROR("%s", err);
     goto done;
   }
-  if (vsm_case_network(&cs, dynpath ? &dyn : NULL, &net, note, NULL, err, sizeof err) !=
+  if (vsm_case_network(&cs, dynpath ? &dyn : NULL, rule, &net, note, NULL, err, sizeof err) !=
       VSM_OK) {
     VSM_ERROR("%s", err);
     goto done;
+  }
+  if (name == defname && net.n_rule) { /* the scenario says where its machine data came from */
+    size_t l = strlen(defname);
+    snprintf(defname + l, sizeof defname - l, "-%s", vsm_dyn_rule_name(rule));
   }
   int rc = vsm_case_swing_build(&cs, &net, solve_pf, &sw, note, NULL, err, sizeof err);
   if (rc != VSM_OK) {

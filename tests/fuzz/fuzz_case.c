@@ -9,7 +9,9 @@
  *      increasing within the file, gen_dyn one 3-column row per gen row);
  *   2. the CSV part (if any) through vsm_dyn_parse(), with the same message contract;
  *   3. when it parsed: vsm_case_network() (one line "<file>:..." on error; on success every
- *      index in range, x'_d > 0, H > 0, D >= 0, at least 2 generators, one per bus), then for
+ *      index in range, x'_d > 0, H > 0, D >= 0, at least 2 generators, one per bus; a case
+ *      with neither mpc.gen_dyn nor a CSV goes through the nishikawa-motter rule, and every
+ *      estimated generator then has the rule's values of its Pg), then for
  *      networks of at most FZ_MAX_BUS buses vsm_case_swing_build() without and with the power
  *      flow: on success K >= 0 finite and symmetric with a zero diagonal, phi finite and
  *      symmetric, M > 0, D >= 0, node ids the generators' bus numbers; after a converged power
@@ -173,7 +175,10 @@ static int vsm_fuzz_case_one(const uint8_t *data, size_t size, char *why, size_t
   }
   if (rc == VSM_OK) {
     vsm_case_net net;
-    int nrc = vsm_case_network(&cs, have_dyn ? &dyn : NULL, &net, NULL, NULL, err, sizeof err);
+    vsm_dyn_rule rule = !have_dyn && !cs.gen_dyn.present ? VSM_DYN_RULE_NISHIKAWA_MOTTER
+                                                          : VSM_DYN_RULE_NONE;
+    int nrc =
+        vsm_case_network(&cs, have_dyn ? &dyn : NULL, rule, &net, NULL, NULL, err, sizeof err);
     if (nrc != VSM_OK) {
       /* the CSV's own problems are named by the CSV's label */
       fzc_message(&c, "network", nrc, err,
@@ -215,6 +220,15 @@ static int vsm_fuzz_case_one(const uint8_t *data, size_t size, char *why, size_t
           int src = vsm_case_swing_build(&cs, &cp, pf, &sw, NULL, NULL, err, sizeof err);
           if (src == VSM_OK) {
             fzc_swing(&c, &cp, &sw, pf);
+            for (size_t k = 0; k < g->ng; k++) {
+              double xd, H, D;
+              if (!cp.gen_rule[k])
+                continue;
+              FZC_REQUIRE(&c, vsm_dyn_estimate(rule, cp.g.gen[k].Pg, &xd, &H, &D) == VSM_OK &&
+                                  cp.g.gen[k].xd == xd && cp.g.gen[k].H == H &&
+                                  cp.g.gen[k].D == D,
+                          "generator %zu: not the rule's estimate of its Pg", k);
+            }
             vsm_case_swing_free(&sw);
           } else {
             fzc_message(&c, pf ? "swing (power flow)" : "swing", src, err, FZC_LABEL);

@@ -1,7 +1,9 @@
 /* test_case: the MATPOWER case reader (core/vsm_matpower) and the dynamic-data CSV
  * (core/vsm_dyn) on small texts: the MATLAB subset (comments, continuations, rows split by ';'
  * and/or new lines, commas, cell arrays and other fields skipped), the network built from it (statuses, isolated buses, bus-number mapping,
- * dynamic data from mpc.gen_dyn or CSV) and every refusal as one line "<file>:<line>: ...". */
+ * dynamic data from mpc.gen_dyn, CSV or the nishikawa-motter rule) and every refusal as one line
+ * "<file>:<line>: ...". */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -67,7 +69,7 @@ static int build(const char *text, char *err, size_t n, vsm_case_swing *sw_out) 
   if (rc != VSM_OK)
     return rc;
   vsm_case_net net;
-  rc = vsm_case_network(&c, NULL, &net, count_note, NULL, err, n);
+  rc = vsm_case_network(&c, NULL, VSM_DYN_RULE_NONE, &net, count_note, NULL, err, n);
   if (rc == VSM_OK) {
     vsm_case_swing sw;
     rc = vsm_case_swing_build(&c, &net, true, &sw, count_note, NULL, err, n);
@@ -96,7 +98,8 @@ static void test_good(void) {
   CHECK(c.gen_dyn.rows == 2 && c.gen_dyn.cols == 3, "gen_dyn");
   vsm_case_net net;
   notes = 0;
-  CHECK(vsm_case_network(&c, NULL, &net, count_note, NULL, err, sizeof err) == VSM_OK,
+  CHECK(vsm_case_network(&c, NULL, VSM_DYN_RULE_NONE, &net, count_note, NULL, err, sizeof err) ==
+            VSM_OK,
         "network: %s", err);
   CHECK(net.g.nb == 3 && net.g.nl == 2 && net.g.ng == 2, "sizes");
   CHECK(net.bus_id[2] == 30 && net.g.br[1].f == 1 && net.g.br[1].t == 2, "bus numbers mapped");
@@ -122,11 +125,13 @@ static void test_good(void) {
   CHECK(vsm_dyn_parse(csv, strlen(csv), "d.csv", &d, err, sizeof err) == VSM_OK,
         "csv: %s", err);
   CHECK(parse(nodyn, &c, err, sizeof err) == VSM_OK, "no gen_dyn parses");
-  CHECK(vsm_case_network(&c, NULL, &net, NULL, NULL, err, sizeof err) == VSM_EINVAL &&
+  CHECK(vsm_case_network(&c, NULL, VSM_DYN_RULE_NONE, &net, NULL, NULL, err, sizeof err) ==
+                VSM_EINVAL &&
             strstr(err, "no mpc.gen_dyn"),
         "without dynamic data: %s", err);
   notes = 0;
-  CHECK(vsm_case_network(&c, &d, &net, count_note, NULL, err, sizeof err) == VSM_OK,
+  CHECK(vsm_case_network(&c, &d, VSM_DYN_RULE_NONE, &net, count_note, NULL, err, sizeof err) ==
+            VSM_OK,
         "with csv: %s", err);
   CHECK(notes == 1, "the CSV row for bus 99 is noted (%d)", notes);
   CHECK(net.g.gen[1].xd == 0.2 && net.g.gen[1].H == 4, "csv values used");
@@ -226,7 +231,8 @@ static void test_bad(void) {
     char err[512] = "";
     CHECK(vsm_dyn_parse(csv, strlen(csv), "d.csv", &d, err, sizeof err) == VSM_OK, "csv");
     CHECK(parse(nodyn, &c, err, sizeof err) == VSM_OK, "parse");
-    CHECK(vsm_case_network(&c, &d, &net, NULL, NULL, err, sizeof err) == VSM_EINVAL &&
+    CHECK(vsm_case_network(&c, &d, VSM_DYN_RULE_NONE, &net, NULL, NULL, err, sizeof err) ==
+                  VSM_EINVAL &&
               strstr(err, "d.csv:3: generator on bus 20: H must be > 0 (got 0)"),
           "csv H <= 0: %s", err);
     vsm_matpower_free(&c);
@@ -254,8 +260,124 @@ static void test_bad(void) {
         "missing file: %s", err);
 }
 
+/* The nishikawa-motter rule, x'_d = min(1, 92.8 |Pg|^-1.3), H = max(0.1, 0.04 |Pg|), D = 50,
+ * against values worked out apart from the code (Python: 92.8 * 607 ** -1.3), at its clamps,
+ * at Pg = 0 and for a negative Pg; then that the slack unit's estimate is from its solved Pg. */
+static void test_dyn_rule(void) {
+  const vsm_dyn_rule NM = VSM_DYN_RULE_NISHIKAWA_MOTTER;
+  double xd = -1, H = -1, D = -1;
+  CHECK(vsm_dyn_estimate(NM, 607.0, &xd, &H, &D) == VSM_OK, "Pg 607");
+  CHECK_NEAR(xd, 0.022356441512768787, 1e-15, "x'_d at 607 MW");
+  CHECK_NEAR(H, 24.28, 1e-12, "H at 607 MW");
+  CHECK(D == 50.0, "D at 607 MW: %g", D);
+  CHECK(vsm_dyn_estimate(NM, 200.0, &xd, &H, &D) == VSM_OK, "Pg 200");
+  CHECK_NEAR(xd, 0.09466925988429233, 1e-15, "x'_d at 200 MW");
+  CHECK_NEAR(H, 8.0, 1e-12, "H at 200 MW");
+  double xn, Hn, Dn;
+  CHECK(vsm_dyn_estimate(NM, -200.0, &xn, &Hn, &Dn) == VSM_OK, "Pg -200");
+  CHECK(xn == xd && Hn == H && Dn == 50.0, "a negative Pg is |Pg|: %g %g %g", xn, Hn, Dn);
+  CHECK(vsm_dyn_estimate(NM, 0.0, &xd, &H, &D) == VSM_OK, "Pg 0");
+  CHECK(xd == 1.0 && H == 0.1 && D == 50.0, "Pg 0: x'_d 1, H 0.1 (got %g %g %g)", xd, H, D);
+  CHECK(vsm_dyn_estimate(NM, -0.0, &xd, &H, &D) == VSM_OK && xd == 1.0 && H == 0.1, "Pg -0");
+  /* both clamps: 92.8 |Pg|^-1.3 > 1 below 32.6 MW, 0.04 |Pg| < 0.1 below 2.5 MW */
+  const double tiny[] = {1e-300, 1e-3, 1.0, -2.0};
+  for (size_t k = 0; k < sizeof tiny / sizeof tiny[0]; k++) {
+    CHECK(vsm_dyn_estimate(NM, tiny[k], &xd, &H, &D) == VSM_OK, "Pg %g", tiny[k]);
+    CHECK(xd == 1.0 && H == 0.1 && D == 50.0, "Pg %g: both clamps (got %g %g %g)", tiny[k], xd,
+          H, D);
+  }
+  CHECK(vsm_dyn_estimate(NM, 20.0, &xd, &H, &D) == VSM_OK && xd == 1.0 && H == 0.8,
+        "Pg 20: x'_d clamped, H not (got %g %g)", xd, H);
+  CHECK(vsm_dyn_estimate(NM, 40.0, &xd, &H, &D) == VSM_OK && xd < 1.0 && xd > 0.76 &&
+            H == 1.6,
+        "Pg 40: neither clamped (got %g %g)", xd, H);
+  xd = H = D = -1;
+  CHECK(vsm_dyn_estimate(NM, NAN, &xd, &H, &D) == VSM_EINVAL && xd == -1, "NaN refused");
+  CHECK(vsm_dyn_estimate(VSM_DYN_RULE_NONE, 100.0, &xd, &H, &D) == VSM_EINVAL && xd == -1,
+        "rule none estimates nothing");
+  vsm_dyn_rule r = VSM_DYN_RULE_NONE;
+  CHECK(vsm_dyn_rule_parse("nishikawa-motter", &r) == VSM_OK && r == NM, "rule by name");
+  CHECK(vsm_dyn_rule_parse("none", &r) == VSM_OK && r == VSM_DYN_RULE_NONE, "none by name");
+  CHECK(vsm_dyn_rule_parse("Nishikawa-Motter", &r) == VSM_EINVAL &&
+            vsm_dyn_rule_parse("", &r) == VSM_EINVAL && vsm_dyn_rule_parse(NULL, &r) == VSM_EINVAL,
+        "other names refused");
+  CHECK(strcmp(vsm_dyn_rule_name(NM), "nishikawa-motter") == 0, "name");
+
+  /* The tiny case without gen_dyn, 250 MW of load: the slack on bus 10 is stored at 25 MW and
+   * solves to about 225 MW; bus 20 holds 25 MW. */
+  char *nodyn = edit("mpc.gen_dyn = [0.1 5 1; 0.2 4 1];\n", "");
+  char *heavy = NULL;
+  {
+    const char *p = strstr(nodyn, "30 1 50, 10,");
+    size_t a = (size_t)(p - nodyn);
+    heavy = malloc(strlen(nodyn) + 2);
+    memcpy(heavy, nodyn, a);
+    strcpy(heavy + a, "30 1 250, 10,");
+    strcpy(heavy + a + strlen("30 1 250, 10,"), p + strlen("30 1 50, 10,"));
+  }
+  vsm_matpower c;
+  vsm_case_net net;
+  vsm_case_swing sw;
+  char err[512] = "";
+  CHECK(parse(heavy, &c, err, sizeof err) == VSM_OK, "heavy parses: %s", err);
+  CHECK(vsm_case_network(&c, NULL, VSM_DYN_RULE_NONE, &net, NULL, NULL, err, sizeof err) ==
+                VSM_EINVAL &&
+            strstr(err, "t.m:10: no mpc.gen_dyn") && strstr(err, "--dyn-rule"),
+        "no machine data and no rule: %s", err);
+  notes = 0;
+  CHECK(vsm_case_network(&c, NULL, NM, &net, count_note, NULL, err, sizeof err) == VSM_OK,
+        "with the rule: %s", err);
+  CHECK(notes == 1 && net.n_rule == 2 && net.gen_rule[0] && net.gen_rule[1],
+        "both estimated, one note (%d notes, %zu)", notes, net.n_rule);
+  CHECK(net.g.gen[0].H == 0.04 * 25.0, "before the power flow: the case's Pg (H %g)",
+        net.g.gen[0].H);
+  CHECK(vsm_case_swing_build(&c, &net, true, &sw, NULL, NULL, err, sizeof err) == VSM_OK,
+        "swing: %s", err);
+  double Pg = net.g.gen[0].Pg;
+  CHECK(Pg > 225.0 && Pg < 240.0, "slack solved Pg %g MW", Pg);
+  CHECK(net.g.gen[0].H == 0.04 * Pg && net.g.gen[0].xd == fmin(1.0, 92.8 * pow(Pg, -1.3)) &&
+            net.g.gen[0].D == 50.0,
+        "slack: estimate of the solved Pg (x'_d %g, H %g)", net.g.gen[0].xd, net.g.gen[0].H);
+  CHECK(net.g.gen[0].xd < 0.1, "slack x'_d not clamped (%g)", net.g.gen[0].xd);
+  CHECK(net.g.gen[1].Pg == 25.0 && net.g.gen[1].H == 1.0 && net.g.gen[1].xd == 1.0,
+        "PV unit: its own Pg (H %g, x'_d %g)", net.g.gen[1].H, net.g.gen[1].xd);
+  const double wR = 2.0 * 3.14159265358979323846 * 60.0;
+  CHECK_NEAR(sw.M[0], 2.0 * 0.04 * Pg / wR, 1e-15, "slack M = 2 H / w_R");
+  CHECK_NEAR(sw.D[0], 50.0 / wR, 1e-15, "D = 50 / w_R");
+  vsm_case_swing_free(&sw);
+  vsm_case_net_free(&net);
+
+  /* a CSV for bus 20 only: bus 10 from the rule, bus 20 from the CSV */
+  const char *csv = "20,0.2,4,1\n";
+  vsm_dyn d;
+  CHECK(vsm_dyn_parse(csv, strlen(csv), "d.csv", &d, err, sizeof err) == VSM_OK, "csv");
+  CHECK(vsm_case_network(&c, &d, VSM_DYN_RULE_NONE, &net, NULL, NULL, err, sizeof err) ==
+                VSM_EINVAL &&
+            strstr(err, "no row for the generator on bus 10"),
+        "a missing CSV row without a rule: %s", err);
+  CHECK(vsm_case_network(&c, &d, NM, &net, NULL, NULL, err, sizeof err) == VSM_OK,
+        "csv and rule: %s", err);
+  CHECK(net.n_rule == 1 && net.gen_rule[0] && !net.gen_rule[1] && net.g.gen[1].xd == 0.2 &&
+            net.g.gen[1].H == 4.0,
+        "the rule fills only the generator the CSV lacks");
+  vsm_case_net_free(&net);
+  vsm_dyn_free(&d);
+  vsm_matpower_free(&c);
+
+  /* mpc.gen_dyn present: the rule has nothing to fill */
+  CHECK(parse(base_case, &c, err, sizeof err) == VSM_OK, "base parses");
+  CHECK(vsm_case_network(&c, NULL, NM, &net, NULL, NULL, err, sizeof err) == VSM_OK &&
+            net.n_rule == 0 && net.g.gen[0].xd == 0.1,
+        "gen_dyn wins over the rule");
+  vsm_case_net_free(&net);
+  vsm_matpower_free(&c);
+  free(heavy);
+  free(nodyn);
+}
+
 int main(void) {
   test_good();
   test_bad();
+  test_dyn_rule();
   return vsm_test_done();
 }
