@@ -31,7 +31,7 @@
 
 static void usage(FILE *f) {
   fprintf(f,
-          "usage: vsm-analyze SCENARIO.json [--json] [--max-delay S]\n"
+          "usage: vsm-analyze SCENARIO.json [--json] [--max-delay S] [--no-critical-delay]\n"
           "Small-signal analysis at the post-disturbance equilibrium (the state the network\n"
           "settles to after all disturbances): the modes of the linearised network with their\n"
           "damping ratios and frequencies and the states that take part most in each\n"
@@ -44,6 +44,9 @@ static void usage(FILE *f) {
           "eliminated exactly: a first-order angle row), z under pi_washout and the governor's\n"
           "p_m (sg), labelled kind and node id: theta1, omega1, z1, p_m4.\n"
           "  -j, --json          print one JSON object instead of the tables\n"
+          "  -n, --no-critical-delay  skip the critical delay search (its cost grows as the\n"
+          "                      cube of the states: minutes for 100 states); JSON\n"
+          "                      critical_delay then has \"searched\": false and null values\n"
           "  -d, --max-delay S   search the critical delay up to S seconds (default 2.0,\n"
           "                      0 < S <= %g)\n"
           "  -h, --help          this text\n"
@@ -75,7 +78,7 @@ typedef struct {
   size_t n_roots;
   double alpha_delay;
   double max_delay;
-  const vsm_critical_delay *cd;
+  const vsm_critical_delay *cd; /* NULL: not searched (--no-critical-delay) */
 } report;
 
 /* "omega3": the state's kind and its node's id */
@@ -203,7 +206,8 @@ static int print_json(const report *r) {
   }
   cJSON_AddNumberToObject(o, "max_delay", r->max_delay);
   cJSON *cd = cJSON_AddObjectToObject(o, "critical_delay");
-  if (r->cd->found) {
+  cJSON_AddBoolToObject(cd, "searched", r->cd != NULL);
+  if (r->cd && r->cd->found) {
     cJSON_AddNumberToObject(cd, "coupling", r->cd->tau);
     cJSON_AddNumberToObject(cd, "omega", r->cd->omega);
   } else {
@@ -263,7 +267,9 @@ static void print_text(const report *r) {
            r->alpha_delay < 0.0 ? "stable" : "unstable");
   }
   printf("\ncritical coupling delay (uniform on every link): ");
-  if (!r->cd->found)
+  if (!r->cd)
+    printf("not searched (--no-critical-delay)\n");
+  else if (!r->cd->found)
     printf("none up to %g s (spectral abscissa at %g s: %.6g 1/s)\n", r->max_delay,
            r->max_delay, r->cd->alpha_end);
   else if (r->cd->tau == 0.0)
@@ -277,14 +283,16 @@ int main(int argc, char **argv) {
   vsm_log_init("vsm-analyze", VSM_LOG_INFO);
   static const struct option opts[] = {{"json", no_argument, NULL, 'j'},
                                        {"max-delay", required_argument, NULL, 'd'},
+                                       {"no-critical-delay", no_argument, NULL, 'n'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  int json = 0, c;
+  int json = 0, search = 1, c;
   double max_delay = 2.0;
   opterr = 0;
-  while ((c = getopt_long(argc, argv, ":jd:h", opts, NULL)) != -1) {
+  while ((c = getopt_long(argc, argv, ":jd:nh", opts, NULL)) != -1) {
     switch (c) {
     case 'j': json = 1; break;
+    case 'n': search = 0; break;
     case 'd':
       if (vsm_cli_double(optarg, 0.0, MAX_DELAY_LIMIT, &max_delay) != 0 || !(max_delay > 0.0)) {
         VSM_ERROR("--max-delay needs a number of seconds in (0, %g] (got '%s')",
@@ -381,12 +389,14 @@ int main(int argc, char **argv) {
     r.roots = roots;
   }
   vsm_critical_delay cd;
-  rc = vsm_dde_critical_delay(dim, A0, A1, max_delay, 0, 0, &cd);
-  if (rc != VSM_OK) {
-    VSM_ERROR("%s: critical delay search failed: %s", s.path, vsm_strstatus(rc));
-    goto done;
+  if (search) {
+    rc = vsm_dde_critical_delay(dim, A0, A1, max_delay, 0, 0, &cd);
+    if (rc != VSM_OK) {
+      VSM_ERROR("%s: critical delay search failed: %s", s.path, vsm_strstatus(rc));
+      goto done;
+    }
+    r.cd = &cd;
   }
-  r.cd = &cd;
   if (json) {
     if (print_json(&r) != VSM_OK) {
       VSM_ERROR("out of memory");
