@@ -142,9 +142,9 @@ hz() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "?") print "–"; else pri
 # stays within 2 % of its largest value (vsm-metrics, from trajectory.csv, so to its output
 # interval)
 settle_final() {
-  local m=()
-  mapfile -t m < <("$B/vsm-metrics" "$1" --t0 "$DIST_T" | "$B/vsm-json" - settling_final.settled settling_final.seconds)
-  if [[ ${m[0]:-} != true ]]; then echo "not settled by t_end"; else fmt "${m[1]}" %.2f; fi
+  local sf=()
+  mapfile -t sf < <("$B/vsm-metrics" "$1" --t0 "$DIST_T" | "$B/vsm-json" - settling_final.settled settling_final.seconds)
+  if [[ ${sf[0]:-} != true ]]; then echo "not settled by t_end"; else fmt "${sf[1]}" %.2f; fi
 }
 settle0() { local s; s=$(jv "$1" settling_time); if [[ $s == null ]]; then echo "not settled"; else fmt "$s" %.2f; fi; }
 # small-signal modes at the post-disturbance point (vsm-analyze --json; the critical-delay
