@@ -43,7 +43,7 @@ typedef struct {
   unsigned char *got;      /* [N_KINDS * n] which node's sample of each kind is here */
   vsm_State *st;           /* [n] in node order */
   vsm_Stage *sg;           /* [4 * n] parts 0, 2, 3, 4 */
-  vsm_Angles *an;          /* [n] the one-round exchange: what the relay computed */
+  vsm_NodeAngles *an;          /* [n] the one-round exchange: what the relay computed */
 } slot;
 
 typedef struct {
@@ -348,7 +348,7 @@ static void round_a(relay_ctx *c, slot *s, const double wref[3]) {
     double a3, a4;
     vsm_exchange_round_a(&w->p[j], &y, x->P, k, w->K + w->off[j], w->phi + w->off[j], c->b1, c->b2,
                          wref, c->dt, &a3, &a4);
-    s->an[j] = (vsm_Angles){c->ids[j], x->theta, x->omega, a3, a4};
+    s->an[j] = (vsm_NodeAngles){c->ids[j], x->theta, x->omega, a3, a4};
   }
 }
 

@@ -350,7 +350,7 @@ void vsm_codec_bundle_states(uint32_t run, long long step, vsm_State *st, uint32
   b->states._length = b->states._maximum = n;
 }
 
-void vsm_codec_bundle_angles(uint32_t run, long long step, vsm_Angles *an, uint32_t n, vsm_Bundle *b) {
+void vsm_codec_bundle_angles(uint32_t run, long long step, vsm_NodeAngles *an, uint32_t n, vsm_Bundle *b) {
   memset(b, 0, sizeof *b);
   b->run = run;
   b->step = step;
@@ -362,7 +362,7 @@ void vsm_codec_bundle_angles(uint32_t run, long long step, vsm_Angles *an, uint3
 size_t vsm_codec_bundle_n_angles(const vsm_Bundle *b) { return b->angles._length; }
 
 void vsm_codec_bundle_angle(const vsm_Bundle *b, size_t k, vsm_State *st, vsm_Stage *sg) {
-  const vsm_Angles *a = &b->angles._buffer[k];
+  const vsm_NodeAngles *a = &b->angles._buffer[k];
   *st = (vsm_State){b->run, a->node, b->step, a->theta, a->omega, 0.0, 0.0, 0.0};
   *sg = (vsm_Stage){b->run, a->node, b->step, a->a3, a->a4, 0};
 }

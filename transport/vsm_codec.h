@@ -126,7 +126,7 @@ void vsm_codec_bundle_stages(uint32_t run, long long step, int part, vsm_Stage *
                              vsm_Bundle *b);
 /* The one-round exchange through the relay: every node's Angles of `step` (theta, omega from
  * its State; a3, a4 of its round A, computed by the relay), in one Bundle (kind 2). */
-void vsm_codec_bundle_angles(uint32_t run, long long step, vsm_Angles *an, uint32_t n, vsm_Bundle *b);
+void vsm_codec_bundle_angles(uint32_t run, long long step, vsm_NodeAngles *an, uint32_t n, vsm_Bundle *b);
 size_t vsm_codec_bundle_n_angles(const vsm_Bundle *b);
 /* Entry k of a kind-2 Bundle as the State and the round-B Stage it stands for (the State's z,
  * P, p_m are 0: nothing reads them in the two-round exchange the node then steps in). */

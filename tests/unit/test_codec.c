@@ -117,7 +117,7 @@ static void test_tick_report_join(void) {
         "report row");
   CHECK(!vsm_codec_report_row(&r, 1, &y), "a non-finite row is refused");
 
-  vsm_Angles an[2] = {{4u, 0.1, 0.2, 0.3, 0.4}, {9u, 1.1, 1.2, 1.3, 1.4}};
+  vsm_NodeAngles an[2] = {{4u, 0.1, 0.2, 0.3, 0.4}, {9u, 1.1, 1.2, 1.3, 1.4}};
   vsm_Bundle bd;
   vsm_codec_bundle_angles(9u, 77, an, 2, &bd);
   vsm_State st;
