@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "vsm_log.h"
+#include "vsm_outlock.h"
 #include "vsm_status.h"
 
 /* The topics the coordinator reads and writes outside the run's partitions. */
@@ -143,6 +144,7 @@ int vsm_coord_run(const vsm_coord_opts *o, vsm_run *run) {
   c.final = run->final;
   char err[1024];
   int status = 1, have_rec = 0, refused = 0;
+  vsm_outlock olock = {.fd = -1};
   char defdir[512];
   const char *out = o->out;
   if (!out) {
@@ -157,7 +159,18 @@ int vsm_coord_run(const vsm_coord_opts *o, vsm_run *run) {
   c.run = o->run ? o->run : coord_random_run_id();
   if (gethostname(c.host, sizeof c.host - 1) != 0)
     snprintf(c.host, sizeof c.host, "?");
-  int rc = open_participant(&c, &refused, err, sizeof err);
+  /* the output directory first, before anything of the run exists: one in use by another run
+   * is refused (exit 2) and not touched */
+  int rc = vsm_outlock_take(&olock, out, "vsm-coordinator", c.run, (long)o->domain, err, sizeof err);
+  if (rc != VSM_OK) {
+    VSM_ERROR("%s", err);
+    status = 2;
+    goto done;
+  }
+  const uint32_t asked = c.run;
+  rc = open_participant(&c, &refused, err, sizeof err);
+  if (c.run != asked)
+    vsm_outlock_set_run(&olock, "vsm-coordinator", c.run, (long)o->domain);
   if (refused) {
     VSM_ERROR("%s", err); /* nothing written: the run that has the id is not touched */
     status = 2;
@@ -195,6 +208,7 @@ done:
     vsm_recorder_free(&c.rec);
   teardown(&c);
   free(c.handled);
+  vsm_outlock_release(&olock); /* after the last output is written */
   if (c.progress && c.progress != stderr && c.progress != o->progress_to)
     fclose(c.progress);
   return status;

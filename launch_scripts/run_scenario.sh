@@ -198,6 +198,24 @@ if ! mkdir -p "$out/logs" 2>/dev/null || ! [[ -w $out/logs ]]; then
   echo "$prog: error: cannot create the output directory $out/logs (--out $out)" >&2
   exit 2
 fi
+# The directory is this run's from here on (core/vsm_outlock.h): one that another run still
+# writes into is refused before anything in it is touched. The lock is on this open file; the
+# coordinator gets the descriptor ($VSM_OUT_LOCK_FD) and so holds it as long as it writes,
+# even if this script dies; no other child keeps it.
+if ! exec {out_fd}<>"$out/.vsm-run.lock"; then
+  echo "$prog: error: cannot open $out/.vsm-run.lock (--out $out)" >&2
+  exit 2
+fi
+if command -v flock >/dev/null; then
+  if ! flock -n "$out_fd"; then
+    declare -A holder=([run]="?" [program]="?" [pid]="?" [host]="?")
+    while read -r k v; do [[ -z $k ]] || holder[$k]=$v; done <"$out/.vsm-run.lock" || true
+    who="run ${holder[run]} (${holder[program]} pid ${holder[pid]}${holder[domain]:+, domain ${holder[domain]}}, host ${holder[host]}${holder[launcher]:+, started by run_scenario.sh pid ${holder[launcher]}})"
+    echo "$prog: error: --out $out: the directory is in use by $who; its files are left alone: choose another --out or end that run" >&2
+    exit 2
+  fi
+  printf 'run %s\nprogram %s\npid %s\nhost %s\ndomain %s\n' "$run" "$prog" "$$" "${HOSTNAME:-?}" "$DOMAIN" >"$out/.vsm-run.lock" || true
+fi
 note=$out/logs/run_scenario.signal
 rm -f "$out/trajectory.csv" "$out/coi.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log "$note"
 # Each child in its own session: the terminal's and the process group's signals reach only this
@@ -312,7 +330,8 @@ pause() { [[ $stagger == 0 ]] || sleep "$stagger" || true; } # --stagger between
 start_coordinator() {
   identity coordinator
   layout_env coordinator
-  "${detach[@]}" env "${lenv[@]}" "${senv[@]}" VSM_RUN_DRAWN=$drawn "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
+  "${detach[@]}" env "${lenv[@]}" "${senv[@]}" VSM_RUN_DRAWN=$drawn VSM_LAUNCHER_PID=$$ \
+    VSM_OUT_LOCK_FD="$out_fd" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
     --domain "$DOMAIN" --signal-note "$note" "${coord_flags[@]}" "${progress[@]}" \
     3>&2 >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" {lock_fd}>&- &
   coord_pid=$!
@@ -325,7 +344,7 @@ start_relay() {
   identity relay
   layout_env relay
   "${detach[@]}" env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-relay" --run "$run" --domain "$DOMAIN" \
-    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/relay.log" 2>&1 {lock_fd}>&- &
+    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/relay.log" 2>&1 {lock_fd}>&- {out_fd}>&- &
   pids+=($!) names+=(relay)
   left[$!]=$((${#pids[@]} - 1))
 }
@@ -341,8 +360,8 @@ spawn_nodes() {
     for e in "${lenv[@]}" "${senv[@]}"; do line+=$'\t'"$e"; done
     printf '%s\n' "$line"
   done >"$spec"
-  "${detach[@]}" "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run" --domain "$DOMAIN" \
-    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- &
+  "${detach[@]}" env VSM_LAUNCHER_PID=$$ "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run" --domain "$DOMAIN" \
+    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- {out_fd}>&- &
   local sp=$! t_end=$((SECONDS + 10 + n_nodes / 10))
   left[$sp]=-1 # stopped by the EXIT trap from now on; its place in pids comes after its nodes
   while :; do
@@ -375,7 +394,7 @@ start_nodes() {
     identity "node-$id"
     layout_env "$id"
     "${detach[@]}" env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
-      ${node_cpu[$id]:+--cpu "${node_cpu[$id]}"} ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 {lock_fd}>&- &
+      ${node_cpu[$id]:+--cpu "${node_cpu[$id]}"} ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 {lock_fd}>&- {out_fd}>&- &
     pids+=($!) names+=("node-$id")
     left[$!]=$((${#pids[@]} - 1))
   done

@@ -8,6 +8,7 @@
 
 #include "vsm_cli.h"
 #include "vsm_log.h"
+#include "vsm_outlock.h"
 #include "vsm_recorder.h"
 #include "vsm_refsim.h"
 #include "vsm_run.h"
@@ -76,6 +77,13 @@ int main(int argc, char **argv) {
     out = defdir;
   }
   int status = 1;
+  vsm_outlock olock;
+  const int lrc = vsm_outlock_take(&olock, out, "vsm-reference", 0, -1, err, sizeof err);
+  if (lrc != VSM_OK) { /* another run's directory: refused, nothing touched */
+    VSM_ERROR("%s", err);
+    status = lrc == VSM_EREJECT ? 2 : 1;
+    goto done_plan;
+  }
   double t0 = vsm_cli_now();
   if (vsm_recorder_open(&rec, plan, out, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
@@ -116,6 +124,7 @@ int main(int argc, char **argv) {
 done_rec:
   vsm_recorder_free(&rec);
 done_plan:
+  vsm_outlock_release(&olock);
   vsm_run_free(&run);
   return status;
 }
