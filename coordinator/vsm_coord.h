@@ -34,6 +34,8 @@ typedef struct {
   double realtime;       /* pace: simulated time = realtime x wall time; 0 = as fast as possible */
   double launch_wall;    /* wall-clock time (vsm_cli_wall) of the run's launch, for startup_seconds */
   volatile sig_atomic_t *stop; /* count of SIGINT/SIGTERM/SIGHUP received */
+  long launcher_pid;     /* run_scenario.sh ($VSM_LAUNCHER_PID), our parent: the run ends when
+                            it is no longer (0: none, started by hand) */
   /* what the last signal was and who sent it, for the reason (NULL: "a signal") */
   void (*signal_text)(char *buf, size_t len);
 } vsm_coord_opts;

@@ -10,6 +10,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <unistd.h>
 
 #include "vsm_cli.h"
 #include "vsm_log.h"
@@ -73,21 +74,104 @@ int coord_drain(coord_ctx *c) {
   return VSM_OK;
 }
 
+/* The missing ones as ranges of ids ("8-80, 85, 90-118": a list of a hundred ids drowns the
+ * reason), ascending, cut with "..." if len is short. */
 void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
   size_t used = 0;
   buf[0] = 0;
   const row_slot *r = &c->rows[c->next_rec % ROW_RING];
-  for (size_t i = 0; i < c->n && used + 16 < len; i++) {
-    int miss = what == 0 ? !c->nodes[i].nonce
-               : what == 1 ? !c->nodes[i].ready
-               : what == 2 ? !(c->nodes[i].left || c->nodes[i].lost)
-                           : !(r->step == c->next_rec && r->got[i]);
+  long first = -1, last = -1; /* the open range of missing ids */
+  for (size_t k = 0; k <= c->n; k++) {
+    int miss = 0;
+    long id = -1;
+    if (k < c->n) {
+      const size_t i = c->idx_sorted[k];
+      id = (long)c->ids_sorted[k];
+      miss = what == 0   ? !c->nodes[i].nonce
+             : what == 1 ? !c->nodes[i].ready
+             : what == 2 ? !(c->nodes[i].left || c->nodes[i].lost)
+                         : !(r->step == c->next_rec && r->got[i]);
+    }
+    if (miss && first >= 0 && id == last + 1) {
+      last = id;
+      continue;
+    }
+    if (first >= 0) { /* close the open range */
+      if (used + 32 >= len) {
+        used += (size_t)snprintf(buf + used, len - used, "%s...", used ? ", " : "");
+        break;
+      }
+      if (last == first)
+        used += (size_t)snprintf(buf + used, len - used, "%s%ld", used ? ", " : "", first);
+      else
+        used += (size_t)snprintf(buf + used, len - used, "%s%ld%s%ld", used ? ", " : "", first,
+                                 last == first + 1 ? ", " : "-", last);
+      first = -1;
+    }
     if (miss)
-      used += (size_t)snprintf(buf + used, len - used, "%s%u", used ? ", " : "", c->s->nodes[i].id);
+      first = last = id;
   }
   if (c->plan->relay && (what == 0 ? !c->relay.nonce : what == 1 ? !c->relay.ready : 0) &&
       used + 16 < len)
     snprintf(buf + used, len - used, "%sthe relay", used ? " and " : "");
+}
+
+/* The participant lease of the shipped configuration (launch_scripts/cyclonedds-loopback.xml):
+ * a coordinator that did not run for longer than this has been lost by its nodes. */
+#define COORD_LEASE 1.5 /* s */
+
+/* A look at our own clock: a gap since the last look longer than the lease is a stall of this
+ * process (SIGSTOP, or a machine that did not schedule it), noted with the step it came at. */
+static void look_at_clock(coord_ctx *c, double now) {
+  if (c->t_look > 0 && now - c->t_look > COORD_LEASE) {
+    c->stall_s = now - c->t_look;
+    c->stall_end = now;
+    c->stall_step = c->next_rec;
+    VSM_WARN("the coordinator was stalled for %.1f s at step %lld (longer than the %.1f s lease)",
+             c->stall_s, c->stall_step, COORD_LEASE);
+  }
+  c->t_look = now;
+}
+
+/* A node lost, or a step not done, soon after our own stall: the stall is the cause (the nodes
+ * lost us), not the node; the reason says so and keeps what was seen after it. */
+static void blame_stall(coord_ctx *c, double now) {
+  look_at_clock(c, now);
+  if (c->stall_s <= 0 || now - c->stall_end > 2 * COORD_LEASE + c->o->step_timeout)
+    return;
+  char then[sizeof c->lost_msg];
+  snprintf(then, sizeof then, "%s", c->lost_msg);
+  snprintf(c->lost_msg, sizeof c->lost_msg,
+           "the coordinator was stalled for %.1f s (SIGSTOP, or the machine) at step %lld; the "
+           "nodes lost it (then: %.700s)",
+           c->stall_s, c->stall_step, then);
+}
+
+/* The launcher (run_scenario.sh) is our parent while it lives: once it is not, it died
+ * (however: kill -9 too) and nobody supervises the run; the run ends, c->lost_msg says why.
+ * Checked at most every 50 ms. */
+static int launcher_gone(coord_ctx *c, double now, int force) {
+  if (c->o->launcher_pid <= 0 || (!force && now - c->t_ppid < 0.05))
+    return 0;
+  c->t_ppid = now;
+  if ((long)getppid() == c->o->launcher_pid)
+    return 0;
+  snprintf(c->lost_msg, sizeof c->lost_msg,
+           "the launcher run_scenario.sh (pid %ld) disappeared: the run ends with it",
+           c->o->launcher_pid);
+  return 1;
+}
+
+/* Why the run cannot go on, when it cannot: the launcher gone (first: its end ends the nodes
+ * too), else a lost node, our stall before it taken into account. */
+static int lost_or_orphaned(coord_ctx *c) {
+  const double now = vsm_cli_now();
+  if (launcher_gone(c, now, c->lost_any))
+    return VSM_ELOST;
+  if (!c->lost_any)
+    return VSM_OK;
+  blame_stall(c, now);
+  return VSM_ELOST;
 }
 
 /* c->sig_msg: which signal, from whom (the launcher's note when it forwarded one). */
@@ -109,6 +193,7 @@ static int wait_for_nodes(coord_ctx *c) {
   double last_move = vsm_cli_now();
   int seen_joined = 0, seen_ready = 0;
   for (;;) {
+    look_at_clock(c, vsm_cli_now());
     if (coord_drain(c) != VSM_OK)
       return VSM_EDDS;
     if (c->id_taken) /* before all_ready: the claim this drain took is not seen again below */
@@ -125,7 +210,7 @@ static int wait_for_nodes(coord_ctx *c) {
       seen_ready = nr;
       last_move = vsm_cli_now();
     }
-    if (c->lost_any)
+    if (lost_or_orphaned(c) != VSM_OK)
       return VSM_ELOST;
     if (*c->o->stop) {
       note_signal(c);
@@ -241,7 +326,9 @@ int coord_lockstep(coord_ctx *c) {
     return rc;
   double last_progress = c->t_run_start;
   for (;;) {
-    const long long pace = paced_step(c, vsm_cli_now());
+    const double t_top = vsm_cli_now();
+    look_at_clock(c, t_top);
+    const long long pace = paced_step(c, t_top);
     if ((rc = grant(c, pace)) != VSM_OK)
       return rc;
     if (coord_drain(c) != VSM_OK)
@@ -251,7 +338,7 @@ int coord_lockstep(coord_ctx *c) {
       return rc;
     if (c->final >= 0 && c->next_rec > c->final)
       return VSM_OK;
-    if (c->lost_any)
+    if (lost_or_orphaned(c) != VSM_OK)
       return VSM_ELOST;
     if ((rc = take_signal(c)) != VSM_OK)
       return rc;
@@ -274,6 +361,7 @@ int coord_lockstep(coord_ctx *c) {
       snprintf(c->lost_msg, sizeof c->lost_msg,
                "step %lld did not complete within the step timeout (%.1f s): no state from node(s) %s",
                c->next_rec, c->o->step_timeout, miss);
+      blame_stall(c, now);
       return VSM_ETIMEOUT;
     }
     if (vsm_bus_wait(c->bus, wait_slice(c, now)) < 0)

@@ -106,6 +106,12 @@ typedef struct {
   char sig_msg[512];         /* the last signal handled and who sent it */
   char host[64];             /* for RunInfo */
   int id_taken;              /* another coordinator has our run id (found after the probe) */
+  /* our own stalls (SIGSTOP, a starved machine): a gap in the monotonic clock between two
+   * looks longer than the participant lease, after which the nodes have lost us */
+  double t_look;             /* the last look (monotonic s; 0: none yet) */
+  double stall_s, stall_end; /* the last stall: its length and when it ended (s) */
+  long long stall_step;      /* the step the stall came at */
+  double t_ppid;             /* the last check of the launcher (monotonic s) */
 } coord_ctx;
 
 /* vsm_coord_handshake.c */

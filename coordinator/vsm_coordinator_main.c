@@ -269,6 +269,16 @@ int main(int argc, char **argv) {
   double v;
   if (lt && *lt && vsm_cli_double(lt, 0.0, 1e11, &v) == 0 && v <= t_launch && v > t_launch - 3600)
     o.launch_wall = v;
+  /* the launcher that supervises the run: when it dies, however it dies, we are reparented and
+   * the run ends (a run nobody supervises would go on for ever) */
+  const char *lp = getenv("VSM_LAUNCHER_PID");
+  if (lp && *lp && (vsm_cli_long(lp, 1, 4194304, &lv) != 0)) {
+    VSM_ERROR("VSM_LAUNCHER_PID must be a process id (got '%s')", lp);
+    vsm_run_free(&run);
+    return 2;
+  }
+  if (lp && *lp)
+    o.launcher_pid = lv;
   const int rc = vsm_coord_run(&o, &run);
   vsm_run_free(&run);
   return rc;

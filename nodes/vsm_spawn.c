@@ -18,6 +18,8 @@
 #define MAX_NODES 1024
 #define MAX_FIELDS 16
 #define KILL_AFTER 2.0 /* s after the first forwarded signal: SIGKILL to the nodes still running */
+#define ORPHAN_GRACE 3.0 /* s the nodes get to end on their own (the coordinator's ABORT) once the
+                            launcher died, before they are sent SIGTERM */
 
 typedef struct {
   char *id, *cpu, *log;
@@ -26,9 +28,10 @@ typedef struct {
   pid_t pid;
 } spawn_line;
 
-static volatile sig_atomic_t got_signal;
+static volatile sig_atomic_t got_signal, launcher_died;
 
 static void on_signal(int sig) { got_signal = sig; }
+static void on_launcher_death(int sig) { launcher_died = sig; }
 
 __attribute__((format(printf, 1, 2))) static int fail(const char *fmt, ...) {
   va_list ap;
@@ -85,7 +88,7 @@ static void run_child(const spawn_line *l, int argc, char **argv, int (*node_mai
   prctl(PR_SET_PDEATHSIG, SIGTERM); /* a node never outlives its spawner */
   if (getppid() != zygote)
     _exit(1);
-  const int sigs[] = {SIGTERM, SIGINT, SIGHUP};
+  const int sigs[] = {SIGTERM, SIGINT, SIGHUP, SIGUSR1};
   for (size_t k = 0; k < sizeof sigs / sizeof sigs[0]; k++)
     signal(sigs[k], SIG_DFL);
   for (int k = 0; k < l->n_env; k++)
@@ -166,6 +169,17 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
   sigaction(SIGTERM, &sa, NULL);
   sigaction(SIGINT, &sa, NULL);
   sigaction(SIGHUP, &sa, NULL);
+  /* The launcher ($VSM_LAUNCHER_PID, our parent): when it dies, however it dies, the kernel
+   * tells us (SIGUSR1), and the nodes, whose coordinator ends the run at once, get
+   * ORPHAN_GRACE s before they are stopped. */
+  const char *lp = getenv("VSM_LAUNCHER_PID");
+  if (lp && *lp) {
+    sa.sa_handler = on_launcher_death;
+    sigaction(SIGUSR1, &sa, NULL);
+    prctl(PR_SET_PDEATHSIG, SIGUSR1);
+    if ((long)getppid() != strtol(lp, NULL, 10)) /* it died before we asked */
+      launcher_died = 1;
+  }
   const pid_t self = getpid();
   int rc = 0, alive = 0;
   for (int i = 0; i < n; i++) {
@@ -187,8 +201,18 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
    * still running KILL_AFTER s later get SIGKILL: only their parent can signal them by PID
    * without the risk that the PID already belongs to somebody else (an unreaped child's PID is
    * never reused), so the launcher leaves this to the spawner. */
-  double kill_at = 0.0;
+  double kill_at = 0.0, term_at = 0.0;
   while (alive > 0) {
+    if (launcher_died && term_at == 0.0) {
+      fprintf(stderr, "vsm-node: --spawn: the launcher (pid %s) died: stopping the nodes still "
+                      "running in %.0f s\n", lp, ORPHAN_GRACE);
+      term_at = now_s() + ORPHAN_GRACE;
+    }
+    if (term_at > 0.0 && now_s() >= term_at) {
+      term_at = -1.0;
+      if (kill_at == 0.0)
+        got_signal = SIGTERM;
+    }
     if (got_signal) {
       const int sig = got_signal;
       got_signal = 0;
@@ -199,7 +223,7 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
         kill_at = now_s() + KILL_AFTER;
     }
     int status;
-    const pid_t p = waitpid(-1, &status, kill_at > 0.0 ? WNOHANG : 0);
+    const pid_t p = waitpid(-1, &status, kill_at > 0.0 || term_at > 0.0 ? WNOHANG : 0);
     if (p > 0) {
       record(dir, p, status);
       for (int i = 0; i < n; i++) /* reaped: its PID may be anybody's from now on */
@@ -207,7 +231,7 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
           lines[i].pid = -1;
       alive--;
     } else if (p == 0) { /* stopping: nobody ended yet */
-      if (now_s() >= kill_at) {
+      if (kill_at > 0.0 && now_s() >= kill_at) {
         for (int i = 0; i < n; i++)
           if (lines[i].pid > 0)
             kill(lines[i].pid, SIGKILL);
