@@ -269,8 +269,15 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
     cJSON_AddNumberToObject(o, "zero_crossings", vsm_metrics_zero_crossings(&r->m, i));
     cJSON_AddItemToArray(nodes, o);
   }
-  {
-    /* the delay model as run: effective delays in steps */
+  /* the delay model as run: effective delays in steps, every link's; a run without any says
+   * "none" (the links of 118 nodes all-to-all, all 0, were 400 kB of summary) */
+  int any_delay = s->delay.coupling_steps || s->delay.reference_steps || s->delay.jitter > 0 ||
+                  s->delay.loss > 0;
+  for (size_t e = 0; !any_delay && e < pl->nb_off[pl->n]; e++)
+    any_delay = pl->nb_delay[e] != 0;
+  if (!any_delay) {
+    cJSON_AddStringToObject(j, "delay", "none");
+  } else {
     const vsm_scn_delay *d = &s->delay;
     cJSON *dj = cJSON_AddObjectToObject(j, "delay");
     cJSON_AddNumberToObject(dj, "coupling", d->coupling);

@@ -433,6 +433,39 @@ exec {lock_fd}>&-
 # `wait -n` can miss a child that was already reaped. (The sleep's fork and exec, 20 times a
 # second, are 2 % of both cores in a 64-node run; a CHLD trap with a `read -t` wait instead
 # crashed bash 5.2 once in some 30 runs, so the sleep stays.)
+# A failed process's last log lines; the nodes and the relay that failed are said after the
+# loop: each one's lines when at most three failed, else one line per exit status with the node
+# ids as ranges (the cause is the coordinator's reason, said once; each process's detail stays
+# in its log).
+say_failed() {
+  local log=$out/logs/$1.log
+  echo "$prog: error: $1 (pid $2) exited with status $3; last lines of $log:" >&2
+  tail -n 3 "$log" | sed 's/^/  /' >&2
+}
+say_failed_nodes() {
+  local k rc id list first prev n
+  if ((${#node_fail_detail[@]} <= 3 * 3)); then
+    for ((k = 0; k < ${#node_fail_detail[@]}; k += 3)); do
+      say_failed "${node_fail_detail[k]}" "${node_fail_detail[k + 1]}" "${node_fail_detail[k + 2]}"
+    done
+    return 0
+  fi
+  for rc in "${!node_fail[@]}"; do
+    list="" first="" prev="" n=0
+    [[ ${node_fail[$rc]} != *relay* ]] || list=relay n=1
+    for id in $(tr ' ' '\n' <<<"${node_fail[$rc]// relay/}" | sort -n) ""; do
+      if [[ -n $id && -n $prev ]] && ((id == prev + 1)); then prev=$id n=$((n + 1)); continue; fi
+      if [[ -n $first ]]; then
+        list+="${list:+, }node-$first"
+        [[ $prev == "$first" ]] || list+="..node-$prev"
+      fi
+      [[ -n $id ]] && first=$id prev=$id n=$((n + 1))
+    done
+    echo "$prog: error: $list ($n processes) exited with status $rc: see $out/logs/" >&2
+  done
+}
+declare -A node_fail=()
+node_fail_detail=()
 status=0 fail_deadline=""
 while ((${#left[@]})); do
   for p in "${!left[@]}"; do
@@ -451,9 +484,12 @@ while ((${#left[@]})); do
     name=${names[${left[$p]}]}
     unset "left[$p]"
     if ((rc != 0)); then
-      log=$out/logs/$name.log
-      echo "$prog: error: $name (pid $p) exited with status $rc; last lines of $log:" >&2
-      tail -n 3 "$log" | sed 's/^/  /' >&2
+      if [[ $name == node-* || $name == relay ]]; then # said after the loop, together: one
+        node_fail[$rc]+=" ${name#node-}" # node's failure is usually the others' and the coordinator's
+        node_fail_detail+=("$name" "$p" "$rc")
+      else
+        say_failed "$name" "$p" "$rc"
+      fi
       if ((status == 0)); then
         status=1
         fail_deadline=$((SECONDS + GRACE))
@@ -471,6 +507,7 @@ while ((${#left[@]})); do
   sleep 0.05 || true # a Ctrl-C kills this sleep too; the trap, not set -e, decides
 done
 ((${#left[@]} == 0 || status != 0)) || status=1
+((${#node_fail_detail[@]} == 0)) || say_failed_nodes
 
 if ((status == 0)); then
   ((quiet)) || cat "$out/power_sharing.txt"
