@@ -9,6 +9,7 @@
 #     blaming the node that lost it;
 #  4. a failed start says its cause once, lists the missing nodes compactly and keeps
 #     summary.json small ("delay": "none" when the run has no delays).
+# shellcheck disable=SC2016  # bash -c '...' _ ARGS: the checks' own positional parameters
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 PI=$SRC/scenarios/paper_pi.json
@@ -38,7 +39,11 @@ wait_exit() {
   return 1
 }
 # leave nothing behind even when a check failed: the run's processes are ours (by PID)
-reap_run() { [[ ! -f $1/pids ]] || stop_pids $(cat "$1/pids"); }
+reap_run() {
+  local p=()
+  [[ ! -f $1/pids ]] || mapfile -t p <"$1/pids"
+  stop_pids "${p[@]}"
+}
 run_id_of() { sed -n 's/.*run \([0-9a-f]\{8\}\): scenario.*/\1/p' "$1/logs/coordinator.log" | head -n 1; }
 
 # --- 1. one output directory, two runs ---------------------------------------------------
@@ -151,7 +156,7 @@ out=$(cat "$TMP/failstart.out")
 check "a start whose nodes all fail fails (exit $rc)" test "$rc" = 1
 check "the launcher's report is short ($(wc -l <"$TMP/failstart.out") lines <= 12)" test "$(wc -l <"$TMP/failstart.out")" -le 12
 check "it says the cause once" test "$(grep -c "never joined" "$TMP/failstart.out")" = 1
-check "it lists the nodes in one line: node-1..node-30 (30 processes) exited with status 1" \
-  contains "$out" "node-1..node-30 (30 processes) exited with status 1"
+check "it lists the nodes (and the relay) in one line: relay, node-1..node-30 (31 processes) exited with status 1" \
+  contains "$out" "relay, node-1..node-30 (31 processes) exited with status 1: see"
 reap_run "$D"
 finish
