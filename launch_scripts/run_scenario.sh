@@ -34,7 +34,8 @@ usage() {
   cat <<EOF
 usage: $prog SCENARIO.json [--out DIR] [options]
 Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per generator.
-  --out DIR            output directory (default out/<scenario file name>)
+  --out DIR            output directory (default out/<scenario file name>); refused (exit 2)
+                       while another run writes into it (DIR/.vsm-run.lock)
   --domain D           DDS domain id (default \$VSM_DOMAIN or 0; now $DOMAIN)
   --run ID             run id: a non-zero hex number of at most 8 digits (default random);
                        refused if another coordinator on the domain already has it
