@@ -34,7 +34,8 @@ usage() {
   cat <<EOF
 usage: $prog SCENARIO.json [--out DIR] [options]
 Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per generator.
-  --out DIR            output directory (default out/<scenario file name>)
+  --out DIR            output directory (default out/<scenario file name>); refused (exit 2)
+                       while another run writes into it (DIR/.vsm-run.lock)
   --domain D           DDS domain id (default \$VSM_DOMAIN or 0; now $DOMAIN)
   --run ID             run id: a non-zero hex number of at most 8 digits (default random);
                        refused if another coordinator on the domain already has it
@@ -198,6 +199,24 @@ if ! mkdir -p "$out/logs" 2>/dev/null || ! [[ -w $out/logs ]]; then
   echo "$prog: error: cannot create the output directory $out/logs (--out $out)" >&2
   exit 2
 fi
+# The directory is this run's from here on (core/vsm_outlock.h): one that another run still
+# writes into is refused before anything in it is touched. The lock is on this open file; the
+# coordinator gets the descriptor ($VSM_OUT_LOCK_FD) and so holds it as long as it writes,
+# even if this script dies; no other child keeps it.
+if ! exec {out_fd}<>"$out/.vsm-run.lock"; then
+  echo "$prog: error: cannot open $out/.vsm-run.lock (--out $out)" >&2
+  exit 2
+fi
+if command -v flock >/dev/null; then
+  if ! flock -n "$out_fd"; then
+    declare -A holder=([run]="?" [program]="?" [pid]="?" [host]="?")
+    while read -r k v; do [[ -z $k ]] || holder[$k]=$v; done <"$out/.vsm-run.lock" || true
+    who="run ${holder[run]} (${holder[program]} pid ${holder[pid]}${holder[domain]:+, domain ${holder[domain]}}, host ${holder[host]}${holder[launcher]:+, started by run_scenario.sh pid ${holder[launcher]}})"
+    echo "$prog: error: --out $out: the directory is in use by $who; its files are left alone: choose another --out or end that run" >&2
+    exit 2
+  fi
+  printf 'run %s\nprogram %s\npid %s\nhost %s\ndomain %s\n' "$run" "$prog" "$$" "${HOSTNAME:-?}" "$DOMAIN" >"$out/.vsm-run.lock" || true
+fi
 note=$out/logs/run_scenario.signal
 rm -f "$out/trajectory.csv" "$out/coi.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log "$note"
 # Each child in its own session: the terminal's and the process group's signals reach only this
@@ -305,7 +324,8 @@ pause() { [[ $stagger == 0 ]] || sleep "$stagger" || true; } # --stagger between
 start_coordinator() {
   identity coordinator
   layout_env coordinator
-  "${detach[@]}" env "${lenv[@]}" "${senv[@]}" VSM_RUN_DRAWN=$drawn "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
+  "${detach[@]}" env "${lenv[@]}" "${senv[@]}" VSM_RUN_DRAWN=$drawn VSM_LAUNCHER_PID=$$ \
+    VSM_OUT_LOCK_FD="$out_fd" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
     --domain "$DOMAIN" --signal-note "$note" "${coord_flags[@]}" "${progress[@]}" \
     3>&2 >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" {lock_fd}>&- &
   coord_pid=$!
@@ -318,7 +338,7 @@ start_relay() {
   identity relay
   layout_env relay
   "${detach[@]}" env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-relay" --run "$run" --domain "$DOMAIN" \
-    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/relay.log" 2>&1 {lock_fd}>&- &
+    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/relay.log" 2>&1 {lock_fd}>&- {out_fd}>&- &
   pids+=($!) names+=(relay)
   left[$!]=$((${#pids[@]} - 1))
 }
@@ -334,8 +354,8 @@ spawn_nodes() {
     for e in "${lenv[@]}" "${senv[@]}"; do line+=$'\t'"$e"; done
     printf '%s\n' "$line"
   done >"$spec"
-  "${detach[@]}" "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run" --domain "$DOMAIN" \
-    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- &
+  "${detach[@]}" env VSM_LAUNCHER_PID=$$ "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run" --domain "$DOMAIN" \
+    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- {out_fd}>&- &
   local sp=$! t_end=$((SECONDS + 10 + n_nodes / 10))
   left[$sp]=-1 # stopped by the EXIT trap from now on; its place in pids comes after its nodes
   while :; do
@@ -368,7 +388,7 @@ start_nodes() {
     identity "node-$id"
     layout_env "$id"
     "${detach[@]}" env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-node" --id "$id" --run "$run" --domain "$DOMAIN" \
-      ${node_cpu[$id]:+--cpu "${node_cpu[$id]}"} ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 {lock_fd}>&- &
+      ${node_cpu[$id]:+--cpu "${node_cpu[$id]}"} ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/node-$id.log" 2>&1 {lock_fd}>&- {out_fd}>&- &
     pids+=($!) names+=("node-$id")
     left[$!]=$((${#pids[@]} - 1))
   done
@@ -406,6 +426,39 @@ exec {lock_fd}>&-
 # `wait -n` can miss a child that was already reaped. (The sleep's fork and exec, 20 times a
 # second, are 2 % of both cores in a 64-node run; a CHLD trap with a `read -t` wait instead
 # crashed bash 5.2 once in some 30 runs, so the sleep stays.)
+# A failed process's last log lines; the nodes and the relay that failed are said after the
+# loop: each one's lines when at most three failed, else one line per exit status with the node
+# ids as ranges (the cause is the coordinator's reason, said once; each process's detail stays
+# in its log).
+say_failed() {
+  local log=$out/logs/$1.log
+  echo "$prog: error: $1 (pid $2) exited with status $3; last lines of $log:" >&2
+  tail -n 3 "$log" | sed 's/^/  /' >&2
+}
+say_failed_nodes() {
+  local k rc id list first prev n
+  if ((${#node_fail_detail[@]} <= 3 * 3)); then
+    for ((k = 0; k < ${#node_fail_detail[@]}; k += 3)); do
+      say_failed "${node_fail_detail[k]}" "${node_fail_detail[k + 1]}" "${node_fail_detail[k + 2]}"
+    done
+    return 0
+  fi
+  for rc in "${!node_fail[@]}"; do
+    list="" first="" prev="" n=0
+    [[ ${node_fail[$rc]} != *relay* ]] || list=relay n=1
+    for id in $(tr ' ' '\n' <<<"${node_fail[$rc]// relay/}" | sort -n) ""; do
+      if [[ -n $id && -n $prev ]] && ((id == prev + 1)); then prev=$id n=$((n + 1)); continue; fi
+      if [[ -n $first ]]; then
+        list+="${list:+, }node-$first"
+        [[ $prev == "$first" ]] || list+="..node-$prev"
+      fi
+      [[ -n $id ]] && first=$id prev=$id n=$((n + 1))
+    done
+    echo "$prog: error: $list ($n processes) exited with status $rc: see $out/logs/" >&2
+  done
+}
+declare -A node_fail=()
+node_fail_detail=()
 status=0 fail_deadline=""
 while ((${#left[@]})); do
   for p in "${!left[@]}"; do
@@ -424,9 +477,12 @@ while ((${#left[@]})); do
     name=${names[${left[$p]}]}
     unset "left[$p]"
     if ((rc != 0)); then
-      log=$out/logs/$name.log
-      echo "$prog: error: $name (pid $p) exited with status $rc; last lines of $log:" >&2
-      tail -n 3 "$log" | sed 's/^/  /' >&2
+      if [[ $name == node-* || $name == relay ]]; then # said after the loop, together: one
+        node_fail[$rc]+=" ${name#node-}" # node's failure is usually the others' and the coordinator's
+        node_fail_detail+=("$name" "$p" "$rc")
+      else
+        say_failed "$name" "$p" "$rc"
+      fi
       if ((status == 0)); then
         status=1
         fail_deadline=$((SECONDS + GRACE))
@@ -444,6 +500,7 @@ while ((${#left[@]})); do
   sleep 0.05 || true # a Ctrl-C kills this sleep too; the trap, not set -e, decides
 done
 ((${#left[@]} == 0 || status != 0)) || status=1
+((${#node_fail_detail[@]} == 0)) || say_failed_nodes
 
 if ((status == 0)); then
   ((quiet)) || cat "$out/power_sharing.txt"
