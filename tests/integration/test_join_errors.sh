@@ -11,7 +11,7 @@ run=5a1
 rc=0
 msg=$("$BIN/vsm-coordinator" "$scn" --out "$TMP/lonely" --run 77 --start-timeout 2 --quiet 2>&1) || rc=$?
 check "coordinator with no nodes exits 1 (got $rc)" test "$rc" = 1
-check "it names the missing nodes: $(tail -1 <<<"$msg")" contains "$msg" "node(s) 1, 2, 3 never joined"
+check "it names the missing nodes: $(tail -1 <<<"$msg")" contains "$msg" "node(s) 1-3 never joined"
 check "summary says aborted" test "$(jget "$TMP/lonely/summary.json" status)" = aborted
 
 # 2. a node with no coordinator: bounded wait, says what it waited for
