@@ -62,6 +62,29 @@ wait_clock() {
   done
   return 1
 }
+# wait_rows RUNDIR [SECONDS]: until the run's trajectory.csv has a complete data row (the
+# lockstep clock runs and the coordinator has recorded steps of every node: "mid-run"), at most
+# SECONDS (default 60). A row, not the file's size: the header alone must not count
+wait_rows() {
+  local i
+  for ((i = 0; i < ${2:-60} * 10; i++)); do
+    (($(head -n 2 "$1/trajectory.csv" 2>/dev/null | wc -l) >= 2)) && return 0
+    sleep 0.1
+  done
+  echo "  $1/trajectory.csv has no row after ${2:-60} s"
+  return 1
+}
+# wait_log FILE ERE [SECONDS]: until a line of FILE (a log) matches ERE, at most SECONDS
+# (default 60)
+wait_log() {
+  local i
+  for ((i = 0; i < ${3:-60} * 10; i++)); do
+    grep -qsE -- "$2" "$1" && return 0
+    sleep 0.1
+  done
+  echo "  no line matching '$2' in $1 after ${3:-60} s"
+  return 1
+}
 # output contains a fixed string
 contains() { grep -qF -- "$2" <<<"$1"; }
 finish() {

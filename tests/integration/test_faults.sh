@@ -16,6 +16,9 @@ wait_for_file() { # wait_for_file FILE SECONDS
   for ((i = 0; i < $2 * 10; i++)); do [[ -s $1 ]] && return 0; sleep 0.1; done
   return 1
 }
+# mid_run DIR: the launch script wrote its PIDs and the run has recorded steps of every node
+# (a fixed 0.5 s after the clock started stood in for that; wait_clock's failure went unseen)
+mid_run() { wait_for_file "$1/pids" 30 && wait_rows "$1"; }
 # elapsed DIR: wait for the launch script (PID $1), return its status in $rc and the time in $el
 wait_run() {
   local t0=$SECONDS
@@ -28,9 +31,8 @@ wait_run() {
 "$RS" "$scn" --out "$TMP/k9" --run 9a --realtime 1 --quiet >"$TMP/k9.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-wait_for_file "$TMP/k9/pids" 10
-wait_clock "$TMP/k9" || true
-sleep 0.5
+# mid-run: the run has recorded steps of every node (4 s paced, so it is still running)
+check "node kill: the run is under way" mid_run "$TMP/k9"
 victim=$(pid_of "$TMP/k9" 3) # node 2
 kill -KILL "$victim"
 t_kill=$(date +%s.%N)
@@ -56,9 +58,7 @@ check "no process left behind" none_alive "$TMP/k9/pids"
 "$RS" "$scn" --out "$TMP/kc" --run 9b --realtime 1 --quiet >"$TMP/kc.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-wait_for_file "$TMP/kc/pids" 10
-wait_clock "$TMP/kc" || true
-sleep 0.5
+check "coordinator kill: the run is under way" mid_run "$TMP/kc"
 kill -KILL "$(pid_of "$TMP/kc" 1)"
 wait_run "$p"
 check "coordinator killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
@@ -79,11 +79,12 @@ for i in 1 2; do
   np+=($!)
   BG_PIDS+=($!)
 done
-for ((i = 0; i < 300; i++)); do # both have their Config
-  grep -qs "configured for run" "$TMP/kb-1.log" && grep -qs "configured for run" "$TMP/kb-2.log" && break
+configured() { grep -qs "configured for run" "$TMP/kb-1.log" && grep -qs "configured for run" "$TMP/kb-2.log"; }
+for ((i = 0; i < 300; i++)); do # both have their Config (the kill must come after it)
+  configured && break
   sleep 0.1
 done
-sleep 0.5
+check "both nodes have their Config" configured
 kill -KILL "$cp"
 t0=$SECONDS
 for i in 0 1; do
@@ -97,9 +98,7 @@ check "they noticed within a few seconds ($((SECONDS - t0)) s, not the 60 s star
 "$RS" "$scn" --out "$TMP/st" --run 9c --realtime 1 --step-timeout 2 --quiet >"$TMP/st.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-wait_for_file "$TMP/st/pids" 10
-wait_clock "$TMP/st" || true
-sleep 0.5
+check "node stall: the run is under way" mid_run "$TMP/st"
 stalled=$(pid_of "$TMP/st" 4) # node 3
 kill -STOP "$stalled"
 wait_run "$p"
@@ -143,7 +142,7 @@ p=$!
 BG_PIDS+=("$p")
 # once the clock runs (a fixed sleep was too short on a loaded, sanitized build), for 2.5 s of
 # the 4 s paced run
-wait_clock "$TMP/rg" 30 || true
+check "rogue: the clock runs" wait_clock "$TMP/rg" 30
 "$BIN/rogue" -r 9d -d "$VSM_DOMAIN" -t 2.5 -n 2 >"$TMP/rogue.out" 2>&1 &
 BG_PIDS+=($!)
 wait_run "$p"
