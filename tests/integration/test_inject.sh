@@ -24,13 +24,17 @@ BG_PIDS+=("$run_pid")
 "$BIN/vsm-monitor" --run 1a2b --csv --timeout 10 >"$TMP/monitor.csv" 2>"$TMP/monitor.err" &
 mon=$!
 BG_PIDS+=("$mon")
-# inject once the run is live: the monitor has streamed a row (start-up takes longer on a loaded
-# machine; a fixed sleep made this test flaky)
-for ((i = 0; i < 200; i++)); do
-  [[ $(wc -l <"$TMP/monitor.csv") -lt 2 ]] || break
+# inject once the run is live and past t = 0.1 s (the request --at 0.1 below must find that
+# time passed): the monitor has streamed a row after it. The earliest step a request can change
+# is at least the last one recorded. (Start-up takes longer on a loaded machine; a fixed sleep
+# made this test flaky, and the 0.2 s after the first row stood in for "past t = 0.1".)
+# shellcheck disable=SC2016  # $1 is awk's first field
+past() { awk -F, -v t="$1" 'NR > 1 && $1 > t { f = 1 } END { exit !f }' "$TMP/monitor.csv"; }
+for ((i = 0; i < 600; i++)); do
+  past 0.1 && break
   sleep 0.05
 done
-sleep 0.2
+check "the monitor streamed the live run past t = 0.1 s" past 0.1
 rc=0; ack=$("$BIN/vsm-inject" --run 1a2b --node 1 --dp 2.0 --timeout 5 2>&1) || rc=$?
 check "inject exits 0 (got $rc): $ack" test "$rc" = 0
 check "the ack says what was applied" contains "$ack" "node 1 dP=+2.000, balanced (+1.333 / -0.667 / -0.667)"
@@ -42,7 +46,7 @@ check "with the coordinator's reason: $msg" contains "$msg" "node 9 is not in th
 rc=0; msg=$("$BIN/vsm-inject" --run 1a2b --node 1 --dp 1 --at 0.1 2>&1) || rc=$?
 check "a time already passed is rejected (exit 1, got $rc)" test "$rc" = 1
 check "with the reason: $msg" contains "$msg" "has already passed"
-sleep 0.5
+sleep 0.5 # not an event: the monitor stays attached while the injected step goes on (see below)
 kill -TERM "$mon" 2>/dev/null || true
 rc=0; wait "$mon" || rc=$?
 check "the monitor detaches with exit 0 on SIGTERM (got $rc)" test "$rc" = 0
@@ -84,14 +88,14 @@ check "replay file without the header: exit 2 (got $rc): $msg" test "$rc" = 2
 "$RS" "$base" --out "$TMP/open" --run 3c --t-end inf --realtime 2 --quiet >"$TMP/open.out" 2>&1 &
 open_pid=$!
 BG_PIDS+=("$open_pid")
-sleep 1.5
+check "open-ended run: the clock runs" wait_clock "$TMP/open"
 rc=0; "$BIN/vsm-inject" --run 3c --omega-ref 0.02 >"$TMP/ref.ack" 2>&1 || rc=$?
 check "omega_ref change applied (exit $rc): $(cat "$TMP/ref.ack")" test "$rc" = 0
 rc=0; "$BIN/vsm-inject" --run 3c --node 2 --dp 0.3 --duration 1e300 >"$TMP/huge.ack" 2>&1 || rc=$?
 check "a pulse longer than any run is applied, its end never comes (exit $rc)" test "$rc" = 0
 rc=0; "$BIN/vsm-inject" --run 3c --node 3 --dp 0.2 --unbalanced >"$TMP/after.ack" 2>&1 || rc=$?
 check "and a later disturbance still applies (exit $rc): $(cat "$TMP/after.ack")" test "$rc" = 0
-sleep 0.5
+sleep 0.5 # not an event: 1 s of the run at 2 x with the injections in force, for the replay below
 rc=0; stopmsg=$("$BIN/vsm-inject" --run 3c --stop 2>&1) || rc=$?
 check "stop applied (exit $rc): $stopmsg" test "$rc" = 0
 rc=0; wait "$open_pid" || rc=$?
