@@ -24,10 +24,11 @@ check "it says what it waited for: $msg" contains "$msg" "configuration for node
 "$BIN/vsm-coordinator" "$scn" --out "$TMP/run" --run "$run" --quiet 2>"$TMP/coord.log" &
 coord=$!
 BG_PIDS+=("$coord")
-"$BIN/vsm-node" --id 1 --run "$run" 2>"$TMP/n1.log" &
+"$BIN/vsm-node" --id 1 --run "$run" --verbose 2>"$TMP/n1.log" &
 n1=$!
 BG_PIDS+=("$n1")
-sleep 0.5
+# node 1 holds its id once the coordinator has configured it (a fixed 0.5 s stood in for that)
+check "node 1 has joined" wait_log "$TMP/n1.log" "configured for run"
 rc=0; msg=$("$BIN/vsm-node" --id 7 --run "$run" --start-timeout 10 2>&1) || rc=$?
 check "unknown id 7 exits 2 (got $rc)" test "$rc" = 2
 check "it says why: $msg" contains "$msg" "node 7 is not in scenario short-pi (nodes 1, 2, 3)"
