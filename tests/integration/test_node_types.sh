@@ -53,11 +53,10 @@ fi
 "$RS" "$D/mixed4.json" --out "$TMP/live" --run 4e11 --t-end inf --realtime 1 --quiet >"$TMP/live.out" 2>&1 &
 live=$!
 BG_PIDS+=("$live")
-for ((i = 0; i < 200; i++)); do [[ -s $TMP/live/trajectory.csv ]] && break; sleep 0.1; done
-sleep 0.3
+check "the live run is under way" wait_rows "$TMP/live"
 rc=0; ack=$("$BIN/vsm-inject" --run 4e11 --node 3 --dp 0.25 --unbalanced --timeout 5 2>&1) || rc=$?
 check "vsm-inject --dp into the dvoc node (exit $rc): $ack" test "$rc" = 0
-sleep 0.3
+sleep 0.3 # not an event: the run goes on with the injection in force, for the replay below
 rc=0; msg=$("$BIN/vsm-inject" --run 4e11 --stop --timeout 5 2>&1) || rc=$?
 check "stop (exit $rc): $msg" test "$rc" = 0
 rc=0; wait "$live" || rc=$?
