@@ -8,11 +8,12 @@ source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 SC=$SRC/tests/data/scenarios/short_pi.json
 
-# 1. the same --run twice, 0.3 s apart
+# 1. the same --run twice: the second once the first's coordinator has announced it (a fixed
+# 0.3 s stood in for that)
 "$RS" "$SC" --run abcd1234 --t-end 5 --realtime 1 --out "$TMP/first" --quiet >"$TMP/first.out" 2>&1 &
 first=$!
 BG_PIDS+=("$first")
-sleep 0.3
+check "the first run's coordinator has announced the id" wait_log "$TMP/first/logs/coordinator.log" "waiting for nodes"
 rc=0; "$RS" "$SC" --run abcd1234 --out "$TMP/second" --quiet >"$TMP/second.out" 2>&1 || rc=$?
 check "the second run with the same id exits 2 (got $rc)" test "$rc" = 2
 msg=$(cat "$TMP/second/logs/coordinator.log")
@@ -53,7 +54,7 @@ check "(it says nothing of the other)" bash -c "! grep -q 'already in use' '$TMP
 "$BIN/vsm-coordinator" "$SC" --run cafe --out "$TMP/holder" --start-timeout 6 >/dev/null 2>"$TMP/holder.err" &
 holder=$!
 BG_PIDS+=("$holder")
-for ((i = 0; i < 100; i++)); do grep -q "waiting for nodes" "$TMP/holder.err" && break; sleep 0.1; done
+check "the holder has announced the id" wait_log "$TMP/holder.err" "waiting for nodes" 10
 rc=0; VSM_RUN_DRAWN=1 "$BIN/vsm-coordinator" "$SC" --run cafe --out "$TMP/drawn" --start-timeout 4 --verbose \
   >/dev/null 2>"$TMP/drawn.err" || rc=$?
 check "a drawn id in use: exit 2 (got $rc)" test "$rc" = 2
