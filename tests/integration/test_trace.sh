@@ -14,8 +14,9 @@ sorted() { { head -1 "$1"; tail -n +2 "$1" | sort -t, -k1,1g -k2,2n; }; }
 "$RS" "$scn" --out "$TMP/late" --run 7ace --t-end 2.5 --realtime 0.5 --quiet >"$TMP/late.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-wait_clock "$TMP/late" 30 || true
-sleep 0.5 # the run is well under way
+# late: the run has recorded (and so published) rows before the observer starts (a fixed 0.5 s
+# after an unchecked wait for the clock stood in for that)
+check "the observed run is under way before the observer starts" wait_rows "$TMP/late"
 rc=0
 "$BIN/vsm-monitor" --run 7ace --trace --timeout 10 >"$TMP/trace.csv" 2>"$TMP/trace.err" || rc=$?
 check "the trace observer exits 0 when the run ends (got $rc)" test "$rc" = 0
@@ -38,6 +39,7 @@ for ((i = 0; i < 200; i++)); do
   [[ $(wc -l <"$TMP/stopped.csv") -lt 2 ]] || break
   sleep 0.05
 done
+check "the trace reader was reading before it was stopped" test "$(wc -l <"$TMP/stopped.csv")" -ge 2
 kill -STOP "$mon"
 rc=0; wait "$p" || rc=$?
 check "with a stopped trace reader the run exits 0 (got $rc)" test "$rc" = 0
