@@ -141,9 +141,9 @@ CYCLONEDDS_URI=$(uri "$A/monitor") "$BIN/vsm-monitor" --domain "$D" --run 5e3 --
 mon=$!
 BG_PIDS+=("$mon")
 # the probes must listen while the lockstep runs: wait for the clock (a secure start-up under a
-# sanitizer takes seconds), at most 60 s
-wait_clock "$TMP/paced" || true
-sleep 0.5
+# sanitizer takes seconds), at most 60 s; a check (nothing here needs more than that: each
+# probe and tool below waits for what it reads with a deadline of its own)
+check "the paced secure run's clock runs" wait_clock "$TMP/paced"
 bg() { # bg NAME [VAR=VALUE...] CMD...: run in the background, output to $TMP/NAME.out
   local name=$1
   shift
