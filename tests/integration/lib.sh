@@ -62,16 +62,20 @@ wait_clock() {
   done
   return 1
 }
-# wait_rows RUNDIR [SECONDS]: until the run's trajectory.csv has a complete data row (the
-# lockstep clock runs and the coordinator has recorded steps of every node: "mid-run"), at most
-# SECONDS (default 60). A row, not the file's size: the header alone must not count
+# wait_rows RUNDIR [SECONDS] [T]: until the run's trajectory.csv has a data row (with t > T s if
+# given: the run is past T): the lockstep clock runs and the coordinator has recorded steps of
+# every node ("mid-run"), at most SECONDS (default 60). A row, not the file's size: the header
+# alone must not count (the file is written in blocks: a row whose fields are not all there yet
+# does not count either)
 wait_rows() {
   local i
   for ((i = 0; i < ${2:-60} * 10; i++)); do
-    (($(head -n 2 "$1/trajectory.csv" 2>/dev/null | wc -l) >= 2)) && return 0
+    # shellcheck disable=SC2016  # $1 is awk's first field
+    awk -F, -v t="${3:--1}" 'NR > 1 && NF >= 9 && $1 > t { f = 1; exit } END { exit !f }' \
+      "$1/trajectory.csv" 2>/dev/null && return 0
     sleep 0.1
   done
-  echo "  $1/trajectory.csv has no row after ${2:-60} s"
+  echo "  $1/trajectory.csv has no row${3:+ past t = $3 s} after ${2:-60} s"
   return 1
 }
 # wait_log FILE ERE [SECONDS]: until a line of FILE (a log) matches ERE, at most SECONDS

@@ -133,8 +133,9 @@ check "119 nodes: vsm-coordinator alone refuses too (exit 2, got $rc)" test "$rc
 "$RS" "$TMP/ring64k.json" --out "$TMP/k64" --realtime 1 --quiet >"$TMP/k64.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-wait_clock "$TMP/k64" 60
-sleep 1
+# mid-run: every node has stepped (a fixed 1 s after an unchecked wait for the clock stood in
+# for that; on a loaded machine 64 nodes may not have finished a step by then)
+check "ring64, node kill: the run is under way" wait_rows "$TMP/k64"
 victim=$(sed -n 11p "$TMP/k64/pids") # node 10
 if ((${#allowed[@]} >= 2)); then # the live process, all its threads, on its block's CPU
   n20=$(sed -n 21p "$TMP/k64/pids")
@@ -158,8 +159,7 @@ check "ring64, node 10 killed: no process left behind" none_alive "$TMP/k64/pids
 "$RS" "$TMP/ring64k.json" --out "$TMP/s64" --realtime 1 --quiet >"$TMP/s64.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-wait_clock "$TMP/s64" 60
-sleep 1
+check "ring64, node stop: the run is under way" wait_rows "$TMP/s64"
 stopped=$(sed -n 21p "$TMP/s64/pids") # node 20
 kill -STOP "$stopped" || fail "ring64: node 20 had ended before it was stopped: $(tail -n 2 "$TMP/s64/logs/node-20.log")"
 rc=0
@@ -174,8 +174,7 @@ check "ring64, node 20 stopped: no process left behind" none_alive "$TMP/s64/pid
 "$RS" "$TMP/ring64k.json" --out "$TMP/c64" --realtime 1 --quiet >"$TMP/c64.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-wait_clock "$TMP/c64" 60
-sleep 1
+check "ring64, coordinator kill: the run is under way" wait_rows "$TMP/c64"
 kill -KILL "$(sed -n 1p "$TMP/c64/pids")" ||
   fail "ring64: the coordinator had ended before it was killed: $(tail -n 2 "$TMP/c64/logs/coordinator.log")"
 t0=$SECONDS
@@ -201,11 +200,12 @@ check "ring64, coordinator killed: no process left behind" none_alive "$TMP/c64/
 "$RS" "$TMP/look.json" --out "$TMP/look" --realtime 2 --quiet >"$TMP/look.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-wait_clock "$TMP/look" 30
-sleep 0.5
+# once the delayed states flow (the run is past the 0.2 s delay: a fixed 0.5 s after an
+# unchecked wait for the clock stood in for that)
+check "look-ahead: the run is past the coupling delay" wait_rows "$TMP/look" 30 0.2
 stalled=$(sed -n 3p "$TMP/look/pids") # node 2
 kill -STOP "$stalled"
-sleep 0.7
+sleep 0.7 # not an event: the stall itself, long enough for the others' writes to back up
 kill -CONT "$stalled"
 rc=0
 wait "$p" || rc=$?
