@@ -9,16 +9,6 @@ source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 SC=$SRC/tests/data/scenarios/short_pi.json
 
-# wait until the lockstep clock runs (the trajectory has data), at most 20 s
-wait_rows() {
-  local i
-  for ((i = 0; i < 200; i++)); do
-    [[ -s $1/trajectory.csv ]] && return 0
-    sleep 0.1
-  done
-  echo "  the clock of $1 never started"
-  return 1
-}
 # events.csv has no step after the last recorded one
 events_reached() {
   local last
@@ -43,6 +33,31 @@ wait_run() {
   wait "$1"
 }
 no_lost() { ! grep -q "was lost" "$1/summary.json"; }
+# on_pty OUT INTS CMD [VAR=VALUE...]: run CMD (sh -c) on a terminal made by script(1), as a user
+# would, and type Ctrl-C once the run is under way (recorded rows: the clock runs); INTS=2: a
+# second Ctrl-C once run_scenario.sh has handled the first (its note for the coordinator names
+# it; two signals sent before the trap runs would be one). Sets rc (script's exit status).
+# script(1) reads a FIFO that stays open until script exits: no EOF, so no hang-up, reaches the
+# run however long it takes to end (a fixed wait stood in for all three events).
+on_pty() {
+  local out=$1 ints=$2 cmd=$3 fd spid
+  shift 3
+  mkdir -p "$out"
+  mkfifo "$out.tty"
+  exec {fd}<>"$out.tty"
+  env "$@" SHELL=/bin/sh timeout 60 script -qec "$cmd" /dev/null <&"$fd" >"$out.out" 2>&1 &
+  spid=$!
+  BG_PIDS+=("$spid")
+  check "$(basename "$out"): the run is under way before the Ctrl-C" wait_rows "$out"
+  printf '\003' >&"$fd"
+  if ((ints == 2)); then
+    check "$(basename "$out"): run_scenario.sh handled the first Ctrl-C" wait_log "$out/logs/run_scenario.signal" "SIGINT" 30
+    printf '\003' >&"$fd"
+  fi
+  rc=0; wait "$spid" || rc=$?
+  exec {fd}>&-
+  rm -f "$out.tty"
+}
 
 # 1. a terminal's Ctrl-C, open-ended: a clean stop. script(1) runs its command with $SHELL -c
 # (pinned to /bin/sh here); 'exec' makes run_scenario.sh the pty's own process, as under a
@@ -50,10 +65,7 @@ no_lost() { ! grep -q "was lost" "$1/summary.json"; }
 # Ctrl-C itself and script(1) reports 130 whatever run_scenario.sh does.
 if command -v script >/dev/null; then
   out=$TMP/pty
-  mkdir -p "$out"
-  rc=0
-  { wait_rows "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
-    SHELL=/bin/sh timeout 60 script -qec "exec '$RS' '$SC' --t-end inf --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty.out" 2>&1 || rc=$?
+  on_pty "$out" 1 "exec '$RS' '$SC' --t-end inf --realtime 1 --out '$out' --quiet"
   check "Ctrl-C on a terminal, open-ended: exit 0 (got $rc)" test "$rc" = 0
   [[ $rc == 0 ]] || sed 's/^/  | /' "$TMP/pty.out" # what the script said
   check "status ok (got $(jget "$out/summary.json" status))" test "$(jget "$out/summary.json" status)" = ok
@@ -65,10 +77,7 @@ if command -v script >/dev/null; then
   check "no process left (pty run)" none_alive "$out/pids"
   # 2. the same with a fixed end: an abort that says why, exit 130
   out=$TMP/pty-fixed
-  mkdir -p "$out"
-  rc=0
-  { wait_rows "$out" || true; sleep 0.3; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
-    SHELL=/bin/sh timeout 60 script -qec "exec '$RS' '$SC' --t-end 60 --realtime 1 --out '$out' --quiet" /dev/null >"$TMP/pty-fixed.out" 2>&1 || rc=$?
+  on_pty "$out" 1 "exec '$RS' '$SC' --t-end 60 --realtime 1 --out '$out' --quiet"
   check "Ctrl-C on a terminal, fixed t_end: exit 130 (got $rc)" test "$rc" = 130
   [[ $rc == 130 ]] || sed 's/^/  | /' "$TMP/pty-fixed.out"
   check "status aborted" test "$(jget "$out/summary.json" status)" = aborted
@@ -84,7 +93,7 @@ fi
 # 3. SIGTERM to the whole process group, open-ended: a clean stop
 out=$TMP/group-term
 start_group "$out" --t-end inf --realtime 1
-wait_rows "$out" && sleep 0.3
+check "group TERM: the run is under way" wait_rows "$out"
 kill -TERM -- "-$RUN_PID" 2>/dev/null || true
 rc=0; wait_run "$RUN_PID" || rc=$?
 check "SIGTERM to the group, open-ended: exit 0 (got $rc)" test "$rc" = 0
@@ -97,10 +106,7 @@ check "no process left (group TERM)" none_alive "$out/pids"
 # nodes stall at step 400, so the stop that the first one asks for is never reached)
 if command -v script >/dev/null; then
   out=$TMP/pty-int2
-  mkdir -p "$out"
-  rc=0
-  { wait_rows "$out" || true; sleep 0.3; printf '\003'; sleep 0.4; printf '\003'; for ((i = 0; i < 150; i++)); do [[ -s $out/summary.json ]] && break; sleep 0.1; done; sleep 1; } |
-    VSM_NODE_STALL_AT=400 VSM_GRACE=1 SHELL=/bin/sh timeout 60 script -qec "exec '$RS' '$SC' --t-end inf --out '$out' --quiet" /dev/null >"$TMP/pty-int2.out" 2>&1 || rc=$?
+  on_pty "$out" 2 "exec '$RS' '$SC' --t-end inf --out '$out' --quiet" VSM_NODE_STALL_AT=400 VSM_GRACE=1
   check "two Ctrl-Cs: exit 130 (got $rc)" test "$rc" = 130
   check "status aborted (two INTs)" test "$(jget "$out/summary.json" status)" = aborted
   r=$(jget "$out/summary.json" reason)
@@ -113,7 +119,7 @@ fi
 # 5. SIGHUP to the script alone: handled like SIGTERM, and said so
 out=$TMP/hup
 start_group "$out" --t-end inf --realtime 1
-wait_rows "$out" && sleep 0.3
+check "HUP: the run is under way" wait_rows "$out"
 kill -HUP "$RUN_PID" 2>/dev/null || true
 rc=0; wait_run "$RUN_PID" || rc=$?
 check "SIGHUP to the script, open-ended: exit 0 (got $rc)" test "$rc" = 0
@@ -124,7 +130,7 @@ check "reason: $r" contains "$r" "SIGHUP to run_scenario.sh (pid $RUN_PID)"
 # 6. SIGTERM to the coordinator itself (not from its launcher), fixed end: it names the sender
 out=$TMP/coord-term
 start_group "$out" --t-end 60 --realtime 1
-wait_rows "$out" && sleep 0.3
+check "coordinator TERM: the run is under way" wait_rows "$out"
 coord=$(head -1 "$out/pids")
 kill -TERM "$coord"
 rc=0; wait_run "$RUN_PID" || rc=$?
