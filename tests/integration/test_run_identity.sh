@@ -27,7 +27,7 @@ rc=0; wait "$first" || rc=$?
 check "the first run is not touched: exit 0 (got $rc)" test "$rc" = 0
 check "status ok" test "$(jget "$TMP/first/summary.json" status)" = ok
 check "no process left (first)" none_alive "$TMP/first/pids"
-check "trajectory.csv has no -0" bash -c "! grep -qE '(^|,)-0(,|\$)' '$TMP/first/trajectory.csv'"
+check "trajectory.csv has no -0" bash -c "[[ -s '$TMP/first/trajectory.csv' ]] && ! grep -qE '(^|,)-0(,|\$)' '$TMP/first/trajectory.csv'"
 check "no process left (second)" none_alive "$TMP/second/pids"
 
 # 1b. two coordinators claim one id at the same moment: they agree which yields. The one
@@ -47,7 +47,7 @@ check "naming the earlier one: $(grep error: "$TMP/late.err")" \
 rc=0; wait "$early" || rc=$?
 check "the earlier one kept the id and waited for its nodes (exit 1, got $rc): $(grep error: "$TMP/early.err")" \
   grep -q "start deadline passed" "$TMP/early.err"
-check "(it says nothing of the other)" bash -c "! grep -q 'already in use' '$TMP/early.err'"
+check "(it says nothing of the other)" bash -c "[[ -e '$TMP/early.err' ]] && ! grep -q 'already in use' '$TMP/early.err'"
 
 # 1c. an id the launcher drew at random is not probed (VSM_RUN_DRAWN=1): a coordinator that
 # has it is found by the check that runs until the clock starts, with its own message

@@ -65,10 +65,11 @@ captured() {
   "$PROBE" capture --domain "$D" --out "$cap" --ready "$cap.ready" --seconds 120 >"$cap.out" 2>&1 &
   pid=$!
   BG_PIDS+=("$pid")
-  for _ in $(seq 50); do
+  for _ in $(seq 600); do # the capture's socket listens (or it failed), at most 60 s
     if [[ -e $cap.ready ]] || ! kill -0 "$pid" 2>/dev/null; then break; fi
     sleep 0.1
   done
+  [[ -e $cap.ready ]] || ! kill -0 "$pid" 2>/dev/null || fail "the capture of $cap was not ready within 60 s"
   local rc=0
   "$@" || rc=$?
   kill -TERM "$pid" 2>/dev/null || true

@@ -32,7 +32,7 @@ wait_run() {
   kill -0 "$1" 2>/dev/null && { echo "  run_scenario.sh (pid $1) still running after 30 s"; return 124; }
   wait "$1"
 }
-no_lost() { ! grep -q "was lost" "$1/summary.json"; }
+no_lost() { [[ -s $1/summary.json ]] && ! grep -q "was lost" "$1/summary.json"; } # (no summary: fails)
 # on_pty OUT INTS CMD [VAR=VALUE...]: run CMD (sh -c) on a terminal made by script(1), as a user
 # would, and type Ctrl-C once the run is under way (recorded rows: the clock runs); INTS=2: a
 # second Ctrl-C once run_scenario.sh has handled the first (its note for the coordinator names
