@@ -18,9 +18,9 @@ domain=90 out=$here/results quick=0 long=0 plot_only=0 exchange=auto
 usage() {
   cat <<EOF
 usage: $prog [--quick] [--long] [--domain D] [--out DIR]
-Scale benchmark: rings of N = 3, 8, 16, 24, 32, 64, 118 and all-to-all of N = 3, 8, 10, 16,
-24, 32, 54, 118, each one distributed run, against ddsperf's listener round trip in the same
-run.
+Scale benchmark: rings of N = 3, 8, 16, 24, 32, 64, 118, all-to-all of N = 3, 8, 10, 16, 24,
+32, 54, 118 and the IEEE 118-bus grid (54 machines, cases/case118.m), each one distributed run,
+against ddsperf's listener round trip in the same run.
   --quick      rings up to 24 and all-to-all up to 10 only
   --exchange E the scenarios' "exchange": auto (default: the relay for the dense ones), direct
                (no relay), relay (always): an A/B of the relay
@@ -96,16 +96,22 @@ fi
 echo "$prog: ddsperf listener round trip ..." >&2
 rtt0=$(rtt before)
 configs=("ring 3" "ring 8" "ring 16" "ring 24" "all 3" "all 8" "all 10")
-((quick)) || configs+=("ring 32" "ring 64" "ring 118" "all 16" "all 24" "all 32" "all 54" "all 118")
+((quick)) || configs+=("ring 32" "ring 64" "ring 118" "all 16" "all 24" "all 32" "all 54" "all 118" "ieee118 54")
 csv=$out/scale.csv
 echo "topology,n,k,steps,startup_s,us_per_step,rtt_us,round_trips_per_step,cpu_s_per_step,node_rss_mb_max,exchange" >"$csv"
 for cfg in "${configs[@]}"; do
   read -r topo n <<<"$cfg"
   k=$([[ $topo == ring ]] && echo 2 || echo $((n - 1)))
   # enough steps for a stable figure, within a few seconds per run
-  steps=$((n * k <= 64 ? 4000 : n * k <= 256 ? 1000 : 300))
+  steps=$((n * k <= 64 ? 4000 : 1000))
   name=$topo$n dir=$out/scale/$topo$n
-  "$repo/scenarios/make_network.sh" --topology "$topo" --nodes "$n" --steps "$steps" --out "$out/scale/$name.json"
+  if [[ $topo == ieee118 ]]; then # the IEEE 118-bus grid: 54 machines, all coupled (ieee118.sh's PI case)
+    name=ieee118 dir=$out/scale/ieee118
+    "$BUILD_DIR/vsm-grid" "$repo/cases/case118.m" --out "$out/scale/$name.json" --dyn-rule nishikawa-motter --solve-pf \
+      --controller pi_washout --kp 0.5 --ki 0.5 --tau 1 --t-end "$(awk -v s="$steps" 'BEGIN { print s / 1000 }')" -q
+  else
+    "$repo/scenarios/make_network.sh" --topology "$topo" --nodes "$n" --steps "$steps" --out "$out/scale/$name.json"
+  fi
   sed -i 's/^{/{"exchange": "'"$exchange"'", /' "$out/scale/$name.json"
   echo "$prog: $name ($steps steps) ..." >&2
   if ! VSM_DOMAIN=$domain "$repo/launch_scripts/run_scenario.sh" "$out/scale/$name.json" --out "$dir" --quiet >"$dir.log" 2>&1; then
