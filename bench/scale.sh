@@ -121,10 +121,12 @@ for cfg in "${configs[@]}"; do
   su=$("$BUILD_DIR/vsm-json" "$dir/summary.json" startup_seconds)
   wall=$("$BUILD_DIR/vsm-json" "$dir/summary.json" wall_seconds)
   ex=$("$BUILD_DIR/vsm-json" "$dir/summary.json" exchange)
+  relay_log=""
+  [[ ! -f $dir/logs/relay.log ]] || relay_log=$dir/logs/relay.log
   # per node (and the relay): "...; max RSS X MB; CPU U s user + S s system; ..." (the first "CPU")
   read -r cpu rss < <(awk '/max RSS/ { u = ""; for (i = 1; i <= NF; i++) { if ($i == "RSS") r = $(i + 1); if ($i == "CPU" && u == "") { u = $(i + 1); s = $(i + 5) } }
                                    cpu += u + s; if (r > rmax) rmax = r }
-                            END { printf "%.6f %.1f\n", cpu, rmax }' "$dir"/logs/node-*.log "$dir"/logs/relay.log 2>/dev/null)
+                            END { printf "%.6f %.1f\n", cpu, rmax }' "$dir"/logs/node-*.log ${relay_log:+"$relay_log"})
   awk -v t="$topo" -v n="$n" -v k="$k" -v st="$steps" -v su="$su" -v w="$wall" -v r="$rtt0" -v c="$cpu" -v m="$rss" -v x="$ex" \
     'BEGIN { us = 1e6 * w / st; printf "%s,%d,%d,%d,%.3f,%.1f,%.1f,%.1f,%.6f,%.1f,%s\n", t, n, k, st, su, us, r, us / r, c / st, m, x }' >>"$csv"
 done
