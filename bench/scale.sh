@@ -121,6 +121,7 @@ for cfg in "${configs[@]}"; do
   su=$("$BUILD_DIR/vsm-json" "$dir/summary.json" startup_seconds)
   wall=$("$BUILD_DIR/vsm-json" "$dir/summary.json" wall_seconds)
   ex=$("$BUILD_DIR/vsm-json" "$dir/summary.json" exchange)
+  ex=${ex//,/} # "one-round, relay": no comma in a CSV field
   relay_log=""
   [[ ! -f $dir/logs/relay.log ]] || relay_log=$dir/logs/relay.log
   # per node (and the relay): "...; max RSS X MB; CPU U s user + S s system; ..." (the first "CPU")
