@@ -111,8 +111,12 @@ void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
     if (miss)
       first = last = id;
   }
-  if (c->plan->relay && (what == 0 ? !c->relay.nonce : what == 1 ? !c->relay.ready : 0) &&
-      used + 16 < len)
+  const node_slot *rl = &c->relay;
+  const int relay_missing = what == 0   ? !rl->nonce
+                            : what == 1 ? !rl->ready
+                            : what == 2 ? rl->nonce && !(rl->left || rl->lost)
+                                        : 0;
+  if (c->plan->relay && relay_missing && used + 16 < len)
     snprintf(buf + used, len - used, "%sthe relay", used ? " and " : "");
 }
 

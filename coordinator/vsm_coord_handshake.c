@@ -186,6 +186,8 @@ int coord_all_left(coord_ctx *c) {
   for (size_t i = 0; i < c->n; i++)
     if (!c->nodes[i].left && !c->nodes[i].lost)
       return 0;
+  if (c->plan->relay && c->relay.nonce && !c->relay.left && !c->relay.lost)
+    return 0; /* its goodbye carries the strays it dropped */
   return 1;
 }
 

@@ -75,6 +75,7 @@ static int write_summary(coord_ctx *c, vsm_recorder_final *fin, const char *out)
     fin->n_latency += c->nodes[i].n_lat;
     c->dropped_bad += c->nodes[i].dropped;
   }
+  c->dropped_bad += c->relay.dropped; /* the relay's strays (its goodbye), as a node's */
   fin->latency = lat;
   fin->events = c->events;
   fin->dropped_foreign = c->dropped_foreign;
