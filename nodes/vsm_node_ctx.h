@@ -107,6 +107,7 @@ typedef struct {
   double P, theta0;
   nb_t *nb;
   size_t k;
+  size_t nb_next; /* find_nb's first guess: the neighbour after the last one found */
   double *Kbuf, *abuf;
   double *phibuf; /* [k] phase shift of each neighbour's edge, rad */
   long nb_ring, dmax_in, ref_delay;

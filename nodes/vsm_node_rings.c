@@ -18,7 +18,7 @@
 #include "vsm_node_ctx.h"
 #include "vsm_status.h"
 
-static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double latency);
+static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, int lat_bin);
 
 /* Buffers are rings indexed by step. A neighbour's samples are kept from the oldest one a
  * delayed link can still select (n - dmax) to the newest it can have sent: it is never more
@@ -30,10 +30,17 @@ long node_ring_size(long need) {
   return r;
 }
 
+/* The neighbour with this id, or NULL. A Bundle's samples come in the plan's order, which is
+ * also the order of the neighbours: the one after the last found is tried first, so a Bundle
+ * of a dense run costs O(k), not O(k^2); otherwise a linear scan (degrees are small). */
 static nb_t *find_nb(node_ctx *c, uint32_t id) {
-  for (size_t j = 0; j < c->k; j++) /* degree is small; a linear scan beats a hash here */
-    if (c->nb[j].id == id)
+  if (c->nb_next < c->k && c->nb[c->nb_next].id == id)
+    return &c->nb[c->nb_next++];
+  for (size_t j = 0; j < c->k; j++)
+    if (c->nb[j].id == id) {
+      c->nb_next = j + 1;
       return &c->nb[j];
+    }
   return NULL;
 }
 
@@ -97,7 +104,7 @@ void node_on_tick(void *ctx, const void *sample, int alive, double latency) {
 }
 
 static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long step, int *lost,
-                         int alive, double latency) {
+                         int alive, int lat_bin) {
   nb_t *nb = find_nb(c, node);
   if (!nb)
     return NULL; /* not a neighbour: every node hears every State, only neighbours matter */
@@ -112,7 +119,7 @@ static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long ste
   }
   if (step < c->cur - c->dmax_in - 1)
     return NULL; /* our run's, but older than any link can still select: not needed */
-  vsm_histo_add(&nb->lat, latency);
+  vsm_histo_add_bin(&nb->lat, lat_bin);
   nb_slot *s = &nb->ring[step & (c->nb_ring - 1)];
   if (s->step != step) {
     s->step = step;
@@ -122,15 +129,14 @@ static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long ste
   return s;
 }
 
-void node_on_state(void *ctx, const void *sample, int alive, double latency) {
-  node_ctx *c = ctx;
-  const vsm_State *m = sample;
+/* A neighbour's State (or a member's, one-round), its latency as a histogram bin. */
+static void state_in(node_ctx *c, const vsm_State *m, int alive, int lat_bin) {
   if (c->hop) {
-    on_state_hop(c, m, alive, latency);
+    on_state_hop(c, m, alive, lat_bin);
     return;
   }
   int lost = 0;
-  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive, latency);
+  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive, lat_bin);
   if (!s)
     return;
   if (!isfinite(m->theta) || !isfinite(m->omega) || s->have_state) {
@@ -154,7 +160,11 @@ member_t *node_find_member(node_ctx *c, uint32_t id) {
   return lo < c->n_mem && c->mem[lo].id == id ? &c->mem[lo] : NULL;
 }
 
-static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double latency) {
+void node_on_state(void *ctx, const void *sample, int alive, double latency) {
+  state_in(ctx, sample, alive, vsm_histo_bin(latency));
+}
+
+static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, int lat_bin) {
   member_t *mb = node_find_member(c, m->node);
   if (!mb)
     return;
@@ -173,7 +183,7 @@ static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double late
     return;
   nb_t *nb = find_nb(c, m->node);
   if (nb)
-    vsm_histo_add(&nb->lat, latency);
+    vsm_histo_add_bin(&nb->lat, lat_bin);
   hop_slot *s = &mb->ring[m->step & (c->nb_ring - 1)];
   if (s->step == m->step || !isfinite(m->theta) || !isfinite(m->omega) || !isfinite(m->z) ||
       !isfinite(m->P) || !isfinite(m->p_m)) {
@@ -188,11 +198,9 @@ static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, double late
   s->p_m = m->p_m;
 }
 
-void node_on_stage(void *ctx, const void *sample, int alive, double latency) {
-  node_ctx *c = ctx;
-  const vsm_Stage *m = sample;
+static void stage_in(node_ctx *c, const vsm_Stage *m, int alive, int lat_bin) {
   int lost = 0;
-  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive, latency);
+  nb_slot *s = slot_for(c, m->node, m->run, m->step, &lost, alive, lat_bin);
   if (!s)
     return;
   if (!isfinite(m->a3) || !isfinite(m->a4)) {
@@ -215,6 +223,10 @@ void node_on_stage(void *ctx, const void *sample, int alive, double latency) {
   s->m.a3 = m->a3;
   s->m.a4 = m->a4;
   s->have_stage = 1;
+}
+
+void node_on_stage(void *ctx, const void *sample, int alive, double latency) {
+  stage_in(ctx, sample, alive, vsm_histo_bin(latency));
 }
 
 int node_tick_ready(node_ctx *c) {
@@ -295,15 +307,16 @@ void node_on_bundle(void *ctx, const void *sample, int alive, double latency) {
     c->dropped++;
     return;
   }
+  const int bin = vsm_histo_bin(latency); /* one latency for all its samples */
   for (size_t k = 0; k < vsm_codec_bundle_n_states(b); k++)
-    node_on_state(c, vsm_codec_bundle_state(b, k), 1, latency);
+    state_in(c, vsm_codec_bundle_state(b, k), 1, bin);
   for (size_t k = 0; k < vsm_codec_bundle_n_stages(b); k++)
-    node_on_stage(c, vsm_codec_bundle_stage(b, k), 1, latency);
+    stage_in(c, vsm_codec_bundle_stage(b, k), 1, bin);
   for (size_t k = 0; k < vsm_codec_bundle_n_angles(b); k++) {
     vsm_State st;
     vsm_Stage sg;
     vsm_codec_bundle_angle(b, k, &st, &sg);
-    node_on_state(c, &st, 1, latency);
-    node_on_stage(c, &sg, 1, latency);
+    state_in(c, &st, 1, bin);
+    stage_in(c, &sg, 1, bin);
   }
 }

@@ -6,15 +6,19 @@
 #define LO 1e-7
 #define RATIO 1.02
 
-void vsm_histo_add(vsm_histo *h, double x) {
+int vsm_histo_bin(double x) {
   long b = 0;
   if (x > LO)
     b = (long)(log(x / LO) / log(RATIO));
-  if (b >= VSM_HISTO_BINS)
-    b = VSM_HISTO_BINS - 1;
+  return b >= VSM_HISTO_BINS ? VSM_HISTO_BINS - 1 : (int)b;
+}
+
+void vsm_histo_add_bin(vsm_histo *h, int b) {
   h->bin[b]++;
   h->count++;
 }
+
+void vsm_histo_add(vsm_histo *h, double x) { vsm_histo_add_bin(h, vsm_histo_bin(x)); }
 
 double vsm_histo_quantile(const vsm_histo *h, double q) {
   if (h->count == 0)

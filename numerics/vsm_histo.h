@@ -11,6 +11,9 @@ typedef struct {
 } vsm_histo;
 
 void vsm_histo_add(vsm_histo *h, double x);
+/* The same in two parts, for one x added to many histograms: its bin, once, then each add. */
+int vsm_histo_bin(double x);
+void vsm_histo_add_bin(vsm_histo *h, int b);
 /* q-quantile (0..1) as the geometric centre of its bin; NAN when empty. */
 double vsm_histo_quantile(const vsm_histo *h, double q);
 
