@@ -19,10 +19,6 @@ const char *vsm_exchange_name(vsm_exchange x) {
   return (unsigned)x < VSM_N_EXCHANGES ? names[x] : NULL;
 }
 
-int vsm_exchange_has_stage(vsm_exchange x) {
-  return x == VSM_EXCHANGE_TWO_ROUND || x == VSM_EXCHANGE_FOUR_ROUND;
-}
-
 int vsm_exchange_staged(vsm_exchange x) { return x == VSM_EXCHANGE_FOUR_ROUND || x == VSM_EXCHANGE_ZOH; }
 
 int vsm_exchange_stage_used(vsm_exchange x, int s) { return x == VSM_EXCHANGE_ZOH ? 0 : s; }

@@ -40,9 +40,6 @@ vsm_exchange vsm_exchange_choose(int zoh, int algebraic, int delayed, int two_ro
 /* "one-round", "two-round", "four-round", "zoh" (summary.json's exchange); NULL if unknown. */
 const char *vsm_exchange_name(vsm_exchange x);
 
-/* Whether the run has the Stage message (the two- and four-round exchanges). */
-int vsm_exchange_has_stage(vsm_exchange x);
-
 /* Whether a node integrates stage by stage (four-round, zoh) rather than in rounds A and B.
  * Then a node's report row is taken after its first stage (an algebraic law's frequency is
  * its stage-1 value; for theta' = omega laws k1.theta is omega itself), so the run's last

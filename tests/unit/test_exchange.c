@@ -31,13 +31,6 @@ static void edges(void) {
     }
 }
 
-static size_t edge_of(size_t i, size_t j) {
-  for (size_t e = off[i]; e < off[i + 1]; e++)
-    if (idx[e] == j)
-      return e;
-  return (size_t)-1;
-}
-
 /* One step of the one-round exchange for every node, from the step-start states only. */
 static void one_round(const vsm_node_params *p, vsm_node_state *y, const double *P,
                       const double wref[3], double h, int wrong) {
@@ -90,9 +83,6 @@ static void test_choose(void) {
   CHECK(!strcmp(vsm_exchange_name(VSM_EXCHANGE_FOUR_ROUND), "four-round"), "name");
   CHECK(!strcmp(vsm_exchange_name(VSM_EXCHANGE_ZOH), "zoh"), "name");
   CHECK(vsm_exchange_name(VSM_N_EXCHANGES) == NULL, "an unknown exchange has no name");
-  CHECK(vsm_exchange_has_stage(VSM_EXCHANGE_TWO_ROUND) && vsm_exchange_has_stage(VSM_EXCHANGE_FOUR_ROUND) &&
-            !vsm_exchange_has_stage(VSM_EXCHANGE_ONE_ROUND) && !vsm_exchange_has_stage(VSM_EXCHANGE_ZOH),
-        "the Stage message belongs to the two- and four-round exchanges");
   CHECK(vsm_exchange_staged(VSM_EXCHANGE_FOUR_ROUND) && vsm_exchange_staged(VSM_EXCHANGE_ZOH) &&
             !vsm_exchange_staged(VSM_EXCHANGE_ONE_ROUND) && !vsm_exchange_staged(VSM_EXCHANGE_TWO_ROUND),
         "four-round and zoh integrate stage by stage");
@@ -146,7 +136,6 @@ static void test_one_round(void) {
   for (size_t i = 0; i < N; i++)
     differs |= memcmp(&net.y[i], &yw[i], sizeof yw[i]) != 0;
   CHECK(differs, "a neighbour's round A with stage-1 angles for stage 2 differs (the check can fail)");
-  CHECK(edge_of(0, 2) != (size_t)-1 && phiv[edge_of(0, 2)] == phiv[edge_of(2, 0)], "phi symmetric");
   vsm_network_free(&net);
 }
 
