@@ -53,7 +53,7 @@ for n in ${sizes//,/ }; do
   "$BUILD_DIR/vsm-reference" "$base.json" --out "$base.ref" --quiet >/dev/null
   for ((p = 1; p <= pairs; p++)); do
     for ex in direct relay; do
-      sed 's/^{/{"exchange": "'"$ex"'", /' "$base.json" >"$base.$ex.json"
+      "$BUILD_DIR/vsm-scenario" "$base.json" --set exchange="$ex" --out "$base.$ex.json"
       dir=$base.$ex.$p
       echo "$prog: all-to-all $n, $ex, pair $p ..." >&2
       if ! VSM_DOMAIN=$domain "$repo/launch_scripts/run_scenario.sh" "$base.$ex.json" --out "$dir" --quiet >"$dir.log" 2>&1; then

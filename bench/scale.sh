@@ -112,7 +112,8 @@ for cfg in "${configs[@]}"; do
   else
     "$repo/scenarios/make_network.sh" --topology "$topo" --nodes "$n" --steps "$steps" --out "$out/scale/$name.json"
   fi
-  sed -i 's/^{/{"exchange": "'"$exchange"'", /' "$out/scale/$name.json"
+  "$BUILD_DIR/vsm-scenario" "$out/scale/$name.json" --set exchange="$exchange" --out "$out/scale/$name.x.json"
+  mv -f "$out/scale/$name.x.json" "$out/scale/$name.json"
   echo "$prog: $name ($steps steps) ..." >&2
   if ! VSM_DOMAIN=$domain "$repo/launch_scripts/run_scenario.sh" "$out/scale/$name.json" --out "$dir" --quiet >"$dir.log" 2>&1; then
     echo "$prog: error: the $name run failed; see $dir.log and $dir/logs" >&2

@@ -23,7 +23,7 @@ a2a() { # a2a N T_END [EXCHANGE]
     "$n" "$2" "${3:+\"exchange\":\"$3\",}" "$nodes"
 }
 # with_exchange IN OUT VALUE: the scenario with "exchange" set
-with_exchange() { sed 's/^{/{"exchange":"'"$3"'",/' "$1" >"$2"; }
+with_exchange() { "$BIN/vsm-scenario" "$1" --set exchange="$3" --out "$2"; }
 same_as_reference() { # same_as_reference SCENARIO RUNDIR
   "$BIN/vsm-reference" "$1" --out "$2.ref" --quiet >/dev/null 2>&1 &&
     cmp -s "$2/trajectory.csv" "$2.ref/trajectory.csv" && cmp -s "$2/coi.csv" "$2.ref/coi.csv"
@@ -93,7 +93,7 @@ else
 fi
 kill -TERM "$rs" 2>/dev/null || true
 wait "$rs" 2>/dev/null || true
-with_exchange "$D/ring6_pi.json" "$TMP/bad.json" bundled
+sed 's/^{/{"exchange":"bundled",/' "$D/ring6_pi.json" >"$TMP/bad.json" # (vsm-scenario refuses it too)
 rc=0
 msg=$("$RS" "$TMP/bad.json" --out "$TMP/bad" 2>&1) || rc=$?
 check "a bad exchange: usage error (exit 2, got $rc)" test "$rc" = 2
