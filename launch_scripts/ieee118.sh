@@ -67,47 +67,13 @@ $N_TOP machines that swing most against the COI, as lines).
 Exit status: 0 ok, 1 a run or check failed, 2 usage error or setup failed.
 EOF
 }
-die_usage() { echo "$prog: error: $*" >&2; echo "$prog: see --help" >&2; exit 2; }
-is_num() { [[ $1 =~ ^[+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]]; }
-while [[ $# -gt 0 ]]; do
-  case $1 in
-    --out | --kp | --ki | --tau | --domain | --t-end)
-      [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "$1 needs a value"
-      case $1 in
-        --out) OUT=$2 ;;
-        --kp) KP=$2 ;;
-        --ki) KI=$2 ;;
-        --tau) TAU=$2 ;;
-        --domain) DOMAIN=$2 ;;
-        --t-end) T_END=$2 ;;
-      esac
-      shift 2 ;;
-    --no-build) build=0; shift ;;
-    --reference-only) ref_only=1; shift ;;
-    -h | --help) usage; exit 0 ;;
-    *) die_usage "unknown argument $1" ;;
-  esac
-done
-for v in "--kp:$KP" "--ki:$KI" "--tau:$TAU" "--t-end:$T_END"; do
-  is_num "${v#*:}" || die_usage "${v%%:*} must be a non-negative number (got '${v#*:}')"
-done
-awk -v t="$TAU" 'BEGIN { exit !(t > 0) }' || die_usage "--tau must be > 0 (got '$TAU')"
-awk -v t="$T_END" -v d="$DIST_T" 'BEGIN { exit !(t > d) }' ||
-  die_usage "--t-end must be > $DIST_T s, the disturbance time (got '$T_END')"
-if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain must be an integer in [0, 229] (got '$DOMAIN')"; fi
-
-if ((build)); then
-  # shellcheck source=launch_scripts/deps.sh
-  source "$here/deps.sh"
-  vsm_install_deps || exit 2
-  echo "$prog: building in $BUILD_DIR" >&2
-  vsm_build "$repo" "$BUILD_DIR" || { echo "$prog: error: build failed (run cmake --build $BUILD_DIR to see why)" >&2; exit 2; }
-fi
-for b in vsm-grid vsm-scenario vsm-coordinator vsm-node vsm-relay vsm-reference vsm-compare vsm-analyze vsm-json vsm-metrics; do
-  [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake --build $BUILD_DIR)" >&2; exit 2; }
-done
-export VSM_BUILD_DIR=$BUILD_DIR
-B=$BUILD_DIR
+# shellcheck source=launch_scripts/vsm_lib.sh
+source "$here/vsm_lib.sh"
+# shellcheck source=launch_scripts/grid_study.sh
+source "$here/grid_study.sh"
+study_flag() { [[ $1 == --reference-only ]] && ref_only=1; }
+study_args "$@"
+study_setup vsm-grid vsm-scenario vsm-coordinator vsm-node vsm-relay vsm-reference vsm-compare vsm-analyze vsm-json vsm-metrics
 
 if ! mkdir -p "$OUT/scenarios" 2>/dev/null || ! [[ -w $OUT/scenarios ]]; then echo "$prog: error: cannot create $OUT/scenarios (--out $OUT)" >&2; exit 2; fi
 dist="[{\"t\": $DIST_T, \"node\": $DIST_NODE, \"dP\": $DIST_DP, \"balanced\": false}]"
@@ -134,19 +100,6 @@ done
 ((status == 0)) || { echo "$prog: error: a run failed; see $OUT/*/logs" >&2; exit 1; }
 
 # --- report ----------------------------------------------------------------------------------
-jv() { "$B/vsm-json" "$1/summary.json" "$2" 2>/dev/null || echo "?"; }
-# fmt VALUE [DIGITS]: a number as %.4f (or %.Ng), null as "–"
-fmt() { awk -v v="$1" -v f="${2:-%.4f}" 'BEGIN { if (v == "null" || v == "?") print "–"; else printf f "\n", v }'; }
-hz() { awk -v v="$1" 'BEGIN { if (v == "null" || v == "?") print "–"; else printf "%.4f rad/s (%.4f Hz)\n", v, v / (2 * atan2(0, -1)) }'; }
-# settling to the final state: seconds after the disturbance until max_i |omega_i - omega_i(t_end)|
-# stays within 2 % of its largest value (vsm-metrics, from trajectory.csv, so to its output
-# interval)
-settle_final() {
-  local sf=()
-  mapfile -t sf < <("$B/vsm-metrics" "$1" --t0 "$DIST_T" | "$B/vsm-json" - settling_final.settled settling_final.seconds)
-  if [[ ${sf[0]:-} != true ]]; then echo "not settled by t_end"; else fmt "${sf[1]}" %.2f; fi
-}
-settle0() { local s; s=$(jv "$1" settling_time); if [[ $s == null ]]; then echo "not settled"; else fmt "$s" %.2f; fi; }
 # small-signal modes at the post-disturbance point (vsm-analyze --json; the critical-delay
 # search is skipped: its cost is the cube of the 108-162 states, minutes here). One line per
 # oscillatory mode: im damping freq_hz largest-participation
@@ -182,35 +135,13 @@ run_dir() { if ((ref_only)); then echo "$OUT/reference/$1"; else echo "$OUT/$1";
 N=$(run_dir natural) P=$(run_dir pi)
 {
   ((!ref_only)) || echo "DDS runs skipped (--reference-only): every number below is from vsm-reference"
-  for case in natural pi; do
-    ((!ref_only)) || break
-    printf 'DDS run vs in-process reference (%s), trajectory.csv: ' "$case"
-    "$B/vsm-compare" "$OUT/$case/trajectory.csv" "$OUT/reference/$case/trajectory.csv" --tol 0 | tr '\n' ' ' || true
-    echo
-    printf 'DDS run vs in-process reference (%s), coi.csv: ' "$case"
-    if cmp -s "$OUT/$case/coi.csv" "$OUT/reference/$case/coi.csv"; then echo "identical"; else echo "FAIL: differ"; fi
-  done
+  ((ref_only)) || study_compare
   echo
   echo "IEEE 118-bus (54 machines; x'_d, H, D from the $DYN_RULE rule on the solved Pg),"
   echo "loss of ${DIST_DP#-} pu generation at bus $DIST_NODE at t = $DIST_T s (unbalanced), t_end = $T_END s"
   echo "PI washout on every machine: Kp = $KP pu s/rad, Ki = $KI pu/rad, tau = $TAU s"
   echo
-  echo "| metric | natural | PI |"
-  echo "|---|---|---|"
-  row() { echo "| $1 | $2 | $3 |"; }
-  row "peak ω deviation, any machine (rad/s)" "$(fmt "$(jv "$N" peak_abs_omega)") at $(fmt "$(jv "$N" t_peak)" %.2f) s" \
-    "$(fmt "$(jv "$P" peak_abs_omega)") at $(fmt "$(jv "$P" t_peak)" %.2f) s"
-  row "settling, 2 % band around ω = 0 (s)" "$(settle0 "$N")" "$(settle0 "$P")"
-  row "settling, 2 % band around the final ω (s)" "$(settle_final "$N")" "$(settle_final "$P")"
-  row "COI frequency nadir" "$(hz "$(jv "$N" nadir.value)")" "$(hz "$(jv "$P" nadir.value)")"
-  row "time of the nadir (s)" "$(fmt "$(jv "$N" nadir.t)" %.2f)" "$(fmt "$(jv "$P" nadir.t)" %.2f)"
-  row "max RoCoF magnitude (rad/s²)" "$(fmt "$(jv "$N" rocof_max)") at $(fmt "$(jv "$N" t_rocof_max)" %.2f) s" \
-    "$(fmt "$(jv "$P" rocof_max)") at $(fmt "$(jv "$P" t_rocof_max)" %.2f) s"
-  row "final COI frequency" "$(hz "$(jv "$N" omega_coi_final)")" "$(hz "$(jv "$P" omega_coi_final)")"
-  row "max θ_rel magnitude (rad)" "$(fmt "$(jv "$N" max_abs_theta_rel)")" "$(fmt "$(jv "$P" max_abs_theta_rel)")"
-  row "inter-area mode: damping ratio (small-signal)" "$(inter_area natural)" "$(inter_area pi)"
-  row "least damped mode: damping ratio" "$(least natural)" "$(least pi)"
-  row "status" "$(jv "$N" status)" "$(jv "$P" status)"
+  study_table "$N" "$P"
 } | tee "$OUT/report.txt"
 if grep -q FAIL "$OUT/report.txt"; then
   echo "$prog: error: a DDS run differs from the in-process reference (see $OUT/report.txt)" >&2
