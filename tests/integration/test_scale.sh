@@ -110,8 +110,17 @@ if [[ ${VSM_TIMEOUT_SCALE:-1} == 1 ]]; then
   check "ring118: DDS equals the in-process solver exactly" \
     "$BIN/vsm-compare" "$TMP/r118/trajectory.csv" "$TMP/ref118/trajectory.csv" --tol 0
   check "ring118: no process left behind" none_alive "$TMP/r118/pids"
+  # and the densest run a domain holds: 118 nodes all-to-all, through the relay (120 indices:
+  # the coordinator, 118 nodes and the relay; it never started before the relay)
+  "$MK" --topology all --nodes 118 --steps 50 --out "$TMP/all118.json"
+  check "all118: run_scenario.sh exits 0" "$RS" "$TMP/all118.json" --out "$TMP/a118" --quiet
+  check "all118: through the relay" test "$(jget "$TMP/a118/summary.json" exchange)" = "one-round, relay"
+  "$BIN/vsm-reference" "$TMP/all118.json" --out "$TMP/refa118" --quiet
+  check "all118: DDS equals the in-process solver exactly" \
+    "$BIN/vsm-compare" "$TMP/a118/trajectory.csv" "$TMP/refa118/trajectory.csv" --tol 0
+  check "all118: no process left behind" none_alive "$TMP/a118/pids"
 else
-  echo "ring118: skipped with VSM_TIMEOUT_SCALE=$VSM_TIMEOUT_SCALE (the plain build's pass runs it)"
+  echo "ring118, all118: skipped with VSM_TIMEOUT_SCALE=$VSM_TIMEOUT_SCALE (the plain build's pass runs them)"
 fi
 
 # 2. more nodes than participant indices: refused before anything starts
