@@ -58,8 +58,11 @@ set_target_properties(rogue PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_D
 
 # Integration tests: every tests/integration/test_*.sh runs the real launch scripts against
 # the built binaries (label integration). Each gets its own DDS domain, so ctest -j2 is safe.
+# The domains run from VSM_TEST_DOMAIN_BASE + 1 up, one per test in alphabetical order: two
+# checkouts whose suites run side by side on one machine set different bases (40 apart).
+set(VSM_TEST_DOMAIN_BASE 40 CACHE STRING "one below the DDS domain of the first integration test")
 file(GLOB VSM_INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_*.sh)
-set(domain 40)
+set(domain ${VSM_TEST_DOMAIN_BASE})
 foreach(src ${VSM_INTEGRATION_TESTS})
   get_filename_component(name ${src} NAME_WE)
   math(EXPR domain "${domain} + 1")
