@@ -55,15 +55,18 @@ target_include_directories(vsm_transport PUBLIC transport ${CMAKE_CURRENT_BINARY
 target_link_libraries(vsm_transport PRIVATE vsm_idl PUBLIC vsm_core CycloneDDS::ddsc)
 
 # --- programs -------------------------------------------------------------------------------
+# the relay (vsm-relay, and vsm-node's spawner forks it beside the nodes: nodes/vsm_spawn.h)
+add_library(vsm_relay STATIC relay/vsm_relay.c relay/vsm_relay_cli.c)
+target_include_directories(vsm_relay PUBLIC relay)
+target_link_libraries(vsm_relay PUBLIC vsm_transport)
+add_executable(vsm-relay relay/vsm_relay_main.c)
+target_link_libraries(vsm-relay PRIVATE vsm_relay)
+
 add_executable(vsm-node nodes/vsm_node_main.c nodes/vsm_node.c nodes/vsm_node_config.c
   nodes/vsm_node_rings.c nodes/vsm_node_lockstep.c nodes/vsm_node_writes.c
   nodes/vsm_node_supervise.c nodes/vsm_spawn.c)
 target_include_directories(vsm-node PRIVATE nodes)
-target_link_libraries(vsm-node PRIVATE vsm_transport)
-
-add_executable(vsm-relay relay/vsm_relay_main.c relay/vsm_relay.c)
-target_include_directories(vsm-relay PRIVATE relay)
-target_link_libraries(vsm-relay PRIVATE vsm_transport)
+target_link_libraries(vsm-node PRIVATE vsm_transport vsm_relay)
 
 add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c coordinator/vsm_coord.c
   coordinator/vsm_coord_runid.c coordinator/vsm_coord_handshake.c coordinator/vsm_coord_clock.c

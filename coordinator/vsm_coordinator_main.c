@@ -5,6 +5,7 @@
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
+#include <sys/resource.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
@@ -281,5 +282,10 @@ int main(int argc, char **argv) {
     o.launcher_pid = lv;
   const int rc = vsm_coord_run(&o, &run);
   vsm_run_free(&run);
+  struct rusage ru;
+  if (getrusage(RUSAGE_SELF, &ru) == 0) /* for bench/scale.sh, as the nodes and the relay say */
+    VSM_INFO("max RSS %.1f MB; CPU %.3f s user + %.3f s system", (double)ru.ru_maxrss / 1024.0,
+             (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec,
+             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec);
   return rc;
 }

@@ -332,9 +332,12 @@ start_coordinator() {
   pids+=("$coord_pid") names+=(coordinator)
   left[$coord_pid]=$((${#pids[@]} - 1))
 }
-# the relay of a dense run (vsm-relay): started after the coordinator, supervised like it
+# the relay of a dense run (vsm-relay): started after the coordinator, supervised like it (with
+# --spawn fork the spawner forks it beside the nodes instead: its memory, nodes/vsm_spawn.h)
+relay_spawned=0
+[[ -z $relay_pos || $SPAWN != fork || $stagger != 0 ]] || relay_spawned=1 # see start_nodes
 start_relay() {
-  [[ -n $relay_pos ]] || return 0
+  [[ -n $relay_pos ]] && ((!relay_spawned)) || return 0
   identity relay
   layout_env relay
   "${detach[@]}" env "${lenv[@]}" "${senv[@]}" "$BUILD_DIR/vsm-relay" --run "$run" --domain "$DOMAIN" \
@@ -342,34 +345,43 @@ start_relay() {
   pids+=($!) names+=(relay)
   left[$!]=$((${#pids[@]} - 1))
 }
-# --spawn fork: one `vsm-node --spawn` forks every node (nodes/vsm_spawn.h); its "ID PID" lines
-# give the nodes' PIDs, and each node's exit status appears as logs/.status/PID
+# --spawn fork: one `vsm-node --spawn` forks every node, and the relay of a dense run
+# (nodes/vsm_spawn.h); its "ID PID" lines give their PIDs, and each one's exit status appears
+# as logs/.status/PID
 spawn_nodes() {
-  local id spec=$out/logs/.spawn status_dir=$out/logs/.status line e nid npid spawned=()
+  local id spec=$out/logs/.spawn status_dir=$out/logs/.status line e nid npid spawned=() n_spawn=$n_nodes
   mkdir -p "$status_dir"
-  for id in $ids; do
-    identity "node-$id"
-    layout_env "$id"
-    line="$id"$'\t'"${node_cpu[$id]:--}"$'\t'"$out/logs/node-$id.log"
+  for id in $ids ${relay_pos:+relay}; do
+    if [[ $id == relay ]]; then
+      identity relay
+      layout_env relay
+      line="relay"$'\t-\t'"$out/logs/relay.log"
+    else
+      identity "node-$id"
+      layout_env "$id"
+      line="$id"$'\t'"${node_cpu[$id]:--}"$'\t'"$out/logs/node-$id.log"
+    fi
     for e in "${lenv[@]}" "${senv[@]}"; do line+=$'\t'"$e"; done
     printf '%s\n' "$line"
   done >"$spec"
+  [[ -z $relay_pos ]] || n_spawn=$((n_nodes + 1))
   "${detach[@]}" env VSM_LAUNCHER_PID=$$ "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run" --domain "$DOMAIN" \
     ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- {out_fd}>&- &
   local sp=$! t_end=$((SECONDS + 10 + n_nodes / 10))
   left[$sp]=-1 # stopped by the EXIT trap from now on; its place in pids comes after its nodes
   while :; do
     [[ ! -f $out/logs/.spawned ]] || mapfile -t spawned <"$out/logs/.spawned"
-    ((${#spawned[@]} < n_nodes)) || break
+    ((${#spawned[@]} < n_spawn)) || break
     if ! kill -0 "$sp" 2>/dev/null || ((SECONDS >= t_end)); then
-      echo "$prog: error: the node spawner (pid $sp) started ${#spawned[@]} of $n_nodes nodes; see $out/logs/spawner.log" >&2
+      echo "$prog: error: the node spawner (pid $sp) started ${#spawned[@]} of $n_spawn processes; see $out/logs/spawner.log" >&2
       break
     fi
     sleep 0.01 || true
   done
   for line in "${spawned[@]}"; do
     nid=${line%% *} npid=${line#* }
-    pids+=("$npid") names+=("node-$nid")
+    [[ $nid == relay ]] || nid=node-$nid
+    pids+=("$npid") names+=("$nid")
     left[$npid]=$((${#pids[@]} - 1))
     forked[$npid]=1
   done

@@ -11,6 +11,7 @@
 #include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_node.h"
+#include "vsm_relay_cli.h"
 #include "vsm_spawn.h"
 
 static volatile sig_atomic_t stop_flag;
@@ -133,6 +134,6 @@ static int node_main(int argc, char **argv) {
 
 int main(int argc, char **argv) {
   if (argc > 1 && !strcmp(argv[1], "--spawn"))
-    return vsm_spawn_main(argc, argv, node_main);
+    return vsm_spawn_main(argc, argv, node_main, vsm_relay_main);
   return node_main(argc, argv);
 }

@@ -67,10 +67,12 @@ static int parse_line(char *s, spawn_line *l, long lineno) {
     return fail("spec line %ld: want ID<TAB>CPU<TAB>LOG[<TAB>VAR=VALUE...]", lineno);
   char *e = NULL;
   const long id = strtol(f[0], &e, 10);
-  if (e == f[0] || *e || id < 1)
-    return fail("spec line %ld: the node id must be a positive integer", lineno);
+  if (strcmp(f[0], "relay") != 0 && (e == f[0] || *e || id < 1))
+    return fail("spec line %ld: the node id must be a positive integer (or \"relay\")", lineno);
   l->id = f[0];
   l->cpu = strcmp(f[1], "-") ? f[1] : NULL;
+  if (l->cpu && strcmp(f[0], "relay") == 0)
+    return fail("spec line %ld: the relay takes no CPU (\"-\")", lineno);
   l->log = f[2];
   l->n_env = 0;
   for (int k = 3; k < n; k++) {
@@ -81,9 +83,11 @@ static int parse_line(char *s, spawn_line *l, long lineno) {
   return 0;
 }
 
-/* The child: its environment and log, then the node's own main. Never returns. */
+/* The child: its environment and log, then the node's own main (the relay's for the line
+ * "relay"). Never returns. */
 static void run_child(const spawn_line *l, int argc, char **argv, int (*node_main)(int, char **),
-                      pid_t zygote) {
+                      int (*relay_main)(int, char **), pid_t zygote) {
+  const int relay = strcmp(l->id, "relay") == 0;
   setsid(); /* its own session, as an exec'd node started with setsid has (see vsm_spawn.h) */
   prctl(PR_SET_PDEATHSIG, SIGTERM); /* a node never outlives its spawner */
   if (getppid() != zygote)
@@ -102,9 +106,11 @@ static void run_child(const spawn_line *l, int argc, char **argv, int (*node_mai
   close(fd);
   char *nargv[8 + 64];
   int na = 0;
-  nargv[na++] = "vsm-node";
-  nargv[na++] = "--id";
-  nargv[na++] = l->id;
+  nargv[na++] = relay ? "vsm-relay" : "vsm-node";
+  if (!relay) {
+    nargv[na++] = "--id";
+    nargv[na++] = l->id;
+  }
   if (l->cpu) {
     nargv[na++] = "--cpu";
     nargv[na++] = l->cpu;
@@ -112,7 +118,7 @@ static void run_child(const spawn_line *l, int argc, char **argv, int (*node_mai
   for (int k = 0; k < argc && na < 8 + 63; k++)
     nargv[na++] = argv[k];
   nargv[na] = NULL;
-  exit(node_main(na, nargv)); /* exit, not _exit: the log's buffered lines */
+  exit((relay ? relay_main : node_main)(na, nargv)); /* exit, not _exit: the log's buffered lines */
 }
 
 /* The exit status of child pid into DIR/PID (written whole: a temporary name, then rename). */
@@ -127,7 +133,8 @@ static void record(const char *dir, pid_t pid, int status) {
             (long)pid, dir);
 }
 
-int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
+int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **),
+                   int (*relay_main)(int, char **)) {
   if (argc < 4)
     return fail("missing operands: usage: vsm-node --spawn SPEC STATUS_DIR [node flags...]");
   const char *spec = argv[2], *dir = argv[3];
@@ -186,7 +193,7 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
     fflush(stdout);
     const pid_t p = fork();
     if (p == 0)
-      run_child(&lines[i], argc - 4, argv + 4, node_main, self);
+      run_child(&lines[i], argc - 4, argv + 4, node_main, relay_main, self);
     if (p < 0) {
       fprintf(stderr, "vsm-node: error: --spawn: cannot start node %s: %s\n", lines[i].id, strerror(errno));
       rc = 1;

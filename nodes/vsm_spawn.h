@@ -10,6 +10,10 @@
  *
  * SPEC: one line per node, TAB-separated: ID, CPU (a number, or "-" for none), LOG (the
  * node's stdout and stderr, truncated), then any VAR=VALUE environment settings of that node.
+ * The ID "relay" starts the run's relay instead (relay_main, as `vsm-relay [node flags...]`, which
+ * takes the same --run, --domain and --start-timeout; its CPU is "-"): exec'd on its own it
+ * held 10.3 MB RSS in a 54-node run, its own relocated copy of every library; forked, it
+ * shares the spawner's, as the nodes do (bench/README.md, "The relay's memory").
  * Each child runs as `vsm-node --id ID [--cpu CPU] [node flags...]` would, in a session of its
  * own (setsid, as run_scenario.sh starts an exec'd node: the kernel groups processes by
  * session for scheduling, and nodes sharing their spawner's session starved a run beside
@@ -22,6 +26,7 @@
 #ifndef VSM_SPAWN_H
 #define VSM_SPAWN_H
 
-int vsm_spawn_main(int argc, char **argv, int (*node_main)(int argc, char **argv));
+int vsm_spawn_main(int argc, char **argv, int (*node_main)(int argc, char **argv),
+                   int (*relay_main)(int argc, char **argv));
 
 #endif

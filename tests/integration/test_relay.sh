@@ -4,7 +4,8 @@
 # all-to-all network; two-round with delays, jitter and loss; four-round with a mixed fleet;
 # zoh), and equal the direct run of the same scenario; a ring stays direct under auto. A relay
 # killed (-9) or stopped (-STOP) mid-run aborts the run naming it (exit 1), with nothing left
-# behind; a relay started by hand for a run without one is refused (exit 2); a bad "exchange"
+# behind (the spawner forks the relay beside the nodes, --spawn exec runs vsm-relay); a relay
+# started by hand for a run without one is refused (exit 2); a bad "exchange"
 # value and bad vsm-relay flags are usage errors (exit 2) naming the key or flag.
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
@@ -41,6 +42,12 @@ check "all-to-all 10 direct: exits 0" "$RS" "$TMP/a10d.json" --out "$TMP/a10d" -
 check "all-to-all 10 direct: summary says one-round" test "$(jget "$TMP/a10d/summary.json" exchange)" = "one-round"
 check "all-to-all 10: direct and relay give the same trajectory" cmp -s "$TMP/a10/trajectory.csv" "$TMP/a10d/trajectory.csv"
 check "direct: no relay process" test ! -e "$TMP/a10d/logs/relay.log"
+# --spawn exec: the relay is its own vsm-relay process (forked by the spawner otherwise)
+check "all-to-all 10, --spawn exec: exits 0" "$RS" "$TMP/a10.json" --out "$TMP/a10x" --quiet --spawn exec
+check "all-to-all 10, --spawn exec: the same trajectory" cmp -s "$TMP/a10/trajectory.csv" "$TMP/a10x/trajectory.csv"
+check "all-to-all 10, --spawn exec: the relay bundled every step" grep -q "relay: 500 bundles up to step 499" "$TMP/a10x/logs/relay.log"
+check "all-to-all 10, --spawn fork: the spawner forked the relay" grep -q '^relay [0-9]*$' "$TMP/a10/logs/.spawned"
+check "all-to-all 10, --spawn exec: no spawner" test ! -e "$TMP/a10x/logs/.spawned"
 
 # --- a ring stays direct under auto
 check "ring6 (auto): exits 0" "$RS" "$D/ring6_pi.json" --out "$TMP/ring" --quiet
@@ -65,10 +72,12 @@ for how in KILL STOP; do
   rs=$!
   BG_PIDS+=("$rs")
   relay=""
+  # the spawner forks the relay beside the nodes (nodes/vsm_spawn.h) and says its pid
   if wait_clock "$out"; then
-    read -r relay _ < <(grep -n '' "$out/pids" | sed -n 's/^2://p') || true
+    relay=$(sed -n 's/^relay \([0-9]*\)$/\1/p' "$out/logs/.spawned")
   fi
-  check "SIG$how: the relay is the run's second process" grep -qs "vsm-relay" "/proc/${relay:-0}/cmdline"
+  check "SIG$how: the spawner started the relay (pid ${relay:-none})" test -n "$relay"
+  check "SIG$how: the relay is the spawner's child" grep -q "vsm-node --spawn" <(tr '\0' ' ' <"/proc/${relay:-0}/cmdline" 2>/dev/null)
   [[ -z $relay ]] || kill "-$how" "$relay"
   rc=0
   wait "$rs" || rc=$?

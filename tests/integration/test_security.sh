@@ -4,7 +4,8 @@
 # participant without credentials, or with credentials from another CA, can neither join, read
 # (RunInfo, Status, State: its State reader never matches, so the run names no such foreign
 # endpoint, while a plain run names the same reader, and a secure run one with a node's
-# identity) nor inject, while the injector identity can inject and stop, and the
+# identity) nor inject, while the injector identity can inject and stop, and the relay of a
+# relayed run works under its own identity; the
 # monitor identity can watch but not read States or inject; on the wire (a capture on lo) the
 # scenario name and the run partition appear in a plain run's traffic and not in a secure one's.
 source "$(dirname "$0")/lib.sh"
@@ -116,6 +117,13 @@ secure_cap_rc=$cap_rc
 check "secure run == vsm-reference, bit for bit" cmp "$TMP/ref/trajectory.csv" "$TMP/secure/trajectory.csv"
 check "secure run: summary status ok" test "$(jget "$TMP/secure/summary.json" status)" = ok
 check "no process left behind" none_alive "$TMP/secure/pids"
+# the same scenario through the relay (forked by the nodes' spawner) under its own identity
+"$BIN/vsm-scenario" "$sc" --set exchange=relay --out "$TMP/relayed.json"
+check "secure relayed run exits 0" "$RS" "$TMP/relayed.json" --out "$TMP/secure-relay" --run 5e4 --quiet --secure "$A"
+check "secure relayed run: through the relay" contains "$(jget "$TMP/secure-relay/summary.json" exchange)" ", relay"
+check "secure relayed run == vsm-reference, bit for bit" cmp "$TMP/ref/trajectory.csv" "$TMP/secure-relay/trajectory.csv"
+check "secure relayed run: the relay ran as the relay identity" grep -qs "^relay.*CYCLONEDDS_URI=file://$A/relay/cyclonedds.xml" "$TMP/secure-relay/logs/.spawn"
+check "secure relayed run: nothing left behind" none_alive "$TMP/secure-relay/pids"
 
 # 4. the wire: what a plain run shows, a secure run does not
 if ((plain_cap_rc == 3 || secure_cap_rc == 3)); then

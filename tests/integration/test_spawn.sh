@@ -36,6 +36,10 @@ printf 'x\t-\t%s\n' "$TMP/n.log" >"$TMP/bad.spec"
 out=$("$BIN/vsm-node" --spawn "$TMP/bad.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
 check "a spec line with a bad id: exit 2 (got $rc)" test "$rc" = 2
 check "a spec line with a bad id: named" contains "$out" "spec line 1: the node id must be a positive integer"
+printf 'relay\t1\t%s\n' "$TMP/r.log" >"$TMP/relaycpu.spec"
+out=$("$BIN/vsm-node" --spawn "$TMP/relaycpu.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
+check "a relay line with a CPU: exit 2 (got $rc)" test "$rc" = 2
+check "a relay line with a CPU: named" contains "$out" "spec line 1: the relay takes no CPU"
 printf '1\t-\n' >"$TMP/short.spec"
 out=$("$BIN/vsm-node" --spawn "$TMP/short.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
 check "a spec line without a log: exit 2 (got $rc)" test "$rc" = 2
