@@ -2,6 +2,7 @@
  * files): the participant under the run's id once the id is claimed, the outputs, the run's
  * partitions and the audit of strangers, the announcement, the lockstep, and the end with its
  * summary; see vsm_coord.h and docs/protocol.md. */
+#define _XOPEN_SOURCE 700 /* realpath */
 #include "vsm_coord_ctx.h"
 
 #include <stdio.h>
@@ -167,6 +168,9 @@ int vsm_coord_run(const vsm_coord_opts *o, vsm_run *run) {
     status = 2;
     goto done;
   }
+  /* absolute, for RunInfo: an observer started elsewhere links the run's files by it */
+  if (!realpath(out, c.out_abs))
+    snprintf(c.out_abs, sizeof c.out_abs, "%s", out);
   const uint32_t asked = c.run;
   rc = open_participant(&c, &refused, err, sizeof err);
   if (c.run != asked)
@@ -208,6 +212,8 @@ done:
     vsm_recorder_free(&c.rec);
   teardown(&c);
   free(c.handled);
+  free(c.ri_ids);
+  free(c.ri_edges);
   vsm_outlock_release(&olock); /* after the last output is written */
   if (c.progress && c.progress != stderr && c.progress != o->progress_to)
     fclose(c.progress);

@@ -105,6 +105,11 @@ typedef struct {
   size_t n_foreign, cap_foreign;
   char sig_msg[512];         /* the last signal handled and who sent it */
   char host[64];             /* for RunInfo */
+  char out_abs[4096];        /* for RunInfo: the output directory, absolute */
+  char laws[256];            /* for RunInfo: "vsm 30, sg 9" */
+  char controllers[128];     /* for RunInfo: "pi_washout", or "pi_washout 30, none 9" */
+  uint32_t *ri_ids, *ri_edges; /* for RunInfo: node ids, edges as pairs of positions */
+  size_t ri_n_edges;
   int id_taken;              /* another coordinator has our run id (found after the probe) */
   /* our own stalls (SIGSTOP, a starved machine): a gap in the monotonic clock between two
    * looks longer than the participant lease, after which the nodes have lost us */

@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "vsm_cli.h"
+#include "vsm_law.h"
 #include "vsm_log.h"
 #include "vsm_status.h"
 
@@ -27,7 +28,58 @@ uint32_t coord_random_run_id(void) {
   return v ? v : 1;
 }
 
+/* A drawing of the network needs its edges; a denser one than this is drawn as nodes only. */
+#define RUNINFO_MAX_EDGES 4096
+
+/* "vsm 30, sg 9": the laws in the order of vsm_law_id, with their counts (for observers). */
+static void count_laws(coord_ctx *c) {
+  size_t n_law[VSM_N_LAWS] = {0}, n_ctrl[2] = {0};
+  for (size_t i = 0; i < c->n; i++) {
+    n_law[c->s->nodes[i].prm.law]++;
+    n_ctrl[c->s->nodes[i].prm.ctrl == VSM_CTRL_PI_WASHOUT]++;
+  }
+  size_t k = 0;
+  c->laws[0] = '\0';
+  for (int l = 0; l < VSM_N_LAWS; l++)
+    if (n_law[l] && k < sizeof c->laws)
+      k += (size_t)snprintf(c->laws + k, sizeof c->laws - k, "%s%s %zu", k ? ", " : "",
+                            vsm_law_name((vsm_law_id)l), n_law[l]);
+  if (!n_ctrl[0] || !n_ctrl[1])
+    snprintf(c->controllers, sizeof c->controllers, "%s", n_ctrl[1] ? "pi_washout" : "none");
+  else
+    snprintf(c->controllers, sizeof c->controllers, "pi_washout %zu, none %zu", n_ctrl[1],
+             n_ctrl[0]);
+  /* the node ids and the edges (left out, not the run, when out of memory) */
+  const size_t n = c->n;
+  size_t ne = 0;
+  for (size_t i = 0; i < n; i++)
+    for (size_t j = i + 1; j < n; j++)
+      ne += c->s->K[i * n + j] != 0.0;
+  if (ne > RUNINFO_MAX_EDGES)
+    ne = 0;
+  c->ri_ids = malloc(n * sizeof *c->ri_ids);
+  c->ri_edges = malloc((2 * ne + 1) * sizeof *c->ri_edges);
+  if (!c->ri_ids || !c->ri_edges) {
+    free(c->ri_ids);
+    free(c->ri_edges);
+    c->ri_ids = c->ri_edges = NULL;
+    return;
+  }
+  for (size_t i = 0; i < n; i++)
+    c->ri_ids[i] = (uint32_t)c->s->nodes[i].id;
+  size_t e = 0;
+  for (size_t i = 0; i < n && ne; i++)
+    for (size_t j = i + 1; j < n; j++)
+      if (c->s->K[i * n + j] != 0.0) {
+        c->ri_edges[e++] = (uint32_t)i;
+        c->ri_edges[e++] = (uint32_t)j;
+      }
+  c->ri_n_edges = ne;
+}
+
 void coord_announce(coord_ctx *c, int state) {
+  if (!c->laws[0])
+    count_laws(c);
   vsm_RunInfo ri;
   memset(&ri, 0, sizeof ri);
   ri.run = c->run;
@@ -39,6 +91,18 @@ void coord_announce(coord_ctx *c, int state) {
   ri.pid = (int32_t)getpid();
   ri.host = c->host;
   ri.launched = c->o->launch_wall;
+  ri.out_dir = c->out_abs;
+  ri.controller = c->controllers;
+  ri.exchange = c->exchange ? (char *)c->exchange : "";
+  ri.laws = c->laws;
+  if (c->ri_ids) {
+    ri.node_ids._length = ri.node_ids._maximum = (uint32_t)c->n;
+    ri.node_ids._buffer = c->ri_ids;
+    ri.coi_w._length = ri.coi_w._maximum = (uint32_t)c->n;
+    ri.coi_w._buffer = c->plan->coi_w;
+    ri.edges._length = ri.edges._maximum = (uint32_t)(2 * c->ri_n_edges);
+    ri.edges._buffer = c->ri_edges;
+  }
   int rc = vsm_bus_write(c->bus, VSM_TOPIC_RUN, &ri);
   if (rc != VSM_OK)
     VSM_WARN("cannot announce run %08x: %s", (unsigned)c->run, vsm_strstatus(rc));

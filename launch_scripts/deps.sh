@@ -3,7 +3,7 @@
 # test.sh and .ci/run, or run directly. Installs only what is missing; needs root for apt-get.
 #   launch_scripts/deps.sh [BUILD_DIR] [extra cmake args...]
 
-VSM_PACKAGES=(build-essential cmake pkg-config cyclonedds-dev cyclonedds-tools fastddsgen libcjson-dev
+VSM_PACKAGES=(build-essential cmake pkg-config cyclonedds-dev cyclonedds-tools fastddsgen libcjson-dev libmicrohttpd-dev
   libgsl-dev gnuplot-nox iproute2 procps)
 
 vsm_missing_packages() {

@@ -58,6 +58,8 @@ static void on_run(void *ctx, const void *sample, int alive, double latency) {
     e->run = ri->run;
   }
   e->alive = alive;
+  if (rt->hook)
+    rt->hook(rt->hook_ctx, ri, alive);
   if (!alive)
     return;
   snprintf(e->scenario, sizeof e->scenario, "%s", ri->scenario ? ri->scenario : "?");
@@ -65,6 +67,14 @@ static void on_run(void *ctx, const void *sample, int alive, double latency) {
   e->steps = (long long)ri->steps;
   e->state = ri->run_state;
   e->pid = (long)ri->pid;
+  e->dt = ri->dt;
+#define COPY(f) snprintf(e->f, sizeof e->f, "%s", ri->f ? ri->f : "")
+  COPY(host);
+  COPY(out_dir);
+  COPY(controller);
+  COPY(exchange);
+  COPY(laws);
+#undef COPY
 }
 
 int vsm_run_table_take(vsm_bus *bus, vsm_run_table *rt) {

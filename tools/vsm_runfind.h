@@ -30,6 +30,12 @@ typedef struct {
   int state; /* 0 waiting for nodes, 1 running, 2 ended */
   long pid;
   int alive; /* the coordinator is still there */
+  double dt; /* s */
+  char host[64];
+  char out_dir[4096];   /* absolute ("" from a coordinator that does not say) */
+  char controller[128]; /* "pi_washout", "none", or both with counts */
+  char exchange[48];    /* as summary.json's "exchange" ("" until the plan is announced) */
+  char laws[256];       /* "vsm 30, sg 9" */
 } vsm_run_ent;
 
 /* Zero-initialise; free with vsm_run_table_free(). Entries move when the table grows: look a
@@ -38,6 +44,11 @@ typedef struct {
   vsm_run_ent *v;
   size_t n, cap;
   int oom;
+  /* Optional: called with every RunInfo sample taken (a const vsm_RunInfo *; alive as for
+   * vsm_bus_take), after the table has it: vsm-web keeps the followed run's node ids, COI
+   * weights and edges from it. */
+  void (*hook)(void *ctx, const void *runinfo, int alive);
+  void *hook_ctx;
 } vsm_run_table;
 
 void vsm_run_table_free(vsm_run_table *rt);
