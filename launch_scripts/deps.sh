@@ -6,17 +6,22 @@
 VSM_PACKAGES=(build-essential cmake pkg-config cyclonedds-dev cyclonedds-tools fastddsgen libcjson-dev libmicrohttpd-dev
   libgsl-dev gnuplot-nox iproute2 procps)
 
+# Only the test suite needs these (test_web drives a real browser); test.sh installs them and
+# carries on without them (the test then skips, saying why).
+VSM_TEST_PACKAGES=(chromium chromium-driver)
+
 vsm_missing_packages() {
   local p missing=()
-  for p in "${VSM_PACKAGES[@]}"; do
+  for p in "${@:-${VSM_PACKAGES[@]}}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
   done
   echo "${missing[@]:-}"
 }
 
+# vsm_install_deps [PACKAGE...]: the missing ones of those (default VSM_PACKAGES)
 vsm_install_deps() {
   local missing
-  missing=$(vsm_missing_packages)
+  missing=$(vsm_missing_packages "$@")
   [[ -n $missing ]] || return 0
   if ! command -v apt-get >/dev/null; then
     echo "deps.sh: error: missing packages ($missing) and no apt-get to install them" >&2

@@ -94,7 +94,7 @@ function addFrames(fr) {
     if (f.seq <= lastSeq) continue;
     lastSeq = f.seq;
     recent.push(f);
-    if (f.seq % stride === 0) whole.push(f);
+    if (f.seq % stride === 0 && (!whole.length || f.seq > whole[whole.length - 1].seq)) whole.push(f);
     if (whole.length > WHOLE_MAX) { // keep every other one, double the stride (as vsm-web)
       stride *= 2;
       whole = whole.filter((w) => w.seq % stride === 0);
@@ -220,19 +220,22 @@ function drawNet(canvas) {
   if (!layout) layout = computeLayout(n, info.edges || []);
   let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
   for (const [x, y] of layout) { x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y); }
-  const sx = (x) => 20 + (x - x0) / Math.max(x1 - x0, 1e-9) * (W - 40);
-  const sy = (y) => 20 + (y - y0) / Math.max(y1 - y0, 1e-9) * (H - 40);
+  const sc = Math.min((W - 40) / Math.max(x1 - x0, 1e-9), (H - 40) / Math.max(y1 - y0, 1e-9));
+  const ox = (W - sc * (x1 - x0)) / 2, oy = (H - sc * (y1 - y0)) / 2; // one scale: no stretching
+  const sx = (x) => ox + (x - x0) * sc;
+  const sy = (y) => oy + (y - y0) * sc;
   ctx.strokeStyle = "rgba(80,80,80,0.35)"; ctx.lineWidth = 1;
   for (const [i, j] of info.edges || []) {
     ctx.beginPath(); ctx.moveTo(sx(layout[i][0]), sy(layout[i][1])); ctx.lineTo(sx(layout[j][0]), sy(layout[j][1])); ctx.stroke();
   }
   const f = recent.length ? recent[recent.length - 1] : null;
   let scale = 1e-9;
-  if (f) for (let i = 0; i < n; i++) scale = Math.max(scale, Math.abs(f.omega[i]));
-  $("net-scale").textContent = f ? "(blue −" + scale.toPrecision(3) + " … white 0 … red +" + scale.toPrecision(3) + " rad/s, t = " + f.t.toFixed(3) + " s)" : "";
+  // the colour is omega - omega_COI: who runs ahead of the grid's mean, who lags
+  if (f) for (let i = 0; i < n; i++) scale = Math.max(scale, Math.abs(f.omega[i] - f.coi));
+  $("net-scale").textContent = f ? "(ω − ω_COI: blue −" + scale.toPrecision(3) + " … white 0 … red +" + scale.toPrecision(3) + " rad/s; ω_COI = " + f.coi.toPrecision(4) + " rad/s at t = " + f.t.toFixed(3) + " s)" : "";
   ctx.font = "10px sans-serif"; ctx.textAlign = "center";
   for (let i = 0; i < n; i++) {
-    const v = f ? f.omega[i] / scale : 0;
+    const v = f ? (f.omega[i] - f.coi) / scale : 0;
     const a = Math.round(255 * (1 - Math.min(Math.abs(v), 1)));
     ctx.fillStyle = v >= 0 ? "rgb(255," + a + "," + a + ")" : "rgb(" + a + "," + a + ",255)";
     ctx.strokeStyle = "#333";
