@@ -663,6 +663,29 @@ static enum MHD_Result reply_error(struct MHD_Connection *c, unsigned code, cons
 }
 
 /* The followed run's description (under mu). */
+
+/* The files the page may link to and serve: a run's outputs at the top of its directory (CSV,
+ * JSON, text and PNG files: trajectory.csv, summary.json, power_sharing.txt, the figures), and
+ * only from a directory that holds a summary.json. The directory comes from RunInfo, which any
+ * participant of the domain can publish: this keeps a forged one from serving other files. */
+static int is_run_file(const char *name) {
+  static const char *const ext[] = {".csv", ".json", ".txt", ".png"};
+  if (!*name || name[0] == '.' || strchr(name, '/'))
+    return 0;
+  const char *dot = strrchr(name, '.');
+  for (size_t k = 0; dot && k < sizeof ext / sizeof ext[0]; k++)
+    if (strcmp(dot, ext[k]) == 0)
+      return 1;
+  return 0;
+}
+
+static int is_run_dir(const char *dir) {
+  char path[4400];
+  struct stat st;
+  snprintf(path, sizeof path, "%s/summary.json", dir);
+  return dir[0] == '/' && stat(path, &st) == 0 && S_ISREG(st.st_mode);
+}
+
 static void run_json(buf *b) {
   const vsm_run_ent *e = &W.info;
   bput(b, "{\"run\":\"%08x\",\"scenario\":", (unsigned)W.run);
@@ -699,7 +722,7 @@ static void run_json(buf *b) {
   for (size_t k = 0; k < W.n_edges; k++)
     bput(b, "%s[%u,%u]", k ? "," : "", (unsigned)W.edges[2 * k], (unsigned)W.edges[2 * k + 1]);
   bput(b, "],\"summary\":%s,\"files\":[", W.summary ? W.summary : "null");
-  if (W.summary && e->out_dir[0]) { /* the output files, once the run ended */
+  if (W.summary && e->out_dir[0] && is_run_dir(e->out_dir)) { /* the output files, once the run ended */
     DIR *d = opendir(e->out_dir);
     struct dirent *de;
     size_t k = 0;
@@ -707,7 +730,7 @@ static void run_json(buf *b) {
       char path[4400];
       struct stat st;
       snprintf(path, sizeof path, "%s/%s", e->out_dir, de->d_name);
-      if (de->d_name[0] == '.' || stat(path, &st) != 0 || !S_ISREG(st.st_mode))
+      if (!is_run_file(de->d_name) || stat(path, &st) != 0 || !S_ISREG(st.st_mode))
         continue;
       bput(b, "%s", k++ ? "," : "");
       bstr(b, de->d_name);
@@ -1093,13 +1116,13 @@ static enum MHD_Result api_request(struct MHD_Connection *c, uint32_t run) {
 /* --- files of the run ------------------------------------------------------------------------ */
 
 static enum MHD_Result serve_file(struct MHD_Connection *c, const char *name) {
-  if (!*name || name[0] == '.' || strchr(name, '/'))
+  if (!is_run_file(name))
     return reply_error(c, 404, "no such file");
   char dir[4096];
   pthread_mutex_lock(&W.mu);
   snprintf(dir, sizeof dir, "%s", W.info.out_dir);
   pthread_mutex_unlock(&W.mu);
-  if (!dir[0])
+  if (!dir[0] || !is_run_dir(dir))
     return reply_error(c, 404, "the run's output directory is not known");
   char path[4400];
   snprintf(path, sizeof path, "%s/%s", dir, name);

@@ -5,8 +5,8 @@
 # (RunInfo, Status, State: its State reader never matches, so the run names no such foreign
 # endpoint, while a plain run names the same reader, and a secure run one with a node's
 # identity) nor inject, while the injector identity can inject and stop, and the relay of a
-# relayed run works under its own identity; the
-# monitor identity can watch but not read States or inject; on the wire (a capture on lo) the
+# relayed run works under its own identity, and vsm-web --secure reads as the monitor and
+# injects as the injector; the monitor identity can watch but not read States or inject; on the wire (a capture on lo) the
 # scenario name and the run partition appear in a plain run's traffic and not in a secure one's.
 source "$(dirname "$0")/lib.sh"
 unset CYCLONEDDS_URI # "plain" below means the compiled-in loopback config
@@ -230,4 +230,37 @@ fe=$(jget "$TMP/paced/summary.json" foreign_endpoints)
 check "the node identity's State reader is a foreign endpoint, the outsiders' never matched: $fe" \
   bash -c '[[ $1 =~ ^\[\{\"topic\":\"vsm_state\",\"kind\":\"reader\",[^]{}]*\}\]$ ]]' _ "$fe"
 check "no process left behind" none_alive "$TMP/paced/pids"
+
+# 5. vsm-web --secure: it reads the run as the monitor identity, and a page's request goes
+# through vsm-inject as the injector identity
+rc=0; msg=$("$BIN/vsm-web" --secure "$TMP/nowhere" 2>&1) || rc=$?
+check "vsm-web --secure without credentials: exit 2, one line (got $rc): $msg" test "$rc:$(wc -l <<<"$msg")" = 2:1
+wport=$((18100 + D % 50 * 2))
+"$RS" "$sc" --out "$TMP/webrun" --run 5e6 --realtime 1 --t-end 30 --quiet --secure "$A" >"$TMP/webrun.out" 2>&1 &
+run_pid=$!
+BG_PIDS+=("$run_pid")
+"$BIN/vsm-web" --secure "$A" --domain "$D" --run 5e6 --listen "127.0.0.1:$wport" >"$TMP/web.out" 2>&1 &
+web=$!
+BG_PIDS+=("$web")
+check "vsm-web --secure starts" wait_log "$TMP/web.out" "open http://127.0.0.1:$wport/" 30
+check "the secure run's clock runs (vsm-web beside it)" wait_clock "$TMP/webrun"
+api=http://127.0.0.1:$wport/api/run/000005e6
+frames=0
+for ((i = 0; i < 600; i++)); do # a secure handshake under a sanitizer takes seconds: 60 s at most
+  frames=$(curl -sf "$api" | "$BIN/vsm-json" - frames 2>/dev/null) || frames=0
+  ((frames > 0)) && break
+  sleep 0.1
+done
+check "vsm-web --secure reads the run's trace as the monitor ($frames frames)" test "$frames" -gt 0
+post() { curl -sf -X POST -H 'X-Vsm-Request: 1' "$api/request?$1"; }
+ans=$(post "kind=dp&node=2&dp=0.5") || ans=""
+check "a power step from vsm-web --secure is applied: $ans" contains "$ans" '"applied":true'
+ans=$(post "kind=stop") || ans=""
+check "and a stop: $ans" contains "$ans" '"applied":true'
+rc=0; wait "$run_pid" || rc=$?
+check "the run stopped through vsm-web exits 0 (got $rc)" test "$rc" = 0
+check "events.csv: vsm-web's step, through vsm-inject" grep -q ',dP,2,0.5,true,vsm-inject pid' "$TMP/webrun/events.csv"
+stop_pids "$web"
+wait "$web" 2>/dev/null || true
+check "no process left behind (vsm-web's run)" none_alive "$TMP/webrun/pids"
 finish

@@ -129,6 +129,11 @@ check "the 20 clients received the stream (first $k of 20 have frames)" test "$k
 check "run watched by the page, a stalled client and 20 clients == vsm-reference (tol 0)" \
   "$BIN/vsm-compare" "$TMP/live/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
 check "vsm-web is still serving" curl -sf "http://127.0.0.1:$port/api/runs" -o /dev/null
+check "it serves the run's trajectory.csv as it is" cmp <(curl -sf "http://127.0.0.1:$port/files/trajectory.csv") "$TMP/live/trajectory.csv"
+code=$(curl -s -o /dev/null -w '%{http_code}' "http://127.0.0.1:$port/files/pids")
+check "but no file that is not an output (pids: HTTP $code)" test "$code" = 404
+code=$(curl -s -o /dev/null -w '%{http_code}' "http://127.0.0.1:$port/files/..%2Fquiet.json")
+check "nor outside the run's directory (HTTP $code)" test "$code" = 404
 { kill -KILL "$stalled" && wait "$stalled"; } 2>/dev/null || true
 stop_pids "$web" "${many[@]}"
 rc=0; wait "$web" || rc=$?
