@@ -2,6 +2,7 @@
 #include "vsm_cli.h"
 
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -28,7 +29,11 @@ int vsm_cli_double(const char *s, double lo, double hi, double *out) {
   char *end;
   errno = 0;
   double v = strtod(s, &end);
-  if (errno || *end || !isfinite(v) || v < lo || v > hi)
+  /* ERANGE is overflow (+-HUGE_VAL, refused) or underflow: a value smaller than DBL_MIN,
+   * which strtod rounds to a subnormal or 0 and which is as valid as any other (1e-310) */
+  if (errno == ERANGE && fabs(v) <= DBL_MIN)
+    errno = 0;
+  if (errno || end == s || *end || !isfinite(v) || v < lo || v > hi)
     return -1;
   *out = v;
   return 0;
@@ -61,6 +66,20 @@ double vsm_cli_wall(void) {
   struct timespec ts;
   clock_gettime(CLOCK_REALTIME, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int vsm_cli_out_dir(const char *arg, char *err, size_t errlen) {
+  if (!arg || !*arg) {
+    snprintf(err, errlen, "--out needs a directory name");
+    return -1;
+  }
+  const size_t bad = strcspn(arg, "\t\n");
+  if (arg[bad]) {
+    snprintf(err, errlen, "--out must not contain a %s (got a name with one at character %zu)",
+             arg[bad] == '\t' ? "tab" : "newline", bad + 1);
+    return -1;
+  }
+  return 0;
 }
 
 int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, size_t errlen) {

@@ -20,6 +20,12 @@ double vsm_cli_now(void);
 /* Wall-clock (CLOCK_REALTIME) seconds since the epoch: comparable across processes. */
 double vsm_cli_wall(void);
 
+/* --out DIR: a directory name without a tab or a newline (run_scenario.sh hands the nodes'
+ * log paths to the spawner in TAB-separated lines, and the outputs' names go into logs and
+ * lock files line by line, so every program refuses such a name alike). 0 on success; -1 with
+ * the message in err. */
+int vsm_cli_out_dir(const char *arg, char *err, size_t errlen);
+
 /* A duration flag: seconds in [0.1, 3600]. 0 on success; -1 with the message in err. */
 int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, size_t errlen);
 

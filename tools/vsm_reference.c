@@ -36,10 +36,17 @@ int main(int argc, char **argv) {
                                        {NULL, 0, NULL, 0}};
   const char *out = NULL, *replay = NULL;
   int quiet = 0, force_size = 0, c;
+  char err[1024];
   opterr = 0;
   while ((c = getopt_long(argc, argv, ":o:p:qFh", opts, NULL)) != -1) {
     switch (c) {
-    case 'o': out = optarg; break;
+    case 'o':
+      if (vsm_cli_out_dir(optarg, err, sizeof err) != 0) {
+        VSM_ERROR("%s", err);
+        return 2;
+      }
+      out = optarg;
+      break;
     case 'p': replay = optarg; break;
     case 'q': quiet = 1; break;
     case 'F': force_size = 1; break;
@@ -56,7 +63,6 @@ int main(int argc, char **argv) {
     VSM_ERROR("expected exactly one SCENARIO.json argument (see --help)");
     return 2;
   }
-  char err[1024];
   const vsm_run_request q = {.scenario = argv[optind],
                              .t_end = NAN,
                              .replay = replay,
