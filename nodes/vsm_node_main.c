@@ -7,7 +7,9 @@
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <unistd.h>
 
+#include "vsm_bus.h"
 #include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_node.h"
@@ -96,9 +98,19 @@ static int node_main(int argc, char **argv) {
     VSM_ERROR("--id is required (see --help)");
     return 2;
   }
+  if (vsm_bus_check_env(err, sizeof err) != 0) { /* VSM_DDS_INDEX, ...: before DDS starts */
+    VSM_ERROR("%s", err);
+    return 2;
+  }
   char name[32];
   snprintf(name, sizeof name, "node-%u", (unsigned)o.id);
   vsm_log_init(name, vsm_log_get_level());
+  /* the log's first line says which process wrote it (to stop or inspect that one node) */
+  if (o.run)
+    VSM_INFO("pid %ld: vsm-node %u of run %08x, domain %u", (long)getpid(), (unsigned)o.id,
+             (unsigned)o.run, (unsigned)o.domain);
+  else
+    VSM_INFO("pid %ld: vsm-node %u, domain %u", (long)getpid(), (unsigned)o.id, (unsigned)o.domain);
   if (cpu >= 0) { /* before DDS starts its threads: they inherit the affinity */
     cpu_set_t set;
     CPU_ZERO(&set);

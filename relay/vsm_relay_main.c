@@ -6,7 +6,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
+#include "vsm_bus.h"
 #include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_relay.h"
@@ -67,6 +69,16 @@ int main(int argc, char **argv) {
     default: VSM_ERROR("%s", err); return 2;
     }
   }
+  if (vsm_bus_check_env(err, sizeof err) != 0) { /* VSM_DDS_INDEX, ...: before DDS starts */
+    VSM_ERROR("%s", err);
+    return 2;
+  }
+  /* the log's first line says which process wrote it */
+  if (o.run)
+    VSM_INFO("pid %ld: vsm-relay of run %08x, domain %u", (long)getpid(), (unsigned)o.run,
+             (unsigned)o.domain);
+  else
+    VSM_INFO("pid %ld: vsm-relay, domain %u", (long)getpid(), (unsigned)o.domain);
   vsm_cli_signals(on_signal, 1);
   const int rc = vsm_relay_run(&o);
   if (stop_flag) {

@@ -339,6 +339,10 @@ int main(int argc, char **argv) {
     VSM_ERROR("--csv and --trace exclude each other (see --help)");
     return 2;
   }
+  if (vsm_bus_check_env(err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
   vsm_runfind_catch_signals(&stop_flag);
   signal(SIGPIPE, SIG_IGN); /* a closed pipe (| head) shows up as EPIPE: stop quietly */
 

@@ -195,7 +195,6 @@ static long heartbeat_ms(char *err, size_t errlen) {
   return ms;
 }
 
-int vsm_bus_check_env(char *err, size_t errlen) { return heartbeat_ms(err, errlen) < 0 ? -1 : 0; }
 
 static char *with_heartbeat(char *xml, long ms) {
   char text[192];
@@ -288,6 +287,23 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
     used += (size_t)snprintf(xml + used, cap - used, "%s", any_peer);
   snprintf(xml + used, cap - used, "%s", b + strlen(any_peer));
   return with_trace(with_heartbeat(xml, hb));
+}
+
+/* The heartbeat interval and, with the compiled-in configuration (the only one that reads
+ * them), the discovery layout: the same parse as vsm_bus_open's, so a bad value is a usage
+ * error (exit 2) before anything starts instead of a failed open (exit 1) later. */
+int vsm_bus_check_env(char *err, size_t errlen) {
+  if (heartbeat_ms(err, errlen) < 0)
+    return -1;
+  const char *uri = getenv("CYCLONEDDS_URI");
+  if (uri && *uri)
+    return 0;
+  int layout = 0;
+  char *xml = loopback_config(0, 0, &layout, err, errlen);
+  if (!xml)
+    return -1;
+  free(xml);
+  return 0;
 }
 
 int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read_mask,

@@ -78,7 +78,9 @@ int vsm_bus_open(vsm_bus **bus, uint32_t domain, const char *name, unsigned read
 int vsm_bus_check_capacity(size_t n, char *err, size_t errlen);
 
 /* The DDS settings this process takes from its environment are valid (VSM_DDS_HEARTBEAT_MS,
- * docs/protocol.md section 9): 0, or -1 with a one-line reason naming the variable. */
+ * and without CYCLONEDDS_URI VSM_DDS_INDEX and VSM_DDS_PEERS; docs/protocol.md section 9): 0,
+ * or -1 with a one-line reason naming the variable. Every program checks them before it
+ * starts, as a usage error (exit 2). */
 int vsm_bus_check_env(char *err, size_t errlen);
 
 /* 1 if the launcher's participant index (VSM_DDS_INDEX) was taken, so this participant took a
