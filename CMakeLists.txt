@@ -24,7 +24,7 @@ pkg_check_modules(CJSON REQUIRED IMPORTED_TARGET libcjson)
 # --- numerics: the equations; libm + GSL only, no DDS, no I/O -------------------------------
 add_library(vsm_numerics STATIC
   numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_law.c numerics/vsm_law_vsm.c
-  numerics/vsm_law_droop.c numerics/vsm_law_dvoc.c numerics/vsm_law_sg.c numerics/vsm_rk4.c numerics/vsm_exchange.c numerics/vsm_network.c
+  numerics/vsm_law_droop.c numerics/vsm_law_dvoc.c numerics/vsm_law_sg.c numerics/vsm_rk4.c numerics/vsm_rk4_region.c numerics/vsm_exchange.c numerics/vsm_network.c
   numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c
   numerics/vsm_histo.c numerics/vsm_analysis.c numerics/vsm_grid.c)
 target_include_directories(vsm_numerics PUBLIC numerics)
@@ -34,7 +34,8 @@ target_link_libraries(vsm_numerics PUBLIC GSL::gsl m)
 add_library(vsm_core STATIC
   core/vsm_scenario.c core/vsm_recorder.c core/vsm_log.c core/vsm_cli.c core/vsm_plan.c
   core/vsm_refsim.c core/vsm_events.c core/vsm_matpower.c core/vsm_dyn.c core/vsm_case.c
-  core/vsm_place.c core/vsm_file.c core/vsm_run.c core/vsm_ports.c core/vsm_outlock.c)
+  core/vsm_place.c core/vsm_file.c core/vsm_run.c core/vsm_ports.c core/vsm_outlock.c
+  core/vsm_stepcheck.c)
 target_include_directories(vsm_core PUBLIC core)
 target_link_libraries(vsm_core PUBLIC vsm_numerics PkgConfig::CJSON)
 

@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "vsm_analysis.h"
+#include "vsm_stepcheck.h"
 #include "vsm_cli.h"
 #include "vsm_law.h"
 #include "vsm_log.h"
@@ -84,6 +85,8 @@ typedef struct {
   double max_delay;
   const vsm_critical_delay *cd; /* NULL: not searched (--no-critical-delay) */
   double below_hz; /* --least-damped-below: Hz, 0 if not asked */
+  vsm_stepcheck sc; /* the scenario's dt against classical RK4's region (vsm_stepcheck.h) */
+  int sc_ok;        /* sc was computed */
 } report;
 
 /* The least damped oscillatory mode (im > 0) below r->below_hz, the first of equals in the
@@ -219,6 +222,24 @@ static int print_json(const report *r) {
   }
   cJSON_AddNumberToObject(o, "spectral_abscissa", r->modes[0].re);
   cJSON_AddBoolToObject(o, "stable", r->modes[0].re < 0.0);
+  /* whether the scenario's dt integrates every decaying mode (classical RK4's region) */
+  cJSON_AddNumberToObject(o, "dt", r->s->dt);
+  if (r->sc_ok) {
+    cJSON_AddBoolToObject(o, "integrable", r->sc.outside == 0);
+    cJSON_AddItemToObject(o, "dt_needed", isfinite(r->sc.dt_needed)
+                                              ? cJSON_CreateNumber(r->sc.dt_needed)
+                                              : cJSON_CreateNull());
+    if (r->sc.outside) {
+      cJSON *nm = cJSON_AddObjectToObject(o, "not_integrable");
+      cJSON_AddNumberToObject(nm, "modes", (double)r->sc.outside);
+      cJSON_AddNumberToObject(nm, "re", r->sc.re);
+      cJSON_AddNumberToObject(nm, "im", r->sc.im);
+      cJSON_AddStringToObject(nm, "states", r->sc.states);
+    }
+  } else {
+    cJSON_AddNullToObject(o, "integrable");
+    cJSON_AddNullToObject(o, "dt_needed");
+  }
   cJSON_AddNumberToObject(o, "coupling_delay", r->coupling);
   if (r->coupling > 0.0) {
     cJSON *da = cJSON_AddArrayToObject(o, "delayed_roots");
@@ -287,8 +308,20 @@ static void print_text(const report *r) {
              r->below_hz, r->modes[k].re, r->modes[k].im, r->modes[k].damping,
              r->modes[k].freq_hz);
   }
+  const int stable = r->modes[0].re < 0.0, integrable = !r->sc_ok || r->sc.outside == 0;
   printf("stability without delay: %s (spectral abscissa %.6g 1/s)\n",
-         r->modes[0].re < 0.0 ? "stable" : "unstable", r->modes[0].re);
+         stable && integrable ? "stable"
+         : stable             ? "stable, but not integrable at this dt"
+                              : "unstable",
+         r->modes[0].re);
+  if (r->sc_ok && r->sc.outside)
+    printf("integration: dt = %g s is outside classical RK4's stability region for %zu mode%s "
+           "(the fastest %.6g%+.6gi 1/s, states %s): it needs dt <= %.4g s\n",
+           r->s->dt, r->sc.outside, r->sc.outside == 1 ? "" : "s", r->sc.re, r->sc.im,
+           r->sc.states[0] ? r->sc.states : "?", r->sc.dt_needed);
+  else if (r->sc_ok)
+    printf("integration: dt = %g s is inside classical RK4's stability region for every mode "
+           "(dt <= %.4g s would do)\n", r->s->dt, r->sc.dt_needed);
   if (r->coupling > 0.0) {
     printf("\nrightmost characteristic roots with the coupling delay %g s (one per conjugate "
            "pair):\n",
@@ -400,7 +433,7 @@ int main(int argc, char **argv) {
     A[k] = A0[k] + A1[k];
   vsm_analysis_states(s.n, plan.params, st);
   report r = {&s, &plan, dim, st, modes, NULL, 0, 0, s.delay.coupling, NULL, 0, -INFINITY,
-              max_delay, NULL, below_hz};
+              max_delay, NULL, below_hz, {0}, 0};
   rc = vsm_analysis_modes(dim, A, modes, &r.n_modes, &r.least);
   if (rc != VSM_OK || r.n_modes == 0) {
     VSM_ERROR("%s: eigenvalue computation failed: %s", s.path, vsm_strstatus(rc));
@@ -420,6 +453,11 @@ int main(int argc, char **argv) {
     VSM_WARN("%s: per-link delay overrides, jitter, loss and the reference delay are not part "
              "of the linear analysis (it uses the uniform coupling delay only)",
              s.path);
+  r.sc_ok = vsm_stepcheck_run(&plan, &r.sc) == VSM_OK;
+  if (r.sc_ok && r.sc.outside) {
+    vsm_stepcheck_text(&plan, &r.sc, err, sizeof err);
+    VSM_WARN("%s", err);
+  }
   vsm_dde_root roots[N_DELAYED_ROOTS];
   if (r.coupling > 0.0) {
     rc = vsm_dde_roots(dim, A0, A1, r.coupling, 0, 1, roots, N_DELAYED_ROOTS, &r.n_roots,
