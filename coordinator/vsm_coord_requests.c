@@ -1,6 +1,7 @@
 /* vsm_coord_requests: run-time requests (vsm-inject): a power step (or pulse) on a node, a new
  * omega_ref, a stop. Each is answered once (by its id) with the step it applies at, or why
- * not: a step already granted cannot change, nor one after the end of the run. What applies
+ * not: a step already granted cannot change, nor one at or after the end of the run (where a
+ * disturbance or a reference change would act on nothing; a stop there is moot). What applies
  * goes into the plan (so the Ticks carry it) and into the events (events.csv). */
 #include "vsm_coord_ctx.h"
 
@@ -75,6 +76,24 @@ void coord_request_stop(coord_ctx *c, long long step, const char *source) {
   coord_announce(c, c->next_tick < 0 ? 0 : 1);
 }
 
+/* Why an event at time t (at or after the end of a run with an end) is refused: a disturbance
+ * or a reference change at the last step acts on no RK4 step, yet it would count in the
+ * metrics (README, "Events at t_end"). Names the last step at which one still acts. */
+static void at_end(const coord_ctx *c, char *why, size_t len, double t) {
+  const double dt = c->s->dt;
+  const long long last = c->final - 1, early = coord_earliest_step(c);
+  if (last >= early)
+    snprintf(why, len,
+             "t = %.12g s is at or after the end of the run (t = %.12g s), where an event acts on "
+             "nothing: the last step at which one still acts starts at t = %.12g s (step %lld)",
+             t, (double)c->final * dt, (double)last * dt, last);
+  else
+    snprintf(why, len,
+             "t = %.12g s is at or after the end of the run (t = %.12g s), where an event acts on "
+             "nothing, and no step before the end can still change",
+             t, (double)c->final * dt);
+}
+
 void coord_on_request(void *ctx, const void *sample, int alive, double latency) {
   coord_ctx *c = ctx;
   const vsm_Request *q = sample;
@@ -103,8 +122,13 @@ void coord_on_request(void *ctx, const void *sample, int alive, double latency) 
         reply(c, q, 0, NULL, c->final, NULL);
         return;
       }
-      snprintf(why, sizeof why, "t = %g s is after the end of the run (t = %.3f s)", q->at,
-               (double)lim * dt);
+      if (c->final < 0)
+        snprintf(why, sizeof why,
+                 "t = %g s is beyond what this open-ended run can reach (it counts up to step "
+                 "%lld, t = %g s)",
+                 q->at, lim, (double)lim * dt);
+      else
+        at_end(c, why, sizeof why, q->at);
       reply(c, q, 1, why, -1, NULL);
       return;
     }
@@ -126,13 +150,21 @@ void coord_on_request(void *ctx, const void *sample, int alive, double latency) 
         step = early;
     }
   }
-  if (step > lim) {
+  /* a stop may land on the last step; a disturbance or a reference change there (or later)
+   * would act on nothing */
+  if (step > lim || (q->kind != 2 && c->final >= 0 && step >= c->final)) {
     if (q->kind == 2) {
       coord_request_stop(c, lim, src);
       reply(c, q, 0, NULL, c->final, NULL);
       return;
     }
-    snprintf(why, sizeof why, "that is after the end of the run (t = %.3f s)", (double)lim * dt);
+    if (c->final < 0)
+      snprintf(why, sizeof why,
+               "that is beyond what this open-ended run can reach (it counts up to step %lld, t = "
+               "%g s)",
+               lim, (double)lim * dt);
+    else
+      at_end(c, why, sizeof why, (double)step * dt);
     reply(c, q, 1, why, -1, NULL);
     return;
   }
@@ -153,7 +185,7 @@ void coord_on_request(void *ctx, const void *sample, int alive, double latency) 
       rc = vsm_events_add(c->events, (long)step, VSM_EV_DP, q->node, q->value, q->balanced, src);
     const int end_fits = q->duration / c->s->dt <= (double)(lim - step);
     const long long end = end_fits ? step + llround(q->duration / c->s->dt) : lim + 1;
-    if (rc == VSM_OK && q->duration > 0 && end <= lim) {
+    if (rc == VSM_OK && q->duration > 0 && end < lim) { /* an end at the last step acts on nothing */
       char s2[96];
       snprintf(s2, sizeof s2, "%s (pulse end)", src);
       rc = vsm_plan_add_disturbance(c->plan, (long)end, (size_t)idx, -q->value, q->balanced, undo);

@@ -672,10 +672,12 @@ static int cmp_order(const void *a, const void *b) {
   return x->k < y->k ? -1 : (x->k > y->k ? 1 : 0);
 }
 
-/* A required time at obj.key on the step grid, 0 <= t <= t_end (disturbances, omega_ref). */
+/* A required time at obj.key on the step grid, 0 <= t < t_end (disturbances, omega_ref). An
+ * event at t_end would act on no RK4 step (the last one starts at t_end - dt) and yet count
+ * in the metrics and the reference's final value, so it is refused, naming that last step. */
 static int need_grid_time(vsm_scn_ctx *c, const cJSON *o, const char *where, const char *key,
                           const vsm_scenario *s, double *t, long *step) {
-  char path[96], g[32], e[32];
+  char path[96], g[32], e[32], l[32];
   int rc = need_number(c, o, where, key, t);
   if (rc)
     return rc;
@@ -686,10 +688,17 @@ static int need_grid_time(vsm_scn_ctx *c, const cJSON *o, const char *where, con
     /* Allowed only when it is t_end up to the grid tolerance. */
     double r = *t / s->dt;
     if (!(fabs(r - (double)s->steps) <= VSM_SCN_GRID_TOL * fmax(1.0, r)))
-      return scn_fail(c, "%s must be <= t_end = %s (got %s)", path, fmt_num(e, s->t_end),
+      return scn_fail(c, "%s must be < t_end = %s (got %s)", path, fmt_num(e, s->t_end),
                       fmt_num(g, *t));
   }
-  return on_grid(c, path, *t, s->dt, 0, s->steps, step);
+  if ((rc = on_grid(c, path, *t, s->dt, 0, s->steps, step)))
+    return rc;
+  if (*step >= s->steps)
+    return scn_fail(c,
+                    "%s = %s is t_end: an event at the end of the run acts on nothing (the last "
+                    "step at which an event still acts starts at t = %s)",
+                    path, fmt_num(g, *t), fmt_num(l, (double)(s->steps - 1) * s->dt));
+  return VSM_OK;
 }
 
 static int parse_disturbance(vsm_scn_ctx *c, const cJSON *o, size_t k, const vsm_scenario *s,

@@ -141,11 +141,11 @@ static void test_good_edges(void) {
   /* sorted by step, file order kept within a step */
   CHECK(s.n_dist == 5, "n_dist %zu", s.n_dist);
   if (s.n_dist == 5) {
-    const long step[5] = {0, 100, 200, 200, 500};
+    const long step[5] = {0, 100, 200, 200, 499}; /* the last step that an event acts on */
     const size_t node[5] = {3, 0, 2, 1, 3};
     const double dP[5] = {0.05, 0.2, -0.5, 0.1, -0.05};
     const bool bal[5] = {true, true, false, true, true};
-    const double t[5] = {0, 1, 2, 2, 5};
+    const double t[5] = {0, 1, 2, 2, 4.99};
     for (size_t k = 0; k < 5; k++) {
       CHECK(s.dist[k].step == step[k], "dist[%zu].step %ld", k, s.dist[k].step);
       CHECK(s.dist[k].node == node[k], "dist[%zu].node %zu", k, s.dist[k].node);
@@ -288,12 +288,23 @@ static void test_inline_good(void) {
   /* t_end and a disturbance written with rounding noise are still on the grid */
   static const char noisy[] = DOC("\"name\":\"t\",\"dt\":0.1,\"t_end\":0.30000000000000004,"
                                   "\"output_interval\":0.1,\"controller\":\"pi_washout\"",
-                                  NODES, A2A, DIST("{\"t\":0.3,\"node\":3,\"dP\":1}"));
+                                  NODES, A2A, DIST("{\"t\":0.20000000000000001,\"node\":3,\"dP\":1}"));
   rc = vsm_scenario_parse(noisy, strlen(noisy), "x.json", &s, err, sizeof err);
   CHECK(rc == VSM_OK, "grid tolerance: %s", err);
   if (rc == VSM_OK)
-    CHECK(s.steps == 3 && s.n_dist == 1 && s.dist[0].step == 3 && s.dist[0].node == 2,
+    CHECK(s.steps == 3 && s.n_dist == 1 && s.dist[0].step == 2 && s.dist[0].node == 2,
           "steps %ld", s.steps);
+  vsm_scenario_free(&s);
+
+  /* an event at t_end (here within the grid tolerance of it) acts on no step: refused, naming
+   * the last step at which one still acts (issue 20) */
+  static const char at_end[] = DOC("\"name\":\"t\",\"dt\":0.1,\"t_end\":0.30000000000000004,"
+                                   "\"output_interval\":0.1,\"controller\":\"pi_washout\"",
+                                   NODES, A2A, DIST("{\"t\":0.3,\"node\":3,\"dP\":1}"));
+  rc = vsm_scenario_parse(at_end, strlen(at_end), "x.json", &s, err, sizeof err);
+  CHECK(rc != VSM_OK && strstr(err, "disturbances[0].t = 0.3 is t_end") &&
+            strstr(err, "acts on nothing") && strstr(err, "starts at t = 0.2"),
+        "a disturbance at t_end is refused: %s", err);
   vsm_scenario_free(&s);
 
   /* a delay block on an all-to-all graph: both directions of a link are separate */
@@ -348,17 +359,25 @@ static void test_inline_good(void) {
   }
   vsm_scenario_free(&s);
 
-  /* omega_ref as a list of steps, the last at t_end */
+  /* an omega_ref step at t_end would act on nothing, yet be omega_ref_final: refused */
+  static const char ref_end[] = DOC(REF("[{\"t\":0,\"value\":0.2},{\"t\":20,\"value\":0}]"),
+                                    NODES, A2A, "");
+  rc = vsm_scenario_parse(ref_end, strlen(ref_end), "x.json", &s, err, sizeof err);
+  CHECK(rc != VSM_OK && strstr(err, "omega_ref[1].t = 20 is t_end") && strstr(err, "19.999"),
+        "an omega_ref step at t_end is refused: %s", err);
+  vsm_scenario_free(&s);
+
+  /* omega_ref as a list of steps, the last one step before t_end */
   static const char steps[] = DOC(REF("[{\"t\":0,\"value\":0.2},{\"t\":5.5,\"value\":-1},"
-                                      "{\"t\":20,\"value\":0}]"),
+                                      "{\"t\":19.999,\"value\":0}]"),
                                   NODES, A2A, "");
   rc = vsm_scenario_parse(steps, strlen(steps), "x.json", &s, err, sizeof err);
   CHECK(rc == VSM_OK, "list of steps: %s", err);
   if (rc == VSM_OK) {
     CHECK(s.n_ref == 3, "n_ref %zu", s.n_ref);
     if (s.n_ref == 3) {
-      const double t[3] = {0, 5.5, 20}, value[3] = {0.2, -1, 0};
-      const long step[3] = {0, 5500, 20000};
+      const double t[3] = {0, 5.5, 19.999}, value[3] = {0.2, -1, 0};
+      const long step[3] = {0, 5500, 19999};
       for (size_t k = 0; k < 3; k++)
         CHECK(s.ref[k].t == t[k] && s.ref[k].step == step[k] && s.ref[k].ramp == 0 &&
                   s.ref[k].value == value[k] && s.ref[k].over == 0.0,
@@ -616,7 +635,7 @@ static const bad_case bad_cases[] = {
     {DOC(HDR, NODES, A2A, DIST("{\"t\":-1,\"node\":1,\"dP\":1}")), NULL, VSM_EINVAL,
      "disturbances[0].t must be >= 0 (got -1)", NULL},
     {DOC(HDR, NODES, A2A, DIST("{\"t\":20.001,\"node\":1,\"dP\":1}")), NULL, VSM_EINVAL,
-     "disturbances[0].t must be <= t_end = 20 (got 20.001)", NULL},
+     "disturbances[0].t must be < t_end = 20 (got 20.001)", NULL},
     {DOC(HDR, NODES, A2A, DIST("{\"t\":1,\"node\":1,\"dP\":1e999}")), NULL, VSM_EINVAL,
      "disturbances[0].dP is out of range", NULL},
 
@@ -740,7 +759,7 @@ static const bad_case bad_cases[] = {
     {DOC(REF("[{\"t\":-1,\"value\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
      "omega_ref[0].t must be >= 0 (got -1)", NULL},
     {DOC(REF("[{\"t\":21,\"value\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
-     "omega_ref[0].t must be <= t_end = 20 (got 21)", NULL},
+     "omega_ref[0].t must be < t_end = 20 (got 21)", NULL},
     {DOC(REF("[{\"value\":1}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
      "omega_ref[0]: missing required key \"t\"", NULL},
     {DOC(REF("[{\"t\":1,\"value\":1e999}]"), NODES, A2A, ""), NULL, VSM_EINVAL,
