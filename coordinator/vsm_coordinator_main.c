@@ -14,6 +14,7 @@
 #include "vsm_coord.h"
 #include "vsm_log.h"
 #include "vsm_run.h"
+#include "vsm_stepcheck.h"
 #include "vsm_status.h"
 
 static volatile sig_atomic_t stop_flag;
@@ -45,8 +46,8 @@ static void signal_text(char *buf, size_t len) {
 }
 
 /* The coordinator's own refusals of a scenario, before its plan is built: more nodes than one
- * DDS domain holds, and (--check, --dds-layout: before any process starts) DDS settings from
- * the environment that the processes would refuse. */
+ * DDS domain holds, and DDS settings from the environment that the processes would refuse
+ * (with --check and --dds-layout before any process starts). */
 static int admit(const vsm_scenario *s, void *arg, char *err, size_t errlen) {
   const int *check = arg;
   char why[1024];
@@ -54,7 +55,8 @@ static int admit(const vsm_scenario *s, void *arg, char *err, size_t errlen) {
     snprintf(err, errlen, "%s: %s", s->path, why);
     return -1;
   }
-  if (*check && vsm_bus_check_env(err, errlen) != 0)
+  (void)check; /* the DDS settings are checked for a run too: a bad one is a usage error */
+  if (vsm_bus_check_env(err, errlen) != 0)
     return -1;
   return 0;
 }
@@ -177,7 +179,13 @@ int main(int argc, char **argv) {
   long lv;
   while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
-    case 'o': o.out = optarg; break;
+    case 'o':
+      if (vsm_cli_out_dir(optarg, err, sizeof err) != 0) {
+        VSM_ERROR("%s", err);
+        return 2;
+      }
+      o.out = optarg;
+      break;
     case 's':
       if (vsm_cli_seconds("--start-timeout", optarg, &o.start_timeout, err, sizeof err) != 0) {
         VSM_ERROR("%s", err);
@@ -253,6 +261,17 @@ int main(int argc, char **argv) {
     VSM_ERROR("%s", err);
     return 2;
   }
+  /* a step too large for the laws' fastest modes makes a stable run diverge: said before
+   * anything starts (--check, --dds-layout: run_scenario.sh's validation) and in the log of
+   * a run started by hand (one that run_scenario.sh started was checked by its --dds-layout:
+   * the eigenvalues of a large fleet take a while) */
+  const char *launcher = getenv("VSM_LAUNCHER_PID");
+  vsm_stepcheck sc;
+  if ((check || !launcher || !*launcher) && vsm_stepcheck_run(&run.plan, &sc) == VSM_OK &&
+      sc.outside) {
+    vsm_stepcheck_text(&run.plan, &sc, err, sizeof err);
+    VSM_WARN("%s", err);
+  }
   if (check) {
     const int rc = print_layout(&run, check > 1, ncpu);
     vsm_run_free(&run);
@@ -279,6 +298,12 @@ int main(int argc, char **argv) {
   }
   if (lp && *lp)
     o.launcher_pid = lv;
+  /* the log's first line says which process wrote it */
+  if (o.run)
+    VSM_INFO("pid %ld: run %08x, domain %u, scenario %s", (long)getpid(), (unsigned)o.run,
+             (unsigned)o.domain, q.scenario);
+  else
+    VSM_INFO("pid %ld: domain %u, scenario %s", (long)getpid(), (unsigned)o.domain, q.scenario);
   const int rc = vsm_coord_run(&o, &run);
   vsm_run_free(&run);
   return rc;

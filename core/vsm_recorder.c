@@ -210,8 +210,11 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   }
   cJSON_AddNumberToObject(j, "n_nodes", (double)pl->n);
   cJSON_AddNumberToObject(j, "dt", s->dt);
+  /* an open-ended run (--t-end inf) has no end time: null, and open_ended says why (JSON has
+   * no infinity; the length it reached is steps and t_final) */
   cJSON_AddItemToObject(j, "t_end", isfinite(s->t_end) ? cJSON_CreateNumber(s->t_end)
-                                                       : cJSON_CreateString("inf"));
+                                                       : cJSON_CreateNull());
+  cJSON_AddBoolToObject(j, "open_ended", !isfinite(s->t_end));
   cJSON_AddNumberToObject(j, "steps", (double)(r->last_step < 0 ? 0 : r->last_step));
   cJSON_AddNumberToObject(j, "t_final", r->last_step < 0 ? 0.0 : (double)r->last_step * s->dt);
   cJSON_AddNumberToObject(j, "wall_seconds", fin->wall_seconds);

@@ -64,7 +64,8 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --quiet              print neither the power-sharing table nor the progress display
   -h, --help           this text
 Outputs: DIR/trajectory.csv, DIR/coi.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
-DIR/logs/*.log, DIR/pids (the PIDs this script started).
+DIR/logs/*.log (each one's first line names the process and its pid), DIR/pids (the processes
+this script started, one "NAME PID" line each: coordinator, relay, node-ID, spawner).
 Signals: the first Ctrl-C (SIGINT), SIGTERM or SIGHUP asks the coordinator to stop (cleanly,
 with every output written, for an open-ended run; an abort otherwise); a second one aborts the
 run; a third stops every process at once. The processes it starts do not get the terminal's
@@ -116,6 +117,7 @@ done
 [[ -n $scenario ]] || die_usage "missing SCENARIO.json"
 if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain must be an integer in [0, 229] (got '$DOMAIN')"; fi
 [[ $stagger =~ ^[0-9]+([.][0-9]+)?$ ]] || die_usage "--stagger must be a number of seconds (got '$stagger')"
+[[ ! $stagger =~ ^0+([.]0+)?$ ]] || stagger=0 # 0.0 is 0: no sleep, and the nodes are forked
 [[ $GRACE =~ ^[0-9]+$ ]] || die_usage "VSM_GRACE must be a whole number of seconds (got '$GRACE')"
 [[ $PIN == on || $PIN == off ]] || die_usage "--pin must be on or off (got '$PIN'; VSM_PIN sets the default)"
 [[ $SPAWN == fork || $SPAWN == exec ]] || die_usage "--spawn must be fork or exec (got '$SPAWN'; VSM_SPAWN sets the default)"
@@ -195,6 +197,13 @@ if ((${#cpus[@]})); then
   done
 fi
 [[ -n $out ]] || out=out/$(basename "$scenario" .json)
+# the nodes' log paths go to the spawner in TAB-separated lines (and every output's name into
+# line-oriented logs): refused here, before anything starts, as vsm-coordinator refuses it
+case $out in
+  *$'\t'* | *$'\n'*)
+    echo "$prog: error: --out must not contain a tab or a newline (got '${out//[$'\t\n']/?}')" >&2
+    exit 2 ;;
+esac
 if ! mkdir -p "$out/logs" 2>/dev/null || ! [[ -w $out/logs ]]; then
   echo "$prog: error: cannot create the output directory $out/logs (--out $out)" >&2
   exit 2
@@ -218,7 +227,10 @@ if command -v flock >/dev/null; then
   printf 'run %s\nprogram %s\npid %s\nhost %s\ndomain %s\n' "$run" "$prog" "$$" "${HOSTNAME:-?}" "$DOMAIN" >"$out/.vsm-run.lock" || true
 fi
 note=$out/logs/run_scenario.signal
-rm -f "$out/trajectory.csv" "$out/coi.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log "$note"
+rm -f "$out/trajectory.csv" "$out/coi.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log "$note" \
+  "$out/pids" "$out/logs/.spawn" "$out/logs/.spawned"
+# an earlier run's node statuses: its PIDs may be this run's nodes' (and were read as theirs)
+rm -rf "$out/logs/.status"
 # Each child in its own session: the terminal's and the process group's signals reach only this
 # script. Without job control a background child is never a group leader, so setsid does not
 # fork and $! is the program's PID.
@@ -402,7 +414,8 @@ if ((nodes_first)); then
 else
   start_coordinator; pause; start_relay; pause; start_nodes
 fi
-printf '%s\n' "${pids[@]}" >"$out/pids"
+# "NAME PID" per process, in start order: coordinator, relay, node-ID..., spawner
+for ((k = 0; k < ${#pids[@]}; k++)); do printf '%s %s\n' "${names[k]}" "${pids[k]}"; done >"$out/pids"
 # hand the domain lock on once our block is bound (or after a while: a failed start is
 # reported below, and a later launcher then just sees what is bound)
 if [[ -n $base ]]; then

@@ -76,7 +76,7 @@ vsm_jobs_stop() {
   for p in "${alive[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
   for p in "${alive[@]}"; do
     [[ -f ${VSM_JOB_RUNDIR[$p]}/pids ]] || continue
-    while read -r q; do
+    while read -r _ q; do # "NAME PID" lines
       if [[ $q =~ ^[0-9]+$ ]]; then kill -KILL "$q" 2>/dev/null || true; fi
     done <"${VSM_JOB_RUNDIR[$p]}/pids"
   done

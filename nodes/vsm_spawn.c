@@ -81,9 +81,41 @@ static int parse_line(char *s, spawn_line *l, long lineno) {
   return 0;
 }
 
+/* The process title a forked node shows in ps (args: "vsm-node 2 run 4f2a1c00") and top
+ * (comm, at most 15 characters: "vsm-node 2"): without it every node's command line would be
+ * its spawner's. The kernel shows the memory of the argv strings the process was exec'd with
+ * (argv[0] up to the end of the last one, contiguous), so the title is written there,
+ * setproctitle-style, truncated to that length and the rest zeroed; nothing in that memory
+ * may be used afterwards (the caller copied what it needs). */
+static void set_title(char **argv, int argc, const char *title) {
+  if (argc < 1 || !argv[0])
+    return;
+  char *start = argv[0], *end = argv[0] + strlen(argv[0]) + 1;
+  for (int k = 1; k < argc && argv[k] == end; k++) /* only the contiguous part */
+    end = argv[k] + strlen(argv[k]) + 1;
+  const size_t room = (size_t)(end - start);
+  memset(start, 0, room);
+  memcpy(start, title, strnlen(title, room - 1));
+  char comm[16];
+  memcpy(comm, title, strnlen(title, sizeof comm - 1));
+  comm[strnlen(title, sizeof comm - 1)] = 0;
+  char *sp = strstr(comm, " run"); /* comm: the program and the node id only */
+  if (sp)
+    *sp = 0;
+  prctl(PR_SET_NAME, comm);
+}
+
+/* The run id the spawner was given (--run ID among the node flags), or NULL. */
+static const char *run_flag(int argc, char **argv) {
+  for (int k = 0; k + 1 < argc; k++)
+    if (!strcmp(argv[k], "--run") || !strcmp(argv[k], "-r"))
+      return argv[k + 1];
+  return NULL;
+}
+
 /* The child: its environment and log, then the node's own main. Never returns. */
 static void run_child(const spawn_line *l, int argc, char **argv, int (*node_main)(int, char **),
-                      pid_t zygote) {
+                      pid_t zygote, int main_argc, char **main_argv) {
   setsid(); /* its own session, as an exec'd node started with setsid has (see vsm_spawn.h) */
   prctl(PR_SET_PDEATHSIG, SIGTERM); /* a node never outlives its spawner */
   if (getppid() != zygote)
@@ -109,9 +141,15 @@ static void run_child(const spawn_line *l, int argc, char **argv, int (*node_mai
     nargv[na++] = "--cpu";
     nargv[na++] = l->cpu;
   }
+  /* the node flags are copied: their memory (main's argv) becomes the title */
   for (int k = 0; k < argc && na < 8 + 63; k++)
-    nargv[na++] = argv[k];
+    if (!(nargv[na++] = strdup(argv[k])))
+      _exit(1);
   nargv[na] = NULL;
+  char title[96];
+  const char *run = run_flag(argc, argv); /* still main's argv: read before the title */
+  snprintf(title, sizeof title, "vsm-node %s%s%.16s", l->id, run ? " run " : "", run ? run : "");
+  set_title(main_argv, main_argc, title);
   exit(node_main(na, nargv)); /* exit, not _exit: the log's buffered lines */
 }
 
@@ -182,11 +220,16 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **)) {
   }
   const pid_t self = getpid();
   int rc = 0, alive = 0;
+  /* the log's (stderr's) first line says which process wrote it */
+  const char *run = run_flag(argc - 4, argv + 4);
+  fprintf(stderr, "vsm-node: --spawn: pid %ld: forking %d node%s%s%.16s\n", (long)self, n,
+          n == 1 ? "" : "s", run ? " of run " : "", run ? run : "");
+  fflush(stderr);
   for (int i = 0; i < n; i++) {
     fflush(stdout);
     const pid_t p = fork();
     if (p == 0)
-      run_child(&lines[i], argc - 4, argv + 4, node_main, self);
+      run_child(&lines[i], argc - 4, argv + 4, node_main, self, argc, argv);
     if (p < 0) {
       fprintf(stderr, "vsm-node: error: --spawn: cannot start node %s: %s\n", lines[i].id, strerror(errno));
       rc = 1;

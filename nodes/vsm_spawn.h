@@ -13,7 +13,9 @@
  * Each child runs as `vsm-node --id ID [--cpu CPU] [node flags...]` would, in a session of its
  * own (setsid, as run_scenario.sh starts an exec'd node: the kernel groups processes by
  * session for scheduling, and nodes sharing their spawner's session starved a run beside
- * them), and dies with its spawner (PR_SET_PDEATHSIG). The spawner prints "ID PID" per started node on stdout, writes
+ * them), and dies with its spawner (PR_SET_PDEATHSIG). Its process title is its own
+ * (`ps -o args`: "vsm-node ID run RUN"; comm "vsm-node ID"), written over the spawner's argv
+ * strings, which would otherwise be every node's command line. The spawner prints "ID PID" per started node on stdout, writes
  * each node's exit status (128 + signal if killed) to STATUS_DIR/PID when it ends, forwards
  * SIGTERM, SIGINT and SIGHUP to the nodes still running and sends SIGKILL to those still
  * running 2 s after the first (the launcher stops forked nodes only through their spawner:

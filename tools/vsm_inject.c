@@ -37,14 +37,20 @@ typedef struct {
   int oom;
 } reply_ctx;
 
-/* A value for people: 3 decimals for ordinary magnitudes, all 17 significant digits when
- * those would hide it (below 1e-3) or run to hundreds of digits (1e6 and more). */
+/* A value for people: 3 decimals for ordinary magnitudes; when those would hide it (below
+ * 1e-3) or run to hundreds of digits (1e6 and more), %g with the fewest significant digits
+ * that still read back as the same double (1e+300, not 1.0000000000000001e+300). */
 static const char *fmt_value(char *buf, size_t len, double v) {
   const double a = fabs(v);
-  if (a != 0.0 && (a < 1e-3 || a >= 1e6))
-    snprintf(buf, len, "%+.17g", v);
-  else
+  if (a != 0.0 && (a < 1e-3 || a >= 1e6)) {
+    for (int prec = 1; prec <= 17; prec++) {
+      snprintf(buf, len, "%+.*g", prec, v);
+      if (strtod(buf, NULL) == v)
+        break;
+    }
+  } else {
     snprintf(buf, len, "%+.3f", v);
+  }
   return buf;
 }
 
@@ -178,8 +184,10 @@ static int inject(vsm_bus *bus, vsm_Request *rq, uint32_t want, uint32_t domain,
       if (rp->n_dp)
         printf(")");
     }
-    if (rq->duration > 0)
-      printf(", pulse of %.3f s", rq->duration);
+    if (rq->duration > 0) {
+      fmt_value(v, sizeof v, rq->duration);
+      printf(", pulse of %s s", v + 1); /* a duration has no sign */
+    }
     printf("\n");
   }
   if (fflush(stdout) != 0) {
@@ -318,6 +326,10 @@ int main(int argc, char **argv) {
     return 2;
   }
 
+  if (vsm_bus_check_env(err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
+    return 2;
+  }
   vsm_runfind_catch_signals(&stop_flag);
 
   vsm_bus *bus = NULL;

@@ -44,14 +44,19 @@ approx() { _num "$1" "$2" "$3" && awk -v a="$1" -v b="$2" -v t="$3" 'BEGIN { d =
 # lt A B: A < B
 lt() { _num "$1" "$2" && awk -v a="$1" -v b="$2" 'BEGIN { exit !(a < b) }'; }
 abs_lt() { _num "$1" "$2" && awk -v a="$1" -v b="$2" 'BEGIN { if (a < 0) a = -a; exit !(a < b) }'; }
-# no process from a run's pid file is still alive
+# no process from a run's pid file ("NAME PID" lines) is still alive
 none_alive() {
-  local p
-  while read -r p; do
-    if kill -0 "$p" 2>/dev/null; then echo "  pid $p still alive"; return 1; fi
+  local name p
+  while read -r name p; do
+    if kill -0 "$p" 2>/dev/null; then echo "  $name (pid $p) still alive"; return 1; fi
   done <"$1"
   return 0
 }
+# pid_of RUNDIR NAME: the PID of one process of a run (coordinator, relay, spawner, node-ID),
+# from its pids file; empty if there is none
+pid_of() { awk -v n="$2" '$1 == n { print $2; exit }' "$1/pids" 2>/dev/null || true; }
+# run_pids RUNDIR: every PID of a run's pids file, one per line
+run_pids() { awk '{ print $2 }' "$1/pids" 2>/dev/null || true; }
 # wait_clock RUNDIR [SECONDS]: until the run's coordinator says the clock started (default at
 # most 60 s): "mid-run" must not become "during start-up" on a loaded, sanitized build
 wait_clock() {

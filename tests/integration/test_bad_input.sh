@@ -21,6 +21,10 @@ cases=(
   "imbalance|s/\"P\": 0.6/\"P\": 0.7/|the base powers are not balanced: their synchronous frequency is Omega = "
   "no synchronous start|s/\"all_to_all\": 8.0/\"all_to_all\": 0.2/|no synchronous equilibrium"
   "coupling mode|s/\"omega_ref\": 0.0,/\"coupling_mode\": \"fast\",/|coupling_mode must be \"exact\" or \"zoh\" (got \"fast\")"
+  # issue 20: an event at t_end acts on no step (yet counted in the metrics): refused, naming
+  # the event and the last step at which one still acts
+  "disturbance at t_end|s/\"t\": 3.0/\"t\": 20.0/|disturbances[0].t = 20 is t_end: an event at the end of the run acts on nothing (the last step at which an event still acts starts at t = 19.999)"
+  "omega_ref step at t_end|s/\"omega_ref\": 0.0/\"omega_ref\": [{\"t\": 0, \"value\": 0}, {\"t\": 20, \"value\": 0.05}]/|omega_ref[1].t = 20 is t_end: an event at the end of the run acts on nothing (the last step at which an event still acts starts at t = 19.999)"
 )
 for c in "${cases[@]}"; do
   IFS='|' read -r what expr expect <<<"$c"
@@ -64,6 +68,65 @@ for fc in "${flagcases[@]}"; do
   check "'$fc' exits 2 (got $rc: $msg)" test "$rc" = 2
   check "'$fc' says what is wrong" test -n "$msg"
 done
+# --- issue 20's weak points --------------------------------------------------------------
+# a tab or a newline in --out (the spawner's spec is TAB-separated): refused up front, one line
+# naming --out, exit 2, nothing created
+for sep in tab newline; do
+  if [[ $sep == tab ]]; then bad=$TMP/a$'\t'b; else bad=$TMP/a$'\n'b; fi
+  for prog in run_scenario vsm-coordinator vsm-reference; do
+    rc=0
+    case $prog in
+      run_scenario) msg=$("$RS" "$base" --out "$bad" --quiet 2>&1) || rc=$? ;;
+      vsm-coordinator) msg=$("$BIN/vsm-coordinator" "$base" --out "$bad" --start-timeout 1 2>&1) || rc=$? ;;
+      vsm-reference) msg=$("$BIN/vsm-reference" "$base" --out "$bad" --quiet 2>&1) || rc=$? ;;
+    esac
+    check "$prog --out with a $sep: exit 2 (got $rc)" test "$rc" = 2
+    check "$prog --out with a $sep: one line naming --out: $msg" \
+      bash -c '[[ $(wc -l <<<"$1") == 1 && $1 == *"--out must not contain a"* ]]' _ "$msg"
+    check "$prog --out with a $sep: nothing created" test ! -e "$bad"
+  done
+done
+# a bad VSM_DDS_INDEX is a usage error (exit 2) of every program that opens DDS
+for cmd in "vsm-node --id 1 --start-timeout 1" "vsm-coordinator $base --out $TMP/idx --start-timeout 1" \
+  "vsm-relay --start-timeout 1" "vsm-inject --stop --timeout 1" "vsm-monitor --timeout 1"; do
+  read -r -a argv <<<"$cmd"
+  rc=0; msg=$(VSM_DDS_INDEX=abc "$BIN/${argv[0]}" "${argv[@]:1}" 2>&1 </dev/null) || rc=$?
+  check "VSM_DDS_INDEX=abc ${argv[0]}: exit 2 (got $rc)" test "$rc" = 2
+  check "VSM_DDS_INDEX=abc ${argv[0]}: names it: $msg" contains "$msg" "VSM_DDS_INDEX must be a participant index"
+done
+rc=0; msg=$(VSM_DDS_INDEX=abc "$RS" "$base" --out "$TMP/idx-rs" --quiet 2>&1) || rc=$?
+check "VSM_DDS_INDEX=abc run_scenario.sh: exit 2 before anything starts (got $rc)" \
+  bash -c '[[ $1 == 2 && ! -e $2/pids ]]' _ "$rc" "$TMP/idx-rs"
+# a step too large for a law's fastest mode: --check, run_scenario.sh and vsm-analyze warn,
+# naming the mode's states and the dt it needs (RK4: 2.785 / |lambda| on the real axis)
+"$BIN/vsm-scenario" "$SRC/scenarios/families/sg.json" --set dt=0.001 --set t_end=3.5 \
+  --set nodes.2.T_g=1e-9 --out "$TMP/stiff_sg.json"
+"$BIN/vsm-scenario" "$SRC/scenarios/families/droop.json" --set dt=0.001 --set t_end=3.5 \
+  --set nodes.0.tau_f=1e-12 --out "$TMP/stiff_droop.json"
+rc=0; msg=$("$BIN/vsm-coordinator" --check "$TMP/stiff_sg.json" 2>&1 >/dev/null) || rc=$?
+check "stiff sg: --check still exits 0 (a warning; got $rc)" test "$rc" = 0
+check "stiff sg: --check warns, naming p_m3 and dt <= 2.785e-09 s: $msg" \
+  bash -c '[[ $1 == *"warning:"*"stability region"*"p_m3"*"needs dt <= 2.785e-09 s"* ]]' _ "$msg"
+rc=0; msg=$("$BIN/vsm-coordinator" --check "$TMP/stiff_droop.json" 2>&1 >/dev/null) || rc=$?
+check "stiff droop: --check warns, naming omega1: $msg" \
+  bash -c '[[ $2 == 0 && $1 == *"warning:"*"omega1"*"needs dt <= 7.596e-13 s"* ]]' _ "$msg" "$rc"
+rc=0; msg=$("$BIN/vsm-coordinator" --check "$base" 2>&1 >/dev/null) || rc=$?
+check "paper_pi: --check says nothing (exit $rc): $msg" test "$rc" = 0 -a -z "$msg"
+rc=0; "$RS" "$TMP/stiff_sg.json" --t-end 0.01 --out "$TMP/stiff-run" --quiet >"$TMP/stiff-run.out" 2>&1 || rc=$?
+check "stiff sg: run_scenario.sh runs it (exit $rc) and warns first" \
+  bash -c '[[ $1 == 0 && $(head -n 1 "$2") == *"warning:"*"p_m3"*"2.785e-09"* ]]' _ "$rc" "$TMP/stiff-run.out"
+check "stiff sg run: nothing left" none_alive "$TMP/stiff-run/pids"
+rc=0; txt=$("$BIN/vsm-analyze" "$TMP/stiff_sg.json" --no-critical-delay 2>/dev/null) || rc=$?
+check "stiff sg: vsm-analyze says stable, but not integrable at this dt (exit $rc)" \
+  contains "$txt" "stability without delay: stable, but not integrable at this dt"
+"$BIN/vsm-analyze" "$TMP/stiff_sg.json" --no-critical-delay --json >"$TMP/stiff.json" 2>/dev/null || true
+check "stiff sg: --json integrable false" test "$(jget "$TMP/stiff.json" integrable)" = false
+check "stiff sg: --json dt_needed 2.785e-9 ($(jget "$TMP/stiff.json" dt_needed))" \
+  approx "$(jget "$TMP/stiff.json" dt_needed)" 2.785293563e-9 1e-15
+check "stiff sg: --json names the states" contains "$(jget "$TMP/stiff.json" not_integrable.states)" "p_m3"
+"$BIN/vsm-analyze" "$base" --no-critical-delay --json >"$TMP/pi.json" 2>/dev/null || true
+check "paper_pi: --json integrable true" test "$(jget "$TMP/pi.json" integrable)" = true
+
 for s in run_scenario.sh paper.sh ieee39.sh plot_figures.sh delay_sweep.sh make_credentials.sh; do
   [[ -e $SRC/launch_scripts/$s ]] || continue
   rc=0; "$SRC/launch_scripts/$s" --bogus >/dev/null 2>&1 || rc=$?

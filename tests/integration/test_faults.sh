@@ -8,9 +8,6 @@ RS=$SRC/launch_scripts/run_scenario.sh
 scn=$SRC/tests/data/scenarios/short_pi.json
 "$BIN/vsm-reference" "$scn" --out "$TMP/ref" --quiet
 
-pid_of() { # pid_of DIR NAME-INDEX: the PID run_scenario.sh started (line 1 coordinator, then nodes)
-  sed -n "$2p" "$1/pids"
-}
 wait_for_file() { # wait_for_file FILE SECONDS
   local i
   for ((i = 0; i < $2 * 10; i++)); do [[ -s $1 ]] && return 0; sleep 0.1; done
@@ -33,7 +30,7 @@ p=$!
 BG_PIDS+=("$p")
 # mid-run: the run has recorded steps of every node (4 s paced, so it is still running)
 check "node kill: the run is under way" mid_run "$TMP/k9"
-victim=$(pid_of "$TMP/k9" 3) # node 2
+victim=$(pid_of "$TMP/k9" node-2)
 kill -KILL "$victim"
 t_kill=$(date +%s.%N)
 wait_run "$p"
@@ -59,7 +56,7 @@ check "no process left behind" none_alive "$TMP/k9/pids"
 p=$!
 BG_PIDS+=("$p")
 check "coordinator kill: the run is under way" mid_run "$TMP/kc"
-kill -KILL "$(pid_of "$TMP/kc" 1)"
+kill -KILL "$(pid_of "$TMP/kc" coordinator)"
 wait_run "$p"
 check "coordinator killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
 check "coordinator killed: nodes gave up within a few seconds ($el s)" test "$el" -le 8
@@ -99,7 +96,7 @@ check "they noticed within a few seconds ($((SECONDS - t0)) s, not the 60 s star
 p=$!
 BG_PIDS+=("$p")
 check "node stall: the run is under way" mid_run "$TMP/st"
-stalled=$(pid_of "$TMP/st" 4) # node 3
+stalled=$(pid_of "$TMP/st" node-3)
 kill -STOP "$stalled"
 wait_run "$p"
 kill -CONT "$stalled" 2>/dev/null || true

@@ -9,6 +9,14 @@
 #     blaming the node that lost it;
 #  4. a failed start says its cause once, lists the missing nodes compactly and keeps
 #     summary.json small ("delay": "none" when the run has no delays).
+# and its weak points:
+#  5. which process is node 2: DIR/pids has "NAME PID" lines (also when DIR held an earlier
+#     run), ps shows a forked node as "vsm-node 2 run RUN", each log's first line has its pid;
+#  6. vsm-inject: a tiny --dp is a value, a huge --duration is echoed compactly, an open-ended
+#     run says so instead of an end at 2.3e15 s, and its summary.json has "t_end": null with
+#     "open_ended": true; an event at or after a fixed run's end is refused, naming the last
+#     step at which one still acts;
+#  7. --stagger 0.0 is 0: no sleep, and the nodes are forked.
 # shellcheck disable=SC2016  # bash -c '...' _ ARGS: the checks' own positional parameters
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
@@ -41,7 +49,7 @@ wait_exit() {
 # leave nothing behind even when a check failed: the run's processes are ours (by PID)
 reap_run() {
   local p=()
-  [[ ! -f $1/pids ]] || mapfile -t p <"$1/pids"
+  [[ ! -f $1/pids ]] || mapfile -t p < <(run_pids "$1")
   stop_pids "${p[@]}"
 }
 run_id_of() { sed -n 's/.*run \([0-9a-f]\{8\}\): scenario.*/\1/p' "$1/logs/coordinator.log" | head -n 1; }
@@ -54,7 +62,7 @@ BG_PIDS+=("$FIRST")
 check "the first run's clock starts" wait_clock "$D" 60
 ino=$(stat -c %i "$D/trajectory.csv")
 rid=$(run_id_of "$D")
-coord=$(head -n 1 "$D/pids")
+coord=$(pid_of "$D" coordinator)
 rc=0
 "$RS" "$NAT" --t-end 1 --out "$D" --quiet >"$TMP/second.out" 2>&1 || rc=$?
 msg=$(cat "$TMP/second.out")
@@ -106,7 +114,7 @@ D=$TMP/stall
 L=$!
 BG_PIDS+=("$L")
 check "the run's clock starts" wait_clock "$D" 60
-coord=$(head -n 1 "$D/pids")
+coord=$(pid_of "$D" coordinator)
 kill -STOP "$coord"
 sleep 3 # the stall itself: longer than the 1.5 s lease
 kill -CONT "$coord"
@@ -159,5 +167,83 @@ check "the launcher's report is short ($(wc -l <"$TMP/failstart.out") lines <= 1
 check "it says the cause once" test "$(grep -c "never joined" "$TMP/failstart.out")" = 1
 check "it lists the nodes (and the relay) in one line: relay, node-1..node-30 (31 processes) exited with status 1" \
   contains "$out" "relay, node-1..node-30 (31 processes) exited with status 1: see"
+reap_run "$D"
+
+# --- 5. which process is which -----------------------------------------------------------
+D=$TMP/who
+rc=0
+"$RS" "$PI" --t-end 0.05 --out "$D" --quiet >"$TMP/who0.out" 2>&1 || rc=$?
+check "a first run into the directory (exit $rc)" test "$rc" = 0
+# a second one into the same directory, open-ended: its pids must be its own, not the first's
+rid=0000a7c5
+"$RS" "$PI" --t-end inf --realtime 1 --run "$rid" --out "$D" --quiet >"$TMP/who.out" 2>&1 &
+L=$!
+BG_PIDS+=("$L")
+# the first run's log and pids are there until the second run's launcher removes them: wait
+# for the second coordinator's first line, then its clock, and the pids it writes
+check "the second run's coordinator starts" wait_log "$D/logs/coordinator.log" "^vsm-coordinator: pid [0-9]+: run $rid" 60
+check "the open-ended run's clock starts" wait_clock "$D" 60
+check "its pids file is written" wait_log "$D/pids" "^spawner " 30
+check "pids has NAME PID lines: $(tr '\n' ';' <"$D/pids")" \
+  bash -c '[[ $(awk '\''{ print $1 }'\'' "$1" | sort | tr "\n" " ") == "coordinator node-1 node-2 node-3 spawner " ]] &&
+    ! grep -qvE "^(coordinator|relay|spawner|node-[0-9]+) [0-9]+$" "$1"' _ "$D/pids"
+n2=$(pid_of "$D" node-2)
+check "ps shows node 2 (pid $n2) as vsm-node 2 run $rid" test "$(ps -o args= -p "${n2:-0}" 2>/dev/null)" = "vsm-node 2 run $rid"
+check "and its comm is vsm-node 2" test "$(ps -o comm= -p "${n2:-0}" 2>/dev/null)" = "vsm-node 2"
+check "node-2.log's first line has its pid: $(head -n 1 "$D/logs/node-2.log")" \
+  contains "$(head -n 1 "$D/logs/node-2.log")" "pid $n2:"
+for who in coordinator spawner; do
+  p=$(pid_of "$D" "$who")
+  check "$who.log's first line has its pid $p: $(head -n 1 "$D/logs/$who.log")" \
+    contains "$(head -n 1 "$D/logs/$who.log")" "pid $p:"
+done
+
+# --- 6. vsm-inject on the open-ended run ---------------------------------------------------
+rc=0; msg=$("$BIN/vsm-inject" --run "$rid" --node 1 --dp 1e-310 2>&1) || rc=$?
+check "--dp 1e-310 is a value (exit $rc): $msg" test "$rc" = 0
+rc=0; msg=$("$BIN/vsm-inject" --run "$rid" --node 1 --dp 0.1 --duration 1e300 2>&1) || rc=$?
+check "--duration 1e300 is echoed compactly (exit $rc, ${#msg} chars): $msg" \
+  bash -c '[[ $2 == 0 && ${#1} -lt 200 && $1 == *"pulse of 1e+300 s"* ]]' _ "$msg" "$rc"
+rc=0; msg=$("$BIN/vsm-inject" --run "$rid" --node 1 --dp 0.1 --at 1e300 2>&1) || rc=$?
+check "--at 1e300 is refused (exit $rc) saying the run is open-ended: $msg" \
+  bash -c '[[ $2 == 1 && $1 == *"open-ended"* && $1 != *2305843009213694* ]]' _ "$msg" "$rc"
+rc=0; msg=$("$BIN/vsm-inject" --run "$rid" --node 1 --dp 0.1 --in 1e300 2>&1) || rc=$?
+check "--in 1e300 likewise (exit $rc): $msg" \
+  bash -c '[[ $2 == 1 && $1 == *"open-ended"* && $1 != *2305843009213694* ]]' _ "$msg" "$rc"
+"$BIN/vsm-inject" --run "$rid" --stop >/dev/null 2>&1 || true
+check "the open-ended run ends when stopped" wait_exit "$L" 30
+check "and succeeds (status $RC)" test "$RC" = 0
+check "summary.json: t_end is null" test "$(jget "$D/summary.json" t_end)" = null
+check "summary.json: open_ended is true" test "$(jget "$D/summary.json" open_ended)" = true
+check "the metrics still read it" "$BIN/vsm-metrics" "$D" --t0 0 >/dev/null
+reap_run "$D"
+# a fixed run: an event at its end or later acts on nothing and is refused
+D=$TMP/fixed
+"$RS" "$PI" --t-end 30 --realtime 1 --out "$D" --quiet >"$TMP/fixed.out" 2>&1 &
+L=$!
+BG_PIDS+=("$L")
+check "the fixed run's clock starts" wait_clock "$D" 60
+rid=$(run_id_of "$D")
+for at in 30 31; do
+  rc=0; msg=$("$BIN/vsm-inject" --run "$rid" --node 1 --dp 0.5 --at "$at" 2>&1) || rc=$?
+  check "--dp --at $at (t_end 30) is refused (exit $rc), naming the last step that acts: $msg" \
+    bash -c '[[ $2 == 1 && $1 == *"acts on nothing"* && $1 == *"starts at t = 29.999 s (step 29999)"* ]]' _ "$msg" "$rc"
+done
+rc=0; msg=$("$BIN/vsm-inject" --run "$rid" --omega-ref 0.05 --at 30 2>&1) || rc=$?
+check "--omega-ref --at 30 is refused too (exit $rc): $msg" \
+  bash -c '[[ $2 == 1 && $1 == *"acts on nothing"* ]]' _ "$msg" "$rc"
+rc=0; msg=$("$BIN/vsm-inject" --run "$rid" --node 1 --dp 0.5 --at 29.999 2>&1) || rc=$?
+check "--at 29.999, the last step, is applied (exit $rc): $msg" test "$rc" = 0
+"$BIN/vsm-inject" --run "$rid" --stop >/dev/null 2>&1 || true
+check "the fixed run ends when stopped" wait_exit "$L" 30
+check "events.csv holds no event at step 30000" bash -c '! grep -q "^30000," "$1"' _ "$D/events.csv"
+reap_run "$D"
+
+# --- 7. --stagger 0.0 ---------------------------------------------------------------------
+D=$TMP/stagger
+rc=0
+"$RS" "$PI" --t-end 0.05 --stagger 0.0 --out "$D" --quiet >"$TMP/stagger.out" 2>&1 || rc=$?
+check "--stagger 0.0 runs (exit $rc)" test "$rc" = 0
+check "and forks the nodes, as --stagger 0 does (a spawner in pids)" grep -q "^spawner " "$D/pids"
 reap_run "$D"
 finish

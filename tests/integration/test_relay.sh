@@ -66,7 +66,7 @@ for how in KILL STOP; do
   BG_PIDS+=("$rs")
   relay=""
   if wait_clock "$out"; then
-    read -r relay _ < <(grep -n '' "$out/pids" | sed -n 's/^2://p') || true
+    relay=$(pid_of "$out" relay)
   fi
   check "SIG$how: the relay is the run's second process" grep -qs "vsm-relay" "/proc/${relay:-0}/cmdline"
   [[ -z $relay ]] || kill "-$how" "$relay"

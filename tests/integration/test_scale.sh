@@ -145,9 +145,9 @@ BG_PIDS+=("$p")
 # mid-run: every node has stepped (a fixed 1 s after an unchecked wait for the clock stood in
 # for that; on a loaded machine 64 nodes may not have finished a step by then)
 check "ring64, node kill: the run is under way" wait_rows "$TMP/k64"
-victim=$(sed -n 11p "$TMP/k64/pids") # node 10
+victim=$(pid_of "$TMP/k64" node-10)
 if ((${#allowed[@]} >= 2)); then # the live process, all its threads, on its block's CPU
-  n20=$(sed -n 21p "$TMP/k64/pids")
+  n20=$(pid_of "$TMP/k64" node-20)
   aff=$(awk '/^Cpus_allowed_list:/ {print $2}' /proc/"$n20"/task/*/status 2>/dev/null | sort -u | tr '\n' ' ') || true
   c20=$(sed -n 's/^node-20: pinned to CPU \([0-9]*\)$/\1/p' "$TMP/k64/logs/node-20.log")
   check "ring64: node 20's threads all run on the CPU its log names (${c20:-none}; got $aff)" \
@@ -169,7 +169,7 @@ check "ring64, node 10 killed: no process left behind" none_alive "$TMP/k64/pids
 p=$!
 BG_PIDS+=("$p")
 check "ring64, node stop: the run is under way" wait_rows "$TMP/s64"
-stopped=$(sed -n 21p "$TMP/s64/pids") # node 20
+stopped=$(pid_of "$TMP/s64" node-20)
 kill -STOP "$stopped" || fail "ring64: node 20 had ended before it was stopped: $(tail -n 2 "$TMP/s64/logs/node-20.log")"
 rc=0
 wait "$p" || rc=$?
@@ -184,7 +184,7 @@ check "ring64, node 20 stopped: no process left behind" none_alive "$TMP/s64/pid
 p=$!
 BG_PIDS+=("$p")
 check "ring64, coordinator kill: the run is under way" wait_rows "$TMP/c64"
-kill -KILL "$(sed -n 1p "$TMP/c64/pids")" ||
+kill -KILL "$(pid_of "$TMP/c64" coordinator)" ||
   fail "ring64: the coordinator had ended before it was killed: $(tail -n 2 "$TMP/c64/logs/coordinator.log")"
 t0=$SECONDS
 rc=0
@@ -212,7 +212,7 @@ BG_PIDS+=("$p")
 # once the delayed states flow (the run is past the 0.2 s delay: a fixed 0.5 s after an
 # unchecked wait for the clock stood in for that)
 check "look-ahead: the run is past the coupling delay" wait_rows "$TMP/look" 30 0.2
-stalled=$(sed -n 3p "$TMP/look/pids") # node 2
+stalled=$(pid_of "$TMP/look" node-2)
 kill -STOP "$stalled"
 sleep 0.7 # not an event: the stall itself, long enough for the others' writes to back up
 kill -CONT "$stalled"

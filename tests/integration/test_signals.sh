@@ -131,7 +131,7 @@ check "reason: $r" contains "$r" "SIGHUP to run_scenario.sh (pid $RUN_PID)"
 out=$TMP/coord-term
 start_group "$out" --t-end 60 --realtime 1
 check "coordinator TERM: the run is under way" wait_rows "$out"
-coord=$(head -1 "$out/pids")
+coord=$(pid_of "$out" coordinator)
 kill -TERM "$coord"
 rc=0; wait_run "$RUN_PID" || rc=$?
 check "SIGTERM to the coordinator: the run fails (exit 1, got $rc)" test "$rc" = 1

@@ -51,14 +51,14 @@ check "a missing spec file: exit 2 (got $rc)" test "$rc" = 2
 rs=$!
 BG_PIDS+=("$rs")
 check "long run: the clock starts" wait_clock "$TMP/k"
-sp=$(tail -n 1 "$TMP/k/pids")
-check "the spawner is the pids file's last line (pid $sp)" grep -q vsm-node "/proc/$sp/cmdline"
+sp=$(pid_of "$TMP/k" spawner)
+check "the spawner is in the pids file (pid $sp)" grep -q vsm-node "/proc/${sp:-0}/cmdline"
 # each forked node is its own session, as an exec'd node started with setsid is: the scheduler
 # groups processes by session here, and nodes sharing one starved a run beside them
 sid_of() { awk '{print $6}' "/proc/$1/stat" 2>/dev/null; }
-sids=$(sed -n 2,9p "$TMP/k/pids" | while read -r p; do sid_of "$p"; done | sort -u | wc -l)
+sids=$(awk '$1 ~ /^node-/ { print $2 }' "$TMP/k/pids" | while read -r p; do sid_of "$p"; done | sort -u | wc -l)
 check "forked nodes: 8 sessions of their own (got $sids)" test "$sids" = 8
-n1=$(sed -n 2p "$TMP/k/pids")
+n1=$(pid_of "$TMP/k" node-1)
 check "a forked node's session is not its spawner's" test "$(sid_of "$n1")" != "$(sid_of "$sp")"
 kill -KILL "$sp"
 rc=0
