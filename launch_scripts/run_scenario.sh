@@ -35,7 +35,8 @@ usage() {
 usage: $prog SCENARIO.json [--out DIR] [options]
 Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per generator.
   --out DIR            output directory (default out/<scenario file name>); refused (exit 2)
-                       while another run writes into it (DIR/.vsm-run.lock)
+                       while another run writes into it (DIR/.vsm-run.lock), or if its name
+                       has a tab or a newline
   --domain D           DDS domain id (default \$VSM_DOMAIN or 0; now $DOMAIN)
   --run ID             run id: a non-zero hex number of at most 8 digits (default random);
                        refused if another coordinator on the domain already has it
@@ -47,7 +48,7 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
                        SIGTERM, or vsm-inject --stop) and then writes all outputs
   --replay EVENTS.csv  apply a recorded run's events instead of the scenario's disturbances
   --nodes-first        start the nodes before the coordinator (default: coordinator first)
-  --stagger S          sleep S seconds between process starts (default 0)
+  --stagger S          sleep S seconds between process starts (default 0; 0 or 0.0: no sleep)
   --pin on|off         on (default, or \$VSM_PIN): pin each node to one of this script's CPUs,
                        neighbours together (the coupling graph cut into equal blocks of at
                        least 2 nodes, one per CPU: fewer cross-CPU wake-ups, 25-35 % faster

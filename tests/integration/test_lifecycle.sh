@@ -193,9 +193,9 @@ check "and its comm is vsm-node 2" test "$(ps -o comm= -p "${n2:-0}" 2>/dev/null
 check "node-2.log's first line has its pid: $(head -n 1 "$D/logs/node-2.log")" \
   contains "$(head -n 1 "$D/logs/node-2.log")" "pid $n2:"
 for who in coordinator spawner; do
-  p=$(pid_of "$D" "$who")
-  check "$who.log's first line has its pid $p: $(head -n 1 "$D/logs/$who.log")" \
-    contains "$(head -n 1 "$D/logs/$who.log")" "pid $p:"
+  wp=$(pid_of "$D" "$who")
+  check "$who.log's first line has its pid $wp: $(head -n 1 "$D/logs/$who.log")" \
+    contains "$(head -n 1 "$D/logs/$who.log")" "pid $wp:"
 done
 
 # --- 6. vsm-inject on the open-ended run ---------------------------------------------------

@@ -20,9 +20,10 @@ msg=$(cat "$TMP/second/logs/coordinator.log")
 check "the second coordinator names the first: $msg" \
   grep -qE "error: --run abcd1234 is already in use on domain $VSM_DOMAIN by vsm-coordinator pid [0-9]+ on host $(hostname)" <<<"$msg"
 check "and it wrote no summary" test ! -e "$TMP/second/summary.json"
-# the first run still takes requests; a tiny value is printed in full (%.17g), not as +0.000
+# the first run still takes requests; a tiny value is printed in full (%g, as many digits as
+# it takes to read back the same number), not as +0.000
 rc=0; ack=$("$BIN/vsm-inject" --run abcd1234 --omega-ref 0.00001 --timeout 3 2>&1) || rc=$?
-check "the first run answers (exit $rc): $ack" contains "$ack" "omega_ref=+1.0000000000000001e-05 rad/s"
+check "the first run answers (exit $rc): $ack" contains "$ack" "omega_ref=+1e-05 rad/s"
 rc=0; wait "$first" || rc=$?
 check "the first run is not touched: exit 0 (got $rc)" test "$rc" = 0
 check "status ok" test "$(jget "$TMP/first/summary.json" status)" = ok
