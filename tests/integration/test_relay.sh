@@ -74,10 +74,11 @@ for how in KILL STOP; do
   relay=""
   # the spawner forks the relay beside the nodes (nodes/vsm_spawn.h) and says its pid
   if wait_clock "$out"; then
-    relay=$(sed -n 's/^relay \([0-9]*\)$/\1/p' "$out/logs/.spawned")
+    relay=$(pid_of "$out" relay)
   fi
   check "SIG$how: the spawner started the relay (pid ${relay:-none})" test -n "$relay"
-  check "SIG$how: the relay is the spawner's child" grep -q "vsm-node --spawn" <(tr '\0' ' ' <"/proc/${relay:-0}/cmdline" 2>/dev/null)
+  check "SIG$how: the relay is the spawner's child" test "$(awk '/^PPid:/ { print $2 }' "/proc/${relay:-0}/status" 2>/dev/null)" = "$(pid_of "$out" spawner)"
+  check "SIG$how: ps shows it as the relay" grep -q "^vsm-relay run " <(ps -o args= -p "${relay:-0}")
   [[ -z $relay ]] || kill "-$how" "$relay"
   rc=0
   wait "$rs" || rc=$?
