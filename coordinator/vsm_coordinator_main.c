@@ -63,9 +63,21 @@ static int admit(const vsm_scenario *s, void *arg, char *err, size_t errlen) {
 /* --check: the node ids one per line; --dds-layout: each node's position (1..N, the
  * coordinator is 0), with --cpus its CPU slot, and its discovery peers' positions, from which
  * a launcher gives every process its discovery peers. */
-static int print_layout(vsm_run *run, int layout, unsigned ncpu) {
+static int print_layout(vsm_run *run, int layout, unsigned ncpu, unsigned nblocks,
+                        const size_t *sizes) {
   char err[256];
-  if (layout && vsm_run_layout(run, ncpu, err, sizeof err) != VSM_OK) {
+  if (layout && nblocks) {
+    size_t sum = 0;
+    for (unsigned b = 0; b < nblocks; b++)
+      sum += sizes[b];
+    if (sum != run->s.n) {
+      VSM_ERROR("--blocks: the block sizes add up to %zu, the scenario %s has %zu nodes", sum,
+                run->s.path, run->s.n);
+      return 2;
+    }
+  }
+  if (layout && (nblocks ? vsm_run_layout_sized(run, nblocks, sizes, err, sizeof err)
+                         : vsm_run_layout(run, ncpu, err, sizeof err)) != VSM_OK) {
     VSM_ERROR("%s", err);
     return 1;
   }
@@ -130,6 +142,10 @@ static void usage(FILE *f) {
           "                         (0..B-1, B <= N, at least 2 nodes a block) of the coupling\n"
           "                         graph, neighbours together (core/vsm_place.h): the CPU that\n"
           "                         run_scenario.sh pins the node to\n"
+          "      --blocks N1,N2,... with --dds-layout, instead of --cpus: SLOT the block of\n"
+          "                         sizes N1, N2, ... (adding up to the nodes; neighbouring\n"
+          "                         blocks neighbours in the graph): the host each node runs on\n"
+          "                         with run_scenario.sh --hosts\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"
           "Exit status: 0 ok, 1 run failed or aborted, 2 usage error or invalid scenario.\n");
@@ -147,6 +163,7 @@ int main(int argc, char **argv) {
                                        {"check", no_argument, NULL, 'c'},
                                        {"dds-layout", no_argument, NULL, 'L'},
                                        {"cpus", required_argument, NULL, 'C'},
+                                       {"blocks", required_argument, NULL, 'B'},
                                        {"realtime", required_argument, NULL, 'R'},
                                        {"t-end", required_argument, NULL, 'e'},
                                        {"replay", required_argument, NULL, 'p'},
@@ -168,13 +185,14 @@ int main(int argc, char **argv) {
   }
   o.start_timeout *= scale;
   o.step_timeout *= scale;
-  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcLC:R:e:p:PFG:N:vh",
+  vsm_cli_flags fl = {.shortopts = ":o:r:d:s:T:qcLC:B:R:e:p:PFG:N:vh",
                       .longopts = opts,
                       .run = &o.run,
                       .domain = &o.domain,
                       .operands = 1};
   int c, check = 0;
-  unsigned ncpu = 0;
+  unsigned ncpu = 0, nblocks = 0;
+  static size_t sizes[1024];
   long lv;
   while ((c = vsm_cli_getopt(argc, argv, &fl, err, sizeof err)) != -1) {
     switch (c) {
@@ -200,6 +218,22 @@ int main(int argc, char **argv) {
         return 2;
       }
       ncpu = (unsigned)lv;
+      break;
+    case 'B':
+      nblocks = 0;
+      for (const char *p = optarg;;) {
+        char *e = NULL;
+        const long v = *p >= '0' && *p <= '9' ? strtol(p, &e, 10) : -1;
+        if (v < 1 || v > 100000 || nblocks == 1024 || (*e && *e != ',')) {
+          VSM_ERROR("--blocks must be a comma-separated list of at most 1024 whole numbers >= 1 (got '%s')",
+                    optarg);
+          return 2;
+        }
+        sizes[nblocks++] = (size_t)v;
+        if (!*e)
+          break;
+        p = e + 1;
+      }
       break;
     case 'R':
       if (vsm_cli_double(optarg, 1e-6, 1e6, &o.realtime) != 0) {
@@ -239,8 +273,12 @@ int main(int argc, char **argv) {
     return 2;
   }
   q.scenario = argv[optind];
-  if (ncpu && check < 2) {
-    VSM_ERROR("--cpus only goes with --dds-layout (see --help)");
+  if ((ncpu || nblocks) && check < 2) {
+    VSM_ERROR("%s only goes with --dds-layout (see --help)", ncpu ? "--cpus" : "--blocks");
+    return 2;
+  }
+  if (ncpu && nblocks) {
+    VSM_ERROR("--cpus and --blocks exclude each other (see --help)");
     return 2;
   }
   /* keep an inherited SIG_IGN for SIGINT/SIGHUP (started in the background by a script, which
@@ -255,7 +293,7 @@ int main(int argc, char **argv) {
     return 2;
   }
   if (check) {
-    const int rc = print_layout(&run, check > 1, ncpu);
+    const int rc = print_layout(&run, check > 1, ncpu, nblocks, sizes);
     vsm_run_free(&run);
     return rc;
   }
@@ -271,10 +309,13 @@ int main(int argc, char **argv) {
   if (lt && *lt && vsm_cli_double(lt, 0.0, 1e11, &v) == 0 && v <= t_launch && v > t_launch - 3600)
     o.launch_wall = v;
   /* the launcher that supervises the run: when it dies, however it dies, we are reparented and
-   * the run ends (a run nobody supervises would go on for ever) */
+   * the run ends (a run nobody supervises would go on for ever); "parent": our parent at the
+   * start stands in for it (run_scenario.sh --hosts: the process a host's prefix runs us under) */
   const char *lp = getenv("VSM_LAUNCHER_PID");
-  if (lp && *lp && (vsm_cli_long(lp, 1, 4194304, &lv) != 0)) {
-    VSM_ERROR("VSM_LAUNCHER_PID must be a process id (got '%s')", lp);
+  if (lp && !strcmp(lp, "parent")) {
+    lv = (long)getppid();
+  } else if (lp && *lp && (vsm_cli_long(lp, 1, 4194304, &lv) != 0)) {
+    VSM_ERROR("VSM_LAUNCHER_PID must be a process id or \"parent\" (got '%s')", lp);
     vsm_run_free(&run);
     return 2;
   }

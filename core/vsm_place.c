@@ -75,7 +75,7 @@ static void order_subset(const size_t *set, size_t m, const size_t *nb_off, cons
 /* Recursive bisection: the subset's order is cut where blocks [b0, b0 + c/2 rounded up) end,
  * and each side is ordered again within itself, so that a ring gives arcs, not the two
  * flanks of a breadth-first front. */
-static void bisect(size_t *set, size_t m, unsigned b0, unsigned c, size_t base, size_t extra,
+static void bisect(size_t *set, size_t m, unsigned b0, unsigned c, const size_t *sizes,
                    const size_t *nb_off, const size_t *nb_idx, unsigned char *in,
                    unsigned char *seen, size_t *order, size_t *tmp, size_t n, unsigned *slot) {
   if (c == 1 || m == 0) {
@@ -86,7 +86,7 @@ static void bisect(size_t *set, size_t m, unsigned b0, unsigned c, size_t base, 
   const unsigned c1 = (c + 1) / 2;
   size_t m1 = 0;
   for (unsigned b = b0; b < b0 + c1; b++)
-    m1 += base + (b < extra ? 1 : 0);
+    m1 += sizes[b];
   if (m1 > m)
     m1 = m;
   for (size_t k = 0; k < m; k++)
@@ -97,17 +97,16 @@ static void bisect(size_t *set, size_t m, unsigned b0, unsigned c, size_t base, 
     seen[set[k]] = 0;
   }
   memcpy(set, order, m * sizeof *set);
-  bisect(set, m1, b0, c1, base, extra, nb_off, nb_idx, in, seen, order, tmp, n, slot);
-  bisect(set + m1, m - m1, b0 + c1, c - c1, base, extra, nb_off, nb_idx, in, seen, order, tmp, n,
-         slot);
+  bisect(set, m1, b0, c1, sizes, nb_off, nb_idx, in, seen, order, tmp, n, slot);
+  bisect(set + m1, m - m1, b0 + c1, c - c1, sizes, nb_off, nb_idx, in, seen, order, tmp, n, slot);
 }
 
-int vsm_place(size_t n, const size_t *nb_off, const size_t *nb_idx, unsigned ncpu,
-              unsigned *slot) {
+int vsm_place_sized(size_t n, const size_t *nb_off, const size_t *nb_idx, unsigned nblocks,
+                    const size_t *sizes, unsigned *slot) {
   if (n == 0)
     return 0;
   memset(slot, 0, n * sizeof *slot);
-  if (ncpu <= 1)
+  if (nblocks <= 1)
     return 0;
   size_t *set = malloc(n * sizeof *set), *order = malloc(n * sizeof *order),
          *tmp = malloc(n * sizeof *tmp);
@@ -122,13 +121,33 @@ int vsm_place(size_t n, const size_t *nb_off, const size_t *nb_idx, unsigned ncp
   }
   for (size_t i = 0; i < n; i++)
     set[i] = i;
-  bisect(set, n, 0, ncpu, n / ncpu, n % ncpu, nb_off, nb_idx, in, seen, order, tmp, n, slot);
+  bisect(set, n, 0, nblocks, sizes, nb_off, nb_idx, in, seen, order, tmp, n, slot);
   free(set);
   free(order);
   free(tmp);
   free(in);
   free(seen);
   return 0;
+}
+
+int vsm_place(size_t n, const size_t *nb_off, const size_t *nb_idx, unsigned ncpu,
+              unsigned *slot) {
+  if (n == 0)
+    return 0;
+  if (ncpu <= 1) {
+    memset(slot, 0, n * sizeof *slot);
+    return 0;
+  }
+  size_t *sizes = malloc(ncpu * sizeof *sizes);
+  if (!sizes) {
+    memset(slot, 0, n * sizeof *slot);
+    return -1;
+  }
+  for (unsigned b = 0; b < ncpu; b++) /* equal blocks, the first n % ncpu one node more */
+    sizes[b] = n / ncpu + (b < n % ncpu ? 1 : 0);
+  const int rc = vsm_place_sized(n, nb_off, nb_idx, ncpu, sizes, slot);
+  free(sizes);
+  return rc;
 }
 
 unsigned vsm_place_blocks(size_t n, unsigned ncpu) {

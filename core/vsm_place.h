@@ -19,6 +19,13 @@
 int vsm_place(size_t n, const size_t *nb_off, const size_t *nb_idx, unsigned ncpu,
               unsigned *slot);
 
+/* As vsm_place, with blocks of given sizes: block b holds sizes[b] nodes (the sizes add up to
+ * n), e.g. the nodes each host of a run across hosts takes (run_scenario.sh --hosts). The
+ * bisection cuts each part where its blocks' share ends, so block b and b + 1 are neighbours
+ * in the graph wherever the graph allows. Returns 0, or -1 if out of memory. */
+int vsm_place_sized(size_t n, const size_t *nb_off, const size_t *nb_idx, unsigned nblocks,
+                    const size_t *sizes, unsigned *slot);
+
 /* How many blocks n nodes get on ncpu CPUs: at most ncpu and at least 2 nodes per block (a
  * node alone on a CPU wakes every neighbour across CPUs, and on a large machine small runs
  * would spread one node per core), but 2 blocks from 3 nodes up when there are 2 CPUs. 1 means

@@ -166,6 +166,19 @@ nomem:
   return VSM_ENOMEM;
 }
 
+int vsm_run_layout_sized(vsm_run *r, unsigned nblocks, const size_t *sizes, char *err,
+                         size_t errlen) {
+  const int rc = vsm_run_layout(r, 0, err, errlen);
+  if (rc != VSM_OK)
+    return rc;
+  if (!(r->slot = calloc(r->s.n + 1, sizeof *r->slot)) ||
+      vsm_place_sized(r->s.n, r->plan.nb_off, r->plan.nb_idx, nblocks, sizes, r->slot) != 0) {
+    snprintf(err, errlen, "out of memory placing %zu nodes in %u blocks", r->s.n, nblocks);
+    return VSM_ENOMEM;
+  }
+  return VSM_OK;
+}
+
 void vsm_run_free(vsm_run *r) {
   vsm_events_free(&r->events);
   vsm_plan_free(&r->plan);

@@ -64,6 +64,10 @@ int vsm_run_describe(const vsm_run_request *q, vsm_run *run, char *err, size_t e
 /* The discovery layout and, for ncpu > 0, the CPU placement on ncpu CPUs. VSM_OK or
  * VSM_ENOMEM (err says so). */
 int vsm_run_layout(vsm_run *run, unsigned ncpu, char *err, size_t errlen);
+/* The discovery layout, and slot[i] the block of nblocks blocks of the given sizes (adding up to
+ * the nodes; vsm_place_sized): the host each node runs on across hosts. */
+int vsm_run_layout_sized(vsm_run *run, unsigned nblocks, const size_t *sizes, char *err,
+                         size_t errlen);
 
 void vsm_run_free(vsm_run *run);
 

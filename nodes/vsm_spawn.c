@@ -178,14 +178,18 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **),
   sigaction(SIGHUP, &sa, NULL);
   /* The launcher ($VSM_LAUNCHER_PID, our parent): when it dies, however it dies, the kernel
    * tells us (SIGUSR1), and the nodes, whose coordinator ends the run at once, get
-   * ORPHAN_GRACE s before they are stopped. */
+   * ORPHAN_GRACE s before they are stopped. "parent": whoever our parent is stands in for the
+   * launcher (run_scenario.sh --hosts starts us through a host's command prefix: the process
+   * that ip netns exec became, ssh's session on that host, srun's step daemon). */
   const char *lp = getenv("VSM_LAUNCHER_PID");
   if (lp && *lp) {
+    const int parent = strcmp(lp, "parent") == 0;
+    const pid_t ppid = getppid();
     sa.sa_handler = on_launcher_death;
     sigaction(SIGUSR1, &sa, NULL);
     prctl(PR_SET_PDEATHSIG, SIGUSR1);
-    if ((long)getppid() != strtol(lp, NULL, 10)) /* it died before we asked */
-      launcher_died = 1;
+    if (parent ? ppid == 1 || getppid() != ppid : (long)getppid() != strtol(lp, NULL, 10))
+      launcher_died = 1; /* it died before we asked */
   }
   const pid_t self = getpid();
   int rc = 0, alive = 0;

@@ -8,6 +8,7 @@ foreach(src ${VSM_UNIT_TESTS})
   target_link_libraries(${name} PRIVATE vsm_core)
   if(name MATCHES "^test_(bus|codec)")
     target_link_libraries(${name} PRIVATE vsm_transport)
+    target_include_directories(${name} PRIVATE ${CMAKE_BINARY_DIR}/generated) # vsm_loopback_xml.h
   endif()
   add_test(NAME unit.${name} COMMAND ${name})
   set_tests_properties(unit.${name} PROPERTIES LABELS unit TIMEOUT 60

@@ -223,17 +223,51 @@ static char *with_trace(char *xml) {
   return xml;
 }
 
+/* An IPv4 address in dotted-quad form, the only form VSM_DDS_ADDRESS and VSM_DDS_PEERS take
+ * (it names an interface, so no host names). len: its length in s. */
+static int is_ipv4(const char *s, size_t len) {
+  int parts = 0;
+  size_t k = 0;
+  while (k < len) {
+    size_t d = 0;
+    long v = 0;
+    while (k < len && s[k] >= '0' && s[k] <= '9' && d < 4)
+      v = 10 * v + (s[k++] - '0'), d++;
+    if (d == 0 || d > 3 || v > 255)
+      return 0;
+    parts++;
+    if (k == len)
+      break;
+    if (s[k++] != '.' || k == len)
+      return 0;
+  }
+  return parts == 4;
+}
+
+/* xml with the first `from` replaced by `to` (xml is freed), NULL when memory is short or
+ * `from` is missing. */
+static char *replace_once(char *xml, const char *from, const char *to) {
+  char *at = strstr(xml, from);
+  const size_t cap = at ? strlen(xml) - strlen(from) + strlen(to) + 1 : 0;
+  char *out = at ? malloc(cap) : NULL;
+  if (out)
+    snprintf(out, cap, "%.*s%s%s", (int)(at - xml), xml, to, at + strlen(from));
+  free(xml);
+  return out;
+}
+
 /* The compiled-in loopback configuration, with the launcher's discovery layout if it gave
- * one (VSM_DDS_INDEX, VSM_DDS_PEERS: see vsm_bus.h; *layout says whether), and the heartbeat
- * interval if set. NULL with err set on a bad layout or interval. */
+ * one (VSM_DDS_INDEX, VSM_DDS_PEERS, VSM_DDS_ADDRESS: see vsm_bus.h; *layout says whether),
+ * and the heartbeat interval if set. NULL with err set on a bad layout or interval. */
 static char *loopback_config(uint32_t domain, int auto_index, int *layout, char *err, size_t errlen) {
   const char *ix = getenv("VSM_DDS_INDEX"), *peers = getenv("VSM_DDS_PEERS");
-  const int have_ix = ix && *ix, have_peers = peers && *peers;
-  *layout = have_ix || have_peers;
+  const char *addr = getenv("VSM_DDS_ADDRESS");
+  const int have_ix = ix && *ix, have_peers = peers && *peers, have_addr = addr && *addr;
+  *layout = have_ix || have_peers || have_addr;
   const long hb = heartbeat_ms(err, errlen);
   if (hb < 0)
     return NULL;
-  if (!have_ix && !have_peers)
+  if (!*layout)
     return with_trace(with_heartbeat(strdup(vsm_loopback_xml), hb));
   long index;
   const char *end;
@@ -242,31 +276,25 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
              VSM_BUS_MAX_INDEX, have_ix ? ix : "");
     return NULL;
   }
-  const int all_peers = have_peers && !strcmp(peers, "*"); /* a fixed index, discovery to all */
-  const char *pos = have_peers && !all_peers ? peers : "";
-  size_t n = 0;
-  long list[VSM_BUS_MAX_INDEX + 1];
-  while (*pos) {
-    long v;
-    if (parse_index(pos, &end, &v) != 0 || (*end && *end != ',') || n > VSM_BUS_MAX_INDEX) {
-      snprintf(err, errlen,
-               "VSM_DDS_PEERS must be a comma-separated list of participant indices in [0, %d] "
-               "(got '%s')",
-               VSM_BUS_MAX_INDEX, peers);
-      return NULL;
-    }
-    list[n++] = v;
-    pos = *end ? end + 1 : end;
-  }
-  static const char auto_ix[] = "<ParticipantIndex>auto</ParticipantIndex>";
-  static const char any_peer[] = "<Peer address=\"127.0.0.1\"/>";
-  const char *a = strstr(vsm_loopback_xml, auto_ix), *b = strstr(vsm_loopback_xml, any_peer);
-  if (!a || !b || b < a) {
-    snprintf(err, errlen, "internal error: the compiled-in DDS configuration has no %s or %s",
-             auto_ix, any_peer);
+  if (have_addr && !is_ipv4(addr, strlen(addr))) {
+    snprintf(err, errlen, "VSM_DDS_ADDRESS must be this host's IPv4 address, e.g. 10.0.0.1 (got '%s')",
+             addr);
     return NULL;
   }
-  const size_t cap = strlen(vsm_loopback_xml) + 64 + 48 * n;
+  const char *self = have_addr ? addr : "127.0.0.1"; /* where "I" and "*" are */
+  static const char auto_ix[] = "<ParticipantIndex>auto</ParticipantIndex>";
+  static const char any_peer[] = "<Peer address=\"127.0.0.1\"/>";
+  static const char lo_if[] = "<NetworkInterface name=\"lo\"/>";
+  const char *a = strstr(vsm_loopback_xml, auto_ix), *b = strstr(vsm_loopback_xml, any_peer);
+  if (!a || !b || b < a || !strstr(vsm_loopback_xml, lo_if)) {
+    snprintf(err, errlen, "internal error: the compiled-in DDS configuration has no %s, %s or %s",
+             auto_ix, any_peer, lo_if);
+    return NULL;
+  }
+  /* the peers: "I" (index I on this host), "*" (every index on this host), "A" (every index on
+   * host A), "A:I" (index I on host A), comma-separated */
+  const size_t plen = have_peers ? strlen(peers) : 0;
+  const size_t cap = strlen(vsm_loopback_xml) + 64 + 64 * (plen + 1);
   char *xml = malloc(cap);
   if (!xml) {
     snprintf(err, errlen, "out of memory");
@@ -281,13 +309,59 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
   const char *mid = a + strlen(auto_ix);
   memcpy(xml + used, mid, (size_t)(b - mid));
   used += (size_t)(b - mid);
-  for (size_t k = 0; k < n; k++)
-    used += (size_t)snprintf(xml + used, cap - used, "<Peer address=\"127.0.0.1:%ld\"/>",
-                             vsm_ports_discovery(domain, list[k]));
-  if (all_peers)
-    used += (size_t)snprintf(xml + used, cap - used, "%s", any_peer);
+  for (const char *pos = have_peers ? peers : ""; *pos;) {
+    const size_t len = strcspn(pos, ",");
+    const char *colon = memchr(pos, ':', len);
+    const size_t alen = colon ? (size_t)(colon - pos) : len;
+    long v = -1;
+    int ok = len > 0;
+    if (ok && len == 1 && pos[0] == '*') {
+      v = -2; /* every index on this host */
+    } else if (ok && strspn(pos, "0123456789") == len) {
+      ok = parse_index(pos, &end, &v) == 0;
+    } else if (ok) { /* A or A:I */
+      ok = is_ipv4(pos, alen) && have_addr;
+      if (ok && colon)
+        ok = parse_index(colon + 1, &end, &v) == 0 && end == pos + len;
+    }
+    if (!ok) {
+      free(xml);
+      snprintf(err, errlen,
+               "VSM_DDS_PEERS must be a comma-separated list of I, *, A or A:I (I a participant "
+               "index in [0, %d], A an IPv4 address, only with VSM_DDS_ADDRESS) (got '%s')",
+               VSM_BUS_MAX_INDEX, peers);
+      return NULL;
+    }
+    const char *host = self;
+    int hlen = (int)strlen(self);
+    if (len > 1 && strspn(pos, "0123456789") != len)
+      host = pos, hlen = (int)alen;
+    if (v == -2 || (v == -1 && !colon))
+      used += (size_t)snprintf(xml + used, cap - used, "<Peer address=\"%.*s\"/>", hlen, host);
+    else
+      used += (size_t)snprintf(xml + used, cap - used, "<Peer address=\"%.*s:%ld\"/>", hlen, host,
+                               vsm_ports_discovery(domain, v));
+    pos += len;
+    if (*pos)
+      pos++;
+  }
   snprintf(xml + used, cap - used, "%s", b + strlen(any_peer));
+  if (have_addr) { /* the interface that faces the other hosts, by its address */
+    char ifx[64];
+    snprintf(ifx, sizeof ifx, "<NetworkInterface address=\"%s\"/>", addr);
+    xml = replace_once(xml, lo_if, ifx);
+    if (!xml) {
+      snprintf(err, errlen, "out of memory");
+      return NULL;
+    }
+  }
   return with_trace(with_heartbeat(xml, hb));
+}
+
+char *vsm_bus_config_xml(uint32_t domain, char *err, size_t errlen) {
+  int layout = 0;
+  err[0] = 0;
+  return loopback_config(domain, 0, &layout, err, errlen);
 }
 
 int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read_mask,
@@ -545,7 +619,10 @@ int vsm_bus_matched(vsm_bus *bus, vsm_topic t, int *readers, int *writers) {
 
 int vsm_bus_check_capacity(size_t n, char *err, size_t errlen) {
   const char *uri = getenv("CYCLONEDDS_URI");
+  const char *addr = getenv("VSM_DDS_ADDRESS");
   if ((uri && *uri) || n <= VSM_BUS_MAX_NODES)
+    return 0;
+  if (addr && *addr) /* a layout across hosts: the launcher checks each host's indices */
     return 0;
   snprintf(err, errlen,
            "%zu nodes do not fit one DDS domain of the shipped loopback configuration: at most %d "

@@ -64,7 +64,11 @@ typedef struct vsm_bus vsm_bus;
  * only processes it needs: for a node the coordinator and its neighbours, for the coordinator
  * every node; "*" for every index: the coordinator, so that it also finds tools started before
  * it at once), so discovery costs O(N k) pairs. Tools keep the automatic layout; they reach
- * everyone, and everyone answers them. */
+ * everyone, and everyone answers them.
+ * Across hosts (run_scenario.sh --hosts) VSM_DDS_ADDRESS is this host's IPv4 address: the
+ * interface becomes that address's instead of lo, and VSM_DDS_PEERS entries may name other
+ * hosts: "I" index I on this host, "*" every index on this host, "A" every index on host A,
+ * "A:I" index I on host A (participant indices are per host). docs/protocol.md section 9. */
 int vsm_bus_open(vsm_bus **bus, uint32_t domain, const char *name, unsigned read_mask,
                  unsigned write_mask);
 
@@ -80,6 +84,12 @@ int vsm_bus_check_capacity(size_t n, char *err, size_t errlen);
 /* The DDS settings this process takes from its environment are valid (VSM_DDS_HEARTBEAT_MS,
  * docs/protocol.md section 9): 0, or -1 with a one-line reason naming the variable. */
 int vsm_bus_check_env(char *err, size_t errlen);
+
+/* The Cyclone configuration vsm_bus_open uses when CYCLONEDDS_URI is unset: the compiled-in
+ * loopback one with the discovery layout and DDS settings of the environment (VSM_DDS_INDEX,
+ * VSM_DDS_PEERS, VSM_DDS_ADDRESS, VSM_DDS_HEARTBEAT_MS, VSM_DDS_TRACE). malloc'd; NULL with a
+ * one-line reason in err on a bad setting. */
+char *vsm_bus_config_xml(uint32_t domain, char *err, size_t errlen);
 
 /* 1 if the launcher's participant index (VSM_DDS_INDEX) was taken, so this participant took a
  * free one and discovers every process instead (slower to start, same result). */

@@ -1,5 +1,6 @@
 /* CPU placement (core/vsm_place.c): balanced blocks, and a cut no larger than the graph's
- * shape requires (a ring cut into c arcs has c cut edges, a chain c-1, separate islands 0). */
+ * shape requires (a ring cut into c arcs has c cut edges, a chain c-1, separate islands 0);
+ * blocks of given sizes (vsm_place_sized, the hosts of a run across hosts) likewise. */
 #include <stdlib.h>
 #include <string.h>
 
@@ -120,5 +121,27 @@ int main(void) {
   for (size_t k = 0; k < sizeof nb / sizeof *nb; k++)
     CHECK(vsm_place_blocks(nb[k].n, nb[k].ncpu) == nb[k].want, "%zu nodes on %u CPUs: %u blocks, want %u",
           nb[k].n, nb[k].ncpu, vsm_place_blocks(nb[k].n, nb[k].ncpu), nb[k].want);
+  /* blocks of given sizes (the hosts of run_scenario.sh --hosts): each block exactly its size,
+   * and a ring still becomes arcs (one per block), a chain segments */
+  {
+    const size_t sz[][4] = {{50, 50, 50, 0}, {60, 40, 50, 0}, {100, 30, 20, 0}, {37, 38, 37, 38}};
+    const unsigned nb[] = {3, 3, 3, 4};
+    for (size_t k = 0; k < sizeof nb / sizeof *nb; k++) {
+      for (int topo = 0; topo < 2; topo++) {
+        build(&g, 150, topo ? chain : ring);
+        snprintf(what, sizeof what, "%s 150 in blocks %zu,%zu,%zu,%zu", topo ? "chain" : "ring",
+                 sz[k][0], sz[k][1], sz[k][2], sz[k][3]);
+        CHECK(vsm_place_sized(g.n, g.off, g.idx, nb[k], sz[k], slot) == 0, "%s: failed", what);
+        size_t count[4] = {0};
+        for (size_t i = 0; i < g.n; i++)
+          count[slot[i] < 4 ? slot[i] : 0] += slot[i] < nb[k] ? 1 : 1000;
+        for (unsigned b = 0; b < nb[k]; b++)
+          CHECK(count[b] == sz[k][b], "%s: block %u holds %zu nodes, want %zu", what, b, count[b], sz[k][b]);
+        const size_t cut = vsm_place_cut(g.n, g.off, g.idx, slot);
+        CHECK(cut == nb[k] - (size_t)topo, "%s: %zu edges cut, want %zu (arcs or segments)", what, cut,
+              nb[k] - (size_t)topo);
+      }
+    }
+  }
   return vsm_test_done();
 }
