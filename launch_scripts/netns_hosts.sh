@@ -3,10 +3,11 @@
 # ("hosts") joined by a bridge that lives in one more namespace, writes the Cyclone DDS
 # configuration each host's processes need, and removes it all again. Nothing is created or
 # changed in the root namespace: the veth pairs are created directly inside the namespaces,
-# addresses (10.231.77.1 .. 10.231.77.N, /24) exist only there, and no namespace has a
+# addresses (10.231.77.1 .. 10.231.77.N, /24, or --subnet's) exist only there, and no namespace has a
 # default route, so DDS traffic cannot leave the machine.
 #
-#   launch_scripts/netns_hosts.sh up --prefix P [--hosts N]   namespaces P-h1..P-hN and P-br
+#   launch_scripts/netns_hosts.sh up --prefix P [--hosts N] [--subnet A.B.C]
+#                                  namespaces P-h1..P-hN and P-br
 #   launch_scripts/netns_hosts.sh down --prefix P             remove them (idempotent)
 #   launch_scripts/netns_hosts.sh list --prefix P             the ones that exist
 #   launch_scripts/netns_hosts.sh config --interface IF --peers A,B,.. [--lease T]
@@ -23,13 +24,14 @@ SUBNET=10.231.77
 
 usage() {
   cat <<EOF
-usage: $prog up --prefix P [--hosts N]
+usage: $prog up --prefix P [--hosts N] [--subnet A.B.C]
        $prog down --prefix P
        $prog list --prefix P
        $prog config --interface IF --peers ADDR[,ADDR...] [--lease T]
 up      create namespaces P-h1..P-hN (N = 2..50, default 3), each with lo up and interface
-        veth-hI = $SUBNET.I/24, all joined by bridge br0 in namespace P-br. Refuses if any
-        of them already exists; on a failure removes what it created.
+        veth-hI = $SUBNET.I/24 (--subnet A.B.C: A.B.C.I), all joined by bridge br0 in
+        namespace P-br. Refuses if any of them already exists; on a failure removes what it
+        created.
 down    remove the namespaces P-h* and P-br (only those; their interfaces go with them).
         Stop the processes running in them first.
 list    print the existing namespaces of prefix P, one per line.
@@ -67,6 +69,7 @@ while [[ $# -gt 0 ]]; do
     --interface) need_value "$@"; iface=$2; shift 2 ;;
     --peers) need_value "$@"; peers=$2; shift 2 ;;
     --lease) need_value "$@"; lease=$2; shift 2 ;;
+    --subnet) need_value "$@"; SUBNET=$2; shift 2 ;;
     -h | --help) usage; exit 0 ;;
     *) die_usage "unknown argument '$1'" ;;
   esac
@@ -126,6 +129,9 @@ esac
 
 # up
 if ! [[ $hosts =~ ^[0-9]+$ ]] || ((hosts < 2 || hosts > 50)); then die_usage "--hosts must be 2..50 (got '$hosts')"; fi
+if ! [[ $SUBNET =~ ^10\.([0-9]{1,3})\.([0-9]{1,3})$ ]] || ((BASH_REMATCH[1] > 255 || BASH_REMATCH[2] > 255)); then
+  die_usage "--subnet must be a private 10.B.C (a /24 of the 10/8 block; got '$SUBNET')"
+fi
 [[ -z $(ours) ]] || die "namespaces of prefix $prefix already exist: $(ours | tr '\n' ' ')(run: $prog down --prefix $prefix)"
 if [[ $(id -u) != 0 ]]; then die "must run as root to create network namespaces"; fi
 

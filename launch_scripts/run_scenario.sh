@@ -61,6 +61,16 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
   --force-size         run even if the outputs are estimated above 10 GB (refused otherwise)
+  --hosts FILE         run across hosts: FILE has one line per host, NAME ADDRESS SLOTS
+                       EXEC... (the rest of the line is the command prefix that runs a program
+                       there: 'ip netns exec vsm-h1', 'ssh -o BatchMode=yes h2', 'srun -N1 -n1
+                       -w h3'); the nodes are placed in contiguous blocks of the coupling graph,
+                       each host's share in proportion to its SLOTS (at most 118 a host), one
+                       spawner per host forks them; errors name FILE:LINE (exit 2). Nodes are
+                       not pinned; --secure, --stagger, --spawn exec do not apply
+                       (docs/multihost.md, launch_scripts/vsm_hosts.sh)
+  --coordinator-host NAME  with --hosts: the host of the coordinator and of a dense run's relay
+                       (default the file's first host)
   --quiet              print neither the power-sharing table nor the progress display
   -h, --help           this text
 Outputs: DIR/trajectory.csv, DIR/coi.csv, DIR/summary.json, DIR/events.csv, DIR/power_sharing.txt,
@@ -86,7 +96,7 @@ die_usage() {
 
 need_value() { [[ $# -ge 2 && -n $2 && $2 != --* ]] || die_usage "option $1 needs a value"; }
 
-scenario="" out="" run="" quiet=0 nodes_first=0 stagger=0 secure=""
+scenario="" out="" run="" quiet=0 nodes_first=0 stagger=0 secure="" hosts_file="" coordinator_host=""
 coord_flags=()
 while [[ $# -gt 0 ]]; do
   case $1 in
@@ -105,6 +115,8 @@ while [[ $# -gt 0 ]]; do
     --spawn) need_value "$@"; SPAWN=$2; shift 2 ;;
     --secure) need_value "$@"; secure=$2; shift 2 ;;
     --quiet) quiet=1; shift ;;
+    --hosts) need_value "$@"; hosts_file=$2; shift 2 ;;
+    --coordinator-host) need_value "$@"; coordinator_host=$2; shift 2 ;;
     --force-size) coord_flags+=(--force-size); shift ;;
     -h | --help) usage; exit 0 ;;
     -*) die_usage "unknown option $1" ;;
@@ -128,6 +140,13 @@ done
 [[ -r $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
 progress=()
 if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then progress=(--progress-fd 3); fi
+# --hosts FILE: the run across hosts is launch_scripts/vsm_hosts.sh's (it exits)
+[[ -n $hosts_file || -z $coordinator_host ]] || die_usage "--coordinator-host only goes with --hosts"
+if [[ -n $hosts_file ]]; then
+  # shellcheck source=launch_scripts/vsm_hosts.sh
+  source "$here/vsm_hosts.sh"
+  vsm_hosts_run "$hosts_file" "$coordinator_host"
+fi
 
 # CPU placement: the CPUs this script may use (its affinity, e.g. under taskset), when there
 # are at least two; the layout then gives each node a slot, its block of the coupling graph

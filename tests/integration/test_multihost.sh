@@ -1,30 +1,28 @@
 #!/usr/bin/env bash
-# Across "machines": three network namespaces (hosts 10.231.77.1..3) joined by a bridge in a
-# fourth, the coordinator and node 1 on host 1, nodes 2 and 3 on hosts 2 and 3, each process
-# with its own host's Cyclone config (its interface, unicast peers, no multicast). The run
-# must succeed and give exactly the single-process reference trajectory.
+# Across "machines" with one command: three network namespaces (hosts) joined by a bridge in a
+# fourth, and run_scenario.sh --hosts FILE (issue 22). A 150-node ring (50 nodes a host, more
+# than one host's 118) starts 5 times of 5 within 10 s and equals vsm-reference at tolerance 0,
+# the traffic crossing the bridge; all processes of one host killed mid-run abort the run,
+# which names that host and its nodes, and nothing is left on any host; bad hosts files
+# (a wrong field count, a duplicate name, too few slots) exit 2 naming FILE:LINE with nothing
+# started.
 #
 # DDS traffic never leaves this machine: launch_scripts/netns_hosts.sh creates both ends of
-# every veth pair inside the test's own namespaces (named with this PID), addresses exist only
-# there and no namespace has a default route. The test checks that, that every process really
-# ran in its host's namespace, that the traffic crossed the bridge, that the root namespace
-# never got any of our interfaces, addresses or routes, and that every namespace is gone
-# afterwards.
+# every veth pair inside the test's own namespaces (named with this PID, on a 10.231.x subnet
+# no namespace here uses), addresses exist only there and no namespace has a default route.
+# The test checks that, that the root namespace never got any of our interfaces, addresses or
+# routes, and that every namespace is gone afterwards (removed on any exit by the trap).
 # Exit status 77 (skip) if network namespaces, veth pairs or bridges cannot be created here.
 # shellcheck source-path=SCRIPTDIR source=lib.sh disable=SC1091
 source "$(dirname "$0")/lib.sh"
 NH=$SRC/launch_scripts/netns_hosts.sh
-SCN=$SRC/tests/data/scenarios/short_pi.json
-P=vsm-mh-$$
-SUBNET=10.231.77
+RS=$SRC/launch_scripts/run_scenario.sh
+P=vsm-mhx-$$
 HOSTS=3
-DEADLINE=45 # seconds for the whole distributed run
-RUN=$(printf '%x' $((0x10000000 + ($$ & 0xfffffff))))
+RUNS=5
+STARTUP_MAX=10 # seconds, launch to clock start, every one of the RUNS
 
-pids=() names=() hostof=()
-timer=""
-# Stop what we started (by PID, only those not yet reaped), then remove our namespaces, then
-# the usual cleanup of lib.sh.
+# Stop what we started (by PID), then remove our namespaces, then lib.sh's cleanup.
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 mh_cleanup() {
   stop_pids "${BG_PIDS[@]}"
@@ -42,6 +40,17 @@ skip() {
 }
 # The interfaces of the namespace this test runs in ("root"), one per line.
 root_links() { ip -o link show | awk -F': ' '{ sub(/@.*/, "", $2); print $2 }' | sort; }
+# Every IPv4 address of every namespace and of the root one.
+all_addrs() {
+  ip -4 -o addr show 2>/dev/null
+  local n
+  for n in $(ip netns list 2>/dev/null | awk '{print $1}'); do ip -n "$n" -4 -o addr show 2>/dev/null || true; done
+}
+# The processes running on our hosts (their namespaces), one PID per line.
+on_hosts() {
+  local h
+  for ((h = 1; h <= HOSTS; h++)); do ip netns pids "$P-h$h" 2>/dev/null || true; done
+}
 
 # --- can we do this here at all? -----------------------------------------------------------
 command -v ip >/dev/null || skip "the ip command (iproute2) is not installed"
@@ -55,14 +64,19 @@ if ! err=$(ip -n "$P-probe" link add vsmprobebr type bridge 2>&1); then
 fi
 ip netns delete "$P-probe"
 
+# a /24 nobody here uses (netns_hosts.sh's default is 10.231.77)
+SUBNET=""
+used=$(all_addrs)
+for c in $(seq 181 199); do
+  if ! grep -qF " 10.231.$c." <<<"$used"; then SUBNET=10.231.$c; break; fi
+done
+[[ -n $SUBNET ]] || skip "every subnet 10.231.181..199 is in use here"
 root_before=$(root_links)
 
 # --- the hosts ------------------------------------------------------------------------------
-check "3 hosts + a bridge namespace come up" "$NH" up --prefix "$P" --hosts "$HOSTS"
+check "3 hosts + a bridge namespace come up on $SUBNET.0/24" "$NH" up --prefix "$P" --hosts "$HOSTS" --subnet "$SUBNET"
 have=$("$NH" list --prefix "$P" | sort | tr '\n' ' ')
 check "namespaces $P-br, -h1..-h3 exist (got: $have)" test "$have" = "$P-br $P-h1 $P-h2 $P-h3 "
-peers=$SUBNET.1
-for ((h = 2; h <= HOSTS; h++)); do peers+=,$SUBNET.$h; done
 for ((h = 1; h <= HOSTS; h++)); do
   ns=$P-h$h
   links=$(ip -n "$ns" -o link show | awk -F': ' '{ sub(/@.*/, "", $2); printf "%s ", $2 }')
@@ -72,98 +86,105 @@ for ((h = 1; h <= HOSTS; h++)); do
   routes=$(ip -n "$ns" -4 route show table all | grep -v -e '^local ' -e '^broadcast ' || true)
   check "host $h routes only $SUBNET.0/24, no default route (got: $routes)" \
     test "$(awk '{ print $1, $2, $3 }' <<<"$routes")" = "$SUBNET.0/24 dev veth-h$h"
-  "$NH" config --interface "veth-h$h" --peers "$peers" >"$TMP/host-$h.xml"
 done
-brlinks=$(ip -n "$P-br" -o link show | awk -F': ' '{ sub(/@.*/, "", $2); print $2 }' | sort | tr '\n' ' ')
-check "the bridge namespace has only lo, br0, p-h1..3 (got: $brlinks)" test "$brlinks" = "br0 lo p-h1 p-h2 p-h3 "
-check "the bridge namespace has no IPv4 address but 127.0.0.1" \
-  test "$(ip -n "$P-br" -4 -o addr show | awk '{ printf "%s ", $4 }')" = "127.0.0.1/8 "
-check "host 1's config names veth-h1, multicast off, the 3 peers" \
-  bash -c "grep -q 'NetworkInterface name=\"veth-h1\"' '$TMP/host-1.xml' &&
-           grep -q '<AllowMulticast>false</AllowMulticast>' '$TMP/host-1.xml' &&
-           test \"\$(grep -c '<Peer address=\"$SUBNET\\.[123]\"/>' '$TMP/host-1.xml')\" = 3"
 
-# --- the distributed run --------------------------------------------------------------------
-mkdir -p "$TMP/logs" "$TMP/dist"
-# start NAME HOST COMMAND...: run COMMAND on HOST with that host's Cyclone config. ip netns
-# exec execs COMMAND, so $! is COMMAND's own PID.
-start() {
-  local name=$1 host=$2
-  shift 2
-  CYCLONEDDS_URI=file://$TMP/host-$host.xml ip netns exec "$P-h$host" "$@" >"$TMP/logs/$name.log" 2>&1 &
-  pids+=($!) names+=("$name") hostof+=("$host")
-  BG_PIDS+=($!)
-}
-ids=$("$BIN/vsm-coordinator" --check "$SCN")
-t0=$SECONDS
-start coordinator 1 "$BIN/vsm-coordinator" "$SCN" --out "$TMP/dist" --run "$RUN" \
-  --domain "$VSM_DOMAIN" --start-timeout 30 --quiet
-k=0
-for id in $ids; do
-  start "node-$id" $((k % HOSTS + 1)) "$BIN/vsm-node" --id "$id" --run "$RUN" \
-    --domain "$VSM_DOMAIN" --start-timeout 30
-  k=$((k + 1))
-done
-check "one process per node plus the coordinator (${#pids[@]})" test "${#pids[@]}" = 4
-
-# Every process lives in its host's namespace (so do all its sockets). Until ip netns exec
-# has switched, the process is still in ours: retry for up to 3 s.
-for i in "${!pids[@]}"; do
-  got=""
-  for _ in $(seq 30); do
-    got=$(ip netns identify "${pids[$i]}" 2>/dev/null || true)
-    [[ $got != "$P-h${hostof[$i]}" ]] || break
-    sleep 0.1
+HF=$TMP/hosts.txt
+{
+  echo "# three namespace hosts: NAME ADDRESS SLOTS EXEC..."
+  for ((h = 1; h <= HOSTS; h++)); do
+    echo "h$h $SUBNET.$h 50 ip netns exec $P-h$h"
+    echo
   done
-  check "${names[$i]} (pid ${pids[$i]}) runs in $P-h${hostof[$i]} (got: '$got')" test "$got" = "$P-h${hostof[$i]}"
-done
-
-# Wait for all of them, at most DEADLINE seconds.
-sleep "$DEADLINE" &
-timer=$!
-BG_PIDS+=("$timer")
-declare -A rcs left
-for i in "${!pids[@]}"; do left[${pids[$i]}]=$i; done
-while ((${#left[@]})); do
-  done_pid="" rc=0
-  wait -n -p done_pid "${!left[@]}" "$timer" || rc=$?
-  [[ -n $done_pid ]] || break
-  if [[ $done_pid == "$timer" ]]; then
-    timer=""
-    break
-  fi
-  rcs[${left[$done_pid]}]=$rc
-  unset "left[$done_pid]"
-done
-elapsed=$((SECONDS - t0))
-if [[ -n $timer ]]; then kill "$timer" 2>/dev/null || true; wait "$timer" 2>/dev/null || true; fi
-check "all processes finished within ${DEADLINE}s (took ${elapsed}s; still running: ${!left[*]})" test "${#left[@]}" = 0
-for i in "${!pids[@]}"; do
-  rc=${rcs[$i]:-none}
-  if [[ $rc == 0 ]]; then
-    pass "${names[$i]} on host ${hostof[$i]} exits 0"
-  else
-    fail "${names[$i]} on host ${hostof[$i]} exits 0 (got $rc); last lines of its log:"
-    tail -n 5 "$TMP/logs/${names[$i]}.log" | sed 's/^/  /'
-  fi
-done
-# Stop anything left over (only after a failure), so the namespaces can go.
-for p in "${!left[@]}"; do kill -KILL "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done
-BG_PIDS=()
-
-# --- the result -----------------------------------------------------------------------------
-check "summary.json says status ok" test "$(jget "$TMP/dist/summary.json" status 2>/dev/null)" = ok
+} >"$HF"
+# --- the 150-node ring, 5 times ------------------------------------------------------------
+SCN=$TMP/ring150.json
+"$SRC/scenarios/make_network.sh" --topology ring --nodes 150 --steps 200 --out "$SCN"
 "$BIN/vsm-reference" "$SCN" --out "$TMP/ref" --quiet
-check "the 3-host trajectory equals the single-process reference exactly" \
-  "$BIN/vsm-compare" "$TMP/dist/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
-
-# The traffic went over the virtual wire: every bridge port carried packets both ways.
+rx0=() tx0=()
 for ((h = 1; h <= HOSTS; h++)); do
-  rx=$(ip netns exec "$P-br" cat "/sys/class/net/p-h$h/statistics/rx_packets")
-  tx=$(ip netns exec "$P-br" cat "/sys/class/net/p-h$h/statistics/tx_packets")
-  check "host $h sent and received over the bridge (rx $rx, tx $tx packets)" \
-    test "$rx" -gt 1000 -a "$tx" -gt 1000
+  rx0[h]=$(ip netns exec "$P-br" cat "/sys/class/net/p-h$h/statistics/rx_packets")
+  tx0[h]=$(ip netns exec "$P-br" cat "/sys/class/net/p-h$h/statistics/tx_packets")
 done
+sus=""
+for ((r = 1; r <= RUNS; r++)); do
+  d=$TMP/run$r rc=0
+  "$RS" "$SCN" --hosts "$HF" --out "$d" --quiet >"$TMP/run$r.log" 2>&1 || rc=$?
+  check "ring150 run $r: run_scenario.sh --hosts exits 0 (got $rc: $(tail -n 3 "$TMP/run$r.log" | tr '\n' ' '))" test "$rc" = 0
+  su=$(jget "$d/summary.json" startup_seconds 2>/dev/null || echo none)
+  sus+=" $su"
+  check "ring150 run $r: starts within ${STARTUP_MAX} s (launch to clock start: $su s)" lt "$su" "$STARTUP_MAX"
+  check "ring150 run $r: equals vsm-reference at tolerance 0" \
+    "$BIN/vsm-compare" "$d/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
+  check "ring150 run $r: no process left (pids file)" none_alive "$d/pids"
+  left=$(on_hosts | tr '\n' ' ')
+  check "ring150 run $r: nothing left on any host (got: '$left')" test -z "$left"
+done
+echo "ring150 start-up over $RUNS runs (s):$sus"
+d=$TMP/run1
+# the placement: 50 nodes a host, each host one arc of the ring, the coordinator on h1
+for ((h = 1; h <= HOSTS; h++)); do
+  procs=$(awk -v h="h$h" '$1 == h { print NF - 2 }' "$d/logs/run_scenario.hosts")
+  want=$((h == 1 ? 51 : 50))
+  check "host h$h ran $want processes (got $procs)" test "$procs" = "$want"
+done
+# shellcheck disable=SC2016  # awk's fields
+check "the coordinator ran on h1" awk '$1 == "h1" && $3 == "coordinator" { f = 1 } END { exit !f }' "$d/logs/run_scenario.hosts"
+arcs=$(awk 'NR > 1 { for (i = 3; i <= NF; i++) if ($i != "coordinator") host[$i] = $1 }
+  END { c = 0; for (i = 1; i <= 150; i++) { j = i % 150 + 1; if (host[i] != host[j]) c++ }; print c }' "$d/logs/run_scenario.hosts")
+check "each host holds one arc: 3 ring edges cross hosts (got $arcs)" test "$arcs" = 3
+# each process's configuration: its host's interface, its peers by address and index
+n_cfg=$(grep -c 'VSM_DDS_ADDRESS=' "$d/logs/.spawn-h2")
+check "h2's 50 nodes get VSM_DDS_ADDRESS=$SUBNET.2 (got $n_cfg lines)" test "$(grep -c "VSM_DDS_ADDRESS=$SUBNET.2	" "$d/logs/.spawn-h2")" = 50
+check "h2's nodes name the coordinator by h1's address ($SUBNET.1:INDEX)" \
+  test "$(grep -cE "VSM_DDS_PEERS=$SUBNET\.1:[0-9]+" "$d/logs/.spawn-h2")" = 50
+# the traffic went over the virtual wire: every bridge port carried packets both ways
+for ((h = 1; h <= HOSTS; h++)); do
+  rx=$(($(ip netns exec "$P-br" cat "/sys/class/net/p-h$h/statistics/rx_packets") - rx0[h]))
+  tx=$(($(ip netns exec "$P-br" cat "/sys/class/net/p-h$h/statistics/tx_packets") - tx0[h]))
+  check "host $h sent and received over the bridge (rx $rx, tx $tx packets)" test "$rx" -gt 1000 -a "$tx" -gt 1000
+done
+
+# --- all processes of one host killed mid-run -------------------------------------------------
+d=$TMP/kill rc=0
+"$RS" "$SCN" --hosts "$HF" --out "$d" --quiet --t-end 60 >"$TMP/kill.log" 2>&1 &
+launcher=$!
+BG_PIDS+=("$launcher")
+check "kill run: the clock starts" wait_clock "$d" 60
+check "kill run: mid-run (rows past t = 0.05 s)" wait_rows "$d" 30 0.05
+victims=$(ip netns pids "$P-h2" | tr '\n' ' ')
+check "kill run: h2 runs 51 processes (its spawner and 50 nodes; got $(wc -w <<<"$victims"))" test "$(wc -w <<<"$victims")" = 51
+# only the processes in our own namespace h2, all of which our launcher started
+# shellcheck disable=SC2086
+kill -KILL $victims 2>/dev/null || true
+t0=$SECONDS
+wait "$launcher" || rc=$?
+BG_PIDS=()
+check "kill run: the launcher exits 1 (got $rc) within 30 s (took $((SECONDS - t0)) s)" test "$rc" = 1 -a $((SECONDS - t0)) -le 30
+h2nodes=$(awk '$1 == "h2" { for (i = 3; i <= NF; i++) print $i }' "$d/logs/run_scenario.hosts" | sort -n)
+range="node-$(head -1 <<<"$h2nodes")..node-$(tail -1 <<<"$h2nodes")"
+check "kill run: the error names host h2 and its nodes ($range)" \
+  grep -qE "host h2 \($SUBNET\.2\) lost: .*killed by SIGKILL; 50 of its processes ended without a status: $range" "$TMP/kill.log"
+check "kill run: the coordinator aborted (summary status aborted)" test "$(jget "$d/summary.json" status 2>/dev/null)" = aborted
+check "kill run: no process left (pids file)" none_alive "$d/pids"
+left=$(on_hosts | tr '\n' ' ')
+check "kill run: nothing left on any host (got: '$left')" test -z "$left"
+
+# --- bad hosts files: exit 2 naming FILE:LINE, nothing started ---------------------------------
+bad() { # bad NAME WANT_LINE PATTERN: the file $TMP/NAME.txt is refused
+  local f=$TMP/$1.txt rc=0 msg
+  msg=$("$RS" "$SCN" --hosts "$f" --out "$TMP/out-$1" --quiet 2>&1) || rc=$?
+  # shellcheck disable=SC2016  # the inner shell's arguments
+  check "$1: exit 2 naming $f:$2 (got $rc: $msg)" bash -c '[[ $1 == 2 ]] && grep -qE -- "$2" <<<"$3"' _ "$rc" "$f:$2: $3" "$msg"
+  check "$1: nothing started (no output directory)" test ! -e "$TMP/out-$1"
+}
+printf 'h1 %s.1 50 ip netns exec %s-h1\nh2 %s.2 50\nh3 %s.3 50 ip netns exec %s-h3\n' "$SUBNET" "$P" "$SUBNET" "$SUBNET" "$P" >"$TMP/fields.txt"
+bad fields 2 "want NAME ADDRESS SLOTS EXEC.*got 3"
+printf '# hosts\nh1 %s.1 50 ip netns exec %s-h1\n\nh2 %s.2 50 ip netns exec %s-h2\nh1 %s.3 50 ip netns exec %s-h3\n' "$SUBNET" "$P" "$SUBNET" "$P" "$SUBNET" "$P" >"$TMP/duplicate.txt"
+bad duplicate 5 "duplicate host name 'h1' \(already on line 2\)"
+printf 'h1 %s.1 50 ip netns exec %s-h1\nh2 %s.2 50 ip netns exec %s-h2\nh3 %s.3 40 ip netns exec %s-h3 # small\n' "$SUBNET" "$P" "$SUBNET" "$P" "$SUBNET" "$P" >"$TMP/slots.txt"
+bad slots 3 "too few slots: the 3 hosts hold 140 nodes \(h1 50 \+ h2 50 \+ h3 40\), the scenario .* has 150"
+left=$(on_hosts | tr '\n' ' ')
+check "bad files: nothing ran on any host (got: '$left')" test -z "$left"
 
 # --- teardown -------------------------------------------------------------------------------
 check "the namespaces are removed" "$NH" down --prefix "$P"
