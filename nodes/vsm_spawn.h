@@ -22,7 +22,10 @@
  * SIGTERM, SIGINT and SIGHUP to the nodes still running and sends SIGKILL to those still
  * running 2 s after the first (the launcher stops forked nodes only through their spawner:
  * an unreaped child's PID cannot have been reused), and exits when all have ended: 0, or 1 if
- * a node could not be started, 2 on a bad SPEC (naming the line). */
+ * a node could not be started, 2 on a bad SPEC (naming the line). With VSM_LAUNCHER_PID set it
+ * notices its launcher's death (the nodes then get 3 s before SIGTERM); VSM_LAUNCHER_PID=parent
+ * (run_scenario.sh --hosts) makes whatever process it was started under the launcher: the
+ * process a host's command prefix runs it under (the ssh session, srun's step daemon). */
 #ifndef VSM_SPAWN_H
 #define VSM_SPAWN_H
 
