@@ -121,8 +121,9 @@ vsm_hosts_run() {
 
   # --- layout and placement ---------------------------------------------------------------
   local addr_c=${H_ADDR[ch]} layout n_nodes total=0
-  # first the scenario's size (and every check the coordinator makes before a run)
-  layout=$(VSM_DDS_ADDRESS=$addr_c "$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" --domain "$DOMAIN" \
+  # first the scenario's size (and every check the coordinator makes before a run); an address
+  # (with the index the coordinator takes there: a layout is checked whole) lifts the one-host limit
+  layout=$(VSM_DDS_ADDRESS=$addr_c VSM_DDS_INDEX=0 "$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" --domain "$DOMAIN" \
     ${run:+--run "$run"} "${coord_flags[@]}") || exit 2
   n_nodes=$(grep -cv '^relay ' <<<"$layout")
   local sum_text=""
@@ -147,7 +148,7 @@ vsm_hosts_run() {
     ((share[h] > 0)) || continue
     sizes+="${sizes:+,}${share[h]}" block_host+=("$h")
   done
-  layout=$(VSM_DDS_ADDRESS=$addr_c "$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" --domain "$DOMAIN" \
+  layout=$(VSM_DDS_ADDRESS=$addr_c VSM_DDS_INDEX=0 "$BUILD_DIR/vsm-coordinator" --dds-layout "$scenario" --domain "$DOMAIN" \
     ${run:+--run "$run"} --blocks "$sizes" "${coord_flags[@]}") || exit 2
   local -A host_of=() pos_id=() nbs_of=() idx=()
   local ids="" relay_pos="" relay_nbs="" id pos slot nbs
@@ -355,9 +356,12 @@ vsm_hosts_run() {
       npid[$id]=${line#* } nstat[$id]=""
     done
   done
-  {
-    printf '%s\n' "${!left[@]}"
-    for id in "${!npid[@]}"; do echo "${npid[$id]}"; done
+  { # NAME PID lines, as on one host (a spawner is spawner-HOST; remote PIDs are the host's)
+    [[ -z ${coord_pid:-} ]] || echo "coordinator $coord_pid"
+    for id in $(printf '%s\n' "${!npid[@]}" | sort -n); do
+      if [[ $id == relay ]]; then echo "relay ${npid[$id]}"; else echo "node-$id ${npid[$id]}"; fi
+    done
+    for ((h = 0; h < nh; h++)); do [[ -z ${sp[h]:-} ]] || echo "spawner-${H_NAME[h]} ${sp[h]}"; done
   } >"$out/pids"
   echo "$prog: run $run on $nh hosts: $(for ((h = 0; h < nh; h++)); do
     printf '%s%s %s' "$( ((h)) && echo '; ')" "${H_NAME[h]}" "$(wc -w <<<"${host_procs[h]:-}" | tr -d ' ') processes"
