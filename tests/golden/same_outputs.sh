@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # same_outputs.sh: the proof that a refactoring changed nothing. It runs every shipped study and
 # scenario (paper.sh's two cases, ieee39.sh, families.sh --quick, delay_sweep.sh on a few
-# values, the test data scenarios and a case9 grid, each over DDS and through vsm-reference)
-# and keeps, per run, trajectory.csv, coi.csv, events.csv and summary.json without the fields
-# that depend on timing or identity (run_id, wall_seconds, startup_seconds, latency, pids,
-# paths). Two records of the same code are byte-identical; a refactoring must keep them so.
+# values and its --critical bisection, the test data scenarios and a case9 grid, each over DDS
+# and through vsm-reference) and keeps, per run, trajectory.csv, coi.csv, events.csv and
+# summary.json without the fields that depend on timing or identity (run_id, wall_seconds,
+# startup_seconds, latency, pids, paths). Two records of the same code are byte-identical; a
+# refactoring must keep them so.
 #
 #   tests/golden/same_outputs.sh record DIR      run everything, write the normalised record
 #   tests/golden/same_outputs.sh compare A B     exit 0 if two records are byte-identical
@@ -72,8 +73,15 @@ record() { # DIR
     { echo "$prog: ieee39.sh failed" >&2; fail=1; }
   "$LS/families.sh" --out "$raw/families" --quick --domain "$DOMAIN" --jobs 2 --no-build >/dev/null 2>&1 ||
     { echo "$prog: families.sh failed" >&2; fail=1; }
+  # (--domain-base: the caller's domains DOMAIN and DOMAIN+1, not VSM_DOMAIN+100 lowered to 228-229)
   VSM_DOMAIN=$DOMAIN "$LS/delay_sweep.sh" "$repo/tests/data/scenarios/sweep_short.json" --param coupling \
-    --values 0,0.05,0.12 --out "$raw/sweep" --jobs 2 >/dev/null 2>&1 || { echo "$prog: delay_sweep.sh failed" >&2; fail=1; }
+    --values 0,0.05,0.12 --out "$raw/sweep" --jobs 2 --domain-base "$DOMAIN" >/dev/null 2>&1 ||
+    { echo "$prog: delay_sweep.sh failed" >&2; fail=1; }
+  # the --critical bisection: its runs, critical.json, the table and each controller's progress
+  # lines without the wall times and domains
+  VSM_DOMAIN=$DOMAIN "$LS/delay_sweep.sh" "$repo/tests/data/scenarios/sweep_coarse.json" --param coupling \
+    --critical --max-delay 1.0 --out "$raw/critical" --jobs 2 --domain-base "$DOMAIN" \
+    >"$raw/critical.out" 2>"$raw/critical.err" || { echo "$prog: delay_sweep.sh --critical failed" >&2; fail=1; }
   "$BUILD_DIR/vsm-grid" "$repo/cases/case9.m" --out "$raw/case9.json" --t-end 3 --controller pi_washout --kp 0.5 --ki 0.5 --tau 1 >/dev/null 2>&1 ||
     { echo "$prog: vsm-grid case9 failed" >&2; fail=1; }
   local s name
@@ -92,6 +100,16 @@ record() { # DIR
   # the study tables, without the columns that are wall times
   [[ -f $raw/sweep/sweep.csv ]] && cut -d, -f1-7 "$raw/sweep/sweep.csv" >"$out/sweep/sweep.csv"
   [[ -f $raw/families/results.csv ]] && cut -d, -f1-14 "$raw/families/results.csv" >"$out/families/results.csv"
+  if [[ -f $raw/critical/critical.json ]]; then
+    mkdir -p "$out/critical"
+    cp "$raw/critical/critical.json" "$out/critical/critical.json"
+    sed "s#$raw#RAW#g" "$raw/critical.out" >"$out/critical/stdout.txt"
+    local c
+    for c in none pi_washout; do
+      grep "critical $c:" "$raw/critical.err" | sed -E 's/ \([0-9.]+ s\)$//; s/, domain [0-9]+\)/)/' \
+        >"$out/critical/progress-$c.txt" || true
+    done
+  fi
   local n
   n=$(find "$out" -name summary.json | wc -l)
   echo "$prog: $n runs recorded in $out" >&2
