@@ -26,7 +26,7 @@ add_library(vsm_numerics STATIC
   numerics/vsm_status.c numerics/vsm_model.c numerics/vsm_law.c numerics/vsm_law_vsm.c
   numerics/vsm_law_droop.c numerics/vsm_law_dvoc.c numerics/vsm_law_sg.c numerics/vsm_rk4.c numerics/vsm_exchange.c numerics/vsm_network.c
   numerics/vsm_equilibrium.c numerics/vsm_metrics.c numerics/vsm_delay.c
-  numerics/vsm_histo.c numerics/vsm_analysis.c numerics/vsm_grid.c)
+  numerics/vsm_bisect.c numerics/vsm_histo.c numerics/vsm_analysis.c numerics/vsm_grid.c)
 target_include_directories(vsm_numerics PUBLIC numerics)
 target_link_libraries(vsm_numerics PUBLIC GSL::gsl m)
 
@@ -99,6 +99,9 @@ target_link_libraries(vsm-json PRIVATE vsm_core)
 # the metrics of a finished run that summary.json does not hold (the studies' tables)
 add_executable(vsm-metrics tools/vsm_metrics.c)
 target_link_libraries(vsm-metrics PRIVATE vsm_core)
+# the decisions of delay_sweep.sh --critical (the bisection for the critical delay)
+add_executable(vsm-bisect tools/vsm_bisect.c)
+target_link_libraries(vsm-bisect PRIVATE vsm_core)
 
 # --- benchmarks (bench/README.md) ----------------------------------------------------------
 add_executable(vsm-ring-floor bench/ring_floor.c)

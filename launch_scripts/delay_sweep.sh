@@ -193,7 +193,9 @@ else
   ((domain_base + jobs - 1 <= 229)) || domain_base=$((230 - jobs))
 fi
 
-for b in vsm-scenario vsm-json vsm-coordinator vsm-node; do
+bins=(vsm-scenario vsm-json vsm-coordinator vsm-node)
+((!critical)) || bins+=(vsm-bisect)
+for b in "${bins[@]}"; do
   [[ -x $BUILD_DIR/$b ]] || { echo "$prog: error: $BUILD_DIR/$b not found: build first (cmake --build build)" >&2; exit 2; }
 done
 [[ -r $scenario && -f $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
@@ -310,7 +312,7 @@ fail_run() { # fail_run WHAT DIR RC
 
 rows=$stage/rows.csv
 : >"$rows"
-declare -A crit_lo=() crit_hi=() crit_sim=() crit_pred=()
+declare -A crit_sim=() crit_pred=()
 
 steps_value() { canon "$(awk -v n="$1" -v d="$dt" 'BEGIN { print n * d }')"; }
 
@@ -324,41 +326,42 @@ crit_queue() {
   queue+=("crit:$c:$n")
 }
 
+# crit_next CONTROLLER: the search's next step after its results so far, decided by vsm-bisect
+# (the bound, then 0, then each bracket's midpoint to one step): queue that run, or note the end
+# and set crit_sim.
+declare -A crit_runs=() # per controller: its results so far, "STEPS:stable STEPS:unstable ..."
+crit_next() {
+  local c=$1 line d=() v
+  # shellcheck disable=SC2086  # the results are one word each
+  line=$("$BUILD_DIR/vsm-bisect" "$max_steps" ${crit_runs[$c]:-}) ||
+    die "critical search for $c: vsm-bisect refused the results (${crit_runs[$c]:-none})"
+  read -r -a d <<<"$line"
+  case ${d[0]:-} in
+    next)
+      ((${#d[@]} == 2)) ||
+        note "critical $c: bracket [$(steps_value "${d[2]}"), $(steps_value "${d[3]}")] s ($((d[3] - d[2])) steps)"
+      crit_queue "$c" "${d[1]}" ;;
+    none)
+      crit_sim[$c]=null
+      v=$(steps_value "$max_steps")
+      note "critical $c: stable at the search bound $v s: no critical delay in [0, $v]" ;;
+    bound) crit_sim[$c]=0 ;;
+    zero)
+      crit_sim[$c]=0
+      note "critical $c: already unstable without delay" ;;
+    found)
+      crit_sim[$c]=$(steps_value "${d[2]}")
+      note "critical $c: stable at $(steps_value "${d[1]}") s, unstable at ${crit_sim[$c]} s" ;;
+    *) die "critical search for $c: vsm-bisect said '$line'" ;;
+  esac
+}
+
 # crit_done CONTROLLER STEPS STABLE: advance that controller's search after a run.
 crit_done() {
-  local c=$1 n=$2 st=$3 v
-  v=$(steps_value "$n")
-  if [[ -z ${crit_hi[$c]:-} ]]; then # the run at the upper bound
-    if [[ $st == true ]]; then
-      crit_sim[$c]=null
-      note "critical $c: stable at the search bound $v s: no critical delay in [0, $v]"
-      return
-    fi
-    crit_hi[$c]=$n
-    if ((n == 0)); then crit_sim[$c]=0; return; fi
-    crit_queue "$c" 0
-    return
-  fi
-  if [[ -z ${crit_lo[$c]:-} ]]; then # the run at 0
-    if [[ $st == false ]]; then
-      crit_sim[$c]=0
-      note "critical $c: already unstable without delay"
-      return
-    fi
-    crit_lo[$c]=0
-  elif [[ $st == true ]]; then
-    crit_lo[$c]=$n
-  else
-    crit_hi[$c]=$n
-  fi
-  local lo=${crit_lo[$c]} hi=${crit_hi[$c]}
-  if ((hi - lo <= 1)); then
-    crit_sim[$c]=$(steps_value "$hi")
-    note "critical $c: stable at $(steps_value "$lo") s, unstable at ${crit_sim[$c]} s"
-    return
-  fi
-  note "critical $c: bracket [$(steps_value "$lo"), $(steps_value "$hi")] s ($((hi - lo)) steps)"
-  crit_queue "$c" $(((lo + hi) / 2))
+  local c=$1 n=$2 st=unstable
+  [[ $3 != true ]] || st=stable
+  crit_runs[$c]+=" $n:$st"
+  crit_next "$c"
 }
 
 # Start the critical searches (after the sweep's cases in the queue), with the predictions.
@@ -381,7 +384,7 @@ if ((critical)); then
         warn "vsm-analyze failed for $c (see $out/critical/$c/analysis.log): predicted null"
       fi
     fi
-    crit_queue "$c" "$max_steps"
+    crit_next "$c"
   done
 fi
 
