@@ -70,15 +70,37 @@ int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, s
   return -1;
 }
 
+int vsm_cli_options(int argc, char **argv, const char *shortopts, const struct option *longopts,
+                    char *err, size_t errlen) {
+  opterr = 0;
+  const int c = getopt_long(argc, argv, shortopts, longopts, NULL);
+  if (c == ':') {
+    snprintf(err, errlen, "option %s needs a value (see --help)", argv[optind - 1]);
+    return '?';
+  }
+  if (c == '?') {
+    snprintf(err, errlen, "unknown option %s (see --help)", argv[optind - 1]);
+    return '?';
+  }
+  return c;
+}
+
+int vsm_cli_operands(int argc, int min, int max, const char *what, char *err, size_t errlen) {
+  const int n = argc - optind;
+  if (n >= min && (max < 0 || n <= max))
+    return 0;
+  snprintf(err, errlen, "expected %s (see --help)", what);
+  return -1;
+}
+
 int vsm_cli_getopt(int argc, char **argv, vsm_cli_flags *f, char *err, size_t errlen) {
   if (!f->begun) {
     f->begun = 1;
     if (f->domain && vsm_cli_env_domain(f->domain, err, errlen) != 0)
       return '?';
   }
-  opterr = 0;
   for (;;) {
-    const int c = getopt_long(argc, argv, f->shortopts, f->longopts, NULL);
+    const int c = vsm_cli_options(argc, argv, f->shortopts, f->longopts, err, errlen);
     if (c == -1) {
       if (!f->operands && optind != argc) {
         snprintf(err, errlen, "unexpected argument '%s' (see --help)", argv[optind]);
@@ -87,7 +109,9 @@ int vsm_cli_getopt(int argc, char **argv, vsm_cli_flags *f, char *err, size_t er
       return -1;
     }
     long v;
-    if (c == 'r' && f->run) {
+    if (c == '?') {
+      return '?';
+    } else if (c == 'r' && f->run) {
       if (vsm_cli_run_id(optarg, f->run) != 0) {
         snprintf(err, errlen, "--run must be a non-zero hex number of at most 8 digits (got '%s')", optarg);
         return '?';
@@ -101,12 +125,6 @@ int vsm_cli_getopt(int argc, char **argv, vsm_cli_flags *f, char *err, size_t er
     } else if (c == 't' && f->timeout) {
       if (vsm_cli_seconds("--timeout", optarg, f->timeout, err, errlen) != 0)
         return '?';
-    } else if (c == ':') {
-      snprintf(err, errlen, "option %s needs a value (see --help)", argv[optind - 1]);
-      return '?';
-    } else if (c == '?') {
-      snprintf(err, errlen, "unknown option %s (see --help)", argv[optind - 1]);
-      return '?';
     } else {
       return c;
     }

@@ -23,7 +23,20 @@ double vsm_cli_wall(void);
 /* A duration flag: seconds in [0.1, 3600]. 0 on success; -1 with the message in err. */
 int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, size_t errlen);
 
-/* The command line of the DDS programs: getopt_long() with what they share handled here.
+/* The command line of every program: getopt_long() (no message of its own) with the usage
+ * errors formatted here, so every program words them alike. Call it until it returns -1 (the
+ * operands are then argv[optind..]); it returns the program's flags one by one, or '?' for an
+ * unknown option or a missing value with the message in err ("unknown option --x (see
+ * --help)", "option --out needs a value (see --help)"). shortopts starts with ':' (or "+:" to
+ * stop at the first operand). The tools without DDS use it directly; vsm_cli_getopt() adds
+ * what the DDS programs share. */
+int vsm_cli_options(int argc, char **argv, const char *shortopts, const struct option *longopts,
+                    char *err, size_t errlen);
+/* The number of operands after vsm_cli_options() returned -1: 0 if it is at least min and at
+ * most max (max < 0: no limit); -1 otherwise, with "expected WHAT (see --help)" in err. */
+int vsm_cli_operands(int argc, int min, int max, const char *what, char *err, size_t errlen);
+
+/* The command line of the DDS programs: vsm_cli_options() with what they share handled here.
  * Set up one vsm_cli_flags (fields not named are 0) and call vsm_cli_getopt() until it
  * returns -1. It takes -r/--run RUN_ID into *run, -d/--domain D into *domain (whose default,
  * read at the first call, is $VSM_DOMAIN) and -t/--timeout S into *timeout, each only where

@@ -324,8 +324,8 @@ int main(int argc, char **argv) {
                                        {NULL, 0, NULL, 0}};
   int json = 0, search = 1, c;
   double max_delay = 2.0, below_hz = 0.0;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":jd:b:nh", opts, NULL)) != -1) {
+  char err[1024];
+  while ((c = vsm_cli_options(argc, argv, ":jd:b:nh", opts, err, sizeof err)) != -1) {
     switch (c) {
     case 'j': json = 1; break;
     case 'n': search = 0; break;
@@ -343,20 +343,14 @@ int main(int argc, char **argv) {
       }
       break;
     case 'h': usage(stdout); return 0;
-    case ':':
-      VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]);
-      return 2;
-    default:
-      VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]);
-      return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
   }
-  if (optind != argc - 1) {
-    VSM_ERROR("expected exactly one SCENARIO.json argument (see --help)");
+  if (vsm_cli_operands(argc, 1, 1, "exactly one SCENARIO.json argument", err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
     return 2;
   }
   gsl_set_error_handler_off(); /* GSL failures come back as status codes */
-  char err[1024];
   vsm_scenario s = {0};
   vsm_plan plan;
   int rc = vsm_plan_load(argv[optind], &s, &plan, err, sizeof err);

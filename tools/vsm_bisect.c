@@ -41,14 +41,21 @@ static void usage(FILE *f) {
 
 int main(int argc, char **argv) {
   vsm_log_init("vsm-bisect", VSM_LOG_INFO);
-  if (argc == 2 && (strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "--help") == 0)) {
-    usage(stdout);
-    return 0;
+  static const struct option opts[] = {{"help", no_argument, NULL, 'h'}, {NULL, 0, NULL, 0}};
+  char err[1024];
+  int c;
+  while ((c = vsm_cli_options(argc, argv, "+:h", opts, err, sizeof err)) != -1) {
+    switch (c) {
+    case 'h': usage(stdout); return 0;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
+    }
   }
-  if (argc < 2) {
-    VSM_ERROR("expected MAX_STEPS (see --help)");
+  if (vsm_cli_operands(argc, 1, -1, "MAX_STEPS and the results so far", err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
     return 2;
   }
+  argc -= optind - 1; /* argv[1] is MAX_STEPS */
+  argv += optind - 1;
   long max_steps;
   if (vsm_cli_long(argv[1], 0, LONG_MAX / 2, &max_steps) != 0) { /* (lo + hi) cannot overflow */
     VSM_ERROR("MAX_STEPS must be a non-negative integer (got '%s')", argv[1]);

@@ -41,8 +41,8 @@ int main(int argc, char **argv) {
                                        {NULL, 0, NULL, 0}};
   double tol = 1e-9;
   int c;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":t:h", opts, NULL)) != -1) {
+  char err[1024];
+  while ((c = vsm_cli_options(argc, argv, ":t:h", opts, err, sizeof err)) != -1) {
     switch (c) {
     case 't':
       if (vsm_cli_double(optarg, 0.0, 1e300, &tol) != 0) {
@@ -56,12 +56,11 @@ int main(int argc, char **argv) {
              "  -t, --tol X   pass if every difference is <= X (default 1e-9)\n"
              "Exit status: 0 within tolerance, 1 not, 2 usage or format error.\n");
       return 0;
-    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
-    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
   }
-  if (argc - optind != 2) {
-    VSM_ERROR("expected two trajectory files (see --help)");
+  if (vsm_cli_operands(argc, 2, 2, "two trajectory files", err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
     return 2;
   }
   FILE *f[2];

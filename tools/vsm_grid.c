@@ -185,8 +185,8 @@ int main(int argc, char **argv) {
   double dt = DEF_DT, t_end = DEF_T_END, output = DEF_OUTPUT, kp = NAN, ki = NAN, tau = NAN;
   int pi = 0, solve_pf = 0, c;
   vsm_dyn_rule rule = VSM_DYN_RULE_NONE;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":o:n:y:c:r:sqh", opts, NULL)) != -1) {
+  char err[1024];
+  while ((c = vsm_cli_options(argc, argv, ":o:n:y:c:r:sqh", opts, err, sizeof err)) != -1) {
     double *num = NULL, lo = 0.0, hi = 1e12;
     const char *flag = NULL;
     switch (c) {
@@ -225,12 +225,7 @@ int main(int argc, char **argv) {
     case 'r': redpath = optarg; break;
     case 'q': vsm_log_set_level(VSM_LOG_WARN); break;
     case 'h': usage(stdout); return 0;
-    case ':':
-      VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]);
-      return 2;
-    default:
-      VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]);
-      return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
     if (num && vsm_cli_double(optarg, lo, hi, num) != 0) {
       VSM_ERROR("%s must be a number %s (got '%s')", flag,
@@ -238,8 +233,8 @@ int main(int argc, char **argv) {
       return 2;
     }
   }
-  if (optind != argc - 1) {
-    VSM_ERROR("expected exactly one CASE.m argument (see --help)");
+  if (vsm_cli_operands(argc, 1, 1, "exactly one CASE.m argument", err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
     return 2;
   }
   if (!out) {
@@ -262,7 +257,6 @@ int main(int argc, char **argv) {
   }
   gsl_set_error_handler_off(); /* GSL failures come back as status codes */
 
-  char err[1024];
   int status = 2;
   vsm_matpower cs;
   vsm_dyn dyn = {0};

@@ -18,6 +18,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "vsm_cli.h"
 #include "vsm_log.h"
 
 #define MAX_FILE (64u << 20) /* bytes: far above any summary or scenario */
@@ -208,19 +209,18 @@ int main(int argc, char **argv) {
                                        {NULL, 0, NULL, 0}};
   const char *dflt = NULL;
   int c;
-  opterr = 0;
+  char err[1024];
   /* "+": options only before FILE, so a path may start with '-' */
-  while ((c = getopt_long(argc, argv, "+:d:sh", opts, NULL)) != -1) {
+  while ((c = vsm_cli_options(argc, argv, "+:d:sh", opts, err, sizeof err)) != -1) {
     switch (c) {
     case 'd': dflt = optarg; break;
     case 's': shortest = 1; break;
     case 'h': usage(stdout); return 0;
-    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
-    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
   }
-  if (argc - optind < 2) {
-    VSM_ERROR("expected FILE and at least one PATH (see --help)");
+  if (vsm_cli_operands(argc, 2, -1, "FILE and at least one PATH", err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
     return 2;
   }
   const char *file = argv[optind];

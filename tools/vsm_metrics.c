@@ -156,8 +156,8 @@ int main(int argc, char **argv) {
   double t0 = 0.0, ref = 0.0, dp = 0.0;
   int have_ref = 0, have_share = 0, c;
   long share_node = 0;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":t:r:s:h", opts, NULL)) != -1) {
+  char err[1024];
+  while ((c = vsm_cli_options(argc, argv, ":t:r:s:h", opts, err, sizeof err)) != -1) {
     switch (c) {
     case 't':
       if (vsm_cli_double(optarg, 0.0, 1e9, &t0) != 0) {
@@ -187,12 +187,11 @@ int main(int argc, char **argv) {
       break;
     }
     case 'h': usage(stdout); return 0;
-    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
-    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
   }
-  if (optind != argc - 1) {
-    VSM_ERROR("expected exactly one RUN_DIR (see --help)");
+  if (vsm_cli_operands(argc, 1, 1, "exactly one RUN_DIR", err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
     return 2;
   }
   const char *dir = argv[optind];

@@ -36,27 +36,21 @@ int main(int argc, char **argv) {
                                        {NULL, 0, NULL, 0}};
   const char *out = NULL, *replay = NULL;
   int quiet = 0, force_size = 0, c;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":o:p:qFh", opts, NULL)) != -1) {
+  char err[1024];
+  while ((c = vsm_cli_options(argc, argv, ":o:p:qFh", opts, err, sizeof err)) != -1) {
     switch (c) {
     case 'o': out = optarg; break;
     case 'p': replay = optarg; break;
     case 'q': quiet = 1; break;
     case 'F': force_size = 1; break;
     case 'h': usage(stdout); return 0;
-    case ':':
-      VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]);
-      return 2;
-    default:
-      VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]);
-      return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
   }
-  if (optind != argc - 1) {
-    VSM_ERROR("expected exactly one SCENARIO.json argument (see --help)");
+  if (vsm_cli_operands(argc, 1, 1, "exactly one SCENARIO.json argument", err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
     return 2;
   }
-  char err[1024];
   const vsm_run_request q = {.scenario = argv[optind],
                              .t_end = NAN,
                              .replay = replay,

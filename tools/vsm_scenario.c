@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "vsm_file.h"
+#include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
@@ -86,8 +87,8 @@ int main(int argc, char **argv) {
   const char *out = NULL;
   const char *sets[256];
   int nset = 0, c;
-  opterr = 0;
-  while ((c = getopt_long(argc, argv, ":s:o:h", opts, NULL)) != -1) {
+  char err[1024];
+  while ((c = vsm_cli_options(argc, argv, ":s:o:h", opts, err, sizeof err)) != -1) {
     switch (c) {
     case 's':
       if (nset == 256) {
@@ -103,12 +104,11 @@ int main(int argc, char **argv) {
              "to OUT (default stdout), after checking that the result is a valid scenario.\n"
              "Example: vsm-scenario paper_pi.json --set delay.coupling=0.05 --set controller=none\n");
       return 0;
-    case ':': VSM_ERROR("option %s needs a value (see --help)", argv[optind - 1]); return 2;
-    default: VSM_ERROR("unknown option %s (see --help)", argv[optind - 1]); return 2;
+    default: VSM_ERROR("%s", err); return 2; /* '?': a usage error */
     }
   }
-  if (optind != argc - 1) {
-    VSM_ERROR("expected exactly one IN.json argument (see --help)");
+  if (vsm_cli_operands(argc, 1, 1, "exactly one IN.json argument", err, sizeof err) != 0) {
+    VSM_ERROR("%s", err);
     return 2;
   }
   const char *in = argv[optind];
@@ -132,7 +132,6 @@ int main(int argc, char **argv) {
     }
   char *res = cJSON_Print(root);
   cJSON_Delete(root);
-  char err[1024];
   vsm_scenario s = {0};
   char label[600];
   snprintf(label, sizeof label, "%s (modified)", in);
