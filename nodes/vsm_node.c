@@ -185,6 +185,7 @@ out:
   free(c.ha2);
   free(c.ha3);
   free(c.ha4);
+  vsm_codec_node_config_free(&c.cfg_in);
   vsm_codec_network_free(&c.net);
   for (size_t k = 0; k < c.n_nets; k++)
     vsm_codec_network_free(&c.nets[k]);

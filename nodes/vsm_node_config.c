@@ -4,7 +4,8 @@
  * the one-round exchange the Network (every node's parameters and the graph) gives the two-hop
  * neighbourhood: the members whose States the node reads, and per neighbour the inputs of its
  * round A in its own summation order. A Network may arrive before the node's Config: up to
- * four are kept until the Config names the run. */
+ * four are kept until the Config names the run. The take callback of Config only copies the
+ * node's own sample out of DDS; the node's main thread applies it (node_apply_config). */
 #include <math.h>
 #include <pthread.h>
 #include <stdio.h>
@@ -32,17 +33,30 @@ void node_on_config(void *ctx, const void *sample, int alive, double latency) {
     return;
   if (c->o->run && cfg->run != c->o->run)
     return;
+  /* Ours: only copied out of the loaned sample here (vsm_codec's plain form); the main thread
+   * sizes and allocates the node from it in node_apply_config(), after the take. */
   c->have_cfg = 1;
   c->run = cfg->run;
-  vsm_node_config nc;
-  const int drc = vsm_codec_config_decode(cfg, &nc);
+  c->cfg_in_rc = vsm_codec_config_decode(cfg, &c->cfg_in);
+  c->cfg_in_pending = 1;
+}
+
+void node_apply_config(node_ctx *c) {
+  if (!c->cfg_in_pending)
+    return;
+  c->cfg_in_pending = 0;
+  vsm_node_config nc = c->cfg_in;
+  memset(&c->cfg_in, 0, sizeof c->cfg_in);
+  const int drc = c->cfg_in_rc;
   if (drc != VSM_OK) {
+    vsm_codec_node_config_free(&nc);
     c->cfg_rejected = 1;
     snprintf(c->reason, sizeof c->reason, "%s", drc == VSM_ENOMEM ? "out of memory"
                                                  : "the coordinator's Config is malformed");
     return;
   }
   if (nc.rejected) {
+    vsm_codec_node_config_free(&nc);
     c->cfg_rejected = 1;
     snprintf(c->reason, sizeof c->reason, "%s", nc.reason);
     return;

@@ -88,6 +88,8 @@ typedef struct {
   uint32_t run;
   /* configuration from the coordinator */
   int have_cfg, cfg_rejected;
+  vsm_node_config cfg_in; /* our Config as node_on_config copied it, until node_apply_config */
+  int cfg_in_pending, cfg_in_rc; /* cfg_in is there to apply; the copy's status */
   int joined; /* run partition readers exist */
   vsm_exchange exchange; /* the run's exchange (Config.exchange, vsm_exchange.h) */
   int zoh;       /* the zoh exchange: neighbours' step-start angles at every stage, no Stage */
@@ -158,6 +160,9 @@ typedef int (*ready_fn)(node_ctx *c);
 
 /* vsm_node_config.c */
 void node_on_config(void *ctx, const void *sample, int alive, double latency);
+/* The main thread's half of node_on_config: our Config, if one came, checked and applied
+ * (the law, the neighbours, the rings sized and allocated). */
+void node_apply_config(node_ctx *c);
 void node_use_network(node_ctx *c, const vsm_wire_network *n);
 void node_on_network(void *ctx, const void *sample, int alive, double latency);
 

@@ -21,8 +21,9 @@ static int drain(node_ctx *c) {
   int rc;
   /* Always drain Config: every node hears every node's answer, and a sample left in a reader
    * would keep the waitset triggered (a busy loop). */
-  if (vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, node_on_config, c) < 0 ||
-      vsm_bus_take(c->bus, VSM_TOPIC_NETWORK, node_on_network, c) < 0)
+  const int taken = vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, node_on_config, c);
+  node_apply_config(c); /* here, out of the take, and before the Networks (they need it) */
+  if (taken < 0 || vsm_bus_take(c->bus, VSM_TOPIC_NETWORK, node_on_network, c) < 0)
     return VSM_EDDS;
   if (c->have_cfg && c->hop && !c->have_net) /* a Network that came before our Config */
     for (size_t k = 0; k < c->n_nets && !c->have_net; k++)
