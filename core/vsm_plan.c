@@ -376,17 +376,6 @@ fail:
   return rc;
 }
 
-int vsm_plan_load(const char *path, vsm_scenario *s, vsm_plan *plan, char *err, size_t errlen) {
-  memset(plan, 0, sizeof *plan);
-  int rc = vsm_scenario_load(path, s, err, errlen);
-  if (rc != VSM_OK)
-    return rc;
-  rc = vsm_plan_build(s, plan, err, errlen);
-  if (rc != VSM_OK)
-    vsm_scenario_free(s);
-  return rc;
-}
-
 void vsm_plan_free(vsm_plan *plan) {
   free(plan->params);
   free(plan->nb_off);

@@ -69,9 +69,6 @@ typedef struct {
  * in err naming the scenario file. */
 int vsm_plan_build(const vsm_scenario *s, vsm_plan *plan, char *err, size_t errlen);
 void vsm_plan_free(vsm_plan *plan);
-/* Load a scenario file and build its plan; on error both are left freed and err holds the one
- * line to show (the scenario's or the plan's). */
-int vsm_plan_load(const char *path, vsm_scenario *s, vsm_plan *plan, char *err, size_t errlen);
 
 /* The broadcast reference omega_ref (the scenario's schedule) at t_n, t_n + h/2, t_n + h for
  * step n >= 0. A value that changes at t (a schedule step or a run-time change) belongs only

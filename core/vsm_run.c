@@ -69,7 +69,8 @@ int vsm_run_describe(const vsm_run_request *q, vsm_run *r, char *err, size_t err
   char rerr[1024] = "";
   int read_rc = VSM_OK;
   memset(r, 0, sizeof *r);
-  int rc = vsm_scenario_load(q->scenario, &r->s, err, errlen);
+  int rc = q->text ? vsm_scenario_parse(q->text, q->text_len, q->scenario, &r->s, err, errlen)
+                   : vsm_scenario_load(q->scenario, &r->s, err, errlen);
   if (rc != VSM_OK)
     return rc;
   if (!isnan(q->t_end) && (rc = set_t_end(&r->s, q->t_end, err, errlen)) != VSM_OK)

@@ -1,6 +1,7 @@
 /* vsm_run: the description of one run, built once per process from the scenario file and the
  * command line's overrides, and used by every program that runs or lays out a run
- * (vsm-coordinator's run, its --check and --dds-layout, vsm-reference):
+ * (vsm-coordinator's run, its --check and --dds-layout, vsm-reference, vsm-analyze, and
+ * vsm-grid's check of what it writes):
  *   - the scenario, loaded once, with the run's length: --t-end (a whole number of steps, or
  *     inf: open-ended) and then a replayed events.csv's stop, both applied and validated here,
  *     before anything is derived, so nothing changes the scenario afterwards;
@@ -32,7 +33,10 @@ typedef enum {
 } vsm_run_size_rule;
 
 typedef struct {
-  const char *scenario;       /* path */
+  const char *scenario;       /* path (with text: the name its errors give) */
+  const char *text;           /* the scenario's text instead of the file's (vsm-grid checks
+                                 what it is about to write, the unit tests their fixtures) */
+  size_t text_len;
   double t_end;               /* --t-end, s: NAN the scenario's own, INFINITY open-ended */
   const char *replay;         /* --replay: events.csv to apply instead of the disturbances */
   int force_size;             /* --force-size: no output size limit */

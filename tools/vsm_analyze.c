@@ -17,6 +17,7 @@
 #include "vsm_law.h"
 #include "vsm_log.h"
 #include "vsm_plan.h"
+#include "vsm_run.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
 
@@ -351,27 +352,30 @@ int main(int argc, char **argv) {
     return 2;
   }
   gsl_set_error_handler_off(); /* GSL failures come back as status codes */
-  vsm_scenario s = {0};
-  vsm_plan plan;
-  int rc = vsm_plan_load(argv[optind], &s, &plan, err, sizeof err);
+  /* the run as every program describes it; no outputs, so no output size limit */
+  const vsm_run_request q = {.scenario = argv[optind], .t_end = NAN, .force_size = 1};
+  vsm_run run;
+  int rc = vsm_run_describe(&q, &run, err, sizeof err);
   if (rc != VSM_OK) {
     VSM_ERROR("%s", err);
     return 2;
   }
+  const vsm_scenario *s = &run.s;
+  const vsm_plan *plan = &run.plan;
   int status = 1;
   double *A0 = NULL, *A1 = NULL, *A = NULL, *pf = NULL;
   vsm_mode *modes = NULL;
   vsm_analysis_state *st = NULL;
-  if (!plan.have_final_eq) {
+  if (!plan->have_final_eq) {
     VSM_ERROR("%s: no post-disturbance equilibrium exists (the powers after the disturbances "
               "exceed what the coupling can carry), so there is nothing to linearise",
-              s.path);
+              s->path);
     status = 2;
     goto done;
   }
-  size_t dim = vsm_analysis_dim(s.n, plan.params);
+  size_t dim = vsm_analysis_dim(s->n, plan->params);
   if (dim == 0) {
-    VSM_ERROR("%s: cannot linearise (unknown node type or controller)", s.path);
+    VSM_ERROR("%s: cannot linearise (unknown node type or controller)", s->path);
     goto done;
   }
   A0 = malloc(dim * dim * sizeof *A0);
@@ -384,42 +388,42 @@ int main(int argc, char **argv) {
     VSM_ERROR("out of memory");
     goto done;
   }
-  rc = vsm_analysis_linearise_phi(s.n, plan.params, s.K, s.lossy ? s.phi : NULL,
-                                  plan.theta_final_eq, A0, A1);
+  rc = vsm_analysis_linearise_phi(s->n, plan->params, s->K, s->lossy ? s->phi : NULL,
+                                  plan->theta_final_eq, A0, A1);
   if (rc != VSM_OK) {
-    VSM_ERROR("%s: linearisation failed: %s", s.path, vsm_strstatus(rc));
+    VSM_ERROR("%s: linearisation failed: %s", s->path, vsm_strstatus(rc));
     goto done;
   }
   for (size_t k = 0; k < dim * dim; k++)
     A[k] = A0[k] + A1[k];
-  vsm_analysis_states(s.n, plan.params, st);
-  report r = {&s, &plan, dim, st, modes, NULL, 0, 0, s.delay.coupling, NULL, 0, -INFINITY,
+  vsm_analysis_states(s->n, plan->params, st);
+  report r = {s, plan, dim, st, modes, NULL, 0, 0, s->delay.coupling, NULL, 0, -INFINITY,
               max_delay, NULL, below_hz};
   rc = vsm_analysis_modes(dim, A, modes, &r.n_modes, &r.least);
   if (rc != VSM_OK || r.n_modes == 0) {
-    VSM_ERROR("%s: eigenvalue computation failed: %s", s.path, vsm_strstatus(rc));
+    VSM_ERROR("%s: eigenvalue computation failed: %s", s->path, vsm_strstatus(rc));
     goto done;
   }
   rc = vsm_analysis_participation(dim, A, modes, r.n_modes, pf);
   if (rc == VSM_OK)
     r.pf = pf;
   else if (rc == VSM_ENOCONV)
-    VSM_WARN("%s: no participation factors (the eigenvectors are nearly dependent)", s.path);
+    VSM_WARN("%s: no participation factors (the eigenvectors are nearly dependent)", s->path);
   else {
-    VSM_ERROR("%s: participation factors failed: %s", s.path, vsm_strstatus(rc));
+    VSM_ERROR("%s: participation factors failed: %s", s->path, vsm_strstatus(rc));
     goto done;
   }
-  if (s.delay.n_links > 0 || s.delay.jitter > 0.0 || s.delay.loss > 0.0 ||
-      s.delay.reference > 0.0)
+  if (s->delay.n_links > 0 || s->delay.jitter > 0.0 || s->delay.loss > 0.0 ||
+      s->delay.reference > 0.0)
     VSM_WARN("%s: per-link delay overrides, jitter, loss and the reference delay are not part "
              "of the linear analysis (it uses the uniform coupling delay only)",
-             s.path);
+             s->path);
   vsm_dde_root roots[N_DELAYED_ROOTS];
   if (r.coupling > 0.0) {
     rc = vsm_dde_roots(dim, A0, A1, r.coupling, 0, 1, roots, N_DELAYED_ROOTS, &r.n_roots,
                        &r.alpha_delay);
     if (rc != VSM_OK) {
-      VSM_ERROR("%s: delayed roots failed: %s", s.path, vsm_strstatus(rc));
+      VSM_ERROR("%s: delayed roots failed: %s", s->path, vsm_strstatus(rc));
       goto done;
     }
     r.roots = roots;
@@ -428,7 +432,7 @@ int main(int argc, char **argv) {
   if (search) {
     rc = vsm_dde_critical_delay(dim, A0, A1, max_delay, 0, 0, &cd);
     if (rc != VSM_OK) {
-      VSM_ERROR("%s: critical delay search failed: %s", s.path, vsm_strstatus(rc));
+      VSM_ERROR("%s: critical delay search failed: %s", s->path, vsm_strstatus(rc));
       goto done;
     }
     r.cd = &cd;
@@ -449,7 +453,6 @@ done:
   free(A);
   free(A1);
   free(A0);
-  vsm_plan_free(&plan);
-  vsm_scenario_free(&s);
+  vsm_run_free(&run);
   return status;
 }

@@ -18,6 +18,7 @@
 #include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_plan.h"
+#include "vsm_run.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
 
@@ -297,21 +298,15 @@ int main(int argc, char **argv) {
   }
   /* What is written must run: a valid scenario (the step grid, the gains) with a synchronous
    * initial state, checked as vsm-coordinator --check would. */
-  vsm_scenario check;
-  if (vsm_scenario_parse(text, strlen(text), out, &check, err, sizeof err) != VSM_OK) {
+  const vsm_run_request q = {.scenario = out, .text = text, .text_len = strlen(text),
+                             .t_end = NAN, .force_size = 1};
+  vsm_run check;
+  if (vsm_run_describe(&q, &check, err, sizeof err) != VSM_OK) {
     VSM_ERROR("%s", err);
     goto done;
   }
-  vsm_plan plan;
-  rc = vsm_plan_build(&check, &plan, err, sizeof err);
-  double Omega0 = rc == VSM_OK ? plan.Omega0 : NAN;
-  if (rc == VSM_OK)
-    vsm_plan_free(&plan);
-  vsm_scenario_free(&check);
-  if (rc != VSM_OK) {
-    VSM_ERROR("%s", err);
-    goto done;
-  }
+  const double Omega0 = check.plan.Omega0;
+  vsm_run_free(&check);
   FILE *f = fopen(out, "w");
   int werr = !f || fputs(text, f) < 0 || fputc('\n', f) == EOF;
   if (f && fclose(f) != 0)

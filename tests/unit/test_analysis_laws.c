@@ -27,6 +27,7 @@
 #include "vsm_metrics.h"
 #include "vsm_network.h"
 #include "vsm_plan.h"
+#include "vsm_run.h"
 #include "vsm_scenario.h"
 #include "vsm_status.h"
 #include "vsm_test.h"
@@ -95,8 +96,7 @@ static void test_tangent(void) {
 /* ---- a scenario, its plan and its linearisation ---------------------------------------- */
 
 typedef struct {
-  vsm_scenario s;
-  vsm_plan pl;
+  vsm_run run;
   size_t dim;
   vsm_analysis_state *st;
   double *A0, *A1, *A;
@@ -108,25 +108,22 @@ typedef struct {
 static int fleet_load(const char *txt, fleet *f) {
   char err[512];
   memset(f, 0, sizeof *f);
-  int rc = vsm_scenario_parse(txt, strlen(txt), "t.json", &f->s, err, sizeof err);
-  CHECK(rc == VSM_OK, "scenario: %s", err);
+  /* the run as vsm-analyze describes it, from the text */
+  const vsm_run_request q = {.scenario = "t.json", .text = txt, .text_len = strlen(txt),
+                             .t_end = NAN, .force_size = 1};
+  int rc = vsm_run_describe(&q, &f->run, err, sizeof err);
+  CHECK(rc == VSM_OK && f->run.plan.have_final_eq, "run: %s", err);
   if (rc != VSM_OK)
     return rc;
-  rc = vsm_plan_build(&f->s, &f->pl, err, sizeof err);
-  CHECK(rc == VSM_OK && f->pl.have_final_eq, "plan: %s", err);
-  if (rc != VSM_OK) {
-    vsm_scenario_free(&f->s);
-    return rc;
-  }
-  f->dim = vsm_analysis_dim(f->s.n, f->pl.params);
+  f->dim = vsm_analysis_dim(f->run.s.n, f->run.plan.params);
   size_t d = f->dim;
   f->st = malloc(d * sizeof *f->st);
   f->A0 = malloc(3 * d * d * sizeof *f->A0);
   f->A1 = f->A0 + d * d;
   f->A = f->A1 + d * d;
-  CHECK(vsm_analysis_states(f->s.n, f->pl.params, f->st) == d, "states");
-  rc = vsm_analysis_linearise_phi(f->s.n, f->pl.params, f->s.K, f->s.lossy ? f->s.phi : NULL,
-                                  f->pl.theta_final_eq, f->A0, f->A1);
+  CHECK(vsm_analysis_states(f->run.s.n, f->run.plan.params, f->st) == d, "states");
+  rc = vsm_analysis_linearise_phi(f->run.s.n, f->run.plan.params, f->run.s.K, f->run.s.lossy ? f->run.s.phi : NULL,
+                                  f->run.plan.theta_final_eq, f->A0, f->A1);
   CHECK(rc == VSM_OK, "linearise: %s", vsm_strstatus(rc));
   for (size_t k = 0; k < d * d; k++)
     f->A[k] = f->A0[k] + f->A1[k];
@@ -136,15 +133,14 @@ static int fleet_load(const char *txt, fleet *f) {
 static void fleet_free(fleet *f) {
   free(f->A0);
   free(f->st);
-  vsm_plan_free(&f->pl);
-  vsm_scenario_free(&f->s);
+  vsm_run_free(&f->run);
 }
 
 /* The rates of the whole fleet at x (the analysis' layout), node i seeing the neighbours'
  * angles seen[] (its own from x): vsm_model_rhs node by node, so an algebraic omega is the
  * law's frequency in theta'. */
 static void fleet_rhs(const fleet *f, const double *x, const double *seen, double *out) {
-  const size_t n = f->s.n;
+  const size_t n = f->run.s.n;
   vsm_node_state *y = calloc(n, sizeof *y), d;
   for (size_t c = 0; c < f->dim; c++)
     *vsm_law_component(&y[f->st[c].node], f->st[c].kind) = x[c];
@@ -152,9 +148,9 @@ static void fleet_rhs(const fleet *f, const double *x, const double *seen, doubl
     size_t i = f->st[c].node;
     double S = 0.0;
     for (size_t j = 0; j < n; j++)
-      if (j != i && f->s.K[i * n + j] != 0.0)
-        S += f->s.K[i * n + j] * sin(y[i].theta - seen[j] - f->s.phi[i * n + j]);
-    vsm_model_rhs(&f->pl.params[i], &y[i], f->pl.P0[i], S, f->s.omega_ref, &d);
+      if (j != i && f->run.s.K[i * n + j] != 0.0)
+        S += f->run.s.K[i * n + j] * sin(y[i].theta - seen[j] - f->run.s.phi[i * n + j]);
+    vsm_model_rhs(&f->run.plan.params[i], &y[i], f->run.plan.P0[i], S, f->run.s.omega_ref, &d);
     out[c] = *vsm_law_component(&d, f->st[c].kind);
   }
   free(y);
@@ -163,30 +159,30 @@ static void fleet_rhs(const fleet *f, const double *x, const double *seen, doubl
 /* The equilibrium state in the layout: theta*, omega = Omega, the washout's steady z and the
  * governor's steady p_m (the laws are affine in these, so any value would do). */
 static void fleet_point(const fleet *f, double *x) {
-  const double W = f->pl.Omega_final, wr = f->s.omega_ref;
+  const double W = f->run.plan.Omega_final, wr = f->run.s.omega_ref;
   for (size_t c = 0; c < f->dim; c++) {
     size_t i = f->st[c].node;
-    const vsm_node_params *q = &f->pl.params[i];
+    const vsm_node_params *q = &f->run.plan.params[i];
     double z = q->ctrl == VSM_CTRL_PI_WASHOUT ? q->tau * (W - wr) : 0.0;
     double u = q->ctrl == VSM_CTRL_PI_WASHOUT ? -q->Kp * (W - wr) - q->Ki * z : 0.0;
     switch (f->st[c].kind) {
-    case VSM_X_THETA: x[c] = f->pl.theta_final_eq[i]; break;
+    case VSM_X_THETA: x[c] = f->run.plan.theta_final_eq[i]; break;
     case VSM_X_OMEGA: x[c] = W; break;
     case VSM_X_Z: x[c] = z; break;
-    default: x[c] = f->pl.P0[i] + u - (q->R > 0.0 ? W / q->R : 0.0);
+    default: x[c] = f->run.plan.P0[i] + u - (q->R > 0.0 ? W / q->R : 0.0);
     }
   }
 }
 
 /* Central differences: N0 (own states and own angle) and N1 (the neighbours' angles). */
 static void fleet_fd(const fleet *f, double *N0, double *N1) {
-  const size_t d = f->dim, n = f->s.n;
+  const size_t d = f->dim, n = f->run.s.n;
   const double h = 1e-6;
   double *x = malloc(4 * d * sizeof *x), *fp = x + d, *fm = fp + d, *xs = fm + d;
   double *seen = malloc(n * sizeof *seen);
   fleet_point(f, x);
   for (size_t i = 0; i < n; i++)
-    seen[i] = f->pl.theta_final_eq[i];
+    seen[i] = f->run.plan.theta_final_eq[i];
   for (size_t c = 0; c < d; c++) {
     /* own: x[c] moves, neighbours keep seeing the equilibrium angle */
     memcpy(xs, x, d * sizeof *x);
@@ -284,8 +280,8 @@ static void test_fd(void) {
   for (size_t c = 0; c < f.dim && c < 11; c++)
     CHECK(f.st[c].node == (size_t)want[c][0] && f.st[c].kind == want[c][1],
           "state %zu: node %zu kind %d", c, f.st[c].node, f.st[c].kind);
-  CHECK(f.s.lossy && fabs(f.pl.Omega_final) > 1e-3, "lossy, drifting (Omega %g)",
-        f.pl.Omega_final);
+  CHECK(f.run.s.lossy && fabs(f.run.plan.Omega_final) > 1e-3, "lossy, drifting (Omega %g)",
+        f.run.plan.Omega_final);
   check_fd("mixed fleet (5 laws, lossy, omega_ref 0.02)", &f);
   /* the first-order rows: node 2's (droop, tau_f = 0) and node 3's (dvoc) angle rows hold
    * their neighbours' angles in A1, the vsm's does not */
@@ -332,7 +328,7 @@ static void test_fd(void) {
         continue;
       char what[64];
       snprintf(what, sizeof what, "%s%s alone, %s", l == 2 ? "droop (tau_f 0)" : "",
-               l == 2 ? "" : vsm_law_name(f.pl.params[0].law), pi ? "pi_washout" : "none");
+               l == 2 ? "" : vsm_law_name(f.run.plan.params[0].law), pi ? "pi_washout" : "none");
       check_fd(what, &f);
       fleet_free(&f);
     }
@@ -379,7 +375,7 @@ static void test_closed_forms(void) {
   char keys[256];
   snprintf(keys, sizeof keys, "\"type\":\"droop\",\"mp\":%.17g,\"tau_f\":0", mp);
   if (pair(keys, "none", p, K0, &f) == VSM_OK) {
-    CHECK_NEAR(f.pl.theta_final_eq[0] - f.pl.theta_final_eq[1], asin(p / K0), 1e-12, "d*");
+    CHECK_NEAR(f.run.plan.theta_final_eq[0] - f.run.plan.theta_final_eq[1], asin(p / K0), 1e-12, "d*");
     CHECK(f.dim == 2 && vsm_analysis_modes(2, f.A, m, &cnt, NULL) == VSM_OK && cnt == 1,
           "droop pair: one mode (%zu states)", f.dim);
     CHECK_NEAR(m[0].re, -2 * mp * Kc, 1e-12, "droop pair: -2 mp K cos d*");
@@ -485,7 +481,7 @@ static void test_closed_forms(void) {
  * fit the decay rate (and for an oscillatory mode the frequency) of the relative angle
  * theta_a - theta_b over the last half, and compare with the slowest mode. */
 static void check_sim(const char *what, const fleet *f, size_t a, size_t b, double T) {
-  const size_t n = f->s.n, d = f->dim;
+  const size_t n = f->run.s.n, d = f->dim;
   vsm_mode *m = malloc(d * sizeof *m);
   size_t cnt = 0;
   CHECK(vsm_analysis_modes(d, f->A, m, &cnt, NULL) == VSM_OK, "%s: modes", what);
@@ -495,16 +491,16 @@ static void check_sim(const char *what, const fleet *f, size_t a, size_t b, doub
         cnt > 1 ? m[slow.im != 0.0 ? 2 : 1].re : NAN);
   vsm_node_state *y0 = calloc(n, sizeof *y0);
   for (size_t i = 0; i < n; i++)
-    vsm_law_rest(&f->pl.params[i], f->pl.P0[i], f->pl.theta0[i], &y0[i]);
+    vsm_law_rest(&f->run.plan.params[i], f->run.plan.P0[i], f->run.plan.theta0[i], &y0[i]);
   y0[0].theta += 1e-4;
-  const double h = 0.005, wref[3] = {f->s.omega_ref, f->s.omega_ref, f->s.omega_ref};
+  const double h = 0.005, wref[3] = {f->run.s.omega_ref, f->run.s.omega_ref, f->run.s.omega_ref};
   vsm_network net;
-  CHECK(vsm_network_init(&net, n, h, f->pl.params, f->pl.nb_off, f->pl.nb_idx, f->pl.nb_K, y0,
-                         f->pl.P0) == VSM_OK,
+  CHECK(vsm_network_init(&net, n, h, f->run.plan.params, f->run.plan.nb_off, f->run.plan.nb_idx, f->run.plan.nb_K, y0,
+                         f->run.plan.P0) == VSM_OK,
         "%s: init", what);
-  net.nb_phi = f->s.lossy ? f->pl.nb_phi : NULL;
+  net.nb_phi = f->run.s.lossy ? f->run.plan.nb_phi : NULL;
   const long steps = lround(T / h);
-  const double d_eq = f->pl.theta_final_eq[a] - f->pl.theta_final_eq[b];
+  const double d_eq = f->run.plan.theta_final_eq[a] - f->run.plan.theta_final_eq[b];
   double *x = malloc((size_t)(steps + 1) * sizeof *x);
   vsm_metrics mt;
   vsm_metrics_init(&mt, 1, 0.0);

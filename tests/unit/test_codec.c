@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "vsm_codec.h"
+#include "vsm_run.h"
 #include "vsm_status.h"
 #include "vsm_test.h"
 
@@ -22,35 +23,37 @@ static void test_plan(const char *file, vsm_exchange want) {
   char path[1024], err[512];
   const char *src = getenv("VSM_SOURCE_DIR");
   snprintf(path, sizeof path, "%s/tests/data/scenarios/%s", src ? src : ".", file);
-  vsm_scenario s;
-  vsm_plan p;
-  if (vsm_plan_load(path, &s, &p, err, sizeof err) != VSM_OK) {
+  const vsm_run_request q = {.scenario = path, .t_end = NAN, .force_size = 1};
+  vsm_run run;
+  if (vsm_run_describe(&q, &run, err, sizeof err) != VSM_OK) {
     CHECK(0, "%s: %s", file, err);
     return;
   }
-  CHECK(p.exchange == want, "%s: exchange %s, expected %s", file, vsm_exchange_name(p.exchange),
+  const vsm_scenario *s = &run.s;
+  const vsm_plan *p = &run.plan;
+  CHECK(p->exchange == want, "%s: exchange %s, expected %s", file, vsm_exchange_name(p->exchange),
         vsm_exchange_name(want));
-  for (size_t i = 0; i < p.n; i++) {
+  for (size_t i = 0; i < p->n; i++) {
     vsm_Config cfg;
-    CHECK(vsm_codec_config_encode(&p, i, s.nodes[i].id, 77u + i, 0xabcdu, 2.5, 0.5, &cfg) == VSM_OK,
+    CHECK(vsm_codec_config_encode(p, i, s->nodes[i].id, 77u + i, 0xabcdu, 2.5, 0.5, &cfg) == VSM_OK,
           "encode");
     vsm_node_config nc;
     CHECK(vsm_codec_config_decode(&cfg, &nc) == VSM_OK, "decode");
-    CHECK(!nc.rejected && nc.node == s.nodes[i].id && nc.nonce == 77u + i && nc.run == 0xabcdu,
+    CHECK(!nc.rejected && nc.node == s->nodes[i].id && nc.nonce == 77u + i && nc.run == 0xabcdu,
           "%s node %zu: identity", file, i);
-    CHECK(same_params(&nc.p, &p.params[i]), "%s node %zu: parameters", file, i);
-    CHECK(nc.P0 == p.P0[i] && nc.theta0 == p.theta0[i] && nc.dt == s.dt && nc.steps == s.steps &&
-              nc.n_nodes == p.n && nc.step_timeout == 2.5 && nc.realtime == 0.5,
+    CHECK(same_params(&nc.p, &p->params[i]), "%s node %zu: parameters", file, i);
+    CHECK(nc.P0 == p->P0[i] && nc.theta0 == p->theta0[i] && nc.dt == s->dt && nc.steps == s->steps &&
+              nc.n_nodes == p->n && nc.step_timeout == 2.5 && nc.realtime == 0.5,
           "%s node %zu: run values", file, i);
-    CHECK(nc.jitter == s.delay.jitter && nc.loss == s.delay.loss && nc.seed == s.delay.seed &&
-              nc.ref_delay == p.ref_delay && nc.exchange == p.exchange,
+    CHECK(nc.jitter == s->delay.jitter && nc.loss == s->delay.loss && nc.seed == s->delay.seed &&
+              nc.ref_delay == p->ref_delay && nc.exchange == p->exchange,
           "%s node %zu: delays and exchange", file, i);
-    CHECK(nc.k == p.nb_off[i + 1] - p.nb_off[i], "%s node %zu: degree", file, i);
+    CHECK(nc.k == p->nb_off[i + 1] - p->nb_off[i], "%s node %zu: degree", file, i);
     for (size_t e = 0; e < nc.k; e++) {
-      const size_t edge = p.nb_off[i] + e, j = p.nb_idx[edge];
-      CHECK(nc.nb[e].id == s.nodes[j].id && nc.nb[e].K == p.nb_K[edge] &&
-                nc.nb[e].theta0 == p.theta0[j] && nc.nb[e].delay == p.nb_delay[edge] &&
-                nc.nb[e].phi == p.nb_phi[edge],
+      const size_t edge = p->nb_off[i] + e, j = p->nb_idx[edge];
+      CHECK(nc.nb[e].id == s->nodes[j].id && nc.nb[e].K == p->nb_K[edge] &&
+                nc.nb[e].theta0 == p->theta0[j] && nc.nb[e].delay == p->nb_delay[edge] &&
+                nc.nb[e].phi == p->nb_phi[edge],
             "%s node %zu neighbour %zu", file, i, e);
     }
     vsm_codec_node_config_free(&nc);
@@ -58,20 +61,20 @@ static void test_plan(const char *file, vsm_exchange want) {
     CHECK(vsm_codec_config_decode(&cfg, &nc) == VSM_EINVAL, "an unknown exchange is refused");
     vsm_codec_config_release(&cfg);
   }
-  uint32_t *ids = calloc(p.n, sizeof *ids);
-  for (size_t i = 0; i < p.n; i++)
-    ids[i] = s.nodes[i].id;
+  uint32_t *ids = calloc(p->n, sizeof *ids);
+  for (size_t i = 0; i < p->n; i++)
+    ids[i] = s->nodes[i].id;
   vsm_Network net;
-  CHECK(vsm_codec_network_encode(&p, ids, 5u, &net) == VSM_OK, "network encode");
+  CHECK(vsm_codec_network_encode(p, ids, 5u, &net) == VSM_OK, "network encode");
   vsm_wire_network w;
   CHECK(vsm_codec_network_decode(&net, &w) == VSM_OK, "network decode");
-  CHECK(w.run == 5u && w.n == p.n && w.m == p.nb_off[p.n], "%s: network size", file);
+  CHECK(w.run == 5u && w.n == p->n && w.m == p->nb_off[p->n], "%s: network size", file);
   int ok = 1;
   for (size_t i = 0; i < w.n; i++)
-    ok &= w.id[i] == ids[i] && same_params(&w.p[i], &p.params[i]) && w.off[i] == p.nb_off[i];
-  ok &= w.off[w.n] == p.nb_off[p.n];
+    ok &= w.id[i] == ids[i] && same_params(&w.p[i], &p->params[i]) && w.off[i] == p->nb_off[i];
+  ok &= w.off[w.n] == p->nb_off[p->n];
   for (size_t e = 0; e < w.m; e++)
-    ok &= w.idx[e] == p.nb_idx[e] && w.K[e] == p.nb_K[e] && w.phi[e] == p.nb_phi[e];
+    ok &= w.idx[e] == p->nb_idx[e] && w.K[e] == p->nb_K[e] && w.phi[e] == p->nb_phi[e];
   CHECK(ok, "%s: the Network is the plan's parameters and graph", file);
   vsm_codec_network_free(&w);
   /* malformed: each one refused */
@@ -79,15 +82,14 @@ static void test_plan(const char *file, vsm_exchange want) {
   CHECK(vsm_codec_network_decode(&net, &w) == VSM_EINVAL, "short nb_off refused");
   net.nb_off._length++;
   const uint32_t keep = net.nb_idx._buffer[0];
-  net.nb_idx._buffer[0] = (uint32_t)p.n;
+  net.nb_idx._buffer[0] = (uint32_t)p->n;
   CHECK(vsm_codec_network_decode(&net, &w) == VSM_EINVAL, "an index out of range refused");
   net.nb_idx._buffer[0] = keep;
-  net.nb_off._buffer[1] = (uint32_t)p.nb_off[p.n] + 1;
+  net.nb_off._buffer[1] = (uint32_t)p->nb_off[p->n] + 1;
   CHECK(vsm_codec_network_decode(&net, &w) == VSM_EINVAL, "an offset out of range refused");
   vsm_codec_network_release(&net);
   free(ids);
-  vsm_plan_free(&p);
-  vsm_scenario_free(&s);
+  vsm_run_free(&run);
 }
 
 static void test_tick_report_join(void) {

@@ -19,8 +19,15 @@
 #include "vsm_plan.h"
 #include "vsm_recorder.h"
 #include "vsm_refsim.h"
+#include "vsm_run.h"
 #include "vsm_status.h"
 #include "vsm_test.h"
+
+/* The run of the scenario file as vsm-reference describes it (no output size limit here). */
+static int describe(const char *path, vsm_run *run, char *err, size_t errlen) {
+  const vsm_run_request q = {.scenario = path, .t_end = NAN, .force_size = 1};
+  return vsm_run_describe(&q, run, err, errlen);
+}
 
 static char *slurp(const char *path) {
   FILE *f = fopen(path, "rb");
@@ -61,23 +68,21 @@ static int run_text(const char *text, char *dir) {
     return -1;
   fputs(text, f);
   fclose(f);
-  vsm_scenario s;
-  vsm_plan pl;
+  vsm_run run;
   vsm_recorder rec;
-  int ok = vsm_plan_load(path, &s, &pl, err, sizeof err) == VSM_OK;
+  int ok = describe(path, &run, err, sizeof err) == VSM_OK;
   CHECK(ok, "plan: %s", err);
   if (!ok)
     return -1;
-  ok = vsm_recorder_open(&rec, &pl, dir, err, sizeof err) == VSM_OK;
+  ok = vsm_recorder_open(&rec, &run.plan, dir, err, sizeof err) == VSM_OK;
   CHECK(ok, "open: %s", err);
   if (ok) {
-    CHECK(vsm_refsim_run(&pl, &rec) == VSM_OK, "run");
+    CHECK(vsm_refsim_run(&run.plan, &rec) == VSM_OK, "run");
     vsm_recorder_final fin = {.mode = "reference", .status = "ok", .startup_seconds = -1.0};
     CHECK(vsm_recorder_finish(&rec, &fin, err, sizeof err) == VSM_OK, "finish: %s", err);
     vsm_recorder_free(&rec);
   }
-  vsm_plan_free(&pl);
-  vsm_scenario_free(&s);
+  vsm_run_free(&run);
   return ok ? 0 : -1;
 }
 
@@ -179,12 +184,11 @@ int main(void) {
         " \"disturbances\": [{\"t\": 1.0, \"node\": 2, \"dP\": -0.3, \"balanced\": false}]}",
         f);
   fclose(f);
-  vsm_scenario s;
-  vsm_plan pl;
+  vsm_run run;
   vsm_recorder rec;
-  CHECK(vsm_plan_load(path, &s, &pl, err, sizeof err) == VSM_OK, "plan: %s", err);
-  CHECK(vsm_recorder_open(&rec, &pl, dir, err, sizeof err) == VSM_OK, "open: %s", err);
-  CHECK(vsm_refsim_run(&pl, &rec) == VSM_OK, "run");
+  CHECK(describe(path, &run, err, sizeof err) == VSM_OK, "plan: %s", err);
+  CHECK(vsm_recorder_open(&rec, &run.plan, dir, err, sizeof err) == VSM_OK, "open: %s", err);
+  CHECK(vsm_refsim_run(&run.plan, &rec) == VSM_OK, "run");
   vsm_recorder_final fin = {.mode = "reference", .status = "ok", .startup_seconds = -1.0};
   CHECK(vsm_recorder_finish(&rec, &fin, err, sizeof err) == VSM_OK, "finish: %s", err);
   vsm_recorder_free(&rec);
@@ -235,8 +239,7 @@ int main(void) {
              "after the unbalanced step: Omega = dP / sum D");
   cJSON_Delete(j);
   free(txt);
-  vsm_plan_free(&pl);
-  vsm_scenario_free(&s);
+  vsm_run_free(&run);
   rm_run(dir);
   return vsm_test_done();
 }
