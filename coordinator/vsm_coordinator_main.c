@@ -16,12 +16,7 @@
 #include "vsm_run.h"
 #include "vsm_status.h"
 
-static volatile sig_atomic_t stop_flag;
-
-static void on_signal(int sig) {
-  (void)sig;
-  stop_flag++; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
-}
+static volatile sig_atomic_t stop_flag; /* signals caught (vsm_cli_signals): the run counts them */
 
 /* --signal-note FILE: a launcher that forwards what the user did (run_scenario.sh) writes it
  * there before it signals us; a signal from our parent then takes that text as its reason. */
@@ -246,7 +241,7 @@ int main(int argc, char **argv) {
    * forwards a stop as SIGTERM), so a terminal's Ctrl-C reaches only the script; a run counts
    * a signal from here on, while its plan is built too */
   if (!check)
-    vsm_cli_signals(on_signal, 1);
+    vsm_cli_signals(&stop_flag, 1);
   q.admit_arg = &check;
   vsm_run run;
   if (vsm_run_describe(&q, &run, err, sizeof err) != VSM_OK) {

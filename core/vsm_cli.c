@@ -156,21 +156,21 @@ int vsm_cli_env_scale(double *scale, char *err, size_t errlen) {
   return 0;
 }
 
-static void (*sig_user)(int);
+static volatile sig_atomic_t *sig_count;
 static volatile sig_atomic_t sig_last, sig_from;
 
 static void sig_wrap(int sig, siginfo_t *si, void *uc) {
   (void)uc;
   sig_last = sig;
   sig_from = si && si->si_code <= 0 ? (sig_atomic_t)si->si_pid : 0; /* sent by a process */
-  sig_user(sig);
+  ++*sig_count; /* last: a main that sees the count finds the signal's text set */
 }
 
-void vsm_cli_signals(void (*handler)(int), int keep_ignored) {
+void vsm_cli_signals(volatile sig_atomic_t *count, int keep_ignored) {
   static const int sigs[] = {SIGINT, SIGHUP, SIGTERM};
   struct sigaction sa, old;
   memset(&sa, 0, sizeof sa);
-  sig_user = handler;
+  sig_count = count;
   sa.sa_sigaction = sig_wrap;
   sa.sa_flags = SA_SIGINFO;
   for (size_t k = 0; k < sizeof sigs / sizeof sigs[0]; k++) {

@@ -6,6 +6,7 @@
 #define VSM_CLI_H
 
 #include <getopt.h>
+#include <signal.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -61,11 +62,13 @@ int vsm_cli_env_domain(uint32_t *domain, char *err, size_t errlen);
  * err. */
 int vsm_cli_env_scale(double *scale, char *err, size_t errlen);
 
-/* Install handler (no SA_RESTART) for SIGTERM, SIGINT and SIGHUP; the number and sender of
- * the last one caught are kept for vsm_cli_signal_text(). With keep_ignored, an inherited
- * SIG_IGN for SIGINT or SIGHUP stays (a process started in the background by a script, or
- * under nohup, ends through its protocol or a SIGTERM, not by a terminal's Ctrl-C). */
-void vsm_cli_signals(void (*handler)(int), int keep_ignored);
+/* Catch SIGTERM, SIGINT and SIGHUP (no SA_RESTART): each one caught adds one to *count, and
+ * does nothing else (DDS calls are not async-signal-safe: the programs' waits are sliced and
+ * poll it; the coordinator tells a second signal from the first). The number and sender of
+ * the last one are kept for vsm_cli_signal_text(). With keep_ignored, an inherited SIG_IGN for
+ * SIGINT or SIGHUP stays (a process started in the background by a script, or under nohup,
+ * ends through its protocol or a SIGTERM, not by a terminal's Ctrl-C). */
+void vsm_cli_signals(volatile sig_atomic_t *count, int keep_ignored);
 /* The last signal caught, for people: "SIGTERM received by PROG (pid P) from pid 456 (bash)",
  * or "... from the terminal or the kernel" when it had no sending process. *sender gets the
  * sender's pid (0 none); both may be NULL. 0 if a signal was caught, -1 if none. */

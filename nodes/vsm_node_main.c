@@ -13,12 +13,7 @@
 #include "vsm_node.h"
 #include "vsm_spawn.h"
 
-static volatile sig_atomic_t stop_flag;
-
-static void on_signal(int sig) {
-  (void)sig;
-  stop_flag = 1; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
-}
+static volatile sig_atomic_t stop_flag; /* signals caught (vsm_cli_signals) */
 
 static void usage(FILE *f) {
   fprintf(f,
@@ -121,7 +116,7 @@ static int node_main(int argc, char **argv) {
   }
   /* keep an inherited SIG_IGN for SIGINT/SIGHUP: nodes started in the background by a script
    * end through the protocol (END/ABORT), not by a terminal's Ctrl-C */
-  vsm_cli_signals(on_signal, 1);
+  vsm_cli_signals(&stop_flag, 1);
   const int rc = vsm_node_run(&o);
   if (stop_flag) { /* say which signal, and from whom, ended this node */
     char why[256];

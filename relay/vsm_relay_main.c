@@ -11,12 +11,7 @@
 #include "vsm_log.h"
 #include "vsm_relay.h"
 
-static volatile sig_atomic_t stop_flag;
-
-static void on_signal(int sig) {
-  (void)sig;
-  stop_flag = 1; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
-}
+static volatile sig_atomic_t stop_flag; /* signals caught (vsm_cli_signals) */
 
 static void usage(FILE *f) {
   fprintf(f,
@@ -67,7 +62,7 @@ int main(int argc, char **argv) {
     default: VSM_ERROR("%s", err); return 2;
     }
   }
-  vsm_cli_signals(on_signal, 1);
+  vsm_cli_signals(&stop_flag, 1);
   const int rc = vsm_relay_run(&o);
   if (stop_flag) {
     char why[256];

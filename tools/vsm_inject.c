@@ -318,7 +318,7 @@ int main(int argc, char **argv) {
     return 2;
   }
 
-  vsm_runfind_catch_signals(&stop_flag);
+  vsm_cli_signals(&stop_flag, 0);
 
   vsm_bus *bus = NULL;
   int rc = vsm_bus_open(&bus, domain, "vsm-inject", VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY),

@@ -339,7 +339,7 @@ int main(int argc, char **argv) {
     VSM_ERROR("--csv and --trace exclude each other (see --help)");
     return 2;
   }
-  vsm_runfind_catch_signals(&stop_flag);
+  vsm_cli_signals(&stop_flag, 0);
   signal(SIGPIPE, SIG_IGN); /* a closed pipe (| head) shows up as EPIPE: stop quietly */
 
   vsm_bus *bus = NULL;

@@ -11,18 +11,6 @@
 
 /* After the first run is seen, listen this long for others before picking it. */
 #define DISCOVERY_GRACE 0.3
-static volatile sig_atomic_t *signal_stop;
-
-static void on_signal(int sig) {
-  (void)sig;
-  *signal_stop = 1; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
-}
-
-void vsm_runfind_catch_signals(volatile sig_atomic_t *stop) {
-  signal_stop = stop;
-  vsm_cli_signals(on_signal, 0);
-}
-
 void vsm_run_table_free(vsm_run_table *rt) {
   free(rt->v);
   memset(rt, 0, sizeof *rt);

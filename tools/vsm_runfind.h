@@ -18,9 +18,8 @@
 /* Longest single wait on the bus, so that a signal or a deadline is noticed promptly. */
 #define VSM_RUNFIND_WAIT_SLICE 0.25
 
-/* After vsm_runfind_catch_signals(stop), SIGINT and SIGTERM set *stop (only that: DDS calls
- * are not async-signal-safe); every wait is at most VSM_RUNFIND_WAIT_SLICE long and checks it. */
-void vsm_runfind_catch_signals(volatile sig_atomic_t *stop);
+/* The tools catch the signals with vsm_cli_signals(&stop, 0) (vsm_cli.h): every wait here is at
+ * most VSM_RUNFIND_WAIT_SLICE long and checks o->stop. */
 
 typedef struct {
   uint32_t run;
