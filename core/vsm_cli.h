@@ -6,6 +6,7 @@
 #define VSM_CLI_H
 
 #include <getopt.h>
+#include <signal.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -29,7 +30,20 @@ int vsm_cli_out_dir(const char *arg, char *err, size_t errlen);
 /* A duration flag: seconds in [0.1, 3600]. 0 on success; -1 with the message in err. */
 int vsm_cli_seconds(const char *flag, const char *arg, double *out, char *err, size_t errlen);
 
-/* The command line of the DDS programs: getopt_long() with what they share handled here.
+/* The command line of every program: getopt_long() (no message of its own) with the usage
+ * errors formatted here, so every program words them alike. Call it until it returns -1 (the
+ * operands are then argv[optind..]); it returns the program's flags one by one, or '?' for an
+ * unknown option or a missing value with the message in err ("unknown option --x (see
+ * --help)", "option --out needs a value (see --help)"). shortopts starts with ':' (or "+:" to
+ * stop at the first operand). The tools without DDS use it directly; vsm_cli_getopt() adds
+ * what the DDS programs share. */
+int vsm_cli_options(int argc, char **argv, const char *shortopts, const struct option *longopts,
+                    char *err, size_t errlen);
+/* The number of operands after vsm_cli_options() returned -1: 0 if it is at least min and at
+ * most max (max < 0: no limit); -1 otherwise, with "expected WHAT (see --help)" in err. */
+int vsm_cli_operands(int argc, int min, int max, const char *what, char *err, size_t errlen);
+
+/* The command line of the DDS programs: vsm_cli_options() with what they share handled here.
  * Set up one vsm_cli_flags (fields not named are 0) and call vsm_cli_getopt() until it
  * returns -1. It takes -r/--run RUN_ID into *run, -d/--domain D into *domain (whose default,
  * read at the first call, is $VSM_DOMAIN) and -t/--timeout S into *timeout, each only where
@@ -54,11 +68,13 @@ int vsm_cli_env_domain(uint32_t *domain, char *err, size_t errlen);
  * err. */
 int vsm_cli_env_scale(double *scale, char *err, size_t errlen);
 
-/* Install handler (no SA_RESTART) for SIGTERM, SIGINT and SIGHUP; the number and sender of
- * the last one caught are kept for vsm_cli_signal_text(). With keep_ignored, an inherited
- * SIG_IGN for SIGINT or SIGHUP stays (a process started in the background by a script, or
- * under nohup, ends through its protocol or a SIGTERM, not by a terminal's Ctrl-C). */
-void vsm_cli_signals(void (*handler)(int), int keep_ignored);
+/* Catch SIGTERM, SIGINT and SIGHUP (no SA_RESTART): each one caught adds one to *count, and
+ * does nothing else (DDS calls are not async-signal-safe: the programs' waits are sliced and
+ * poll it; the coordinator tells a second signal from the first). The number and sender of
+ * the last one are kept for vsm_cli_signal_text(). With keep_ignored, an inherited SIG_IGN for
+ * SIGINT or SIGHUP stays (a process started in the background by a script, or under nohup,
+ * ends through its protocol or a SIGTERM, not by a terminal's Ctrl-C). */
+void vsm_cli_signals(volatile sig_atomic_t *count, int keep_ignored);
 /* The last signal caught, for people: "SIGTERM received by PROG (pid P) from pid 456 (bash)",
  * or "... from the terminal or the kernel" when it had no sending process. *sender gets the
  * sender's pid (0 none); both may be NULL. 0 if a signal was caught, -1 if none. */

@@ -15,12 +15,7 @@
 #include "vsm_relay.h"
 #include "vsm_relay_cli.h"
 
-static volatile sig_atomic_t stop_flag;
-
-static void on_signal(int sig) {
-  (void)sig;
-  stop_flag = 1; /* only the flag: DDS calls are not async-signal-safe; waits poll it */
-}
+static volatile sig_atomic_t stop_flag; /* signals caught (vsm_cli_signals) */
 
 static void usage(FILE *f) {
   fprintf(f,
@@ -81,7 +76,7 @@ int vsm_relay_main(int argc, char **argv) {
              (unsigned)o.domain);
   else
     VSM_INFO("pid %ld: vsm-relay, domain %u", (long)getpid(), (unsigned)o.domain);
-  vsm_cli_signals(on_signal, 1);
+  vsm_cli_signals(&stop_flag, 1);
   const int rc = vsm_relay_run(&o);
   if (stop_flag) {
     char why[256];

@@ -1399,6 +1399,10 @@ int main(int argc, char **argv) {
     snprintf(W.inject_uri, sizeof W.inject_uri, "CYCLONEDDS_URI=file://%s", inj);
   }
 
+  if (vsm_bus_check_env(err, sizeof err) != 0) { /* VSM_DDS_INDEX, ...: a usage error */
+    VSM_ERROR("%s", err);
+    return 2;
+  }
   /* the port first: a taken one is a usage error, before DDS */
   const int fd = socket(ss.ss_family, SOCK_STREAM | SOCK_CLOEXEC, 0);
   const int one = 1;
@@ -1408,7 +1412,7 @@ int main(int argc, char **argv) {
     return 2;
   }
   signal(SIGPIPE, SIG_IGN);
-  vsm_runfind_catch_signals(&stop_flag);
+  vsm_cli_signals(&stop_flag, 0);
 
   struct MHD_Daemon *d = MHD_start_daemon(
       MHD_USE_THREAD_PER_CONNECTION | MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG, 0, NULL,
