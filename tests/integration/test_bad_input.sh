@@ -42,6 +42,13 @@ for c in "${cases[@]}"; do
   check "$what: vsm-reference exits 2" test "$rc" = 2
 done
 
+# and at a --t-end that falls on an event: the same refusal, naming the flag
+rc=0; msg=$("$RS" "$base" --t-end 3 --out "$TMP/out-te" --quiet 2>&1) || rc=$?
+check "--t-end at a disturbance: exit 2 (got $rc)" test "$rc" = 2
+check "--t-end at a disturbance: says why, one line: $msg" test "$(wc -l <<<"$msg"):$(grep -c -- "--t-end 3 is the time of disturbances\[0\]: an event at the end of the run acts on nothing (the last step at which an event still acts starts at t = 2.999)" <<<"$msg")" = 1:1
+check "--t-end at a disturbance: nothing started" test ! -e "$TMP/out-te/pids"
+rc=0; "$BIN/vsm-coordinator" --check "$base" --t-end 3.001 >/dev/null 2>&1 || rc=$?
+check "--t-end a step after it: accepted (got $rc)" test "$rc" = 0
 rc=0; msg=$("$RS" "$TMP/does-not-exist.json" 2>&1) || rc=$?
 check "missing file: exit 2 and named ($msg)" test "$rc" = 2 -a -n "$(grep -F does-not-exist.json <<<"$msg")"
 

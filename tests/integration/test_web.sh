@@ -31,6 +31,9 @@ holder=$!
 BG_PIDS+=("$holder")
 wait_log "$TMP/holder.out" "open http://127.0.0.1:$port/" 30 || fail "the first vsm-web did not start"
 usage_err "a port that is taken" "cannot listen there: Address already in use" --listen 127.0.0.1:$port
+# --read-only: no request goes through (and the page hides its controls: /api/run's read_only)
+ro=$(curl -s -X POST -H 'X-Vsm-Request: 1' -w ' %{http_code}' "http://127.0.0.1:$port/api/run/5e9/request?kind=stop")
+check "--read-only refuses a request (HTTP 403): $ro" contains "$ro" "read-only: no controls\"} 403"
 stop_pids "$holder"
 wait "$holder" 2>/dev/null || true
 
