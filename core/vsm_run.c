@@ -31,24 +31,18 @@ static int set_t_end(vsm_scenario *s, double t_end, char *err, size_t errlen) {
   /* an event at the new end would act on no step and yet count in the metrics, as one at the
    * scenario's own t_end would (refused when it is parsed): refused the same way. Events after
    * a shorter end never happen, and count nowhere. */
-  for (size_t i = 0; i < s->n_dist; i++)
-    if (s->dist[i].step == (long)k) {
+  for (size_t i = 0; i < s->n_dist + s->n_ref; i++) {
+    const int dist = i < s->n_dist;
+    const size_t j = dist ? i : i - s->n_dist;
+    if ((dist ? s->dist[j].step : s->ref[j].step) == (long)k) {
       snprintf(err, errlen,
-               "--t-end %g is the time of disturbances[%zu]: an event at the end of the run acts "
-               "on nothing (the last step at which an event still acts starts at t = %.15g); "
-               "end the run a step later",
-               t_end, i, (k - 1) * s->dt);
+               "--t-end %g is the time of %s[%zu]: an event at the end of the run acts on nothing "
+               "(the last step at which an event still acts starts at t = %.15g); end the run a "
+               "step later",
+               t_end, dist ? "disturbances" : "omega_ref", j, (double)(k - 1) * s->dt);
       return VSM_EINVAL;
     }
-  for (size_t i = 0; i < s->n_ref; i++)
-    if (s->ref[i].step == (long)k) {
-      snprintf(err, errlen,
-               "--t-end %g is the time of omega_ref[%zu]: an event at the end of the run acts "
-               "on nothing (the last step at which an event still acts starts at t = %.15g); "
-               "end the run a step later",
-               t_end, i, (k - 1) * s->dt);
-      return VSM_EINVAL;
-    }
+  }
   s->t_end = t_end;
   s->steps = (long)k;
   return VSM_OK;
