@@ -143,6 +143,38 @@ done
 [[ -r $scenario ]] || { echo "$prog: error: $scenario: cannot read scenario file" >&2; exit 2; }
 progress=()
 if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then progress=(--progress-fd 3); fi
+# Signals (README, "Signals and run_scenario.sh"); the run across hosts (vsm_hosts.sh) takes
+# the same, with its own cleanup (cleanup_fn) and its own left/coord_pid
+interrupts=0 coord_pid="" first_sig="" cleanup_fn=cleanup
+# End as killed by SIG (after the cleanup), so that a calling shell or script sees the
+# interruption (status 128+N) and stops too, as it would for any program a Ctrl-C ended.
+# shellcheck disable=SC2317  # invoked from the traps and at the end
+die_by_signal() {
+  "$cleanup_fn"
+  trap - EXIT INT TERM HUP
+  kill -s "$1" $$
+  exit $((128 + $(kill -l "$1"))) # not reached unless SIG is ignored
+}
+# shellcheck disable=SC2317  # invoked through the INT/TERM/HUP traps
+on_signal() {
+  local sig=$1 nth=""
+  interrupts=$((interrupts + 1))
+  [[ -n $first_sig ]] || first_sig=$sig
+  ((interrupts == 2)) && nth="a second "
+  if ((interrupts <= 2)) && [[ -n $coord_pid && -n ${left[$coord_pid]:-} ]]; then
+    # tell the coordinator what happened, then ask it to stop (its reason quotes the note)
+    echo "${nth}SIG$sig to $prog (pid $$), forwarded as SIGTERM" >"$note" 2>/dev/null || true
+    if ((interrupts == 1)); then
+      echo "$prog: SIG$sig: asking the coordinator of run $run to stop (a second signal aborts)" >&2
+    else
+      echo "$prog: ${nth}SIG$sig: asking the coordinator of run $run to abort (a third stops everything)" >&2
+    fi
+    kill -TERM "$coord_pid" 2>/dev/null || true
+  else
+    echo "$prog: SIG$sig: stopping run $run now" >&2
+    die_by_signal "$sig"
+  fi
+}
 # --hosts FILE: the run across hosts is launch_scripts/vsm_hosts.sh's (it exits)
 [[ -n $hosts_file || -z $coordinator_host ]] || die_usage "--coordinator-host only goes with --hosts"
 if [[ -n $hosts_file ]]; then
@@ -317,36 +349,6 @@ cleanup() {
   wait 2>/dev/null || true
 }
 trap cleanup EXIT
-interrupts=0 coord_pid="" first_sig=""
-# End as killed by SIG (after the cleanup), so that a calling shell or script sees the
-# interruption (status 128+N) and stops too, as it would for any program a Ctrl-C ended.
-# shellcheck disable=SC2317  # invoked from the traps and at the end
-die_by_signal() {
-  cleanup
-  trap - EXIT INT TERM HUP
-  kill -s "$1" $$
-  exit $((128 + $(kill -l "$1"))) # not reached unless SIG is ignored
-}
-# shellcheck disable=SC2317  # invoked through the INT/TERM/HUP traps
-on_signal() {
-  local sig=$1 nth=""
-  interrupts=$((interrupts + 1))
-  [[ -n $first_sig ]] || first_sig=$sig
-  ((interrupts == 2)) && nth="a second "
-  if ((interrupts <= 2)) && [[ -n $coord_pid && -n ${left[$coord_pid]:-} ]]; then
-    # tell the coordinator what happened, then ask it to stop (its reason quotes the note)
-    echo "${nth}SIG$sig to $prog (pid $$), forwarded as SIGTERM" >"$note" 2>/dev/null || true
-    if ((interrupts == 1)); then
-      echo "$prog: SIG$sig: asking the coordinator of run $run to stop (a second signal aborts)" >&2
-    else
-      echo "$prog: ${nth}SIG$sig: asking the coordinator of run $run to abort (a third stops everything)" >&2
-    fi
-    kill -TERM "$coord_pid" 2>/dev/null || true
-  else
-    echo "$prog: SIG$sig: stopping run $run now" >&2
-    die_by_signal "$sig"
-  fi
-}
 trap 'on_signal INT' INT
 trap 'on_signal TERM' TERM
 trap 'on_signal HUP' HUP

@@ -251,7 +251,6 @@ vsm_hosts_run() {
   local -A nstat=() npid=() # node -> its status ("" while running), node -> its PID on its host
   local -a sp=() sdir=()
   coord_pid=""
-  interrupts=0 first_sig=""
   # shellcheck disable=SC2317  # invoked through the EXIT trap
   hosts_cleanup() {
     # the spawners stop their nodes (TERM forwarded, KILL after 2 s); a node whose spawner had
@@ -262,31 +261,11 @@ vsm_hosts_run() {
     wait 2>/dev/null || true
   }
   trap hosts_cleanup EXIT
-  # shellcheck disable=SC2317
-  hosts_die_by_signal() {
-    hosts_cleanup
-    trap - EXIT INT TERM HUP
-    kill -s "$1" $$
-    exit $((128 + $(kill -l "$1")))
-  }
-  # shellcheck disable=SC2317  # invoked through the INT/TERM/HUP traps
-  hosts_on_signal() {
-    local sig=$1 nth=""
-    interrupts=$((interrupts + 1))
-    [[ -n $first_sig ]] || first_sig=$sig
-    ((interrupts == 2)) && nth="a second "
-    if ((interrupts <= 2)) && [[ -n $coord_pid && -n ${left[$coord_pid]:-} ]]; then
-      echo "${nth}SIG$sig to $prog (pid $$), forwarded as SIGTERM" >"$note" 2>/dev/null || true
-      echo "$prog: ${nth}SIG$sig: asking the coordinator of run $run to $( ((interrupts == 1)) && echo stop || echo abort)" >&2
-      kill -TERM "$coord_pid" 2>/dev/null || true
-    else
-      echo "$prog: SIG$sig: stopping run $run now" >&2
-      hosts_die_by_signal "$sig"
-    fi
-  }
-  trap 'hosts_on_signal INT' INT
-  trap 'hosts_on_signal TERM' TERM
-  trap 'hosts_on_signal HUP' HUP
+  # shellcheck disable=SC2034  # read by run_scenario.sh's die_by_signal (on_signal)
+  cleanup_fn=hosts_cleanup
+  trap 'on_signal INT' INT
+  trap 'on_signal TERM' TERM
+  trap 'on_signal HUP' HUP
 
   # --- starting -------------------------------------------------------------------------------
   VSM_LAUNCH_TIME=${EPOCHREALTIME:-$(date +%s.%N)}
@@ -452,7 +431,7 @@ vsm_hosts_run() {
     echo "$prog: run $run ok on $nh hosts: outputs in $out" >&2
   else
     echo "$prog: run $run failed: see $out/logs/" >&2
-    [[ -z $first_sig ]] || ((status != 1)) || hosts_die_by_signal "$first_sig"
+    [[ -z $first_sig ]] || ((status != 1)) || die_by_signal "$first_sig"
   fi
   exit "$status"
 }

@@ -169,6 +169,22 @@ check "kill run: no process left (pids file)" none_alive "$d/pids"
 left=$(on_hosts | tr '\n' ' ')
 check "kill run: nothing left on any host (got: '$left')" test -z "$left"
 
+# --- SIGTERM to the launcher: forwarded to the coordinator, which stops the run (as on one host)
+d=$TMP/term rc=0
+"$RS" "$SCN" --hosts "$HF" --out "$d" --quiet --t-end inf >"$TMP/term.log" 2>&1 &
+launcher=$!
+BG_PIDS+=("$launcher")
+check "term run: mid-run (rows past t = 0.05 s)" wait_rows "$d" 60 0.05
+kill -TERM "$launcher" 2>/dev/null || true
+wait "$launcher" || rc=$?
+BG_PIDS=()
+check "term run: SIGTERM to the launcher, open-ended: exit 0 (got $rc)" test "$rc" = 0
+check "term run: the launcher says so" grep -q "SIGTERM: asking the coordinator of run" "$TMP/term.log"
+check "term run: the reason names the signal" contains "$(jget "$d/summary.json" reason 2>/dev/null)" "SIGTERM to run_scenario.sh (pid $launcher)"
+check "term run: no process left (pids file)" none_alive "$d/pids"
+left=$(on_hosts | tr '\n' ' ')
+check "term run: nothing left on any host (got: '$left')" test -z "$left"
+
 # --- bad hosts files: exit 2 naming FILE:LINE, nothing started ---------------------------------
 bad() { # bad NAME WANT_LINE PATTERN: the file $TMP/NAME.txt is refused
   local f=$TMP/$1.txt rc=0 msg
