@@ -103,3 +103,12 @@ study_table() {
   row "least damped mode: damping ratio" "$(least natural)" "$(least pi)"
   row "status" "$(jv "$N" status)" "$(jv "$P" status)"
 }
+
+# study_check_report REPORT: 1 (and says so) if a DDS run of the study differs from the
+# in-process reference (a FAIL in REPORT's comparison lines)
+study_check_report() {
+  if grep -q FAIL "$1"; then
+    echo "$prog: error: a DDS run differs from the in-process reference (see $1)" >&2
+    return 1
+  fi
+}

@@ -143,10 +143,7 @@ N=$(run_dir natural) P=$(run_dir pi)
   echo
   study_table "$N" "$P"
 } | tee "$OUT/report.txt"
-if grep -q FAIL "$OUT/report.txt"; then
-  echo "$prog: error: a DDS run differs from the in-process reference (see $OUT/report.txt)" >&2
-  status=1
-fi
+study_check_report "$OUT/report.txt" || status=1
 
 # --- figures ---------------------------------------------------------------------------------
 # 54 machines: one line each is unreadable. Instead the COI frequency (natural vs PI), a heat

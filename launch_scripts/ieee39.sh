@@ -113,10 +113,7 @@ N=$OUT/natural P=$OUT/pi
   echo
   study_table "$N" "$P"
 } | tee "$OUT/report.txt"
-if grep -q FAIL "$OUT/report.txt"; then
-  echo "$prog: error: a DDS run differs from the in-process reference (see $OUT/report.txt)" >&2
-  status=1
-fi
+study_check_report "$OUT/report.txt" || status=1
 
 # --- figures ---------------------------------------------------------------------------------
 F=$OUT/figures
