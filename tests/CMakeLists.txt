@@ -77,4 +77,6 @@ endforeach()
 # sanitized pass). It runs alone. So does test_security: ten secure processes handshaking at
 # once, sanitized, beside another test's runs, stalled its paced run past the step timeout
 # (one node's data missing for 15 s, once in three sanitized passes; not understood yet).
-set_tests_properties(integration.test_scale integration.test_security PROPERTIES RUN_SERIAL TRUE)
+# test_multihost's 150-node runs on three namespace hosts take both cores as test_scale's do.
+set_tests_properties(integration.test_scale integration.test_security integration.test_multihost
+  PROPERTIES RUN_SERIAL TRUE)
