@@ -49,6 +49,9 @@ on_pty() {
   spid=$!
   BG_PIDS+=("$spid")
   check "$(basename "$out"): the run is under way before the Ctrl-C" wait_rows "$out"
+  # PTY_WAIT: "LOG ERE", a further event the first Ctrl-C waits for
+  [[ -z ${PTY_WAIT:-} ]] ||
+    check "$(basename "$out"): ${PTY_WAIT#* } before the Ctrl-C" wait_log "$out/${PTY_WAIT%% *}" "${PTY_WAIT#* }" 60
   printf '\003' >&"$fd"
   if ((ints == 2)); then
     check "$(basename "$out"): run_scenario.sh handled the first Ctrl-C" wait_log "$out/logs/run_scenario.signal" "SIGINT" 30
@@ -106,7 +109,10 @@ check "no process left (group TERM)" none_alive "$out/pids"
 # nodes stall at step 400, so the stop that the first one asks for is never reached)
 if command -v script >/dev/null; then
   out=$TMP/pty-int2
-  on_pty "$out" 2 "exec '$RS' '$SC' --t-end inf --out '$out' --quiet" VSM_NODE_STALL_AT=400 VSM_GRACE=1
+  # the first Ctrl-C once node 1 stalled: before, a slow (sanitized) run was still short of
+  # step 400 at the first Ctrl-C, and the stop it asked for landed before the stall
+  PTY_WAIT="logs/node-1.log stalling at step 400" \
+    on_pty "$out" 2 "exec '$RS' '$SC' --t-end inf --out '$out' --quiet" VSM_NODE_STALL_AT=400 VSM_GRACE=1
   check "two Ctrl-Cs: exit 130 (got $rc)" test "$rc" = 130
   check "status aborted (two INTs)" test "$(jget "$out/summary.json" status)" = aborted
   r=$(jget "$out/summary.json" reason)

@@ -4,8 +4,8 @@
 # clicked and acked on the page and in events.csv, a refusal shown verbatim, the run stopped
 # from the page, the summary and the output files shown, what the page plots (its own data and
 # the JSON endpoint) equal to trajectory.csv, no console error, a screenshot kept in the build
-# directory. A client that stops reading and 20 clients at once change nothing: the run is
-# bit-identical to vsm-reference replaying its events. Usage errors exit 2 with one line.
+# directory. A client that stops reading, 20 browser tabs and 20 stream clients at once change
+# nothing: the run is bit-identical to vsm-reference replaying its events. Usage errors exit 2 with one line.
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 WEB=$BIN/vsm-web
@@ -129,7 +129,7 @@ check "the 20 clients received the stream (first $k of 20 have frames)" test "$k
 
 # 6. nothing changed the run: bit-identical to the in-process solver replaying its events
 "$BIN/vsm-reference" "$base" --replay "$TMP/live/events.csv" --out "$TMP/ref" --quiet
-check "run watched by the page, a stalled client and 20 clients == vsm-reference (tol 0)" \
+check "run watched by the page, 20 more tabs, a stalled client and 20 clients == vsm-reference (tol 0)" \
   "$BIN/vsm-compare" "$TMP/live/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
 check "vsm-web is still serving" curl -sf "http://127.0.0.1:$port/api/runs" -o /dev/null
 check "it serves the run's trajectory.csv as it is" cmp <(curl -sf "http://127.0.0.1:$port/files/trajectory.csv") "$TMP/live/trajectory.csv"

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """The browser half of test_web.sh: drives headless Chromium through chromedriver's WebDriver
 HTTP interface (stdlib only) against a live vsm-web page. It waits for the live run on the page,
+opens 20 more tabs of it (20 browsers at once),
 clicks the power step and the stop, reads the answers the page shows, waits for the end and the
 summary, compares what the page plots with trajectory.csv, saves a screenshot and reads the
 console. Prints "ok: ..." / "FAIL: ..." lines and "ACK: <answer>" for the shell; exit 1 on any
@@ -15,6 +16,7 @@ import urllib.request
 
 driver, page, run_dir, shot = sys.argv[1:5]
 fails = 0
+N_TABS = 20
 
 
 def check(what, cond):
@@ -67,6 +69,23 @@ try:
           wait("the live run on the page",
                "return document.body.dataset.state === 'running' && Number(document.body.dataset.frames) > 20"))
     check("the controls are shown", js("return !document.getElementById('controls').hidden"))
+    # 20 more browsers on the run at once: tabs of this Chromium, each the live page with its
+    # own stream; they stay open through the step and the stop (test_web.sh checks that the run
+    # is bit-identical to the reference anyway)
+    main = call("GET", f"/session/{sid}/window")
+    tabs = []
+    for k in range(N_TABS):
+        h = call("POST", f"/session/{sid}/window/new", {"type": "tab"})["handle"]
+        call("POST", f"/session/{sid}/window", {"handle": h})
+        call("POST", f"/session/{sid}/url", {"url": page})
+        tabs.append(h)
+    live = 0
+    for h in tabs:
+        call("POST", f"/session/{sid}/window", {"handle": h})
+        if wait("a tab's live page", "return Number(document.body.dataset.frames) > 0", 60):
+            live += 1
+    call("POST", f"/session/{sid}/window", {"handle": main})
+    check(f"{N_TABS} more tabs show the run live at once ({live} do)", live == N_TABS)
     check("run info: node types and exchange shown",
           js("return document.getElementById('i-laws').textContent") == "vsm 3"
           and js("return document.getElementById('i-exchange').textContent") != "–")
@@ -130,9 +149,13 @@ try:
     with open(shot, "wb") as f:
         f.write(base64.b64decode(png))
     check(f"screenshot saved ({shot})", len(png) > 1000)
-    logs = call("POST", f"/session/{sid}/se/log", {"type": "browser"})
-    errors = [e["message"] for e in logs if e.get("level") in ("SEVERE", "ERROR")]
-    check(f"the browser console shows no error {errors}", not errors)
+    errors = []
+    for h in [main] + tabs: # every page's console, the tabs' too
+        call("POST", f"/session/{sid}/window", {"handle": h})
+        logs = call("POST", f"/session/{sid}/se/log", {"type": "browser"})
+        errors += [e["message"] for e in logs if e.get("level") in ("SEVERE", "ERROR")]
+    check(f"the browser console shows no error on any of the {1 + len(tabs)} pages {errors}",
+          not errors)
 finally:
     call("DELETE", f"/session/{sid}")
 sys.exit(1 if fails else 0)
