@@ -46,7 +46,7 @@ fi
 
 # 3. a paced open-ended run, vsm-web started first (it follows the run when it appears)
 base=$TMP/quiet.json
-"$BIN/vsm-scenario" "$SRC/tests/data/scenarios/short_pi.json" --set 'disturbances=[]' --set name='"quiet"' \
+"$BIN/vsm-scenario" "$SRC/tests/data/scenarios/short_pi.json" --set 'disturbances=[]' --set name='"quiet"' --set output_interval=0.05 \
   --out "$base"
 "$WEB" --listen 127.0.0.1:$port --run 7e6b >"$TMP/web.out" 2>"$TMP/web.err" &
 web=$!

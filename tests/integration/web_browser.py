@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The browser half of test_web.sh: drives headless Chromium through chromedriver's WebDriver
 HTTP interface (stdlib only) against a live vsm-web page. It waits for the live run on the page,
-opens 20 more tabs of it (20 browsers at once),
+opens 20 more pages of it in 4 more browsers,
 clicks the power step and the stop, reads the answers the page shows, waits for the end and the
 summary, compares what the page plots with trajectory.csv, saves a screenshot and reads the
 console. Prints "ok: ..." / "FAIL: ..." lines and "ACK: <answer>" for the shell; exit 1 on any
@@ -16,7 +16,7 @@ import urllib.request
 
 driver, page, run_dir, shot = sys.argv[1:5]
 fails = 0
-N_TABS = 20
+N_BROWSERS, N_TABS = 4, 5 # 20 more pages
 
 
 def check(what, cond):
@@ -39,16 +39,20 @@ def js(script, *args):
     return call("POST", f"/session/{sid}/execute/sync", {"script": script, "args": list(args)})
 
 
-def wait(what, script, seconds=60):
+def wait_in(session, what, script, seconds=60):
     """Until the page's script returns something true (a deadline, never a fixed sleep)."""
     end = time.time() + seconds
     while time.time() < end:
-        v = js(script)
+        v = call("POST", f"/session/{session}/execute/sync", {"script": script, "args": []})
         if v:
             return v
         time.sleep(0.1)
     check(f"{what} (within {seconds} s)", False)
     return None
+
+
+def wait(what, script, seconds=60):
+    return wait_in(sid, what, script, seconds)
 
 
 def click(css):
@@ -63,29 +67,39 @@ caps = {"capabilities": {"alwaysMatch": {
                                     "--disable-dev-shm-usage", "--window-size=1000,1700"]},
     "goog:loggingPrefs": {"browser": "ALL"}}}}
 sid = call("POST", "/session", caps, timeout=120)["sessionId"]
+others = []
 try:
     call("POST", f"/session/{sid}/url", {"url": page})
     check("the page shows the run live (status running, frames arriving)",
           wait("the live run on the page",
                "return document.body.dataset.state === 'running' && Number(document.body.dataset.frames) > 20"))
     check("the controls are shown", js("return !document.getElementById('controls').hidden"))
-    # 20 more browsers on the run at once: tabs of this Chromium, each the live page with its
-    # own stream; they stay open through the step and the stop (test_web.sh checks that the run
-    # is bit-identical to the reference anyway)
+    # 20 more pages on the run at once: N_BROWSERS more Chromiums (sessions) of N_TABS tabs
+    # each, every one the live page with its own stream, open through the step and the stop
+    # (test_web.sh checks that the run is bit-identical to the reference anyway). Not 20 tabs
+    # of one browser: Chromium holds at most 6 connections to one host over HTTP/1.1, and every
+    # page keeps one open for its stream, so a 7th tab of one browser never loads (README).
     main = call("GET", f"/session/{sid}/window")
-    tabs = []
-    for k in range(N_TABS):
-        h = call("POST", f"/session/{sid}/window/new", {"type": "tab"})["handle"]
-        call("POST", f"/session/{sid}/window", {"handle": h})
-        call("POST", f"/session/{sid}/url", {"url": page})
-        tabs.append(h)
+    t_open = time.time()
+    for b in range(N_BROWSERS):
+        o = call("POST", "/session", caps, timeout=120)["sessionId"]
+        hs = [call("GET", f"/session/{o}/window")]
+        call("POST", f"/session/{o}/url", {"url": page})
+        for k in range(N_TABS - 1):
+            h = call("POST", f"/session/{o}/window/new", {"type": "tab"})["handle"]
+            call("POST", f"/session/{o}/window", {"handle": h})
+            call("POST", f"/session/{o}/url", {"url": page})
+            hs.append(h)
+        others.append((o, hs))
     live = 0
-    for h in tabs:
-        call("POST", f"/session/{sid}/window", {"handle": h})
-        if wait("a tab's live page", "return Number(document.body.dataset.frames) > 0", 60):
-            live += 1
-    call("POST", f"/session/{sid}/window", {"handle": main})
-    check(f"{N_TABS} more tabs show the run live at once ({live} do)", live == N_TABS)
+    for o, hs in others:
+        for h in hs:
+            call("POST", f"/session/{o}/window", {"handle": h})
+            if wait_in(o, "a tab's live page", "return Number(document.body.dataset.frames) > 0", 60):
+                live += 1
+    check(f"{N_BROWSERS * N_TABS} more pages ({N_BROWSERS} browsers of {N_TABS} tabs) show the "
+          f"run live at once ({live} do; opened in {time.time() - t_open:.1f} s)",
+          live == N_BROWSERS * N_TABS)
     check("run info: node types and exchange shown",
           js("return document.getElementById('i-laws').textContent") == "vsm 3"
           and js("return document.getElementById('i-exchange').textContent") != "–")
@@ -150,12 +164,15 @@ try:
         f.write(base64.b64decode(png))
     check(f"screenshot saved ({shot})", len(png) > 1000)
     errors = []
-    for h in [main] + tabs: # every page's console, the tabs' too
-        call("POST", f"/session/{sid}/window", {"handle": h})
-        logs = call("POST", f"/session/{sid}/se/log", {"type": "browser"})
-        errors += [e["message"] for e in logs if e.get("level") in ("SEVERE", "ERROR")]
-    check(f"the browser console shows no error on any of the {1 + len(tabs)} pages {errors}",
-          not errors)
+    for o, hs in [(sid, [main])] + others: # every page's console
+        for h in hs:
+            call("POST", f"/session/{o}/window", {"handle": h})
+            logs = call("POST", f"/session/{o}/se/log", {"type": "browser"})
+            errors += [e["message"] for e in logs if e.get("level") in ("SEVERE", "ERROR")]
+    check(f"the browser console shows no error on any of the {1 + N_BROWSERS * N_TABS} pages "
+          f"{errors}", not errors)
 finally:
+    for o, _ in others:
+        call("DELETE", f"/session/{o}")
     call("DELETE", f"/session/{sid}")
 sys.exit(1 if fails else 0)
