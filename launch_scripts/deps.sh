@@ -6,9 +6,10 @@
 VSM_PACKAGES=(build-essential cmake pkg-config cyclonedds-dev cyclonedds-tools fastddsgen libcjson-dev libmicrohttpd-dev
   libgsl-dev gnuplot-nox iproute2 procps)
 
-# Only the test suite needs these (test_web drives a real browser); test.sh installs them and
-# carries on without them (the test then skips, saying why).
-VSM_TEST_PACKAGES=(chromium chromium-driver)
+# Only the test suite needs these (test_web drives a real browser; the oracles of test_grid_oracle,
+# test_analyze_laws and test_node_types are numpy/scipy under Debian's /usr/bin/python3);
+# test.sh installs them and carries on without them (those tests then skip, saying why).
+VSM_TEST_PACKAGES=(chromium chromium-driver python3-numpy python3-scipy)
 
 vsm_missing_packages() {
   local p missing=()

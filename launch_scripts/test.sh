@@ -17,7 +17,7 @@ if [[ ${1:-} == --sanitize ]]; then
 fi
 vsm_install_deps
 vsm_install_deps "${VSM_TEST_PACKAGES[@]}" ||
-  echo "test.sh: ${VSM_TEST_PACKAGES[*]} not installed: test_web skips" >&2
+  echo "test.sh: ${VSM_TEST_PACKAGES[*]} not installed: test_web and the numpy oracles skip" >&2
 vsm_build "$repo" "$build" "${extra[@]}"
 cd "$build"
 ctest --output-on-failure -j2 "$@"
