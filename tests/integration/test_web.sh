@@ -119,10 +119,16 @@ for fr in d["frames"]:
         for key in ("omega", "theta_rel", "u"):
             if r is None or "%.17g" % fr[key][k] != r[key]:
                 bad += 1
-print(len(d["frames"]), len(rows) // len(info["node_ids"]), bad)
+# the endpoint keeps the last 3000 frames: the whole run, unless the browsers held it up past
+# 150 s (a loaded sanitized build once did); then its last 3000 rows, up to the last one
+times = sorted({float(t) for (t, _) in rows})
+keep = min(len(times), 3000)
+fts = [fr["t"] for fr in d["frames"]]
+last = len(fts) == keep and fts[0] == times[-keep] and fts[-1] == times[-1]
+print(len(d["frames"]), keep, bad, "yes" if last else "no")
 PY
-read -r n_frames n_rows n_bad <"$TMP/endpoint.out" || true
-check "the JSON endpoint holds every row of the run ($n_frames frames, $n_rows samples)" test "${n_frames:-x}" = "${n_rows:-y}"
+read -r n_frames n_keep n_bad n_last <"$TMP/endpoint.out" || true
+check "the JSON endpoint holds the run's last $n_keep rows ($n_frames frames)" test "${n_last:-x}" = yes
 check "and each equals trajectory.csv at %.17g ($n_bad differ)" test "${n_bad:-x}" = 0
 for ((k = 0; k < 20; k++)); do grep -q "^event: frames" "$TMP/client-$k.sse" || break; done
 check "the 20 clients received the stream (first $k of 20 have frames)" test "$k" = 20

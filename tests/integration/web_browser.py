@@ -157,8 +157,12 @@ try:
                 bad += 1
     check(f"the page plots {len(frames)} frames, equal to trajectory.csv's rows at those times "
           f"({bad} differ)", len(frames) > 100 and bad == 0)
-    check("the page holds the whole run (t = 0 to the last row)",
-          bool(frames) and frames[0][0] == times[0] and frames[-1][0] == times[-1])
+    # the page keeps the last 3000 frames (RECENT_MAX): the whole run when it is shorter (the
+    # usual case at 50 ms a row); a run the browsers held up past 150 s has only its end there
+    keep = min(len(times), 3000)
+    check(f"the page holds the run's last {keep} rows ({len(frames)} frames, "
+          f"t = {frames[0][0] if frames else None} to {frames[-1][0] if frames else None})",
+          len(frames) == keep and frames[0][0] == times[-keep] and frames[-1][0] == times[-1])
     png = call("GET", f"/session/{sid}/screenshot")
     with open(shot, "wb") as f:
         f.write(base64.b64decode(png))
