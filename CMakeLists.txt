@@ -17,6 +17,21 @@ if(VSM_SANITIZE)
 endif()
 
 find_package(CycloneDDS REQUIRED)
+# GSL from its static archives where the system has them (Debian's libgsl-dev does): a process
+# that maps the shared libgsl touches 1.2-1.5 MB of it at load (symbol tables, fault-around),
+# counted in the RSS of every exec'd process (the coordinator's, bench/README.md "Memory"),
+# although it calls a few solvers. -DVSM_GSL_STATIC=OFF links the shared library.
+option(VSM_GSL_STATIC "link GSL's static archives when they exist" ON)
+if(VSM_GSL_STATIC AND NOT GSL_LIBRARY)
+  find_library(VSM_GSL_ARCHIVE NAMES libgsl.a)
+  find_library(VSM_GSLCBLAS_ARCHIVE NAMES libgslcblas.a)
+  if(VSM_GSL_ARCHIVE AND VSM_GSLCBLAS_ARCHIVE)
+    set(GSL_LIBRARY ${VSM_GSL_ARCHIVE} CACHE FILEPATH "GSL library (static)")
+    set(GSL_CBLAS_LIBRARY ${VSM_GSLCBLAS_ARCHIVE} CACHE FILEPATH "GSL CBLAS library (static)")
+    set(GSL_LIBRARY_DEBUG ${VSM_GSL_ARCHIVE} CACHE FILEPATH "GSL library (static)")
+    set(GSL_CBLAS_LIBRARY_DEBUG ${VSM_GSLCBLAS_ARCHIVE} CACHE FILEPATH "GSL CBLAS library (static)")
+  endif()
+endif()
 find_package(GSL REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CJSON REQUIRED IMPORTED_TARGET libcjson)

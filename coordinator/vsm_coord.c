@@ -89,6 +89,11 @@ static int open_participant(coord_ctx *c, int *refused, char *err, size_t errlen
 /* The run's partitions: its Reports in, its Ticks, Status and trace out; every recorded row
  * also goes to observers. */
 static int join_run(coord_ctx *c) {
+  unsigned depth = vsm_trace_depth(c->n);
+  vsm_bus_set_trace_depth(c->bus, depth);
+  if (depth < VSM_TRACE_DEPTH) /* the docs/protocol.md rule: said where it bites */
+    VSM_INFO("trace history for late observers: the last %u rows per node (%d over all nodes)",
+             depth, VSM_TRACE_ROWS);
   int rc = vsm_bus_join_run(c->bus, c->run, VSM_BIT(VSM_TOPIC_REPORT),
                             VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATUS) |
                                 VSM_BIT(VSM_TOPIC_TRACE));

@@ -2,6 +2,7 @@
  * (core/vsm_run: the scenario with its overrides, the plan, the discovery layout) and runs
  * vsm_coord_run() on it, or prints the layout (--check, --dds-layout). */
 #include <getopt.h>
+#include <malloc.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -152,6 +153,8 @@ static void usage(FILE *f) {
 
 int main(int argc, char **argv) {
   const double t_launch = vsm_cli_wall();
+  /* one malloc arena, as the relay: Cyclone's threads would each get their own */
+  mallopt(M_ARENA_MAX, 1);
   vsm_log_init("vsm-coordinator", VSM_LOG_INFO);
   static const struct option opts[] = {{"out", required_argument, NULL, 'o'},
                                        {"run", required_argument, NULL, 'r'},

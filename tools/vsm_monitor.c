@@ -289,7 +289,8 @@ static void usage(FILE *f) {
           "                     appended at each refresh otherwise)\n"
           "  -T, --trace        stream the trace topic: the rows of trajectory.csv bit for bit\n"
           "                     (t,node,theta,omega,theta_rel,z,u,p_m,p_e), the last %d per node\n"
-          "                     from before the monitor started included; grouped by node within\n"
+          "                     from before the monitor started included (%d rows over all\n"
+          "                     nodes in runs of more than %d); grouped by node within\n"
           "                     a batch (sort by t, node to compare with the file)\n"
           "  -i, --interval S   seconds between table refreshes, in [0.01, 60] (default 0.25)\n"
           "  -t, --timeout S    seconds to wait for a run to appear, in [0.1, 3600] (default 10)\n"
@@ -297,7 +298,7 @@ static void usage(FILE *f) {
           "It stops when the run ends, when interrupted (SIGINT, SIGTERM), or when a run that is\n"
           "announced as running sends no status for %g s.\n"
           "Exit status: 0 run ended or interrupted, 1 no run or no status, 2 usage error.\n",
-          VSM_TRACE_DEPTH, STALL_TIMEOUT);
+          VSM_TRACE_DEPTH, VSM_TRACE_ROWS, VSM_TRACE_ROWS / VSM_TRACE_DEPTH, STALL_TIMEOUT);
 }
 
 int main(int argc, char **argv) {

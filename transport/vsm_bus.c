@@ -31,6 +31,7 @@ struct vsm_bus {
   char err[256]; /* why vsm_bus_open failed, when it knows more than a status */
   listen_cb cb[VSM_TOPIC_COUNT];
   int layout_fallback; /* VSM_DDS_INDEX was taken: automatic index, full discovery */
+  unsigned trace_depth; /* a trace writer's history per node (0: VSM_TRACE_DEPTH) */
   /* vsm_bus_watch_run: the builtin discovery readers (participants, writers, readers) */
   dds_entity_t bt_part, bt_ep[2], bt_cond[2];
   uint32_t watch_run;
@@ -61,19 +62,31 @@ static int is_handshake(int t) {
 }
 
 /* Status: best effort, keep-last 1, so a slow or stopped monitor cannot hold the run back. */
-/* Trace: reliable and transient-local with the last VSM_TRACE_DEPTH rows per node, so a late
- * observer gets the recent history; max_blocking_time 0 and vsm_bus_try_write, so a slow or
- * stopped observer costs it samples, never the coordinator time. */
-static dds_qos_t *qos_trace(void) {
+/* Trace: reliable and transient-local with the last `depth` rows per node (a reader:
+ * VSM_TRACE_DEPTH; the writer: vsm_trace_depth of its run), so a late observer gets the recent
+ * history; max_blocking_time 0 and vsm_bus_try_write, so a slow or stopped observer costs it
+ * samples, never the coordinator time. */
+static dds_qos_t *qos_trace(unsigned depth) {
   dds_qos_t *q = dds_create_qos();
   dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, 0);
   dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
-  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, VSM_TRACE_DEPTH);
+  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, (int32_t)depth);
   /* Cyclone keeps a transient-local writer's history for late readers per the durability
    * service's history (default: keep-last 1), not the writer's own */
-  dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, VSM_TRACE_DEPTH, DDS_LENGTH_UNLIMITED,
+  dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, (int32_t)depth, DDS_LENGTH_UNLIMITED,
                               DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
   return q;
+}
+
+unsigned vsm_trace_depth(size_t n) {
+  size_t d = n ? VSM_TRACE_ROWS / n : VSM_TRACE_DEPTH;
+  if (d < VSM_TRACE_MIN_DEPTH)
+    d = VSM_TRACE_MIN_DEPTH;
+  return d > VSM_TRACE_DEPTH ? VSM_TRACE_DEPTH : (unsigned)d;
+}
+
+void vsm_bus_set_trace_depth(vsm_bus *bus, unsigned depth) {
+  bus->trace_depth = depth;
 }
 
 static dds_qos_t *qos_status(void) {
@@ -461,15 +474,24 @@ int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned wr
   int rc = partitioned(bus, 1, parts, &bus->pubr, &bus->subr);
   if (rc != VSM_OK)
     return rc;
-  dds_qos_t *ql = qos_lockstep(), *qs = qos_status(), *qt = qos_trace();
-  for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++)
-    if (!is_handshake(t))
-      rc = endpoints(bus, t, bus->subr, bus->pubr,
-                     t == VSM_TOPIC_STATUS ? qs : t == VSM_TOPIC_TRACE ? qt : ql,
-                     (read_mask & VSM_BIT(t)) != 0, (write_mask & VSM_BIT(t)) != 0);
+  dds_qos_t *ql = qos_lockstep(), *qs = qos_status(), *qt = qos_trace(VSM_TRACE_DEPTH);
+  dds_qos_t *qtw = qos_trace(bus->trace_depth ? bus->trace_depth : VSM_TRACE_DEPTH);
+  for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++) {
+    if (is_handshake(t))
+      continue;
+    int rd = (read_mask & VSM_BIT(t)) != 0, wr = (write_mask & VSM_BIT(t)) != 0;
+    if (t == VSM_TOPIC_TRACE) { /* the reader's and the writer's depths differ */
+      rc = endpoints(bus, t, bus->subr, bus->pubr, qt, rd, 0);
+      if (rc == VSM_OK)
+        rc = endpoints(bus, t, bus->subr, bus->pubr, qtw, 0, wr);
+    } else {
+      rc = endpoints(bus, t, bus->subr, bus->pubr, t == VSM_TOPIC_STATUS ? qs : ql, rd, wr);
+    }
+  }
   dds_delete_qos(ql);
   dds_delete_qos(qs);
   dds_delete_qos(qt);
+  dds_delete_qos(qtw);
   return rc;
 }
 

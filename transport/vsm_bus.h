@@ -39,8 +39,13 @@ typedef enum {
  * and steps per Tick sample. A node's buffers are sized from the window. */
 #define VSM_TICK_WINDOW 128
 #define VSM_TICK_BATCH 32
-/* Trace samples kept per node for observers that match late (transient-local, keep-last). */
+/* Trace samples kept per node for observers that match late (transient-local, keep-last):
+ * VSM_TRACE_DEPTH at most, and VSM_TRACE_ROWS over all nodes (the history is the writer's
+ * memory, about 650 bytes a row: 256 rows of 118 nodes were 20 MB of the coordinator's RSS),
+ * but never fewer than VSM_TRACE_MIN_DEPTH; vsm_trace_depth(n) gives a run's. */
 #define VSM_TRACE_DEPTH 256
+#define VSM_TRACE_ROWS 4096
+#define VSM_TRACE_MIN_DEPTH 16
 /* The longest nap of a wait outside the lockstep (a node wiring up, the coordinator waiting
  * for its nodes): endpoint matches raise no data and wake no wait, so they are noticed within
  * this (0.25 s cost the paper run 0.2 s of start-up, twice). */
@@ -103,6 +108,12 @@ const char *vsm_bus_error(const vsm_bus *bus);
 /* Create the run partition's readers/writers (TICK, STATE, STAGE, REPORT, STATUS) for run
  * `run`. */
 int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned write_mask);
+/* The trace history per node of a run of n nodes: min(VSM_TRACE_DEPTH, max(VSM_TRACE_MIN_DEPTH,
+ * VSM_TRACE_ROWS / n)), so 256 up to 16 nodes, 75 for 54, 34 for 118. */
+unsigned vsm_trace_depth(size_t n);
+/* The history a trace writer keeps per node (default VSM_TRACE_DEPTH); set before
+ * vsm_bus_join_run. Readers always keep VSM_TRACE_DEPTH. */
+void vsm_bus_set_trace_depth(vsm_bus *bus, unsigned depth);
 
 /* A node's neighbour exchange (STATE, STAGE, BUNDLE): it publishes in its own partition
  * "vsm.run.<id>.n<self>" and subscribes to its k neighbours' partitions only, so every sample
