@@ -171,6 +171,83 @@ int vsm_recorder_push(vsm_recorder *r, long step, const vsm_sample *rows) {
 
 static cJSON *num_or_null(double v) { return isfinite(v) ? cJSON_CreateNumber(v) : cJSON_CreateNull(); }
 
+/* summary.json's arrays of one object per link (the delays' links, the latencies) are written
+ * straight to the file: as a cJSON tree they cost about 600 bytes a link (8.5 MB at the end of
+ * a 118-node all-to-all run, 13 806 links). The tree holds a marker string in their place;
+ * each item is printed on its own, as cJSON would print it there (the same numbers, the
+ * item's lines indented by the array's depth), and the marker replaced by them. */
+#define SPLICE_MARK "vsm:array-written-apart"
+
+typedef struct {
+  const char *key; /* the array's key */
+  int depth;       /* tabs before the key (1: a key of the top object) */
+  size_t n;
+  void (*fill)(const void *ctx, size_t k, cJSON *o); /* item k's members into o */
+  const void *ctx;
+} splice;
+
+static void add_spliced(cJSON *obj, const splice *sp) {
+  cJSON_AddStringToObject(obj, sp->key, SPLICE_MARK);
+}
+
+/* text (cJSON_Print of the tree) to f with the spliced arrays in the order they appear; 0 or
+ * -1 (a write failed or a marker is missing) */
+static int write_spliced(FILE *f, const char *text, const splice *sp, size_t nsp) {
+  const char *p = text;
+  for (size_t i = 0; i < nsp; i++) {
+    char needle[160];
+    int len = snprintf(needle, sizeof needle, "\n%.*s\"%s\":\t\"" SPLICE_MARK "\"",
+                       sp[i].depth, "\t\t\t\t\t\t\t\t", sp[i].key);
+    const char *q = strstr(p, needle);
+    if (!q || len <= 0 || (size_t)len >= sizeof needle)
+      return -1;
+    const size_t head = (size_t)(q - p) + (size_t)len - strlen("\"" SPLICE_MARK "\"");
+    if (fwrite(p, 1, head, f) != head || fputc('[', f) == EOF)
+      return -1;
+    for (size_t k = 0; k < sp[i].n; k++) {
+      cJSON *o = cJSON_CreateObject();
+      if (!o)
+        return -1;
+      sp[i].fill(sp[i].ctx, k, o);
+      char *t = cJSON_Print(o);
+      cJSON_Delete(o);
+      if (!t)
+        return -1;
+      int bad = 0;
+      for (const char *c = t; *c && !bad; c++) /* each line one array depth further in */
+        bad = fputc(*c, f) == EOF ||
+              (*c == '\n' && fprintf(f, "%.*s", sp[i].depth + 1, "\t\t\t\t\t\t\t\t\t") < 0);
+      free(t);
+      if (bad || (k + 1 < sp[i].n && fputs(", ", f) == EOF))
+        return -1;
+    }
+    if (fputc(']', f) == EOF)
+      return -1;
+    p = q + len;
+  }
+  return fputs(p, f) == EOF ? -1 : 0;
+}
+
+/* the delays' links: from, to, steps */
+static void fill_delay_link(const void *ctx, size_t k, cJSON *o) {
+  const vsm_plan *pl = ctx;
+  size_t i = 0; /* the receiver of link k (nb_off: each node's first) */
+  while (pl->nb_off[i + 1] <= k)
+    i++;
+  cJSON_AddNumberToObject(o, "from", pl->s->nodes[pl->nb_idx[k]].id);
+  cJSON_AddNumberToObject(o, "to", pl->s->nodes[i].id);
+  cJSON_AddNumberToObject(o, "steps", (double)pl->nb_delay[k]);
+}
+
+static void fill_latency(const void *ctx, size_t k, cJSON *o) {
+  const vsm_link_latency *l = &((const vsm_link_latency *)ctx)[k];
+  cJSON_AddNumberToObject(o, "from", l->from);
+  cJSON_AddNumberToObject(o, "to", l->to);
+  cJSON_AddNumberToObject(o, "samples", (double)l->count);
+  cJSON_AddItemToObject(o, "median_s", num_or_null(l->median));
+  cJSON_AddItemToObject(o, "p99_s", num_or_null(l->p99));
+}
+
 void vsm_recorder_set_final(vsm_recorder *r, long step) { r->final_step = step; }
 
 int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *err, size_t errlen) {
@@ -194,6 +271,8 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   vsm_metrics_result mr;
   vsm_metrics_result_get(&r->m, &mr);
   cJSON *j = cJSON_CreateObject();
+  splice sp[2];
+  size_t nsp = 0;
   cJSON_AddStringToObject(j, "scenario", s->name);
   cJSON_AddStringToObject(j, "scenario_file", s->path);
   cJSON_AddStringToObject(j, "controller", s->controller == VSM_CTRL_PI_WASHOUT ? "pi_washout" : "none");
@@ -290,28 +369,12 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
     cJSON_AddNumberToObject(dj, "jitter", d->jitter);
     cJSON_AddNumberToObject(dj, "loss", d->loss);
     cJSON_AddNumberToObject(dj, "seed", (double)d->seed);
-    cJSON *links = cJSON_AddArrayToObject(dj, "links");
-    for (size_t i = 0; i < pl->n; i++)
-      for (size_t e = pl->nb_off[i]; e < pl->nb_off[i + 1]; e++) {
-        cJSON *o = cJSON_CreateObject();
-        cJSON_AddNumberToObject(o, "from", s->nodes[pl->nb_idx[e]].id);
-        cJSON_AddNumberToObject(o, "to", s->nodes[i].id);
-        cJSON_AddNumberToObject(o, "steps", (double)pl->nb_delay[e]);
-        cJSON_AddItemToArray(links, o);
-      }
+    sp[nsp] = (splice){"links", 2, pl->nb_off[pl->n], fill_delay_link, pl};
+    add_spliced(dj, &sp[nsp++]);
   }
   if (fin->n_latency) {
-    cJSON *lat = cJSON_AddArrayToObject(j, "latency");
-    for (size_t k = 0; k < fin->n_latency; k++) {
-      const vsm_link_latency *l = &fin->latency[k];
-      cJSON *o = cJSON_CreateObject();
-      cJSON_AddNumberToObject(o, "from", l->from);
-      cJSON_AddNumberToObject(o, "to", l->to);
-      cJSON_AddNumberToObject(o, "samples", (double)l->count);
-      cJSON_AddItemToObject(o, "median_s", num_or_null(l->median));
-      cJSON_AddItemToObject(o, "p99_s", num_or_null(l->p99));
-      cJSON_AddItemToArray(lat, o);
-    }
+    sp[nsp] = (splice){"latency", 1, fin->n_latency, fill_latency, fin->latency};
+    add_spliced(j, &sp[nsp++]);
   }
   if (strcmp(fin->mode, "dds") == 0) {
     cJSON *dr = cJSON_AddObjectToObject(j, "dropped");
@@ -374,7 +437,7 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
   char path[4200];
   snprintf(path, sizeof path, "%s/summary.json", r->dir);
   FILE *f = text ? fopen(path, "w") : NULL;
-  int wrote = f && fputs(text, f) >= 0 && fputc('\n', f) >= 0;
+  int wrote = f && write_spliced(f, text, sp, nsp) == 0 && fputc('\n', f) >= 0;
   if (f && fclose(f) != 0)
     wrote = 0;
   if (!wrote) {
