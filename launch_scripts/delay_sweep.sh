@@ -439,7 +439,7 @@ if ((n_cases)); then
   if ! command -v gnuplot >/dev/null 2>&1; then
     warn "gnuplot not found: no plots"
   else
-    if gnuplot -e 'set terminal' 2>&1 | grep -qw pngcairo; then
+    if gnuplot -e 'set terminal' 2>&1 | grep -w pngcairo >/dev/null; then
       terminal='set terminal pngcairo size 900,560 enhanced font "DejaVu Sans,11"'
     else
       terminal='set terminal png size 900,560'

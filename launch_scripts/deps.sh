@@ -14,7 +14,7 @@ VSM_TEST_PACKAGES=(chromium chromium-driver python3-numpy python3-scipy)
 vsm_missing_packages() {
   local p missing=()
   for p in "${@:-${VSM_PACKAGES[@]}}"; do
-    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep 'install ok installed' >/dev/null || missing+=("$p")
   done
   echo "${missing[@]:-}"
 }

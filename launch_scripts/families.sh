@@ -318,7 +318,7 @@ cat "$md"
 # --- figures ---------------------------------------------------------------------------------
 F=$OUT/figures
 mkdir -p "$F"
-if gnuplot -e 'set terminal' 2>&1 | grep -qw pngcairo; then
+if gnuplot -e 'set terminal' 2>&1 | grep -w pngcairo >/dev/null; then
   term='pngcairo enhanced font "DejaVu Sans,10"'
 else
   term='png enhanced'

@@ -150,7 +150,7 @@ study_check_report "$OUT/report.txt" || status=1
 # map of omega by machine over time, and the N_TOP machines that swing most against the COI.
 F=$OUT/figures
 mkdir -p "$F"
-if gnuplot -e 'set terminal' 2>&1 | grep -qw pngcairo; then
+if gnuplot -e 'set terminal' 2>&1 | grep -w pngcairo >/dev/null; then
   term='set terminal pngcairo size 1000,600 enhanced font "DejaVu Sans,11"'
 else
   term='set terminal png size 1000,600 enhanced'

@@ -129,7 +129,7 @@ else
   status=1
 fi
 rm -rf "$F/pair"
-if gnuplot -e 'set terminal' 2>&1 | grep -qw pngcairo; then
+if gnuplot -e 'set terminal' 2>&1 | grep -w pngcairo >/dev/null; then
   term='set terminal pngcairo size 900,560 enhanced font "DejaVu Sans,11"'
 else
   term='set terminal png size 900,560 enhanced'

@@ -158,7 +158,7 @@ cleanup() { rm -rf -- "$tmp"; }
 trap cleanup EXIT
 trap 'exit 1' INT TERM HUP
 
-if gnuplot -e 'set terminal' 2>&1 | grep -qw pngcairo; then
+if gnuplot -e 'set terminal' 2>&1 | grep -w pngcairo >/dev/null; then
     terminal='set terminal pngcairo size 900,560 enhanced font "DejaVu Sans,11"'
 else
     terminal='set terminal png size 900,560 enhanced'
@@ -230,7 +230,7 @@ split_run() {
 label_offset=0
 compute_offset() {
     local min
-    min="$(cat "$@" | sort -n | head -n 1)"
+    min="$(sort -n "$@" | sed -n 1p)" # sed reads it all: no SIGPIPE under pipefail
     if [[ "$min" == "0" ]]; then label_offset=1; else label_offset=0; fi
 }
 osc_label() { printf 'Osc. %d' "$(($1 + label_offset))"; }

@@ -39,7 +39,9 @@ if ((${#allowed[@]} >= 2)); then
     got=$(sed -n "s/^node-$i: pinned to CPU \([0-9]*\)\$/\1/p" "$TMP/r64/logs/node-$i.log")
     got_cpu[$i]=$got
     sl=${want_slot[$i]}
-    if [[ -z $got ]] || ! printf '%s\n' "${allowed[@]}" | grep -qx "$got"; then
+    # (a membership test, not `printf | grep -q`: under pipefail grep's early exit can SIGPIPE
+    # printf and fail the pipeline, which once reported a node on an allowed CPU as wrong)
+    if [[ -z $got || " ${allowed[*]} " != *" $got "* ]]; then
       bad+=" node $i on '$got'"
     elif [[ -n ${slot_cpu[$sl]:-} && ${slot_cpu[$sl]} != "$got" ]]; then
       bad+=" block $sl on CPUs ${slot_cpu[$sl]} and $got"
