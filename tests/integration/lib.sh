@@ -11,13 +11,23 @@ TEST_NAME=$(basename "$0" .sh)
 TMP=$(mktemp -d "${TMPDIR:-/tmp}/vsm-$TEST_NAME.XXXXXX")
 FAILS=0 PASSES=0
 BG_PIDS=()
+BG_GROUPS=() # process groups the test started (setsid): ended whole, with their children
 
 # shellcheck source=launch_scripts/procs.sh
 source "$SRC/launch_scripts/procs.sh"
 stop_pids() { vsm_stop_pids 2 "$@"; } # only PIDs the test started
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 _cleanup() {
+  local g i
+  for g in "${BG_GROUPS[@]}"; do kill -TERM -- "-$g" 2>/dev/null || true; done
   stop_pids "${BG_PIDS[@]}"
+  for g in "${BG_GROUPS[@]}"; do
+    for ((i = 0; i < 50; i++)); do
+      kill -0 -- "-$g" 2>/dev/null || break
+      sleep 0.1
+    done
+    kill -KILL -- "-$g" 2>/dev/null || true
+  done
   wait 2>/dev/null || true
   if ((FAILS)); then echo "$TEST_NAME: kept $TMP for inspection"; else rm -rf "$TMP"; fi
 }

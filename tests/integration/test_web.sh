@@ -74,6 +74,7 @@ done
 setsid chromedriver --port=$dport >"$TMP/chromedriver.log" 2>&1 &
 cdp=$!
 BG_PIDS+=("$cdp")
+BG_GROUPS+=("$cdp") # a test that is ended early (ctest's timeout, a signal) ends Chromium too
 for ((i = 0; i < 300; i++)); do
   curl -sf "http://127.0.0.1:$dport/status" >/dev/null 2>&1 && break
   sleep 0.1
