@@ -231,9 +231,14 @@ static int write_spliced(FILE *f, const char *text, const splice *sp, size_t nsp
 /* the delays' links: from, to, steps */
 static void fill_delay_link(const void *ctx, size_t k, cJSON *o) {
   const vsm_plan *pl = ctx;
-  size_t i = 0; /* the receiver of link k (nb_off: each node's first) */
-  while (pl->nb_off[i + 1] <= k)
-    i++;
+  size_t i = 0, hi = pl->n; /* the receiver of link k: nb_off[i] <= k < nb_off[i + 1] */
+  while (hi - i > 1) {
+    const size_t mid = i + (hi - i) / 2;
+    if (pl->nb_off[mid] <= k)
+      i = mid;
+    else
+      hi = mid;
+  }
   cJSON_AddNumberToObject(o, "from", pl->s->nodes[pl->nb_idx[k]].id);
   cJSON_AddNumberToObject(o, "to", pl->s->nodes[i].id);
   cJSON_AddNumberToObject(o, "steps", (double)pl->nb_delay[k]);

@@ -11,22 +11,13 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "vsm_file.h"
 #include "vsm_plan.h"
 #include "vsm_recorder.h"
 #include "vsm_refsim.h"
 #include "vsm_run.h"
 #include "vsm_status.h"
 #include "vsm_test.h"
-
-static char *slurp(const char *path, size_t *len) {
-  FILE *f = fopen(path, "rb");
-  if (!f)
-    return NULL;
-  char *buf = calloc(1, 1 << 20);
-  *len = buf ? fread(buf, 1, (1 << 20) - 1, f) : 0;
-  fclose(f);
-  return buf;
-}
 
 static double num(const cJSON *o, const char *k) {
   const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, k);
@@ -68,7 +59,8 @@ int main(void) {
 
   snprintf(path, sizeof path, "%s/summary.json", dir);
   size_t len = 0;
-  char *txt = slurp(path, &len);
+  char *txt = NULL;
+  CHECK(vsm_file_text(path, 1 << 20, &txt, &len, err, sizeof err) == VSM_OK, "read: %s", err);
   cJSON *j = txt ? cJSON_Parse(txt) : NULL;
   CHECK(j != NULL, "summary.json parses");
   char *again = j ? cJSON_Print(j) : NULL;
