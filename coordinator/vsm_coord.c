@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "vsm_log.h"
+#include "vsm_ports.h"
 #include "vsm_outlock.h"
 #include "vsm_status.h"
 
@@ -111,6 +112,15 @@ static int wire(coord_ctx *c) {
   if (vsm_bus_layout_fallback(c->bus))
     VSM_WARN("participant index $VSM_DDS_INDEX is taken on domain %u (another run, or an "
              "ephemeral port): using a free one", (unsigned)o->domain);
+  long lo, hi;
+  const char *uri = getenv("CYCLONEDDS_URI");
+  const long nix = (long)c->n + 2; /* the nodes, this coordinator, a relay or a tool */
+  if ((!uri || !*uri) && vsm_ports_ephemeral_overlap(o->domain, nix, &lo, &hi))
+    VSM_WARN("domain %u's DDS ports (%ld-%ld) lie in this machine's ephemeral port range "
+             "(%ld-%ld): any process's socket may take one a participant needs, so a run may "
+             "fail to start (the likelier, the more processes); domains 0-%ld avoid it",
+             (unsigned)o->domain, vsm_ports_discovery(o->domain, 0),
+             vsm_ports_discovery(o->domain, nix - 1) + 1, lo, hi, vsm_ports_highest_below(nix, lo));
   c->hop = c->plan->exchange == VSM_EXCHANGE_ONE_ROUND;
   /* the lockstep topics this run has (the one-round exchange has no Stage), for strangers */
   const unsigned steptopics = VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATE) |

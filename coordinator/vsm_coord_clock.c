@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <unistd.h>
 
+#include "vsm_bus.h"
 #include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_status.h"
@@ -120,9 +121,9 @@ void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
     snprintf(buf + used, len - used, "%sthe relay", used ? " and " : "");
 }
 
-/* The participant lease of the shipped configuration (launch_scripts/cyclonedds-loopback.xml):
+/* The participant lease in force (the shipped configuration's, scaled by $VSM_TIMEOUT_SCALE):
  * a coordinator that did not run for longer than this has been lost by its nodes. */
-#define COORD_LEASE 1.5 /* s */
+#define COORD_LEASE vsm_bus_lease_s()
 
 /* A look at our own clock: a gap since the last look longer than the lease is a stall of this
  * process (SIGSTOP, or a machine that did not schedule it), noted with the step it came at. */

@@ -52,3 +52,21 @@ long vsm_ports_free_block(const unsigned char *bound, size_t n, size_t count) {
   }
   return -1;
 }
+
+int vsm_ports_ephemeral_overlap(uint32_t domain, long n, long *lo, long *hi) {
+  *lo = 32768, *hi = 60999;
+  FILE *f = fopen("/proc/sys/net/ipv4/ip_local_port_range", "r");
+  if (f) {
+    long a, b;
+    if (fscanf(f, "%ld %ld", &a, &b) == 2 && a > 0 && a <= b)
+      *lo = a, *hi = b;
+    fclose(f);
+  }
+  const long first = vsm_ports_discovery(domain, 0), last = vsm_ports_discovery(domain, n - 1) + 1;
+  return n > 0 && first <= *hi && last >= *lo;
+}
+
+long vsm_ports_highest_below(long n, long lo) {
+  const long top = vsm_ports_discovery(0, n > 0 ? n - 1 : 0) + 1; /* the last data port, domain 0 */
+  return top < lo ? (lo - 1 - top) / 250 : -1;
+}

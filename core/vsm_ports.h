@@ -22,4 +22,15 @@ int vsm_ports_bound(uint32_t domain, unsigned char *bound, size_t n);
  * the range: tools started by hand take the lowest free indices), or -1. */
 long vsm_ports_free_block(const unsigned char *bound, size_t n, size_t count);
 
+/* This machine's ephemeral port range (/proc/sys/net/ipv4/ip_local_port_range; Linux's default
+ * 32768-60999 when it cannot be read), from which the kernel picks the port of every socket bound
+ * to port 0 (Cyclone binds each participant's transmit socket so). 1 if the ports of participant
+ * indices 0..n-1 of `domain` reach into it (then another process's socket can take a port an
+ * index needs, at random: with the shipped layout, domains 102 to 214 do), 0 if not; *lo and
+ * *hi get the range either way. */
+int vsm_ports_ephemeral_overlap(uint32_t domain, long n, long *lo, long *hi);
+/* The highest domain whose indices 0..n-1 all lie below port lo (100 for 120 indices below
+ * 32768), or -1. */
+long vsm_ports_highest_below(long n, long lo);
+
 #endif

@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "vsm_cli.h"
 #include "vsm_loopback_xml.h"
 #include "vsm_ports.h"
 #include "vsm_status.h"
@@ -177,6 +178,18 @@ static int parse_index(const char *s, const char **end, long *v) {
   return *v <= VSM_BUS_MAX_INDEX ? 0 : -1;
 }
 
+/* xml with the first `from` replaced by `to` (xml is freed), NULL when memory is short or
+ * `from` is missing. */
+static char *replace_once(char *xml, const char *from, const char *to) {
+  char *at = strstr(xml, from);
+  const size_t cap = at ? strlen(xml) - strlen(from) + strlen(to) + 1 : 0;
+  char *out = at ? malloc(cap) : NULL;
+  if (out)
+    snprintf(out, cap, "%.*s%s%s", (int)(at - xml), xml, to, at + strlen(from));
+  free(xml);
+  return out;
+}
+
 /* xml with text inserted before the first marker (xml is freed), or xml itself when the marker
  * is missing or memory is short. */
 static char *insert_before(char *xml, const char *marker, const char *text) {
@@ -219,11 +232,33 @@ static char *with_heartbeat(char *xml, long ms) {
   return insert_before(xml, "</Internal>", text);
 }
 
+/* The shipped configuration's participant lease, 1.5 s, scaled by $VSM_TIMEOUT_SCALE like every
+ * other default deadline: a machine too loaded for the plain deadlines (a sanitized build, 151
+ * processes on two cores) also renews leases late, and a starved process must not look dead. */
+#define LEASE_TEXT "<LeaseDuration>1.5s</LeaseDuration>"
+
+double vsm_bus_lease_s(void) {
+  double scale = 1.0;
+  char err[160];
+  if (vsm_cli_env_scale(&scale, err, sizeof err) != 0)
+    scale = 1.0; /* refused as a usage error by every main before DDS starts */
+  return VSM_BUS_LEASE_S * scale;
+}
+
+static char *with_lease(char *xml) {
+  const double lease = vsm_bus_lease_s();
+  if (!xml || lease == VSM_BUS_LEASE_S || !strstr(xml, LEASE_TEXT))
+    return xml;
+  char text[96];
+  snprintf(text, sizeof text, "<LeaseDuration>%.0fms</LeaseDuration>", 1000.0 * lease);
+  return replace_once(xml, LEASE_TEXT, text);
+}
+
 /* VSM_DDS_TRACE=FILE (a diagnostic): Cyclone's own trace of discovery and traffic, at
  * verbosity "fine", to FILE (Cyclone expands ${CYCLONEDDS_PID} in it). */
 static char *with_trace(char *xml) {
   const char *f = getenv("VSM_DDS_TRACE");
-  if (!f || !*f)
+  if (!xml || !f || !*f)
     return xml;
   const size_t cap = strlen(f) + 96;
   char *text = malloc(cap);
@@ -256,18 +291,6 @@ static int is_ipv4(const char *s, size_t len) {
   return parts == 4;
 }
 
-/* xml with the first `from` replaced by `to` (xml is freed), NULL when memory is short or
- * `from` is missing. */
-static char *replace_once(char *xml, const char *from, const char *to) {
-  char *at = strstr(xml, from);
-  const size_t cap = at ? strlen(xml) - strlen(from) + strlen(to) + 1 : 0;
-  char *out = at ? malloc(cap) : NULL;
-  if (out)
-    snprintf(out, cap, "%.*s%s%s", (int)(at - xml), xml, to, at + strlen(from));
-  free(xml);
-  return out;
-}
-
 /* The compiled-in loopback configuration, with the launcher's discovery layout if it gave
  * one (VSM_DDS_INDEX, VSM_DDS_PEERS, VSM_DDS_ADDRESS: see vsm_bus.h; *layout says whether),
  * and the heartbeat interval if set. NULL with err set on a bad layout or interval. */
@@ -280,7 +303,7 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
   if (hb < 0)
     return NULL;
   if (!*layout)
-    return with_trace(with_heartbeat(strdup(vsm_loopback_xml), hb));
+    return with_trace(with_lease(with_heartbeat(strdup(vsm_loopback_xml), hb)));
   long index;
   const char *end;
   if (!have_ix || parse_index(ix, &end, &index) != 0 || *end) {
@@ -367,7 +390,7 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
       return NULL;
     }
   }
-  return with_trace(with_heartbeat(xml, hb));
+  return with_trace(with_lease(with_heartbeat(xml, hb)));
 }
 
 /* The heartbeat interval and, with the compiled-in configuration (the only one that reads
@@ -428,8 +451,16 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read
     free(xml);
     if (bus->domain_ent < 0) {
       dds_delete_qos(pq);
-      snprintf(bus->err, sizeof bus->err, "cannot create DDS domain %u: %s", (unsigned)domain,
-               dds_strretcode(bus->domain_ent));
+      long lo, hi;
+      const int eph = vsm_ports_ephemeral_overlap(domain, VSM_BUS_MAX_INDEX + 1, &lo, &hi);
+      int k = snprintf(bus->err, sizeof bus->err, "cannot create DDS domain %u: %s", (unsigned)domain,
+                       dds_strretcode(bus->domain_ent));
+      if (eph && k > 0 && (size_t)k < sizeof bus->err)
+        snprintf(bus->err + k, sizeof bus->err - (size_t)k,
+                 " (no free participant index? this domain's ports lie in the machine's ephemeral "
+                 "port range %ld-%ld, where other processes' sockets take them at random; "
+                 "domains 0-%ld do not)",
+                 lo, hi, vsm_ports_highest_below(VSM_BUS_MAX_INDEX + 1, lo));
       return fail(bus, bus->domain_ent);
     }
   }

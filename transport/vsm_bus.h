@@ -92,9 +92,18 @@ int vsm_bus_check_capacity(size_t n, char *err, size_t errlen);
  * starts, as a usage error (exit 2). */
 int vsm_bus_check_env(char *err, size_t errlen);
 
+/* The participant lease of the shipped configuration (launch_scripts/cyclonedds-loopback.xml),
+ * in s: how long a process may go without running before its peers lose it. */
+#define VSM_BUS_LEASE_S 1.5
+/* The lease in force with the compiled-in configuration: VSM_BUS_LEASE_S times
+ * $VSM_TIMEOUT_SCALE (1 when unset), like every default deadline. With the user's own
+ * CYCLONEDDS_URI, the user's file decides. */
+double vsm_bus_lease_s(void);
+
 /* The Cyclone configuration vsm_bus_open uses when CYCLONEDDS_URI is unset: the compiled-in
  * loopback one with the discovery layout and DDS settings of the environment (VSM_DDS_INDEX,
- * VSM_DDS_PEERS, VSM_DDS_ADDRESS, VSM_DDS_HEARTBEAT_MS, VSM_DDS_TRACE). malloc'd; NULL with a
+ * VSM_DDS_PEERS, VSM_DDS_ADDRESS, VSM_DDS_HEARTBEAT_MS, VSM_DDS_TRACE) and the lease scaled by
+ * $VSM_TIMEOUT_SCALE. malloc'd; NULL with a
  * one-line reason in err on a bad setting. */
 char *vsm_bus_config_xml(uint32_t domain, char *err, size_t errlen);
 

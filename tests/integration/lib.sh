@@ -12,6 +12,14 @@ TMP=$(mktemp -d "${TMPDIR:-/tmp}/vsm-$TEST_NAME.XXXXXX")
 FAILS=0 PASSES=0
 BG_PIDS=()
 BG_GROUPS=() # process groups the test started (setsid): ended whole, with their children
+# The DDS participant lease the binaries run with (transport/vsm_bus.h: the shipped 1.5 s times
+# $VSM_TIMEOUT_SCALE), and `lease_times K [PLUS]`: K leases plus PLUS seconds, for the bounds and
+# stalls that are measured in leases.
+LEASE=$(awk -v s="${VSM_TIMEOUT_SCALE:-1}" 'BEGIN { print 1.5 * s }')
+# run_scenario.sh's default grace after a failure (VSM_GRACE: 5 s times $VSM_TIMEOUT_SCALE,
+# rounded up), after which it stops what is still running
+GRACE=$(awk -v s="${VSM_TIMEOUT_SCALE:-1}" 'BEGIN { g = 5 * s; printf "%d", (g == int(g) ? g : int(g) + 1) }')
+lease_times() { awk -v l="$LEASE" -v k="$1" -v p="${2:-0}" 'BEGIN { t = k * l + p; print (t == int(t) ? t : sprintf("%.1f", t)) }'; }
 
 # shellcheck source=launch_scripts/procs.sh
 source "$SRC/launch_scripts/procs.sh"

@@ -35,13 +35,15 @@ kill -KILL "$victim"
 t_kill=$(date +%s.%N)
 wait_run "$p"
 check "node killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
-check "node killed: everything ended within a few seconds ($el s)" test "$el" -le 8
+lim=$(lease_times 1 6 | cut -d. -f1) # the lease, then the exits
+check "node killed: everything ended within a few seconds ($el s <= $lim s)" test "$el" -le "$lim"
 log=$TMP/k9/logs/coordinator.log
 check "the coordinator names the lost node and step: $(grep -o 'node 2 (pid [0-9]*) was lost at step [0-9]*' "$log")" \
   grep -q "node 2 (pid $victim) was lost at step" "$log"
 t_abort=$(stat -c %Y.%y "$TMP/k9/summary.json" >/dev/null 2>&1; date -r "$TMP/k9/summary.json" +%s.%N)
-check "it noticed within 2 s (summary written $(awk -v a="$t_abort" -v b="$t_kill" 'BEGIN{printf "%.2f", a-b}') s after the kill)" \
-  awk -v a="$t_abort" -v b="$t_kill" 'BEGIN { exit !(a - b < 2.5) }'
+within=$(lease_times 1 1) # the lease (1.5 s, times $VSM_TIMEOUT_SCALE), then the summary
+check "it noticed within $within s (summary written $(awk -v a="$t_abort" -v b="$t_kill" 'BEGIN{printf "%.2f", a-b}') s after the kill)" \
+  awk -v a="$t_abort" -v b="$t_kill" -v w="$within" 'BEGIN { exit !(a - b < w) }'
 check "summary status aborted" test "$(jget "$TMP/k9/summary.json" status)" = aborted
 check "summary gives the reason" contains "$(jget "$TMP/k9/summary.json" reason)" "node 2"
 last=$(jget "$TMP/k9/summary.json" steps)
@@ -59,7 +61,8 @@ check "coordinator kill: the run is under way" mid_run "$TMP/kc"
 kill -KILL "$(pid_of "$TMP/kc" coordinator)"
 wait_run "$p"
 check "coordinator killed: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
-check "coordinator killed: nodes gave up within a few seconds ($el s)" test "$el" -le 8
+lim=$(lease_times 1 6 | cut -d. -f1) # the lease, then the exits
+check "coordinator killed: nodes gave up within a few seconds ($el s <= $lim s)" test "$el" -le "$lim"
 for i in 1 2 3; do
   check "node $i says it lost the coordinator" grep -q "lost the coordinator" "$TMP/kc/logs/node-$i.log"
 done
@@ -89,7 +92,8 @@ for i in 0 1; do
   check "coordinator killed before the start: node $((i + 1)) exits 1 (got $rc)" test "$rc" = 1
   check "and says it lost the coordinator: $(tail -n 1 "$TMP/kb-$((i + 1)).log")" grep -q "lost the coordinator" "$TMP/kb-$((i + 1)).log"
 done
-check "they noticed within a few seconds ($((SECONDS - t0)) s, not the 60 s start timeout)" test $((SECONDS - t0)) -le 8
+lim=$(lease_times 1 6 | cut -d. -f1) # the lease, then the exits
+check "they noticed within a few seconds ($((SECONDS - t0)) s <= $lim s, not the 60 s start timeout)" test $((SECONDS - t0)) -le "$lim"
 
 # 3. a node stalled with SIGSTOP: named, nothing waits forever
 "$RS" "$scn" --out "$TMP/st" --run 9c --realtime 1 --step-timeout 2 --quiet >"$TMP/st.out" 2>&1 &
@@ -101,7 +105,8 @@ kill -STOP "$stalled"
 wait_run "$p"
 kill -CONT "$stalled" 2>/dev/null || true
 check "stalled node: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
-check "stalled node: the run ended within a few seconds ($el s)" test "$el" -le 10
+lim=$((2 + GRACE + 3)) # the step timeout (2 s), the launcher's grace for the stopped node, the exits
+check "stalled node: the run ended within a few seconds ($el s <= $lim s)" test "$el" -le "$lim"
 reason=$(jget "$TMP/st/summary.json" reason)
 check "the reason names node 3: $reason" contains "$reason" "3"
 check "summary status aborted" test "$(jget "$TMP/st/summary.json" status)" = aborted

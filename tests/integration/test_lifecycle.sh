@@ -116,7 +116,7 @@ BG_PIDS+=("$L")
 check "the run's clock starts" wait_clock "$D" 60
 coord=$(pid_of "$D" coordinator)
 kill -STOP "$coord"
-sleep 3 # the stall itself: longer than the 1.5 s lease
+sleep "$(lease_times 2)" # the stall itself: two leases (1.5 s each, times $VSM_TIMEOUT_SCALE)
 kill -CONT "$coord"
 check "the run ends after the stall" wait_exit "$L" 30
 check "and fails (status $RC)" test "$RC" = 1

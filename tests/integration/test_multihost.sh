@@ -21,11 +21,10 @@ RS=$SRC/launch_scripts/run_scenario.sh
 P=vsm-mhx-$$
 HOSTS=3
 RUNS=5
-# The sanitized pass (VSM_TIMEOUT_SCALE > 1) runs the 150-ring once: 151 ASan processes on
-# two cores starve some past Cyclone's 1.5 s lease (once in CI: a waiting node declared lost,
-# a node's first State never delivered), and the plain build's pass runs it 5 times, as
-# test_scale leaves its largest runs to the plain pass
-[[ ${VSM_TIMEOUT_SCALE:-1} == 1 ]] || RUNS=1
+# The sanitized pass (VSM_TIMEOUT_SCALE=3) runs it 5 times too: the processes' DDS lease is
+# scaled with VSM_TIMEOUT_SCALE (transport/vsm_bus.h), so 151 ASan processes on two cores that
+# starve one another for a second or two are slow, not lost (with the lease fixed at 1.5 s
+# they were, once in CI: a waiting node declared lost, a node's first State never delivered)
 # start-up (launch to clock start) is printed, not asserted: a wall time depends on the
 # machine's load (a CI run beside another test took 11.6 s once); issue 22's target of 10 s is
 # measured by bench/multihost.sh

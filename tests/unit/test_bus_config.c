@@ -3,7 +3,8 @@
  * compiled-in loopback file; VSM_DDS_INDEX/VSM_DDS_PEERS give a fixed index and peers on
  * 127.0.0.1; VSM_DDS_ADDRESS (a run across hosts) makes the interface that address's and lets
  * peers name other hosts ("A" every index there, "A:I" one index); bad values are refused
- * naming the variable; the capacity check is per host once an address is given. */
+ * naming the variable; the capacity check is per host once an address is given; the lease is
+ * the file's 1.5 s times $VSM_TIMEOUT_SCALE, with and without a layout. */
 #include <stdlib.h>
 #include <string.h>
 
@@ -41,6 +42,7 @@ int main(void) {
   char err[512], want[128];
   unsetenv("VSM_DDS_HEARTBEAT_MS");
   unsetenv("VSM_DDS_TRACE");
+  unsetenv("VSM_TIMEOUT_SCALE"); /* the sanitized pass sets it; its lease is checked below */
   /* no layout: the shipped file, unchanged */
   set(NULL, NULL, NULL);
   char *x = cfg(7, err, sizeof err);
@@ -111,5 +113,44 @@ int main(void) {
   setenv("VSM_DDS_ADDRESS", "10.0.0.1", 1);
   CHECK(vsm_bus_check_capacity(150, err, sizeof err) == 0, "150 nodes across hosts: %s", err);
   unsetenv("VSM_DDS_ADDRESS");
+
+  /* the lease: 1.5 s in the file, scaled by VSM_TIMEOUT_SCALE like every default deadline */
+  CHECK(strstr(vsm_loopback_xml, "<LeaseDuration>1.5s</LeaseDuration>"), "the shipped file's lease is 1.5 s");
+  CHECK(vsm_bus_lease_s() == 1.5, "unscaled lease 1.5 s (got %g)", vsm_bus_lease_s());
+  setenv("VSM_TIMEOUT_SCALE", "3", 1);
+  CHECK(vsm_bus_lease_s() == 4.5, "VSM_TIMEOUT_SCALE=3: lease 4.5 s (got %g)", vsm_bus_lease_s());
+  for (int layout = 0; layout < 2; layout++) {
+    set(layout ? "5" : NULL, layout ? "0,*" : NULL, NULL);
+    x = cfg(7, err, sizeof err);
+    CHECK(x && strstr(x, "<LeaseDuration>4500ms</LeaseDuration>") && count(x, "<LeaseDuration>") == 1,
+          "VSM_TIMEOUT_SCALE=3, %s: one lease of 4500 ms (%s)", layout ? "a layout" : "no layout",
+          x ? "not found" : err);
+    free(x);
+  }
+  setenv("VSM_TIMEOUT_SCALE", "0.5", 1);
+  set(NULL, NULL, NULL);
+  x = cfg(7, err, sizeof err);
+  CHECK(x && strstr(x, "<LeaseDuration>750ms</LeaseDuration>"), "VSM_TIMEOUT_SCALE=0.5: a 750 ms lease");
+  free(x);
+  unsetenv("VSM_TIMEOUT_SCALE");
+
+  /* the ephemeral port range: with Linux's default 32768-60999 the shipped 120 indices of
+   * domains 0-100 and 215-229 stay clear of it, 101-214 do not */
+  long lo, hi;
+  const int eph100 = vsm_ports_ephemeral_overlap(100, 120, &lo, &hi);
+  CHECK(lo > 0 && lo <= hi, "the ephemeral range is read (%ld-%ld)", lo, hi);
+  if (lo == 32768 && hi == 60999) {
+    CHECK(!eph100, "domain 100 is clear of 32768-60999");
+    CHECK(vsm_ports_ephemeral_overlap(101, 120, &lo, &hi), "domain 101's top index is not");
+    CHECK(!vsm_ports_ephemeral_overlap(101, 50, &lo, &hi), "domain 101's first 50 indices are");
+    CHECK(vsm_ports_ephemeral_overlap(125, 2, &lo, &hi), "domain 125 is not");
+    CHECK(vsm_ports_ephemeral_overlap(214, 120, &lo, &hi), "domain 214 is not");
+    CHECK(!vsm_ports_ephemeral_overlap(215, 120, &lo, &hi), "domain 215 is");
+  }
+  CHECK(vsm_ports_highest_below(120, 32768) == 100, "120 indices: domain 100 is the highest below 32768 (got %ld)",
+        vsm_ports_highest_below(120, 32768));
+  CHECK(vsm_ports_discovery(vsm_ports_highest_below(120, 32768), 119) + 1 < 32768 &&
+            vsm_ports_discovery(vsm_ports_highest_below(120, 32768) + 1, 119) + 1 >= 32768,
+        "the highest domain below is the boundary");
   return vsm_test_done();
 }
