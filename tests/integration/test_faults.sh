@@ -41,7 +41,7 @@ log=$TMP/k9/logs/coordinator.log
 check "the coordinator names the lost node and step: $(grep -o 'node 2 (pid [0-9]*) was lost at step [0-9]*' "$log")" \
   grep -q "node 2 (pid $victim) was lost at step" "$log"
 t_abort=$(stat -c %Y.%y "$TMP/k9/summary.json" >/dev/null 2>&1; date -r "$TMP/k9/summary.json" +%s.%N)
-within=$(lease_times 1 1) # the lease (1.5 s, times $VSM_TIMEOUT_SCALE), then the summary
+within=$(lease_times 1 "${VSM_TIMEOUT_SCALE:-1}") # the lease, then the summary (1 s, both times $VSM_TIMEOUT_SCALE)
 check "it noticed within $within s (summary written $(awk -v a="$t_abort" -v b="$t_kill" 'BEGIN{printf "%.2f", a-b}') s after the kill)" \
   awk -v a="$t_abort" -v b="$t_kill" -v w="$within" 'BEGIN { exit !(a - b < w) }'
 check "summary status aborted" test "$(jget "$TMP/k9/summary.json" status)" = aborted
@@ -105,7 +105,7 @@ kill -STOP "$stalled"
 wait_run "$p"
 kill -CONT "$stalled" 2>/dev/null || true
 check "stalled node: run_scenario.sh exits non-zero (got $rc)" test "$rc" -ne 0
-lim=$((2 + GRACE + 3)) # the step timeout (2 s), the launcher's grace for the stopped node, the exits
+lim=$((2 + GRACE + 8)) # the step timeout (2 s), the launcher's grace for the stopped node, its SIGTERM (SIGKILL 3 s later), the exits
 check "stalled node: the run ended within a few seconds ($el s <= $lim s)" test "$el" -le "$lim"
 reason=$(jget "$TMP/st/summary.json" reason)
 check "the reason names node 3: $reason" contains "$reason" "3"
