@@ -62,11 +62,19 @@ approx() { _num "$1" "$2" "$3" && awk -v a="$1" -v b="$2" -v t="$3" 'BEGIN { d =
 # lt A B: A < B
 lt() { _num "$1" "$2" && awk -v a="$1" -v b="$2" 'BEGIN { exit !(a < b) }'; }
 abs_lt() { _num "$1" "$2" && awk -v a="$1" -v b="$2" 'BEGIN { if (a < 0) a = -a; exit !(a < b) }'; }
-# no process from a run's pid file ("NAME PID" lines) is still alive
+# no process from a run's pid file ("NAME PID" lines) is still alive. A zombie is not: it has
+# ended and waits only to be reaped (a process killed with its parent is reparented to init,
+# which reaps it a moment later; kill -0 still finds it until then).
+alive() {
+  kill -0 "$1" 2>/dev/null || return 1
+  local st
+  st=$(sed -n 's/^[0-9]* (.*) \([A-Za-z]\) .*/\1/p' "/proc/$1/stat" 2>/dev/null) || true
+  [[ -n $st && $st != Z && $st != X ]]
+}
 none_alive() {
   local name p
   while read -r name p; do
-    if kill -0 "$p" 2>/dev/null; then echo "  $name (pid $p) still alive"; return 1; fi
+    if alive "$p"; then echo "  $name (pid $p) still alive"; return 1; fi
   done <"$1"
   return 0
 }
