@@ -1,5 +1,6 @@
 /* vsm_recorder: trajectory CSV, metrics and summary JSON; see vsm_recorder.h. */
 #include "vsm_recorder.h"
+#include "vsm_jsonout.h"
 
 #include "vsm_law.h"
 
@@ -190,7 +191,7 @@ static void add_spliced(cJSON *obj, const splice *sp) {
   cJSON_AddStringToObject(obj, sp->key, SPLICE_MARK);
 }
 
-/* text (cJSON_Print of the tree) to f with the spliced arrays in the order they appear; 0 or
+/* text (vsm_json_print of the tree) to f with the spliced arrays in the order they appear; 0 or
  * -1 (a write failed or a marker is missing) */
 static int write_spliced(FILE *f, const char *text, const splice *sp, size_t nsp) {
   const char *p = text;
@@ -209,7 +210,7 @@ static int write_spliced(FILE *f, const char *text, const splice *sp, size_t nsp
       if (!o)
         return -1;
       sp[i].fill(sp[i].ctx, k, o);
-      char *t = cJSON_Print(o);
+      char *t = vsm_json_print(o, 1);
       cJSON_Delete(o);
       if (!t)
         return -1;
@@ -437,7 +438,7 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
     cJSON_AddNumberToObject(o, "theta_rel", pl->theta0[i]);
     cJSON_AddItemToArray(eq0, o);
   }
-  char *text = cJSON_Print(j);
+  char *text = vsm_json_print(j, 1);
   cJSON_Delete(j);
   char path[4200];
   snprintf(path, sizeof path, "%s/summary.json", r->dir);

@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "vsm_analysis.h"
+#include "vsm_jsonout.h"
 #include "vsm_stepcheck.h"
 #include "vsm_cli.h"
 #include "vsm_law.h"
@@ -262,7 +263,7 @@ static int print_json(const report *r) {
     cJSON_AddNullToObject(cd, "coupling");
     cJSON_AddNullToObject(cd, "omega");
   }
-  char *txt = cJSON_Print(o);
+  char *txt = vsm_json_print(o, 1);
   cJSON_Delete(o);
   if (!txt)
     return VSM_ENOMEM;

@@ -15,6 +15,7 @@
 #include <string.h>
 
 #include "vsm_case.h"
+#include "vsm_jsonout.h"
 #include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_plan.h"
@@ -290,7 +291,7 @@ int main(int argc, char **argv) {
   }
   size_t n_edges = 0;
   root = scenario_json(&sw, name, dt, t_end, output, pi, kp, ki, tau, &n_edges);
-  text = root ? cJSON_Print(root) : NULL;
+  text = root ? vsm_json_print(root, 1) : NULL;
   if (!text) {
     VSM_ERROR("out of memory");
     status = 1;

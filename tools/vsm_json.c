@@ -19,6 +19,7 @@
 #include <string.h>
 
 #include "vsm_cli.h"
+#include "vsm_jsonout.h"
 #include "vsm_log.h"
 
 #define MAX_FILE (64u << 20) /* bytes: far above any summary or scenario */
@@ -150,7 +151,7 @@ static int print_value(const cJSON *v) {
   else if (cJSON_IsBool(v))
     printf("%s", cJSON_IsTrue(v) ? "true" : "false");
   else {
-    char *t = cJSON_PrintUnformatted(v);
+    char *t = vsm_json_print((cJSON *)v, 0); /* our own parse: its numbers become their exact text */
     if (!t)
       return -1;
     printf("%s", t);

@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "vsm_cli.h"
+#include "vsm_jsonout.h"
 #include "vsm_log.h"
 #include "vsm_metrics.h"
 #include "vsm_status.h"
@@ -253,7 +254,7 @@ int main(int argc, char **argv) {
       cJSON_AddItemToArray(sa, e);
     }
   }
-  char *txt = cJSON_Print(o);
+  char *txt = vsm_json_print(o, 1);
   if (!txt)
     goto oom;
   printf("%s\n", txt);

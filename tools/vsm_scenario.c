@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "vsm_file.h"
+#include "vsm_jsonout.h"
 #include "vsm_cli.h"
 #include "vsm_log.h"
 #include "vsm_scenario.h"
@@ -130,7 +131,7 @@ int main(int argc, char **argv) {
       cJSON_Delete(root);
       return 2;
     }
-  char *res = cJSON_Print(root);
+  char *res = vsm_json_print(root, 1);
   cJSON_Delete(root);
   vsm_scenario s = {0};
   char label[600];

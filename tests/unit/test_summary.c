@@ -17,6 +17,7 @@
 #include "vsm_refsim.h"
 #include "vsm_run.h"
 #include "vsm_status.h"
+#include "vsm_jsonout.h"
 #include "vsm_test.h"
 
 static double num(const cJSON *o, const char *k) {
@@ -63,10 +64,12 @@ int main(void) {
   CHECK(vsm_file_text(path, 1 << 20, &txt, &len, err, sizeof err) == VSM_OK, "read: %s", err);
   cJSON *j = txt ? cJSON_Parse(txt) : NULL;
   CHECK(j != NULL, "summary.json parses");
-  char *again = j ? cJSON_Print(j) : NULL;
+  cJSON *j2 = cJSON_Parse(txt); /* printed apart: the print makes its numbers raw text */
+  char *again = j2 ? vsm_json_print(j2, 1) : NULL;
+  cJSON_Delete(j2);
   CHECK(again && len == strlen(again) + 1 && strncmp(txt, again, len - 1) == 0 &&
             txt[len - 1] == '\n',
-        "summary.json is cJSON's print of itself, byte for byte (%zu bytes)", len);
+        "summary.json is the print of itself (vsm_json_print), byte for byte (%zu bytes)", len);
   const cJSON *name = cJSON_GetObjectItemCaseSensitive(j, "scenario");
   CHECK(cJSON_IsString(name) && strcmp(name->valuestring, "tab\there \"q\" vsm:array-written-apart") == 0,
         "the scenario's name, with the marker's text in it, is kept");
