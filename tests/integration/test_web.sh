@@ -70,8 +70,9 @@ for ((k = 0; k < 20; k++)); do
 done
 
 # 4. the page in headless Chromium; chromedriver in its own process group (Chromium's
-# processes are its children): the whole group ends with it
-setsid chromedriver --port=$dport >"$TMP/chromedriver.log" 2>&1 &
+# processes are its children): the whole group ends with it. Its temporary files (Chromium's
+# profile and singleton socket directories) go to the test's own directory, removed with it.
+TMPDIR=$TMP setsid chromedriver --port=$dport >"$TMP/chromedriver.log" 2>&1 &
 cdp=$!
 BG_PIDS+=("$cdp")
 BG_GROUPS+=("$cdp") # a test that is ended early (ctest's timeout, a signal) ends Chromium too
