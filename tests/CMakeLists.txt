@@ -64,11 +64,18 @@ set_target_properties(rogue PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_D
 set(VSM_TEST_DOMAIN_BASE 40 CACHE STRING "one below the DDS domain of the first integration test")
 file(GLOB VSM_INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_*.sh)
 set(domain ${VSM_TEST_DOMAIN_BASE})
+# ctest's limit per integration test: 240 s, twice that in the sanitized build (test_web, the
+# longest, took 60-160 s in CI runs, and 233 s in a plain build beside a second running
+# suite; the sanitized pass also runs with VSM_TIMEOUT_SCALE=3)
+set(VSM_TEST_TIMEOUT 240)
+if(VSM_SANITIZE)
+  set(VSM_TEST_TIMEOUT 480)
+endif()
 foreach(src ${VSM_INTEGRATION_TESTS})
   get_filename_component(name ${src} NAME_WE)
   math(EXPR domain "${domain} + 1")
   add_test(NAME integration.${name} COMMAND bash ${src})
-  set_tests_properties(integration.${name} PROPERTIES LABELS integration TIMEOUT 240
+  set_tests_properties(integration.${name} PROPERTIES LABELS integration TIMEOUT ${VSM_TEST_TIMEOUT}
     SKIP_RETURN_CODE 77
     ENVIRONMENT "VSM_SOURCE_DIR=${CMAKE_SOURCE_DIR};VSM_BUILD_DIR=${CMAKE_BINARY_DIR};VSM_DOMAIN=${domain}")
 endforeach()
