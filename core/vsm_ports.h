@@ -26,8 +26,8 @@ long vsm_ports_free_block(const unsigned char *bound, size_t n, size_t count);
  * 32768-60999 when it cannot be read), from which the kernel picks the port of every socket bound
  * to port 0 (Cyclone binds each participant's transmit socket so). 1 if the ports of participant
  * indices 0..n-1 of `domain` reach into it (then another process's socket can take a port an
- * index needs, at random: with the shipped layout, domains 102 to 214 do), 0 if not; *lo and
- * *hi get the range either way. */
+ * index needs, at random: with the shipped 120 indices and Linux's default range, domains 101
+ * to 214 do), 0 if not; *lo and *hi get the range either way. */
 int vsm_ports_ephemeral_overlap(uint32_t domain, long n, long *lo, long *hi);
 /* The highest domain whose indices 0..n-1 all lie below port lo (100 for 120 indices below
  * 32768), or -1. */
