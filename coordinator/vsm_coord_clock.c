@@ -123,7 +123,13 @@ void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
 
 /* The participant lease in force (the shipped configuration's, scaled by $VSM_TIMEOUT_SCALE):
  * a coordinator that did not run for longer than this has been lost by its nodes. */
-#define COORD_LEASE vsm_bus_lease_s()
+static double coord_lease(void) {
+  static double lease; /* the environment's, read once: looks come every step */
+  if (lease <= 0)
+    lease = vsm_bus_lease_s();
+  return lease;
+}
+#define COORD_LEASE coord_lease()
 
 /* A look at our own clock: a gap since the last look longer than the lease is a stall of this
  * process (SIGSTOP, or a machine that did not schedule it), noted with the step it came at. */

@@ -23,17 +23,12 @@ here=$(cd "${self%/*}" && pwd)
 repo=${here%/*}
 BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 DOMAIN=${VSM_DOMAIN:-0}
-# VSM_GRACE's default: 5 s times $VSM_TIMEOUT_SCALE, rounded up (the DDS lease, by which the
-# others notice a dead process, scales with it too; a bad scale is the binaries' usage error)
-grace=5
-[[ ! ${VSM_TIMEOUT_SCALE:-} =~ ^[0-9]+([.][0-9]+)?$ ]] ||
-  grace=$(awk -v s="$VSM_TIMEOUT_SCALE" 'BEGIN { g = 5 * s; printf "%d", (g == int(g) ? g : int(g) + 1) }')
-GRACE=${VSM_GRACE:-$grace}
 PIN=${VSM_PIN:-on}
 SPAWN=${VSM_SPAWN:-fork}
 prog=run_scenario.sh
 # shellcheck source=launch_scripts/procs.sh
 source "$here/procs.sh"
+GRACE=${VSM_GRACE:-$(vsm_default_grace)} # 5 s times $VSM_TIMEOUT_SCALE (procs.sh)
 
 usage() {
   cat <<EOF

@@ -16,13 +16,11 @@ BG_GROUPS=() # process groups the test started (setsid): ended whole, with their
 # $VSM_TIMEOUT_SCALE), and `lease_times K [PLUS]`: K leases plus PLUS seconds, for the bounds and
 # stalls that are measured in leases.
 LEASE=$(awk -v s="${VSM_TIMEOUT_SCALE:-1}" 'BEGIN { print 1.5 * s }')
-# run_scenario.sh's default grace after a failure (VSM_GRACE: 5 s times $VSM_TIMEOUT_SCALE,
-# rounded up), after which it stops what is still running
-GRACE=$(awk -v s="${VSM_TIMEOUT_SCALE:-1}" 'BEGIN { g = 5 * s; printf "%d", (g == int(g) ? g : int(g) + 1) }')
 lease_times() { awk -v l="$LEASE" -v k="$1" -v p="${2:-0}" 'BEGIN { t = k * l + p; print (t == int(t) ? t : sprintf("%.1f", t)) }'; }
 
 # shellcheck source=launch_scripts/procs.sh
 source "$SRC/launch_scripts/procs.sh"
+GRACE=$(vsm_default_grace) # run_scenario.sh's grace after a failure, before it stops the rest
 stop_pids() { vsm_stop_pids 2 "$@"; } # only PIDs the test started
 # shellcheck disable=SC2317  # invoked through the EXIT trap
 _cleanup() {
