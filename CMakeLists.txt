@@ -78,18 +78,21 @@ target_link_libraries(vsm_relay PUBLIC vsm_transport)
 add_executable(vsm-relay relay/vsm_relay_main.c)
 target_link_libraries(vsm-relay PRIVATE vsm_relay)
 
+# the coordinator (vsm-coordinator, and vsm-node's spawner forks it too: nodes/vsm_spawn.h)
+add_library(vsm_coordinator STATIC coordinator/vsm_coord_cli.c coordinator/vsm_coord.c
+  coordinator/vsm_coord_runid.c coordinator/vsm_coord_handshake.c coordinator/vsm_coord_clock.c
+  coordinator/vsm_coord_collect.c coordinator/vsm_coord_requests.c coordinator/vsm_coord_audit.c
+  coordinator/vsm_coord_status.c coordinator/vsm_coord_summary.c)
+target_include_directories(vsm_coordinator PUBLIC coordinator)
+target_link_libraries(vsm_coordinator PUBLIC vsm_transport)
+add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c)
+target_link_libraries(vsm-coordinator PRIVATE vsm_coordinator)
+
 add_executable(vsm-node nodes/vsm_node_main.c nodes/vsm_node.c nodes/vsm_node_config.c
   nodes/vsm_node_rings.c nodes/vsm_node_lockstep.c nodes/vsm_node_writes.c
   nodes/vsm_node_supervise.c nodes/vsm_spawn.c)
 target_include_directories(vsm-node PRIVATE nodes)
-target_link_libraries(vsm-node PRIVATE vsm_transport vsm_relay)
-
-add_executable(vsm-coordinator coordinator/vsm_coordinator_main.c coordinator/vsm_coord.c
-  coordinator/vsm_coord_runid.c coordinator/vsm_coord_handshake.c coordinator/vsm_coord_clock.c
-  coordinator/vsm_coord_collect.c coordinator/vsm_coord_requests.c coordinator/vsm_coord_audit.c
-  coordinator/vsm_coord_status.c coordinator/vsm_coord_summary.c)
-target_include_directories(vsm-coordinator PRIVATE coordinator)
-target_link_libraries(vsm-coordinator PRIVATE vsm_transport)
+target_link_libraries(vsm-node PRIVATE vsm_transport vsm_relay vsm_coordinator)
 
 add_executable(vsm-reference tools/vsm_reference.c)
 target_link_libraries(vsm-reference PRIVATE vsm_core)

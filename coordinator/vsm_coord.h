@@ -36,6 +36,8 @@ typedef struct {
   volatile sig_atomic_t *stop; /* count of SIGINT/SIGTERM/SIGHUP received */
   long launcher_pid;     /* run_scenario.sh ($VSM_LAUNCHER_PID), our parent: the run ends when
                             it is no longer (0: none, started by hand) */
+  long spawner_pid;      /* forked by the node spawner ($VSM_SPAWNER_PID), our parent: the
+                            launcher is its parent, and the run ends when either is gone */
   /* what the last signal was and who sent it, for the reason (NULL: "a signal") */
   void (*signal_text)(char *buf, size_t len);
 } vsm_coord_opts;

@@ -158,14 +158,24 @@ static void blame_stall(coord_ctx *c, double now) {
            c->stall_s, c->stall_step, then);
 }
 
-/* The launcher (run_scenario.sh) is our parent while it lives: once it is not, it died
- * (however: kill -9 too) and nobody supervises the run; the run ends, c->lost_msg says why.
- * Checked at most every 50 ms. */
+/* The launcher (run_scenario.sh) is our parent while it lives, or our parent's when the node
+ * spawner forked us: once it is not, it died (however: kill -9 too) and nobody supervises the
+ * run; the run ends, c->lost_msg says why. Checked at most every 50 ms. */
 static int launcher_gone(coord_ctx *c, double now, int force) {
   if (c->o->launcher_pid <= 0 || (!force && now - c->t_ppid < 0.05))
     return 0;
   c->t_ppid = now;
-  if ((long)getppid() == c->o->launcher_pid)
+  long parent = (long)getppid();
+  if (c->o->spawner_pid > 0) {
+    if (parent != c->o->spawner_pid) {
+      snprintf(c->lost_msg, sizeof c->lost_msg,
+               "the node spawner (pid %ld), the coordinator's parent, disappeared: the run ends "
+               "with it", c->o->spawner_pid);
+      return 1;
+    }
+    parent = vsm_cli_ppid_of(parent); /* a reparented spawner: the launcher died */
+  }
+  if (parent == c->o->launcher_pid)
     return 0;
   snprintf(c->lost_msg, sizeof c->lost_msg,
            "the launcher run_scenario.sh (pid %ld) disappeared: the run ends with it",

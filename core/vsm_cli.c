@@ -245,3 +245,21 @@ uint64_t vsm_cli_random64(void) {
   }
   return v ? v : 1;
 }
+
+long vsm_cli_ppid_of(long pid) {
+  char path[64], buf[1024];
+  snprintf(path, sizeof path, "/proc/%ld/stat", pid);
+  FILE *f = fopen(path, "r");
+  if (!f)
+    return -1;
+  const size_t len = fread(buf, 1, sizeof buf - 1, f);
+  fclose(f);
+  buf[len] = 0;
+  /* "PID (COMM) STATE PPID ...": COMM may hold spaces and parentheses, so after the last ')' */
+  const char *p = strrchr(buf, ')');
+  char state;
+  long ppid;
+  if (!p || sscanf(p + 1, " %c %ld", &state, &ppid) != 2)
+    return -1;
+  return ppid;
+}

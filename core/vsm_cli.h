@@ -20,6 +20,8 @@ int vsm_cli_run_id(const char *s, uint32_t *out);
 double vsm_cli_now(void);
 /* Wall-clock (CLOCK_REALTIME) seconds since the epoch: comparable across processes. */
 double vsm_cli_wall(void);
+/* The parent of process pid (from /proc/PID/stat), or -1 if there is no such process. */
+long vsm_cli_ppid_of(long pid);
 
 /* --out DIR: a directory name without a tab or a newline (run_scenario.sh hands the nodes'
  * log paths to the spawner in TAB-separated lines, and the outputs' names go into logs and

@@ -145,7 +145,7 @@ progress=()
 if ((quiet)); then coord_flags+=(--quiet); elif [[ -t 2 ]]; then progress=(--progress-fd 3); fi
 # Signals (README, "Signals and run_scenario.sh"); the run across hosts (vsm_hosts.sh) takes
 # the same, with its own cleanup (cleanup_fn) and its own left/coord_pid
-interrupts=0 coord_pid="" first_sig="" cleanup_fn=cleanup
+interrupts=0 coord_pid="" coord_spawned=0 spawner_pid="" first_sig="" cleanup_fn=cleanup
 # End as killed by SIG (after the cleanup), so that a calling shell or script sees the
 # interruption (status 128+N) and stops too, as it would for any program a Ctrl-C ended.
 # shellcheck disable=SC2317  # invoked from the traps and at the end
@@ -169,7 +169,11 @@ on_signal() {
     else
       echo "$prog: ${nth}SIG$sig: asking the coordinator of run $run to abort (a third stops everything)" >&2
     fi
-    kill -TERM "$coord_pid" 2>/dev/null || true
+    if ((coord_spawned)); then # forked: its spawner signals it (SIGUSR2: SIGTERM to it alone)
+      kill -USR2 "$spawner_pid" 2>/dev/null || true
+    else
+      kill -TERM "$coord_pid" 2>/dev/null || true
+    fi
   else
     echo "$prog: SIG$sig: stopping run $run now" >&2
     die_by_signal "$sig"
@@ -263,7 +267,8 @@ fi
 # The directory is this run's from here on (core/vsm_outlock.h): one that another run still
 # writes into is refused before anything in it is touched. The lock is on this open file; the
 # coordinator gets the descriptor ($VSM_OUT_LOCK_FD) and so holds it as long as it writes,
-# even if this script dies; no other child keeps it.
+# even if this script dies; no other child keeps it (the node spawner that forks the
+# coordinator closes it once it has).
 if ! exec {out_fd}<>"$out/.vsm-run.lock"; then
   echo "$prog: error: cannot open $out/.vsm-run.lock (--out $out)" >&2
   exit 2
@@ -355,12 +360,17 @@ trap 'on_signal HUP' HUP
 
 pause() { [[ $stagger == 0 ]] || sleep "$stagger" || true; } # --stagger between starts
 
+# with --spawn fork the spawner forks the coordinator too (its memory: nodes/vsm_spawn.h)
+[[ $SPAWN != fork || $stagger != 0 ]] || coord_spawned=1
+# the coordinator's arguments, whoever starts it
+coord_args=("$scenario" --out "$out" --run "$run" --domain "$DOMAIN" --signal-note "$note"
+  "${coord_flags[@]}" "${progress[@]}")
 start_coordinator() {
+  ((!coord_spawned)) || return 0
   identity coordinator
   layout_env coordinator
   "${detach[@]}" env "${lenv[@]}" "${senv[@]}" VSM_RUN_DRAWN=$drawn VSM_LAUNCHER_PID=$$ \
-    VSM_OUT_LOCK_FD="$out_fd" "$BUILD_DIR/vsm-coordinator" "$scenario" --out "$out" --run "$run" \
-    --domain "$DOMAIN" --signal-note "$note" "${coord_flags[@]}" "${progress[@]}" \
+    VSM_OUT_LOCK_FD="$out_fd" "$BUILD_DIR/vsm-coordinator" "${coord_args[@]}" \
     3>&2 >"$out/power_sharing.txt" 2>"$out/logs/coordinator.log" {lock_fd}>&- &
   coord_pid=$!
   pids+=("$coord_pid") names+=(coordinator)
@@ -379,14 +389,28 @@ start_relay() {
   pids+=($!) names+=(relay)
   left[$!]=$((${#pids[@]} - 1))
 }
-# --spawn fork: one `vsm-node --spawn` forks every node, and the relay of a dense run
-# (nodes/vsm_spawn.h); its "ID PID" lines give their PIDs, and each one's exit status appears
-# as logs/.status/PID
+# --spawn fork: one `vsm-node --spawn` forks every node, the relay of a dense run and the
+# coordinator (nodes/vsm_spawn.h); its "ID PID" lines give their PIDs, and each one's exit
+# status appears as logs/.status/PID
 spawn_nodes() {
   local id spec=$out/logs/.spawn status_dir=$out/logs/.status line e nid npid spawned=() n_spawn=$n_nodes
+  local order="$ids${relay_pos:+ relay}" cmd
   mkdir -p "$status_dir"
-  for id in $ids ${relay_pos:+relay}; do
-    if [[ $id == relay ]]; then
+  [[ -z $relay_pos ]] || n_spawn=$((n_spawn + 1))
+  if ((coord_spawned)); then
+    printf '%s\0' "${coord_args[@]}" >"$out/logs/.coordinator.args"
+    if ((nodes_first)); then order+=" coordinator"; else order="coordinator $order"; fi
+    n_spawn=$((n_spawn + 1))
+  fi
+  for id in $order; do
+    if [[ $id == coordinator ]]; then # it alone keeps the output lock and the progress descriptor
+      identity coordinator
+      layout_env coordinator
+      line="coordinator"$'\t-\t'"$out/logs/coordinator.log"$'\t>'"$out/power_sharing.txt"
+      line+=$'\t@'"$out/logs/.coordinator.args"$'\t&'"$out_fd"
+      ((${#progress[@]} == 0)) || line+=$'\t&3'
+      lenv+=("VSM_RUN_DRAWN=$drawn" "VSM_OUT_LOCK_FD=$out_fd")
+    elif [[ $id == relay ]]; then
       identity relay
       layout_env relay
       line="relay"$'\t-\t'"$out/logs/relay.log"
@@ -398,10 +422,17 @@ spawn_nodes() {
     for e in "${lenv[@]}" "${senv[@]}"; do line+=$'\t'"$e"; done
     printf '%s\n' "$line"
   done >"$spec"
-  [[ -z $relay_pos ]] || n_spawn=$((n_nodes + 1))
-  "${detach[@]}" env VSM_LAUNCHER_PID=$$ "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run" --domain "$DOMAIN" \
-    ${start_timeout:+--start-timeout "$start_timeout"} >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- {out_fd}>&- &
+  cmd=("${detach[@]}" env VSM_LAUNCHER_PID=$$ "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run"
+    --domain "$DOMAIN" ${start_timeout:+--start-timeout "$start_timeout"})
+  if ((coord_spawned && ${#progress[@]})); then # the terminal, for the coordinator's progress
+    "${cmd[@]}" 3>&2 >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- &
+  elif ((coord_spawned)); then
+    "${cmd[@]}" >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- &
+  else
+    "${cmd[@]}" >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- {out_fd}>&- &
+  fi
   local sp=$! t_end=$((SECONDS + 10 + n_nodes / 10))
+  spawner_pid=$sp
   left[$sp]=-1 # stopped by the EXIT trap from now on; its place in pids comes after its nodes
   while :; do
     [[ ! -f $out/logs/.spawned ]] || mapfile -t spawned <"$out/logs/.spawned"
@@ -414,7 +445,8 @@ spawn_nodes() {
   done
   for line in "${spawned[@]}"; do
     nid=${line%% *} npid=${line#* }
-    [[ $nid == relay ]] || nid=node-$nid
+    [[ $nid == relay || $nid == coordinator ]] || nid=node-$nid
+    [[ $nid != coordinator ]] || coord_pid=$npid
     pids+=("$npid") names+=("$nid")
     left[$npid]=$((${#pids[@]} - 1))
     forked[$npid]=1

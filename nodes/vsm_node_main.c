@@ -11,6 +11,7 @@
 
 #include "vsm_bus.h"
 #include "vsm_cli.h"
+#include "vsm_coord_cli.h"
 #include "vsm_log.h"
 #include "vsm_node.h"
 #include "vsm_relay_cli.h"
@@ -141,6 +142,7 @@ static int node_main(int argc, char **argv) {
 
 int main(int argc, char **argv) {
   if (argc > 1 && !strcmp(argv[1], "--spawn"))
-    return vsm_spawn_main(argc, argv, node_main, vsm_relay_main);
+    return vsm_spawn_main(argc, argv,
+                          &(vsm_spawn_mains){node_main, vsm_relay_main, vsm_coordinator_main});
   return node_main(argc, argv);
 }

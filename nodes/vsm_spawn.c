@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -25,13 +26,20 @@ typedef struct {
   char *id, *cpu, *log;
   char *env[MAX_FIELDS];
   int n_env;
+  const char *out;  /* ">PATH": stdout there (else the log) */
+  const char *args; /* "@FILE": the coordinator's arguments, NUL-separated */
+  int keep[MAX_FIELDS]; /* "&N": descriptors only this process keeps */
+  int n_keep;
   pid_t pid;
 } spawn_line;
 
-static volatile sig_atomic_t got_signal, launcher_died;
+static volatile sig_atomic_t got_signal, launcher_died, stop_coordinator;
 
 static void on_signal(int sig) { got_signal = sig; }
 static void on_launcher_death(int sig) { launcher_died = sig; }
+static void on_stop_coordinator(int sig) { stop_coordinator = sig; }
+
+static int is_coordinator(const spawn_line *l) { return strcmp(l->id, "coordinator") == 0; }
 
 __attribute__((format(printf, 1, 2))) static int fail(const char *fmt, ...) {
   va_list ap;
@@ -49,7 +57,8 @@ static double now_s(void) {
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* One spec line, TAB-separated: ID, CPU ("-": none), LOG, then VAR=VALUE fields. */
+/* One spec line, TAB-separated: ID, CPU ("-": none), LOG, then VAR=VALUE fields, and on the
+ * coordinator's line also >PATH, @FILE and &N fields (vsm_spawn.h). */
 static int parse_line(char *s, spawn_line *l, long lineno) {
   char *f[MAX_FIELDS + 3];
   int n = 0;
@@ -67,19 +76,39 @@ static int parse_line(char *s, spawn_line *l, long lineno) {
     return fail("spec line %ld: want ID<TAB>CPU<TAB>LOG[<TAB>VAR=VALUE...]", lineno);
   char *e = NULL;
   const long id = strtol(f[0], &e, 10);
-  if (strcmp(f[0], "relay") != 0 && (e == f[0] || *e || id < 1))
-    return fail("spec line %ld: the node id must be a positive integer (or \"relay\")", lineno);
+  const int named = !strcmp(f[0], "relay") || !strcmp(f[0], "coordinator");
+  if (!named && (e == f[0] || *e || id < 1))
+    return fail("spec line %ld: the node id must be a positive integer (or \"relay\", "
+                "\"coordinator\")", lineno);
   l->id = f[0];
   l->cpu = strcmp(f[1], "-") ? f[1] : NULL;
-  if (l->cpu && strcmp(f[0], "relay") == 0)
-    return fail("spec line %ld: the relay takes no CPU (\"-\")", lineno);
+  if (l->cpu && named)
+    return fail("spec line %ld: the %s takes no CPU (\"-\")", lineno, f[0]);
   l->log = f[2];
-  l->n_env = 0;
+  l->n_env = l->n_keep = 0;
+  l->out = l->args = NULL;
+  const int coord = is_coordinator(l);
   for (int k = 3; k < n; k++) {
-    if (!strchr(f[k], '=') || f[k][0] == '=')
+    const char c = f[k][0];
+    if ((c == '>' || c == '@' || c == '&') && !coord)
+      return fail("spec line %ld: only the coordinator's line takes a %c field", lineno, c);
+    if (c == '>' || c == '@') {
+      if (!f[k][1])
+        return fail("spec line %ld: a %c field needs a path", lineno, c);
+      *(c == '>' ? &l->out : &l->args) = f[k] + 1;
+    } else if (c == '&') {
+      const long fd = strtol(f[k] + 1, &e, 10);
+      if (e == f[k] + 1 || *e || fd < 3 || fd > 1023)
+        return fail("spec line %ld: a & field must be a descriptor number in [3, 1023]", lineno);
+      l->keep[l->n_keep++] = (int)fd;
+    } else if (!strchr(f[k], '=') || c == '=') {
       return fail("spec line %ld: an environment field must be VAR=VALUE", lineno);
-    l->env[l->n_env++] = f[k];
+    } else {
+      l->env[l->n_env++] = f[k];
+    }
   }
+  if (coord && !l->args)
+    return fail("spec line %ld: the coordinator's line needs its arguments (@FILE)", lineno);
   return 0;
 }
 
@@ -115,49 +144,98 @@ static const char *run_flag(int argc, char **argv) {
   return NULL;
 }
 
+/* The coordinator's arguments: FILE's NUL-separated strings, after argv[0]; NULL-terminated. */
+static char **read_args(const char *path, int *na) {
+  FILE *f = fopen(path, "r");
+  if (!f)
+    return NULL;
+  static char buf[65536];
+  const size_t len = fread(buf, 1, sizeof buf - 1, f);
+  const int whole = feof(f) && !ferror(f);
+  fclose(f);
+  if (!whole)
+    return NULL;
+  buf[len] = 0;
+  static char *v[256];
+  int n = 0;
+  v[n++] = "vsm-coordinator";
+  for (size_t k = 0; k < len && n < 255; k += strlen(buf + k) + 1)
+    v[n++] = buf + k;
+  v[n] = NULL;
+  *na = n;
+  return v;
+}
+
 /* The child: its environment and log, then the node's own main (the relay's for the line
- * "relay"). Never returns. */
-static void run_child(const spawn_line *l, int argc, char **argv, int (*node_main)(int, char **),
-                      int (*relay_main)(int, char **), pid_t zygote, int main_argc, char **main_argv) {
-  const int relay = strcmp(l->id, "relay") == 0;
+ * "relay", the coordinator's for "coordinator"). Never returns. */
+static void run_child(const spawn_line *l, const spawn_line *all, int n_all, int argc, char **argv,
+                      const vsm_spawn_mains *m, pid_t zygote, int main_argc, char **main_argv) {
+  const int relay = strcmp(l->id, "relay") == 0, coord = is_coordinator(l);
   setsid(); /* its own session, as an exec'd node started with setsid has (see vsm_spawn.h) */
   prctl(PR_SET_PDEATHSIG, SIGTERM); /* a node never outlives its spawner */
   if (getppid() != zygote)
     _exit(1);
-  const int sigs[] = {SIGTERM, SIGINT, SIGHUP, SIGUSR1};
+  const int sigs[] = {SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2};
   for (size_t k = 0; k < sizeof sigs / sizeof sigs[0]; k++)
     signal(sigs[k], SIG_DFL);
+  for (int i = 0; i < n_all; i++) /* another process's descriptors (the run's lock) */
+    if (&all[i] != l)
+      for (int k = 0; k < all[i].n_keep; k++) {
+        int mine = 0;
+        for (int j = 0; j < l->n_keep; j++)
+          mine |= l->keep[j] == all[i].keep[k];
+        if (!mine)
+          close(all[i].keep[k]);
+      }
   for (int k = 0; k < l->n_env; k++)
     putenv(l->env[k]);
+  static char spawner[48]; /* the coordinator's launcher is our parent's parent (vsm_coord.h) */
+  snprintf(spawner, sizeof spawner, "VSM_SPAWNER_PID=%ld", (long)zygote);
+  putenv(spawner);
   const int fd = open(l->log, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0 || dup2(fd, STDOUT_FILENO) < 0 || dup2(fd, STDERR_FILENO) < 0) {
-    fprintf(stderr, "vsm-node: error: --spawn: cannot open the log %s of node %s: %s\n", l->log,
-            l->id, strerror(errno));
+  const int ofd = l->out ? open(l->out, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644) : fd;
+  if (fd < 0 || ofd < 0 || dup2(ofd, STDOUT_FILENO) < 0 || dup2(fd, STDERR_FILENO) < 0) {
+    fprintf(stderr, "vsm-node: error: --spawn: cannot open the log %s of %s%s: %s\n",
+            fd < 0 || !l->out ? l->log : l->out, relay || coord ? "the " : "node ", l->id,
+            strerror(errno));
     _exit(1);
   }
   close(fd);
+  if (ofd != fd)
+    close(ofd);
   char *nargv[8 + 64];
+  char **av = nargv;
   int na = 0;
-  nargv[na++] = relay ? "vsm-relay" : "vsm-node";
-  if (!relay) {
-    nargv[na++] = "--id";
-    nargv[na++] = l->id;
+  if (coord) {
+    if (!(av = read_args(l->args, &na))) {
+      fprintf(stderr, "vsm-node: error: --spawn: cannot read the coordinator's arguments %s\n",
+              l->args);
+      _exit(2);
+    }
+  } else {
+    nargv[na++] = relay ? "vsm-relay" : "vsm-node";
+    if (!relay) {
+      nargv[na++] = "--id";
+      nargv[na++] = l->id;
+    }
+    if (l->cpu) {
+      nargv[na++] = "--cpu";
+      nargv[na++] = l->cpu;
+    }
+    /* the node flags are copied: their memory (main's argv) becomes the title */
+    for (int k = 0; k < argc && na < 8 + 63; k++)
+      if (!(nargv[na++] = strdup(argv[k])))
+        _exit(1);
+    nargv[na] = NULL;
   }
-  if (l->cpu) {
-    nargv[na++] = "--cpu";
-    nargv[na++] = l->cpu;
-  }
-  /* the node flags are copied: their memory (main's argv) becomes the title */
-  for (int k = 0; k < argc && na < 8 + 63; k++)
-    if (!(nargv[na++] = strdup(argv[k])))
-      _exit(1);
-  nargv[na] = NULL;
   char title[96];
-  const char *run = run_flag(argc, argv); /* still main's argv: read before the title */
-  snprintf(title, sizeof title, "%s%s%s%.16s", relay ? "vsm-relay" : "vsm-node ", relay ? "" : l->id,
-           run ? " run " : "", run ? run : "");
+  const char *run = coord ? run_flag(na, av) : run_flag(argc, argv); /* before the title */
+  snprintf(title, sizeof title, "%s%s%s%.16s",
+           coord ? "vsm-coordinator" : relay ? "vsm-relay" : "vsm-node ",
+           relay || coord ? "" : l->id, run ? " run " : "", run ? run : "");
   set_title(main_argv, main_argc, title);
-  exit((relay ? relay_main : node_main)(na, nargv)); /* exit, not _exit: the log's buffered lines */
+  /* exit, not _exit: the log's buffered lines */
+  exit((coord ? m->coordinator : relay ? m->relay : m->node)(na, av));
 }
 
 /* The exit status of child pid into DIR/PID (written whole: a temporary name, then rename). */
@@ -172,8 +250,7 @@ static void record(const char *dir, pid_t pid, int status) {
             (long)pid, dir);
 }
 
-int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **),
-                   int (*relay_main)(int, char **)) {
+int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
   if (argc < 4)
     return fail("missing operands: usage: vsm-node --spawn SPEC STATUS_DIR [node flags...]");
   const char *spec = argv[2], *dir = argv[3];
@@ -215,6 +292,8 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **),
   sigaction(SIGTERM, &sa, NULL);
   sigaction(SIGINT, &sa, NULL);
   sigaction(SIGHUP, &sa, NULL);
+  sa.sa_handler = on_stop_coordinator; /* SIGUSR2: SIGTERM to the coordinator alone */
+  sigaction(SIGUSR2, &sa, NULL);
   /* The launcher ($VSM_LAUNCHER_PID, our parent): when it dies, however it dies, the kernel
    * tells us (SIGUSR1), and the nodes, whose coordinator ends the run at once, get
    * ORPHAN_GRACE s before they are stopped. "parent": whoever our parent is stands in for the
@@ -234,14 +313,14 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **),
   int rc = 0, alive = 0;
   /* the log's (stderr's) first line says which process wrote it */
   const char *run = run_flag(argc - 4, argv + 4);
-  fprintf(stderr, "vsm-node: --spawn: pid %ld: forking %d node%s%s%.16s\n", (long)self, n,
-          n == 1 ? "" : "s", run ? " of run " : "", run ? run : "");
+  fprintf(stderr, "vsm-node: --spawn: pid %ld: forking %d process%s%s%.16s\n", (long)self, n,
+          n == 1 ? "" : "es", run ? " of run " : "", run ? run : "");
   fflush(stderr);
   for (int i = 0; i < n; i++) {
     fflush(stdout);
     const pid_t p = fork();
     if (p == 0)
-      run_child(&lines[i], argc - 4, argv + 4, node_main, relay_main, self, argc, argv);
+      run_child(&lines[i], lines, n, argc - 4, argv + 4, m, self, argc, argv);
     if (p < 0) {
       fprintf(stderr, "vsm-node: error: --spawn: cannot start node %s: %s\n", lines[i].id, strerror(errno));
       rc = 1;
@@ -252,6 +331,9 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **),
     printf("%s %ld\n", lines[i].id, (long)p); /* the launcher reads who is who */
   }
   fflush(stdout);
+  for (int i = 0; i < n; i++) /* the coordinator's descriptors are its own from here on */
+    for (int k = 0; k < lines[i].n_keep; k++)
+      close(lines[i].keep[k]);
   /* Reap, recording each status. A signal is forwarded to the nodes still running, and those
    * still running KILL_AFTER s later get SIGKILL: only their parent can signal them by PID
    * without the risk that the PID already belongs to somebody else (an unreaped child's PID is
@@ -267,6 +349,12 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **),
       term_at = -1.0;
       if (kill_at == 0.0)
         got_signal = SIGTERM;
+    }
+    if (stop_coordinator) { /* the launcher's clean stop (run_scenario.sh's first signal) */
+      stop_coordinator = 0;
+      for (int i = 0; i < n; i++)
+        if (lines[i].pid > 0 && is_coordinator(&lines[i]))
+          kill(lines[i].pid, SIGTERM);
     }
     if (got_signal) {
       const int sig = got_signal;
@@ -299,5 +387,8 @@ int vsm_spawn_main(int argc, char **argv, int (*node_main)(int, char **),
       break;
     }
   }
+  struct rusage ru; /* its own memory (the library pages its children share), bench/scale.sh */
+  if (getrusage(RUSAGE_SELF, &ru) == 0)
+    fprintf(stderr, "vsm-node: --spawn: all %d ended; max RSS %.1f MB\n", n, (double)ru.ru_maxrss / 1024.0);
   return rc;
 }

@@ -1,4 +1,4 @@
-/* vsm-node --spawn SPEC STATUS_DIR [node flags...]: start the nodes listed in SPEC by fork()
+/* vsm-node --spawn SPEC STATUS_DIR [node flags...]: start the processes listed in SPEC by fork()
  * from this one process, instead of one exec() each (run_scenario.sh's default, --spawn fork).
  *
  * Why: an exec'd process relocates its shared libraries into private pages (libddsc's, libc's
@@ -14,6 +14,16 @@
  * takes the same --run, --domain and --start-timeout; its CPU is "-"): exec'd on its own it
  * held 10.3 MB RSS in a 54-node run, its own relocated copy of every library; forked, it
  * shares the spawner's, as the nodes do (bench/README.md, "The relay's memory").
+ * The ID "coordinator" starts the run's coordinator (vsm-coordinator's main; exec'd it held
+ * 13.6 MB in a 54-node run, 6.4 MB of it library pages the loader touched): its line takes
+ * its arguments from @FILE (NUL-separated, instead of the node flags) and may also have
+ * >PATH (its stdout, truncated; LOG is then its stderr only) and &N fields (descriptor N,
+ * inherited from the spawner, stays open in the coordinator only: its output lock, its
+ * progress descriptor; the spawner and every other child close it). The coordinator gets
+ * VSM_SPAWNER_PID (its parent's PID): the launcher it watches is then its parent's parent.
+ * SIGUSR2 to the spawner sends SIGTERM to the coordinator alone (run_scenario.sh's first
+ * signal: a clean stop; the coordinator sees it from its parent, so it reads the launcher's
+ * note).
  * Each child runs as `vsm-node --id ID [--cpu CPU] [node flags...]` would, in a session of its
  * own (setsid, as run_scenario.sh starts an exec'd node: the kernel groups processes by
  * session for scheduling, and nodes sharing their spawner's session starved a run beside
@@ -31,7 +41,13 @@
 #ifndef VSM_SPAWN_H
 #define VSM_SPAWN_H
 
-int vsm_spawn_main(int argc, char **argv, int (*node_main)(int argc, char **argv),
-                   int (*relay_main)(int argc, char **argv));
+/* The mains a child runs: a node's, the relay's, the coordinator's. */
+typedef struct {
+  int (*node)(int argc, char **argv);
+  int (*relay)(int argc, char **argv);
+  int (*coordinator)(int argc, char **argv);
+} vsm_spawn_mains;
+
+int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *mains);
 
 #endif

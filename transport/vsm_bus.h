@@ -41,10 +41,12 @@ typedef enum {
 #define VSM_TICK_BATCH 32
 /* Trace samples kept per node for observers that match late (transient-local, keep-last):
  * VSM_TRACE_DEPTH at most, and VSM_TRACE_ROWS over all nodes (the history is the writer's
- * memory, about 650 bytes a row: 256 rows of 118 nodes were 20 MB of the coordinator's RSS),
- * but never fewer than VSM_TRACE_MIN_DEPTH; vsm_trace_depth(n) gives a run's. */
+ * memory, about 650 bytes a row: 256 rows of 118 nodes were 20 MB of the coordinator's RSS;
+ * 4096 rows over all nodes were 1.3 MB more than 1024 in a 54-node run, and the difference
+ * between 10.5 and 9.2 MB, bench/README.md "Memory"), but never fewer than
+ * VSM_TRACE_MIN_DEPTH; vsm_trace_depth(n) gives a run's. */
 #define VSM_TRACE_DEPTH 256
-#define VSM_TRACE_ROWS 4096
+#define VSM_TRACE_ROWS 1024
 #define VSM_TRACE_MIN_DEPTH 16
 /* The longest nap of a wait outside the lockstep (a node wiring up, the coordinator waiting
  * for its nodes): endpoint matches raise no data and wake no wait, so they are noticed within
@@ -118,7 +120,7 @@ const char *vsm_bus_error(const vsm_bus *bus);
  * `run`. */
 int vsm_bus_join_run(vsm_bus *bus, uint32_t run, unsigned read_mask, unsigned write_mask);
 /* The trace history per node of a run of n nodes: min(VSM_TRACE_DEPTH, max(VSM_TRACE_MIN_DEPTH,
- * VSM_TRACE_ROWS / n)), so 256 up to 16 nodes, 75 for 54, 34 for 118. */
+ * VSM_TRACE_ROWS / n)), so 256 up to 4 nodes, 42 for 24, 18 for 54, 16 for 64 and more. */
 unsigned vsm_trace_depth(size_t n);
 /* The history a trace writer keeps per node (default VSM_TRACE_DEPTH); set before
  * vsm_bus_join_run. Readers always keep VSM_TRACE_DEPTH. */

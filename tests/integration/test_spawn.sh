@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Starting the nodes (run_scenario.sh --spawn): forked from one `vsm-node --spawn` process
-# (the default) or one exec each, the run is the same to the last bit, and equal to the
-# in-process solver; the spawner's own input errors are named; a spawner killed with -9 takes
-# its nodes with it, the launcher says so, and nothing is left behind.
+# (the default: the coordinator too) or one exec each, the run is the same to the last bit, and
+# equal to the in-process solver; the forked coordinator alone holds the output lock; the
+# spawner's own input errors are named; a spawner killed with -9 takes its nodes and the
+# coordinator with it, the launcher says so, and nothing is left behind.
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 MK=$SRC/scenarios/make_network.sh
@@ -18,6 +19,12 @@ for mode in fork exec; do
   check "$mode: every node logged its end (got $n of 8)" test "$n" = 8
 done
 check "fork: the pids file lists the coordinator, 8 nodes and the spawner" test "$(wc -l <"$TMP/fork/pids")" = 10
+check "fork: the spawner forked the coordinator" grep -q '^coordinator [0-9]*$' "$TMP/fork/logs/.spawned"
+check "fork: the coordinator wrote its log and the power-sharing table" \
+  grep -q "Steady-state power sharing" "$TMP/fork/power_sharing.txt"
+check "fork: ... and its log is its own" grep -q "^vsm-coordinator: max RSS" "$TMP/fork/logs/coordinator.log"
+check "fork: the spawner says how many processes it forked" grep -q "forking 9 processes" "$TMP/fork/logs/spawner.log"
+check "exec: no coordinator from a spawner" test ! -e "$TMP/exec/logs/.spawned"
 check "exec: the pids file lists the coordinator and 8 nodes" test "$(wc -l <"$TMP/exec/pids")" = 9
 check "fork: one spawner log" test -f "$TMP/fork/logs/spawner.log"
 out=$(VSM_SPAWN=exec "$RS" "$TMP/ring8.json" --out "$TMP/env" --quiet 2>&1) && rc=0 || rc=$?
@@ -40,6 +47,25 @@ printf 'relay\t1\t%s\n' "$TMP/r.log" >"$TMP/relaycpu.spec"
 out=$("$BIN/vsm-node" --spawn "$TMP/relaycpu.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
 check "a relay line with a CPU: exit 2 (got $rc)" test "$rc" = 2
 check "a relay line with a CPU: named" contains "$out" "spec line 1: the relay takes no CPU"
+printf '1\t-\t%s\t>%s\n' "$TMP/n.log" "$TMP/o.txt" >"$TMP/nodeout.spec"
+out=$("$BIN/vsm-node" --spawn "$TMP/nodeout.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
+check "a node line with a > field: exit 2 (got $rc)" test "$rc" = 2
+check "a node line with a > field: named" contains "$out" "spec line 1: only the coordinator's line takes a > field"
+printf 'coordinator\t-\t%s\n' "$TMP/c.log" >"$TMP/noargs.spec"
+out=$("$BIN/vsm-node" --spawn "$TMP/noargs.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
+check "a coordinator line without @FILE: exit 2 (got $rc)" test "$rc" = 2
+check "a coordinator line without @FILE: named" contains "$out" "spec line 1: the coordinator's line needs its arguments (@FILE)"
+printf 'coordinator\t-\t%s\t@%s\t&2\n' "$TMP/c.log" "$TMP/args" >"$TMP/fd.spec"
+out=$("$BIN/vsm-node" --spawn "$TMP/fd.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
+check "a coordinator line keeping descriptor 2: exit 2 (got $rc)" test "$rc" = 2
+check "a coordinator line keeping descriptor 2: named" contains "$out" "spec line 1: a & field must be a descriptor number in [3, 1023]"
+# a coordinator whose arguments cannot be read: its status is 2, and the spawner says why
+printf 'coordinator\t-\t%s\t@%s\n' "$TMP/c.log" "$TMP/no-such-args" >"$TMP/noargsfile.spec"
+rm -rf "$TMP/st2" && mkdir -p "$TMP/st2"
+out=$("$BIN/vsm-node" --spawn "$TMP/noargsfile.spec" "$TMP/st2" 2>&1) && rc=0 || rc=$?
+check "a coordinator without its arguments file: the spawner exits 0 (got $rc)" test "$rc" = 0
+check "... the coordinator's status is 2" test "$(cat "$TMP"/st2/* 2>/dev/null)" = 2
+check "... and its log says why" grep -q "cannot read the coordinator's arguments $TMP/no-such-args" "$TMP/c.log"
 printf '1\t-\n' >"$TMP/short.spec"
 out=$("$BIN/vsm-node" --spawn "$TMP/short.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
 check "a spec line without a log: exit 2 (got $rc)" test "$rc" = 2
@@ -64,6 +90,22 @@ sids=$(awk '$1 ~ /^node-/ { print $2 }' "$TMP/k/pids" | while read -r p; do sid_
 check "forked nodes: 8 sessions of their own (got $sids)" test "$sids" = 8
 n1=$(pid_of "$TMP/k" node-1)
 check "a forked node's session is not its spawner's" test "$(sid_of "$n1")" != "$(sid_of "$sp")"
+co=$(pid_of "$TMP/k" coordinator)
+ppid_of() { awk '/^PPid:/ { print $2 }' "/proc/$1/status" 2>/dev/null; }
+check "the coordinator is the spawner's child" test "$(ppid_of "${co:-0}")" = "$sp"
+check "the coordinator's process title names it and the run" \
+  bash -c '[[ $(tr "\0" " " <"/proc/$1/cmdline") == "vsm-coordinator run "* ]]' _ "${co:-0}"
+check "the coordinator's session is its own" test "$(sid_of "$co")" != "$(sid_of "$sp")"
+# the output directory's lock: the coordinator holds it, and no node and not the spawner
+holds_lock() {
+  local f
+  for f in "/proc/$1/fd/"*; do [[ $(readlink "$f" 2>/dev/null) != "$TMP/k/.vsm-run.lock" ]] || return 0; done
+  return 1
+}
+check "the coordinator holds the output lock" holds_lock "$co"
+lock_free() { ! holds_lock "$1"; }
+check "the spawner does not hold the output lock" lock_free "$sp"
+check "no node holds the output lock" lock_free "$n1"
 kill -KILL "$sp"
 rc=0
 wait "$rs" || rc=$?

@@ -152,5 +152,12 @@ int main(void) {
   CHECK(vsm_ports_discovery(vsm_ports_highest_below(120, 32768), 119) + 1 < 32768 &&
             vsm_ports_discovery(vsm_ports_highest_below(120, 32768) + 1, 119) + 1 >= 32768,
         "the highest domain below is the boundary");
+  /* the trace history per node (vsm_trace_depth): VSM_TRACE_ROWS over all nodes, within
+   * [VSM_TRACE_MIN_DEPTH, VSM_TRACE_DEPTH] */
+  const size_t ns[] = {0, 1, 3, 4, 5, 24, 54, 64, 118};
+  const unsigned want_depth[] = {256, 256, 256, 256, 204, 42, 18, 16, 16};
+  for (size_t k = 0; k < sizeof ns / sizeof ns[0]; k++)
+    CHECK(vsm_trace_depth(ns[k]) == want_depth[k], "trace history of %zu nodes: want %u rows per node, got %u",
+          ns[k], want_depth[k], vsm_trace_depth(ns[k]));
   return vsm_test_done();
 }
