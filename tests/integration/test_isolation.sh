@@ -26,4 +26,10 @@ check "the two runs differ (the comparison can fail)" bash -c "! '$BIN/vsm-compa
 check "nodes first, staggered 0.4 s: exits 0" "$RS" "$a" --out "$TMP/c" --nodes-first --stagger 0.4 --quiet
 check "nodes first gives the identical trajectory" cmp "$TMP/c/trajectory.csv" "$TMP/a/trajectory.csv"
 check "no process left behind" none_alive "$TMP/c/pids"
+# nodes first, forked (--stagger 0: the spawner forks the coordinator after the nodes)
+check "nodes first, forked: exits 0" "$RS" "$a" --out "$TMP/d" --nodes-first --quiet
+check "nodes first, forked: the spawner forked the coordinator last" \
+  test "$(tail -n 1 "$TMP/d/logs/.spawned" | cut -d' ' -f1)" = coordinator
+check "nodes first, forked: the identical trajectory" cmp "$TMP/d/trajectory.csv" "$TMP/a/trajectory.csv"
+check "nodes first, forked: no process left behind" none_alive "$TMP/d/pids"
 finish

@@ -117,6 +117,8 @@ secure_cap_rc=$cap_rc
 check "secure run == vsm-reference, bit for bit" cmp "$TMP/ref/trajectory.csv" "$TMP/secure/trajectory.csv"
 check "secure run: summary status ok" test "$(jget "$TMP/secure/summary.json" status)" = ok
 check "no process left behind" none_alive "$TMP/secure/pids"
+check "secure run: the coordinator (forked by the spawner) ran as the coordinator identity" \
+  grep -qs "^coordinator"$'\t'".*CYCLONEDDS_URI=file://$A/coordinator/cyclonedds.xml" "$TMP/secure/logs/.spawn"
 # the same scenario through the relay (forked by the nodes' spawner) under its own identity
 "$BIN/vsm-scenario" "$sc" --set exchange=relay --out "$TMP/relayed.json"
 check "secure relayed run exits 0" "$RS" "$TMP/relayed.json" --out "$TMP/secure-relay" --run 5e4 --quiet --secure "$A"
