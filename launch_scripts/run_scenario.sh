@@ -54,10 +54,11 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
                        least 2 nodes, one per CPU: fewer cross-CPU wake-ups, 25-35 % faster
                        steps on 2 cores); off: let the kernel place them. The coordinator is
                        never pinned
-  --spawn fork|exec    fork (default, or \$VSM_SPAWN): one vsm-node process starts every node
-                       by fork(), each in its own session, so the nodes share its loaded
-                       libraries' pages (25-43 % faster steps for 64 nodes on 2 cores, faster
-                       start-up; nodes/vsm_spawn.h); exec: one exec of vsm-node per node (also
+  --spawn fork|exec    fork (default, or \$VSM_SPAWN): one vsm-node process starts every node,
+                       the relay and the coordinator by fork(), each in its own session, so
+                       they share its loaded libraries' pages (25-43 % faster steps for 64
+                       nodes on 2 cores, faster start-up, a coordinator of 9.3 MB instead of
+                       13.6 for 54 nodes; nodes/vsm_spawn.h); exec: one exec per process (also
                        what --stagger > 0 uses)
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
