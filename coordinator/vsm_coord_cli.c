@@ -114,7 +114,8 @@ static void usage(FILE *f) {
           "                         random). Refused (exit 2) if a coordinator on the domain already\n"
           "                         announces it; the check listens 0.4 s before anything is written\n"
           "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
-          "  -s, --start-timeout S  seconds to wait for all nodes to join (default 30)\n"
+          "  -s, --start-timeout S  seconds to wait for all nodes to join (default "
+          VSM_CLI_XSTR(VSM_CLI_START_TIMEOUT) ")\n"
           "  -T, --step-timeout S   seconds one step may take before the run is aborted (default 5;\n"
           "                         both defaults are multiplied by $VSM_TIMEOUT_SCALE if set)\n"
           "  -R, --realtime F       pace the run: simulated time = F x wall time (1 = real time,\n"
@@ -178,7 +179,7 @@ int vsm_coordinator_main(int argc, char **argv) {
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  vsm_coord_opts o = {.start_timeout = 30.0, .step_timeout = 5.0, .stop = &stop_flag,
+  vsm_coord_opts o = {.start_timeout = VSM_CLI_START_TIMEOUT, .step_timeout = 5.0, .stop = &stop_flag,
                       .signal_text = signal_text};
   vsm_run_request q = {.t_end = NAN, .size_rule = VSM_RUN_SIZE_ASKED, .admit = admit};
   char err[1024];

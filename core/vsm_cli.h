@@ -5,6 +5,12 @@
 #ifndef VSM_CLI_H
 #define VSM_CLI_H
 
+/* Seconds a coordinator, a node and the relay wait for one another at the start
+ * (--start-timeout's default, times $VSM_TIMEOUT_SCALE); VSM_CLI_XSTR makes the help text's. */
+#define VSM_CLI_START_TIMEOUT 30
+#define VSM_CLI_STR(x) #x
+#define VSM_CLI_XSTR(x) VSM_CLI_STR(x)
+
 #include <getopt.h>
 #include <signal.h>
 #include <stddef.h>

@@ -27,7 +27,8 @@ static void usage(FILE *f) {
           "  -i, --id ID            node id (positive integer, as in the scenario)\n"
           "  -r, --run RUN_ID       join only this run (hex, as the coordinator prints); default any\n"
           "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
-          "  -t, --start-timeout S  seconds to wait for the coordinator (default 30, times\n"
+          "  -t, --start-timeout S  seconds to wait for the coordinator (default "
+          VSM_CLI_XSTR(VSM_CLI_START_TIMEOUT) ", times\n"
           "                         $VSM_TIMEOUT_SCALE if set)\n"
           "  -c, --cpu K            run on CPU K only (run_scenario.sh places neighbours on one\n"
           "                         core: vsm-coordinator --dds-layout --cpus)\n"
@@ -47,7 +48,7 @@ static int node_main(int argc, char **argv) {
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
   long v;
-  vsm_node_opts o = {0, 0, 0, 30.0, &stop_flag, -1};
+  vsm_node_opts o = {0, 0, 0, VSM_CLI_START_TIMEOUT, &stop_flag, -1};
   int cpu = -1;
   /* test-only fault injection: a node that is alive (its DDS lease renewed) but stuck */
   const char *env_stall = getenv("VSM_NODE_STALL_AT");

@@ -144,7 +144,8 @@ static const char *run_flag(int argc, char **argv) {
   return NULL;
 }
 
-/* The coordinator's arguments: FILE's NUL-separated strings, after argv[0]; NULL-terminated. */
+/* The coordinator's arguments: FILE's NUL-separated strings, after argv[0]; NULL-terminated
+ * (NULL: unreadable, over 64 kB or over 254 arguments). */
 static char **read_args(const char *path, int *na) {
   FILE *f = fopen(path, "r");
   if (!f)
@@ -159,8 +160,11 @@ static char **read_args(const char *path, int *na) {
   static char *v[256];
   int n = 0;
   v[n++] = "vsm-coordinator";
-  for (size_t k = 0; k < len && n < 255; k += strlen(buf + k) + 1)
+  for (size_t k = 0; k < len; k += strlen(buf + k) + 1) {
+    if (n == 255)
+      return NULL; /* more arguments than a coordinator takes */
     v[n++] = buf + k;
+  }
   v[n] = NULL;
   *na = n;
   return v;

@@ -25,7 +25,8 @@ static void usage(FILE *f) {
           "N(N-1). The coordinator tells it the run (scenario key \"exchange\").\n"
           "  -r, --run RUN_ID       join only this run (hex, as the coordinator prints); default any\n"
           "  -d, --domain D         DDS domain id (default $VSM_DOMAIN or 0)\n"
-          "  -t, --start-timeout S  seconds to wait for the coordinator (default 30, times\n"
+          "  -t, --start-timeout S  seconds to wait for the coordinator (default "
+          VSM_CLI_XSTR(VSM_CLI_START_TIMEOUT) ", times\n"
           "                         $VSM_TIMEOUT_SCALE if set)\n"
           "  -v, --verbose          debug logging\n"
           "  -h, --help             this text\n"
@@ -43,7 +44,7 @@ int vsm_relay_main(int argc, char **argv) {
                                        {"verbose", no_argument, NULL, 'v'},
                                        {"help", no_argument, NULL, 'h'},
                                        {NULL, 0, NULL, 0}};
-  vsm_relay_opts o = {0, 0, 30.0, &stop_flag};
+  vsm_relay_opts o = {0, 0, VSM_CLI_START_TIMEOUT, &stop_flag};
   char err[1024];
   double scale;
   if (vsm_cli_env_scale(&scale, err, sizeof err) != 0) {
