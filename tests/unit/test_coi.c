@@ -16,6 +16,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "vsm_file.h"
 #include "vsm_plan.h"
 #include "vsm_recorder.h"
 #include "vsm_refsim.h"
@@ -29,14 +30,11 @@ static int describe(const char *path, vsm_run *run, char *err, size_t errlen) {
   return vsm_run_describe(&q, run, err, errlen);
 }
 
+/* a whole output file (NULL, and the test's check fails, if it cannot be read whole) */
 static char *slurp(const char *path) {
-  FILE *f = fopen(path, "rb");
-  if (!f)
-    return NULL;
-  char *buf = calloc(1, 1 << 22);
-  size_t n = buf ? fread(buf, 1, (1 << 22) - 1, f) : 0;
-  (void)n;
-  fclose(f);
+  char *buf = NULL, err[256];
+  if (vsm_file_read(path, (size_t)1 << 26, &buf, NULL, NULL, err, sizeof err) != VSM_OK)
+    fprintf(stderr, "%s: %s\n", path, err);
   return buf;
 }
 
