@@ -286,7 +286,7 @@ if command -v flock >/dev/null; then
 fi
 note=$out/logs/run_scenario.signal
 rm -f "$out/trajectory.csv" "$out/coi.csv" "$out/summary.json" "$out/events.csv" "$out/power_sharing.txt" "$out"/logs/*.log "$note" \
-  "$out/pids" "$out/logs/.spawn" "$out/logs/.spawned"
+  "$out/pids" "$out/logs/.spawn" "$out/logs/.spawned" "$out/logs/.coordinator.args"
 # an earlier run's node statuses: its PIDs may be this run's nodes' (and were read as theirs)
 rm -rf "$out/logs/.status"
 # Each child in its own session: the terminal's and the process group's signals reach only this
