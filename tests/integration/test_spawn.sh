@@ -39,26 +39,23 @@ out=$("$RS" "$TMP/ring8.json" --out "$TMP/bad" --spawn clone 2>&1) && rc=0 || rc
 check "--spawn clone is refused with exit 2 (got $rc)" test "$rc" = 2
 check "--spawn clone: the error names the flag" contains "$out" "--spawn must be fork or exec"
 mkdir -p "$TMP/st"
-printf 'x\t-\t%s\n' "$TMP/n.log" >"$TMP/bad.spec"
-out=$("$BIN/vsm-node" --spawn "$TMP/bad.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
-check "a spec line with a bad id: exit 2 (got $rc)" test "$rc" = 2
-check "a spec line with a bad id: named" contains "$out" "spec line 1: the node id must be a positive integer"
-printf 'relay\t1\t%s\n' "$TMP/r.log" >"$TMP/relaycpu.spec"
-out=$("$BIN/vsm-node" --spawn "$TMP/relaycpu.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
-check "a relay line with a CPU: exit 2 (got $rc)" test "$rc" = 2
-check "a relay line with a CPU: named" contains "$out" "spec line 1: the relay takes no CPU"
-printf '1\t-\t%s\t>%s\n' "$TMP/n.log" "$TMP/o.txt" >"$TMP/nodeout.spec"
-out=$("$BIN/vsm-node" --spawn "$TMP/nodeout.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
-check "a node line with a > field: exit 2 (got $rc)" test "$rc" = 2
-check "a node line with a > field: named" contains "$out" "spec line 1: only the coordinator's line takes a > field"
-printf 'coordinator\t-\t%s\n' "$TMP/c.log" >"$TMP/noargs.spec"
-out=$("$BIN/vsm-node" --spawn "$TMP/noargs.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
-check "a coordinator line without @FILE: exit 2 (got $rc)" test "$rc" = 2
-check "a coordinator line without @FILE: named" contains "$out" "spec line 1: the coordinator's line needs its arguments (@FILE)"
-printf 'coordinator\t-\t%s\t@%s\t&2\n' "$TMP/c.log" "$TMP/args" >"$TMP/fd.spec"
-out=$("$BIN/vsm-node" --spawn "$TMP/fd.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
-check "a coordinator line keeping descriptor 2: exit 2 (got $rc)" test "$rc" = 2
-check "a coordinator line keeping descriptor 2: named" contains "$out" "spec line 1: a & field must be a descriptor number in [3, 1023]"
+# refused SPEC LINE (TAB-separated fields) MESSAGE: the spawner exits 2 and names the problem
+refused() {
+  local what=$1 line=$2 want=$3 out rc
+  printf '%s\n' "$line" >"$TMP/bad.spec"
+  out=$("$BIN/vsm-node" --spawn "$TMP/bad.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
+  check "$what: exit 2 (got $rc)" test "$rc" = 2
+  check "$what: named" contains "$out" "$want"
+}
+T=$'\t'
+refused "a spec line with a bad id" "x$T-$T$TMP/n.log" "spec line 1: the node id must be a positive integer"
+refused "a relay line with a CPU" "relay${T}1$T$TMP/r.log" "spec line 1: the relay takes no CPU"
+refused "a node line with a > field" "1$T-$T$TMP/n.log$T>$TMP/o.txt" "spec line 1: only the coordinator's line takes a > field"
+refused "a coordinator line without @FILE" "coordinator$T-$T$TMP/c.log" \
+  "spec line 1: the coordinator's line needs its arguments (@FILE)"
+refused "a coordinator line keeping descriptor 2" "coordinator$T-$T$TMP/c.log$T@$TMP/args$T&2" \
+  "spec line 1: a & field must be a descriptor number in [3, 1023]"
+refused "a spec line without a log" "1$T-" "spec line 1: want ID<TAB>CPU<TAB>LOG"
 # a coordinator whose arguments cannot be read: its status is 2, and the spawner says why
 printf 'coordinator\t-\t%s\t@%s\n' "$TMP/c.log" "$TMP/no-such-args" >"$TMP/noargsfile.spec"
 rm -rf "$TMP/st2" && mkdir -p "$TMP/st2"
@@ -66,10 +63,8 @@ out=$("$BIN/vsm-node" --spawn "$TMP/noargsfile.spec" "$TMP/st2" 2>&1) && rc=0 ||
 check "a coordinator without its arguments file: the spawner exits 0 (got $rc)" test "$rc" = 0
 check "... the coordinator's status is 2" test "$(cat "$TMP"/st2/* 2>/dev/null)" = 2
 check "... and its log says why" grep -q "cannot read the coordinator's arguments $TMP/no-such-args" "$TMP/c.log"
-printf '1\t-\n' >"$TMP/short.spec"
-out=$("$BIN/vsm-node" --spawn "$TMP/short.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
-check "a spec line without a log: exit 2 (got $rc)" test "$rc" = 2
-out=$("$BIN/vsm-node" --spawn "$TMP/bad.spec" "$TMP/no-such-dir" 2>&1) && rc=0 || rc=$?
+printf '1\t-\t%s\n' "$TMP/n.log" >"$TMP/good.spec"
+out=$("$BIN/vsm-node" --spawn "$TMP/good.spec" "$TMP/no-such-dir" 2>&1) && rc=0 || rc=$?
 check "a missing status directory: exit 2 (got $rc)" test "$rc" = 2
 check "a missing status directory: named" contains "$out" "the status directory $TMP/no-such-dir does not exist"
 out=$("$BIN/vsm-node" --spawn "$TMP/none.spec" "$TMP/st" 2>&1) && rc=0 || rc=$?
