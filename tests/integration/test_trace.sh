@@ -28,13 +28,15 @@ check "a late observer got every row from t = 0, bit for bit ($(grep -c . "$TMP/
   cmp "$TMP/trace.sorted" "$TMP/late/trajectory.csv"
 
 # 1b. a run of more than 4 nodes keeps fewer rows per node (vsm_trace_depth: 1024 over all
-# nodes, 42 for 24): an observer that comes after 200 rows per node gets, for each node, the
-# last 42 of them and then the rest (401 in all), not the run from t = 0
-"$SRC/scenarios/make_network.sh" --topology ring --nodes 24 --steps 4000 --out "$TMP/ring24.json"
-"$RS" "$TMP/ring24.json" --out "$TMP/deep" --run 7ad0 --realtime 0.5 --quiet >"$TMP/deep.out" 2>&1 &
+# nodes, 42 for 24): an observer that comes after 120 rows per node gets, for each node, the
+# last 42 of them and then the rest (241 in all), not the run from t = 0. In slow motion
+# (1/8 of real time: 42 rows are 3.4 s) a sanitized observer that matches late still gets
+# every row after them before the writer's keep-last history moves past it.
+"$SRC/scenarios/make_network.sh" --topology ring --nodes 24 --steps 2400 --out "$TMP/ring24.json"
+"$RS" "$TMP/ring24.json" --out "$TMP/deep" --run 7ad0 --realtime 0.125 --quiet >"$TMP/deep.out" 2>&1 &
 p=$!
 BG_PIDS+=("$p")
-check "the 24-node run is past 200 rows per node before the observer starts" wait_rows "$TMP/deep" 60 1.995
+check "the 24-node run is past 120 rows per node before the observer starts" wait_rows "$TMP/deep" 60 1.195
 rc=0
 "$BIN/vsm-monitor" --run 7ad0 --trace --timeout 10 >"$TMP/deep.csv" 2>"$TMP/deep.err" || rc=$?
 check "the observer of the 24-node run exits 0 (got $rc)" test "$rc" = 0
@@ -43,7 +45,7 @@ check "the 24-node run exits 0 (got $rc)" test "$rc" = 0
 check "its coordinator says how many rows it keeps" \
   grep -q "trace history for late observers: the last 42 rows per node" "$TMP/deep.out" "$TMP/deep/logs/"*
 # per node: the observed rows are the last ones of trajectory.csv's, bit for bit, at least the
-# 42 of the history and at most 42 + the 201 recorded after the observer started
+# 42 of the history and at most 42 + the 121 recorded after the observer started
 got=$(awk -F, 'NR == FNR { if (FNR > 1) { n[$2]++; row[$2, n[$2]] = $0 }; next }
   FNR > 1 { m[$2]++; obs[$2, m[$2]] = $0 }
   END { bad = 0; lo = 1e9; hi = 0
@@ -54,7 +56,7 @@ read -r d_nodes d_lo d_hi d_bad <<<"$got"
 check "each of the 24 nodes' observed rows are its last ones, bit for bit ($d_bad differ)" \
   test "$d_nodes:$d_bad" = "24:0"
 check "each node's history is 42 rows, not the run from t = 0 ($d_lo to $d_hi rows per node)" \
-  test "$d_lo" -ge 42 -a "$d_hi" -le 243
+  test "$d_lo" -ge 42 -a "$d_hi" -le 163
 check "no process of the 24-node run is left" none_alive "$TMP/deep/pids"
 
 # 2. an observer that stops reading cannot hold the run back
