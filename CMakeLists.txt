@@ -55,7 +55,10 @@ target_include_directories(vsm_core PUBLIC core)
 target_link_libraries(vsm_core PUBLIC vsm_numerics PkgConfig::CJSON)
 
 # --- transport: the only code that sees dds/dds.h -------------------------------------------
-idlc_generate(TARGET vsm_idl FILES idl/vsm.idl WARNINGS no-implicit-extensibility)
+# NO_TYPE_INFO: the topics carry no XTypes type information in discovery (idlc -t), so they
+# match by type name, as Fast DDS and a reader generated with type information both do; every
+# peer kept a copy of each endpoint's, 0.5 MB of a 54-node coordinator (bench/README.md)
+idlc_generate(TARGET vsm_idl FILES idl/vsm.idl WARNINGS no-implicit-extensibility NO_TYPE_INFO)
 set(LOOPBACK_XML ${CMAKE_SOURCE_DIR}/launch_scripts/cyclonedds-loopback.xml)
 set(LOOPBACK_H ${CMAKE_BINARY_DIR}/generated/vsm_loopback_xml.h)
 add_custom_command(OUTPUT ${LOOPBACK_H}

@@ -57,7 +57,7 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --spawn fork|exec    fork (default, or \$VSM_SPAWN): one vsm-node process starts every node,
                        the relay and the coordinator by fork(), each in its own session, so
                        they share its loaded libraries' pages (25-43 % faster steps for 64
-                       nodes on 2 cores, faster start-up, a coordinator of 9.3 MB instead of
+                       nodes on 2 cores, faster start-up, a coordinator of 9.0 MB instead of
                        13.6 for 54 nodes; nodes/vsm_spawn.h); exec: one exec per process (also
                        what --stagger > 0 uses)
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
