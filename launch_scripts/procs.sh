@@ -2,8 +2,6 @@
 # procs.sh: stopping the processes a script started (sourced by run_scenario.sh, the
 # benchmark and the integration tests). Only the PIDs given are touched, never by name.
 
-# vsm_stop_pids SECONDS PID...: TERM each live PID (and CONT, so a stopped one can act on it),
-# give them SECONDS to exit, then KILL whatever is left.
 # vsm_default_grace: run_scenario.sh's default VSM_GRACE, 5 s times $VSM_TIMEOUT_SCALE rounded up
 # (the DDS lease, by which the others notice a dead process, scales with it too; a bad scale is
 # the binaries' usage error, and 5 s meanwhile)
@@ -12,6 +10,8 @@ vsm_default_grace() {
   [[ $s =~ ^[0-9]+([.][0-9]+)?$ ]] || s=1
   awk -v s="$s" 'BEGIN { g = 5 * s; printf "%d\n", (g == int(g) ? g : int(g) + 1) }'
 }
+# vsm_stop_pids SECONDS PID...: TERM each live PID (and CONT, so a stopped one can act on it),
+# give them SECONDS to exit, then KILL whatever is left.
 vsm_stop_pids() {
   local grace=$1 p alive=()
   shift

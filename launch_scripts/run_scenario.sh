@@ -408,8 +408,7 @@ spawn_nodes() {
       identity coordinator
       layout_env coordinator
       line="coordinator"$'\t-\t'"$out/logs/coordinator.log"$'\t>'"$out/power_sharing.txt"
-      line+=$'\t@'"$out/logs/.coordinator.args"$'\t&'"$out_fd"
-      ((${#progress[@]} == 0)) || line+=$'\t&3'
+      line+=$'\t@'"$out/logs/.coordinator.args"$'\t&'"$out_fd"$'\t&3'
       lenv+=("VSM_RUN_DRAWN=$drawn" "VSM_OUT_LOCK_FD=$out_fd")
     elif [[ $id == relay ]]; then
       identity relay
@@ -425,10 +424,8 @@ spawn_nodes() {
   done >"$spec"
   cmd=("${detach[@]}" env VSM_LAUNCHER_PID=$$ "$BUILD_DIR/vsm-node" --spawn "$spec" "$status_dir" --run "$run"
     --domain "$DOMAIN" ${start_timeout:+--start-timeout "$start_timeout"})
-  if ((coord_spawned && ${#progress[@]})); then # the terminal, for the coordinator's progress
+  if ((coord_spawned)); then # the output lock and, as descriptor 3, our stderr for its progress
     "${cmd[@]}" 3>&2 >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- &
-  elif ((coord_spawned)); then
-    "${cmd[@]}" >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- &
   else
     "${cmd[@]}" >"$out/logs/.spawned" 2>"$out/logs/spawner.log" {lock_fd}>&- {out_fd}>&- &
   fi

@@ -182,20 +182,15 @@ static void run_child(const spawn_line *l, const spawn_line *all, int n_all, int
   const int sigs[] = {SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2};
   for (size_t k = 0; k < sizeof sigs / sizeof sigs[0]; k++)
     signal(sigs[k], SIG_DFL);
-  for (int i = 0; i < n_all; i++) /* another process's descriptors (the run's lock) */
-    if (&all[i] != l)
-      for (int k = 0; k < all[i].n_keep; k++) {
-        int mine = 0;
-        for (int j = 0; j < l->n_keep; j++)
-          mine |= l->keep[j] == all[i].keep[k];
-        if (!mine)
-          close(all[i].keep[k]);
-      }
+  for (int i = 0; i < n_all; i++) /* the coordinator's descriptors (the run's lock): its own */
+    for (int k = 0; &all[i] != l && k < all[i].n_keep; k++)
+      close(all[i].keep[k]);
   for (int k = 0; k < l->n_env; k++)
     putenv(l->env[k]);
-  static char spawner[48]; /* the coordinator's launcher is our parent's parent (vsm_coord.h) */
+  static char spawner[48]; /* the coordinator's launcher is its parent's parent (vsm_coord.h) */
   snprintf(spawner, sizeof spawner, "VSM_SPAWNER_PID=%ld", (long)zygote);
-  putenv(spawner);
+  if (coord)
+    putenv(spawner);
   const int fd = open(l->log, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   const int ofd = l->out ? open(l->out, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644) : fd;
   if (fd < 0 || ofd < 0 || dup2(ofd, STDOUT_FILENO) < 0 || dup2(fd, STDERR_FILENO) < 0) {
@@ -282,6 +277,12 @@ int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
       fclose(f);
       return 2;
     }
+    const int named = is_coordinator(&lines[n]) || !strcmp(lines[n].id, "relay");
+    for (int i = 0; named && i < n; i++) /* one of each: the coordinator's descriptors are its */
+      if (!strcmp(lines[i].id, lines[n].id)) {
+        fclose(f);
+        return fail("spec line %ld: a second %s", lineno, lines[n].id);
+      }
     n++;
   }
   const int more = !feof(f);

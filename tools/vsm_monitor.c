@@ -23,8 +23,9 @@
 #define STALL_TIMEOUT 10.0
 /* After the RunInfo says "ended", this long for the last Status. */
 #define END_GRACE 0.3
-/* --trace, once the run has ended: rows still on their way are taken until none came for
- * TRACE_QUIET s (a reader behind the run gets the last steps' rows after their Status), at
+/* --trace, once the run has ended: rows still on their way (a reader behind the run gets the
+ * last steps' rows after their Status) are taken until every node's row of the last Status's
+ * step has come, or, for a run whose last step has no row, none came for TRACE_QUIET s; at
  * most TRACE_DRAIN s. */
 #define TRACE_QUIET 0.5
 #define TRACE_DRAIN 5.0
@@ -48,7 +49,9 @@ typedef struct {
   long long last_step; /* step of the latest Status taken (duplicates are skipped) */
   double t_last;       /* monotonic time of the last Status */
   int oom, out_err;
-  long long n_trace; /* trace rows printed */
+  long long n_trace;    /* trace rows printed */
+  long long trace_step; /* the latest step of a trace row, and how many rows it had */
+  size_t at_trace_step;
 } status_ctx;
 
 /* --trace: the trace topic's rows, which are trajectory.csv's rows (same doubles, printed the
@@ -64,6 +67,12 @@ static void on_trace(void *ctx, const void *sample, int alive, double latency) {
              r->theta, r->omega, r->theta_rel, r->z, r->u, r->p_m, r->p_e) < 0)
     s->out_err = 1;
   s->n_trace++;
+  if ((long long)r->step > s->trace_step) {
+    s->trace_step = (long long)r->step;
+    s->at_trace_step = 0;
+  }
+  if ((long long)r->step == s->trace_step)
+    s->at_trace_step++;
 }
 
 /* States as trajectory.csv has them (17 significant digits); "+ 0.0" turns -0 into 0. */
@@ -263,8 +272,13 @@ static int monitor(vsm_bus *bus, status_ctx *s, vsm_run_table *rt, uint32_t want
     const double t_end = vsm_cli_now() + TRACE_DRAIN;
     double quiet_from = vsm_cli_now();
     for (long long seen = s->n_trace;;) {
-      if ((rc = vsm_bus_take(bus, VSM_TOPIC_TRACE, on_trace, s)) < 0 || s->out_err)
-        break;
+      if ((rc = vsm_bus_take(bus, VSM_TOPIC_TRACE, on_trace, s)) < 0) {
+        VSM_ERROR("DDS read failed while taking run %08x's last rows: %s", (unsigned)s->run,
+                  vsm_strstatus(rc));
+        return 1;
+      }
+      if (s->out_err || (s->have && s->trace_step >= s->step && s->at_trace_step >= s->n_rows))
+        break; /* every node's row of the last step */
       now = vsm_cli_now();
       if (s->n_trace != seen) {
         seen = s->n_trace;
@@ -272,8 +286,11 @@ static int monitor(vsm_bus *bus, status_ctx *s, vsm_run_table *rt, uint32_t want
       }
       if (now - quiet_from >= TRACE_QUIET || now >= t_end || stop_flag)
         break;
-      if (vsm_bus_wait(bus, 0.05) < 0)
-        break;
+      if ((rc = vsm_bus_wait(bus, 0.05)) < 0) {
+        VSM_ERROR("DDS wait failed while taking run %08x's last rows: %s", (unsigned)s->run,
+                  vsm_strstatus(rc));
+        return 1;
+      }
     }
   }
   /* The run ended: the last view, then one line saying so (on stderr with --csv, so the
@@ -319,9 +336,9 @@ static void usage(FILE *f) {
           "  -i, --interval S   seconds between table refreshes, in [0.01, 60] (default 0.25)\n"
           "  -t, --timeout S    seconds to wait for a run to appear, in [0.1, 3600] (default 10)\n"
           "  -h, --help         this text\n"
-          "It stops when the run ends (with --trace once the rows still on their way have come:\n"
-          "%g s without one, %g s at most), when interrupted (SIGINT, SIGTERM), or when a run\n"
-          "that is announced as running sends no status for %g s.\n"
+          "It stops when the run ends (with --trace once every node's row of the last step has\n"
+          "come, or %g s without a row, %g s at most), when interrupted (SIGINT, SIGTERM), or\n"
+          "when a run that is announced as running sends no status for %g s.\n"
           "Exit status: 0 run ended or interrupted, 1 no run or no status, 2 usage error.\n",
           VSM_TRACE_DEPTH, VSM_TRACE_ROWS, VSM_TRACE_ROWS / VSM_TRACE_DEPTH, TRACE_QUIET, TRACE_DRAIN,
           STALL_TIMEOUT);

@@ -56,6 +56,8 @@ refused "a coordinator line without @FILE" "coordinator$T-$T$TMP/c.log" \
 refused "a coordinator line keeping descriptor 2" "coordinator$T-$T$TMP/c.log$T@$TMP/args$T&2" \
   "spec line 1: a & field must be a descriptor number in [3, 1023]"
 refused "a spec line without a log" "1$T-" "spec line 1: want ID<TAB>CPU<TAB>LOG"
+refused "a second coordinator line" "coordinator$T-$T$TMP/c.log$T@$TMP/args"$'\n'"coordinator$T-$T$TMP/d.log$T@$TMP/args" \
+  "spec line 2: a second coordinator"
 # a coordinator whose arguments cannot be read: its status is 2, and the spawner says why
 printf 'coordinator\t-\t%s\t@%s\n' "$TMP/c.log" "$TMP/no-such-args" >"$TMP/noargsfile.spec"
 rm -rf "$TMP/st2" && mkdir -p "$TMP/st2"
