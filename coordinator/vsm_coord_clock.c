@@ -17,15 +17,18 @@
 #include "vsm_log.h"
 #include "vsm_status.h"
 
-/* Grant steps [step, step + count) (kind 0), or end/abort the run (kind 1/2, count 0). */
-int coord_publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason) {
-  size_t ne = 0, cap = 0;
-  if (c->ev_next < c->plan->n_ev && c->plan->ev[c->ev_next].step < step) {
+/* The Tick granting steps [step, step + count) (kind 0), or ending/aborting the run (kind 1/2,
+ * count 0), in *t (it points into c->refbuf and c->evbuf); *ev_after: the plan's next event
+ * once it is sent. Nothing else changes, so a write that would block can be offered again. */
+static int build_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason,
+                      vsm_Tick *t, size_t *ev_after) {
+  size_t ne = 0, cap = 0, e = c->ev_next;
+  if (e < c->plan->n_ev && c->plan->ev[e].step < step) {
     VSM_ERROR("internal error: an event for step %ld was added after step %lld was granted",
-              c->plan->ev[c->ev_next].step, step);
+              c->plan->ev[e].step, step);
     return VSM_EINVAL;
   }
-  for (size_t e = c->ev_next; e < c->plan->n_ev && c->plan->ev[e].step < step + count; e++)
+  for (size_t k = e; k < c->plan->n_ev && c->plan->ev[k].step < step + count; k++)
     cap++;
   free(c->evbuf);
   c->evbuf = calloc(cap + 1, sizeof *c->evbuf);
@@ -33,17 +36,36 @@ int coord_publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, c
     return VSM_ENOMEM;
   for (uint32_t k = 0; k < count; k++) {
     vsm_plan_omega_ref(c->plan, (long)(step + k), &c->refbuf[3 * k]);
-    while (c->ev_next < c->plan->n_ev && c->plan->ev[c->ev_next].step == step + k) {
-      const vsm_plan_event *e = &c->plan->ev[c->ev_next++];
-      c->evbuf[ne].step = e->step;
-      c->evbuf[ne].node = c->s->nodes[e->node].id;
-      c->evbuf[ne].dP = e->dP;
+    while (e < c->plan->n_ev && c->plan->ev[e].step == step + k) {
+      const vsm_plan_event *pe = &c->plan->ev[e++];
+      c->evbuf[ne].step = pe->step;
+      c->evbuf[ne].node = c->s->nodes[pe->node].id;
+      c->evbuf[ne].dP = pe->dP;
       ne++;
     }
   }
+  vsm_codec_tick_encode(c->run, step, count, kind, reason, c->final, c->refbuf, c->evbuf, ne, t);
+  *ev_after = e;
+  return VSM_OK;
+}
+
+/* Send a Tick (build_tick). block: wait for room in the writer's history (up to 5 s,
+ * vsm_bus_write), else VSM_ETIMEOUT at once when a reader has not acknowledged enough. */
+static int send_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason,
+                     int block) {
   vsm_Tick t;
-  vsm_codec_tick_encode(c->run, step, count, kind, reason, c->final, c->refbuf, c->evbuf, ne, &t);
-  return vsm_bus_write(c->bus, VSM_TOPIC_TICK, &t);
+  size_t ev_after;
+  int rc = build_tick(c, step, count, kind, reason, &t, &ev_after);
+  if (rc == VSM_OK)
+    rc = block ? vsm_bus_write(c->bus, VSM_TOPIC_TICK, &t) : vsm_bus_try_write(c->bus, VSM_TOPIC_TICK, &t);
+  if (rc == VSM_OK)
+    c->ev_next = ev_after;
+  return rc;
+}
+
+/* Grant steps [step, step + count) (kind 0), or end/abort the run (kind 1/2, count 0). */
+int coord_publish_tick(coord_ctx *c, long long step, uint32_t count, int kind, const char *reason) {
+  return send_tick(c, step, count, kind, reason, 1);
 }
 
 static void ignore_sample(void *ctx, const void *sample, int alive, double latency) {
@@ -289,9 +311,13 @@ static long long paced_step(const coord_ctx *c, double now) {
   return LLONG_MAX;
 }
 
-/* Grant: within the window, not past the last step, and (paced) not ahead of the wall clock. */
+/* Grant: within the window, not past the last step, and (paced) not ahead of the wall clock.
+ * A grant the Tick writer has no room for (a node that does not acknowledge: stopped, or
+ * behind) waits for the next look, c->tick_held set: the loop must go on, or its step timeout
+ * could not name that node before the others' own deadlines pass. */
 static int grant(coord_ctx *c, long long pace) {
   const long long lim = coord_last_step(c);
+  c->tick_held = 0;
   while (c->next_tick <= lim && c->next_tick <= pace) {
     long long count = lim + 1 - c->next_tick;
     if (count > VSM_TICK_BATCH)
@@ -300,7 +326,11 @@ static int grant(coord_ctx *c, long long pace) {
       count = pace - c->next_tick + 1;
     if (c->next_tick + count > c->next_rec + VSM_TICK_WINDOW)
       break;
-    int rc = coord_publish_tick(c, c->next_tick, (uint32_t)count, 0, NULL);
+    int rc = send_tick(c, c->next_tick, (uint32_t)count, 0, NULL, 0);
+    if (rc == VSM_ETIMEOUT) {
+      c->tick_held = 1;
+      break;
+    }
     if (rc != VSM_OK) {
       snprintf(c->lost_msg, sizeof c->lost_msg, "publishing tick %lld failed: %s", c->next_tick,
                vsm_strstatus(rc));
@@ -326,9 +356,10 @@ static int take_signal(coord_ctx *c) {
   return VSM_EINTR;
 }
 
-/* How long to wait for samples: 0.1 s, or less when the pace makes the next step due sooner. */
+/* How long to wait for samples: 0.1 s, or less when the pace makes the next step due sooner;
+ * 0.2 ms while a grant is held (the acknowledgements that make room wake no wait). */
 static double wait_slice(const coord_ctx *c, double now) {
-  double wait = 0.1;
+  double wait = c->tick_held ? 0.0002 : 0.1;
   if (c->o->realtime > 0) {
     const double due = c->t_run_start + (double)(c->next_tick) * c->s->dt / c->o->realtime - now;
     if (due < wait)

@@ -75,6 +75,7 @@ typedef struct {
   size_t *idx_sorted;   /* matching node indices */
   row_slot rows[ROW_RING];
   long long next_tick, next_rec;
+  int tick_held; /* the last grant found no room in the Tick writer's history */
   size_t ev_next;
   vsm_Event *evbuf;
   double refbuf[3 * VSM_TICK_BATCH];
