@@ -44,10 +44,11 @@ typedef enum {
  * memory, about 650 bytes a row: 256 rows of 118 nodes were 20 MB of the coordinator's RSS;
  * 4096 rows over all nodes were 1.3 MB more than 1024 in a 54-node run, and the difference
  * between 10.5 and 9.2 MB, bench/README.md "Memory"), but never fewer than
- * VSM_TRACE_MIN_DEPTH; vsm_trace_depth(n) gives a run's. */
+ * VSM_TRACE_MIN_DEPTH (8 rows of 118 nodes instead of 16: 0.6 MB less of a 118-node
+ * coordinator); vsm_trace_depth(n) gives a run's. */
 #define VSM_TRACE_DEPTH 256
 #define VSM_TRACE_ROWS 1024
-#define VSM_TRACE_MIN_DEPTH 16
+#define VSM_TRACE_MIN_DEPTH 8
 /* The longest nap of a wait outside the lockstep (a node wiring up, the coordinator waiting
  * for its nodes): endpoint matches raise no data and wake no wait, so they are noticed within
  * this (0.25 s cost the paper run 0.2 s of start-up, twice). */

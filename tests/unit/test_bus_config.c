@@ -155,7 +155,7 @@ int main(void) {
   /* the trace history per node (vsm_trace_depth): VSM_TRACE_ROWS over all nodes, within
    * [VSM_TRACE_MIN_DEPTH, VSM_TRACE_DEPTH] */
   const size_t ns[] = {0, 1, 3, 4, 5, 24, 54, 64, 118};
-  const unsigned want_depth[] = {256, 256, 256, 256, 204, 42, 18, 16, 16};
+  const unsigned want_depth[] = {256, 256, 256, 256, 204, 42, 18, 16, 8};
   for (size_t k = 0; k < sizeof ns / sizeof ns[0]; k++)
     CHECK(vsm_trace_depth(ns[k]) == want_depth[k], "trace history of %zu nodes: want %u rows per node, got %u",
           ns[k], want_depth[k], vsm_trace_depth(ns[k]));
