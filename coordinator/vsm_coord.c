@@ -21,6 +21,13 @@
   (VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_RUN) | VSM_BIT(VSM_TOPIC_REPLY) |                 \
    VSM_BIT(VSM_TOPIC_NETWORK))
 
+int coord_window(size_t n) {
+  const size_t w = COORD_ROW_BUDGET / (n ? n : 1);
+  if (w >= VSM_TICK_WINDOW + 4)
+    return VSM_TICK_WINDOW;
+  return w < COORD_MIN_WINDOW + 4 ? COORD_MIN_WINDOW : (int)w - 4;
+}
+
 static int setup(coord_ctx *c, char *err, size_t errlen) {
   const size_t n = c->s->n;
   c->n = n;
@@ -28,9 +35,12 @@ static int setup(coord_ctx *c, char *err, size_t errlen) {
   c->ids_sorted = calloc(n, sizeof *c->ids_sorted);
   c->idx_sorted = calloc(n, sizeof *c->idx_sorted);
   c->evbuf = calloc(c->plan->n_ev + 1, sizeof *c->evbuf);
-  if (!c->nodes || !c->ids_sorted || !c->idx_sorted || !c->evbuf)
+  c->window = coord_window(n);
+  c->ring = c->window + 4;
+  c->rows = calloc((size_t)c->ring, sizeof *c->rows);
+  if (!c->nodes || !c->ids_sorted || !c->idx_sorted || !c->evbuf || !c->rows)
     goto nomem;
-  for (int r = 0; r < ROW_RING; r++) {
+  for (int r = 0; r < c->ring; r++) {
     c->rows[r].step = -1;
     c->rows[r].got = calloc(n, 1);
     c->rows[r].rows = calloc(n, sizeof(vsm_sample));
@@ -54,10 +64,11 @@ nomem:
 }
 
 static void teardown(coord_ctx *c) {
-  for (int r = 0; r < ROW_RING; r++) {
+  for (int r = 0; c->rows && r < c->ring; r++) {
     free(c->rows[r].got);
     free(c->rows[r].rows);
   }
+  free(c->rows);
   for (size_t i = 0; c->nodes && i < c->n; i++)
     free(c->nodes[i].lat);
   free(c->nodes);

@@ -6,7 +6,7 @@
  * every node to be wired up (a deadline names the missing ones), then drives the lockstep
  * clock: a Tick grants a block of steps with the reference omega_ref at every stage time and
  * the power increments that apply at each step, at most VSM_TICK_WINDOW steps ahead of the
- * last step it has recorded. It collects every node's states (sent in Report blocks) into the
+ * last step it has recorded (fewer beyond 64 nodes: coord_window). It collects every node's states (sent in Report blocks) into the
  * recorder (trajectory, metrics, summary), ends
  * the run with an END tick, and aborts with a reason (ABORT tick, status "aborted") if a node
  * is lost or a step does not complete within the step timeout. Its files, one concern each,

@@ -1,8 +1,8 @@
 /* vsm_coord_clock: the lockstep clock. After the start phase (every node joined and wired up,
  * a deadline that runs from the last progress), a Tick grants a block of steps with the
  * reference omega_ref at every stage time and the power increments that apply at each step,
- * never more than VSM_TICK_WINDOW steps ahead of the last recorded step and, when paced, not
- * ahead of the wall clock. A step that does not complete within the step timeout, a lost node
+ * never more than c->window steps (VSM_TICK_WINDOW, less beyond 64 nodes) ahead of the last
+ * recorded step and, when paced, not ahead of the wall clock. A step that does not complete within the step timeout, a lost node
  * or a second signal aborts the run; the message names the node(s) missing. */
 #include "vsm_coord_ctx.h"
 
@@ -102,7 +102,7 @@ int coord_drain(coord_ctx *c) {
 void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
   size_t used = 0;
   buf[0] = 0;
-  const row_slot *r = &c->rows[c->next_rec % ROW_RING];
+  const row_slot *r = &c->rows[c->next_rec % c->ring];
   long first = -1, last = -1; /* the open range of missing ids */
   for (size_t k = 0; k <= c->n; k++) {
     int miss = 0;
@@ -324,7 +324,7 @@ static int grant(coord_ctx *c, long long pace) {
       count = VSM_TICK_BATCH;
     if (pace != LLONG_MAX && c->next_tick + count - 1 > pace)
       count = pace - c->next_tick + 1;
-    if (c->next_tick + count > c->next_rec + VSM_TICK_WINDOW)
+    if (c->next_tick + count > c->next_rec + c->window)
       break;
     int rc = send_tick(c, c->next_tick, (uint32_t)count, 0, NULL, 0);
     if (rc == VSM_ETIMEOUT) {

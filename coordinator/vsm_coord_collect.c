@@ -1,5 +1,5 @@
 /* vsm_coord_collect: every node's states, sent in Report blocks, held by step in a ring of
- * ROW_RING steps until every node's row of a step is here, then recorded in step order into
+ * c->ring steps until every node's row of a step is here, then recorded in step order into
  * the recorder (trajectory, metrics, summary), each recorded row also published on the trace
  * topic for observers. Samples of other runs, unknown nodes, steps outside the window or
  * repeated rows are dropped and counted. */
@@ -29,12 +29,12 @@ void coord_on_report(void *ctx, const void *sample, int alive, double latency) {
   for (uint32_t k = 0; k < nr; k++) {
     const long long step = m->step + k;
     vsm_sample x;
-    if (step < c->next_rec || step >= c->next_rec + ROW_RING || step > coord_last_step(c) ||
+    if (step < c->next_rec || step >= c->next_rec + c->ring || step > coord_last_step(c) ||
         !vsm_codec_report_row(m, k, &x)) {
       c->dropped_bad++;
       continue;
     }
-    row_slot *r = &c->rows[step % ROW_RING];
+    row_slot *r = &c->rows[step % c->ring];
     if (r->step != step) {
       r->step = step;
       r->have = 0;
@@ -64,7 +64,7 @@ void coord_publish_trace(void *ctx, long step, double t, uint32_t node, const do
  * nodes); any other error says so in c->lost_msg. */
 int coord_record_steps(coord_ctx *c, int *progressed) {
   while (c->next_rec <= coord_last_step(c)) {
-    row_slot *r = &c->rows[c->next_rec % ROW_RING];
+    row_slot *r = &c->rows[c->next_rec % c->ring];
     if (r->step != c->next_rec || r->have != c->n)
       break;
     int rc = vsm_recorder_push(&c->rec, (long)c->next_rec, r->rows);

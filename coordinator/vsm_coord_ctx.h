@@ -33,7 +33,13 @@
 #include "vsm_run.h"
 #include "vsm_scenario.h"
 
-#define ROW_RING (VSM_TICK_WINDOW + 4)
+/* The rows of the steps granted and not yet recorded, in a ring of c->ring = c->window + 4
+ * steps: the grant window is VSM_TICK_WINDOW up to 64 nodes and shorter beyond, so the ring
+ * holds at most COORD_ROW_BUDGET rows (40 bytes each: 0.34 MB instead of 0.62 for 118
+ * nodes), never under two report blocks and a margin (coord_window). */
+#define COORD_ROW_BUDGET (64 * (VSM_TICK_WINDOW + 4))
+#define COORD_MIN_WINDOW (2 * VSM_TICK_BATCH + 4)
+int coord_window(size_t n);
 
 typedef struct {
   uint64_t nonce; /* 0 = unassigned */
@@ -73,7 +79,8 @@ typedef struct {
   node_slot *nodes;
   uint32_t *ids_sorted; /* ids in ascending order */
   size_t *idx_sorted;   /* matching node indices */
-  row_slot rows[ROW_RING];
+  row_slot *rows; /* [ring] */
+  int window, ring;
   long long next_tick, next_rec;
   int tick_held; /* the last grant found no room in the Tick writer's history */
   size_t ev_next;

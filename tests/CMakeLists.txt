@@ -10,6 +10,9 @@ foreach(src ${VSM_UNIT_TESTS})
     target_link_libraries(${name} PRIVATE vsm_transport)
     target_include_directories(${name} PRIVATE ${CMAKE_BINARY_DIR}/generated) # vsm_loopback_xml.h
   endif()
+  if(name MATCHES "^test_coord")
+    target_link_libraries(${name} PRIVATE vsm_coordinator)
+  endif()
   add_test(NAME unit.${name} COMMAND ${name})
   set_tests_properties(unit.${name} PROPERTIES LABELS unit TIMEOUT 60
     ENVIRONMENT "VSM_SOURCE_DIR=${CMAKE_SOURCE_DIR};VSM_BUILD_DIR=${CMAKE_BINARY_DIR}")

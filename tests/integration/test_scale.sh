@@ -104,9 +104,11 @@ check "vsm-coordinator --cpus without --dds-layout: exit 2 (got $rc: $msg)" \
 
 # 1c. the shipped configuration's largest run, 118 nodes (README's limit): starts and equals
 #     the reference. Not in a slowed (sanitized) build: 118 sanitized processes are several GB
-#     and a long start-up for what the plain pass already shows
+#     and a long start-up for what the plain pass already shows. The ring runs 200 steps:
+#     beyond 64 nodes the coordinator grants 68 steps ahead, not 128 (coord_window), so its
+#     rows' ring (72 steps) wraps twice
 if [[ ${VSM_TIMEOUT_SCALE:-1} == 1 ]]; then
-  "$MK" --topology ring --nodes 118 --steps 20 --out "$TMP/ring118.json"
+  "$MK" --topology ring --nodes 118 --steps 200 --out "$TMP/ring118.json"
   check "ring118: run_scenario.sh exits 0" "$RS" "$TMP/ring118.json" --out "$TMP/r118" --quiet
   "$BIN/vsm-reference" "$TMP/ring118.json" --out "$TMP/ref118" --quiet
   check "ring118: DDS equals the in-process solver exactly" \
