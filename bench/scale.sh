@@ -98,7 +98,7 @@ rtt0=$(rtt before)
 configs=("ring 3" "ring 8" "ring 16" "ring 24" "all 3" "all 8" "all 10")
 ((quick)) || configs+=("ring 32" "ring 64" "ring 118" "all 16" "all 24" "all 32" "all 54" "all 118" "ieee118 54")
 csv=$out/scale.csv
-echo "topology,n,k,steps,startup_s,us_per_step,rtt_us,round_trips_per_step,cpu_s_per_step,node_rss_mb_max,exchange,relay_rss_mb,coordinator_rss_mb,spawner_rss_mb" >"$csv"
+echo "topology,n,k,steps,startup_s,us_per_step,rtt_us,round_trips_per_step,cpu_s_per_step,node_rss_mb_max,exchange,relay_rss_mb,coordinator_rss_mb,spawner_rss_mb,largest_child_rss_mb" >"$csv"
 for cfg in "${configs[@]}"; do
   read -r topo n <<<"$cfg"
   k=$([[ $topo == ring ]] && echo 2 || echo $((n - 1)))
@@ -133,9 +133,11 @@ for cfg in "${configs[@]}"; do
   mrss() { awk '/max RSS/ { for (i = 1; i <= NF; i++) if ($i == "RSS") r = $(i + 1) } END { print r }' "$@"; }
   rrss=$([[ -z $relay_log ]] || mrss "$relay_log") crss=$(mrss "$dir/logs/coordinator.log")
   srss=$([[ ! -f $dir/logs/spawner.log ]] || mrss "$dir/logs/spawner.log") # the forking process
+  # the spawner's word on its children (wait4: a child's whole life, its exit included)
+  lrss=$([[ ! -f $dir/logs/spawner.log ]] || awk '/the largest child/ { r = $NF == "MB" ? $(NF - 1) : "" } END { print r }' "$dir/logs/spawner.log")
   awk -v t="$topo" -v n="$n" -v k="$k" -v st="$steps" -v su="$su" -v w="$wall" -v r="$rtt0" -v c="$cpu" -v m="$rss" -v x="$ex" \
-    -v rr="$rrss" -v cr="$crss" -v sr="$srss" \
-    'BEGIN { us = 1e6 * w / st; printf "%s,%d,%d,%d,%.3f,%.1f,%.1f,%.1f,%.6f,%.1f,%s,%s,%s,%s\n", t, n, k, st, su, us, r, us / r, c / st, m, x, rr, cr, sr }' >>"$csv"
+    -v rr="$rrss" -v cr="$crss" -v sr="$srss" -v lr="$lrss" \
+    'BEGIN { us = 1e6 * w / st; printf "%s,%d,%d,%d,%.3f,%.1f,%.1f,%.1f,%.6f,%.1f,%s,%s,%s,%s,%s\n", t, n, k, st, su, us, r, us / r, c / st, m, x, rr, cr, sr, lr }' >>"$csv"
 done
 if ((long)); then
   echo "$prog: 10^6-step open run (paper case) ..." >&2

@@ -233,8 +233,13 @@ static void run_child(const spawn_line *l, const spawn_line *all, int n_all, int
            coord ? "vsm-coordinator" : relay ? "vsm-relay" : "vsm-node ",
            relay || coord ? "" : l->id, run ? " run " : "", run ? run : "");
   set_title(main_argv, main_argc, title);
-  /* exit, not _exit: the log's buffered lines */
-  exit((coord ? m->coordinator : relay ? m->relay : m->node)(na, av));
+  const int rc = (coord ? m->coordinator : relay ? m->relay : m->node)(na, av);
+  /* the log's buffered lines, then _exit: exit()'s handlers and the libraries' destructors
+   * would fault in code and data pages this child never used (a forked child maps them only
+   * as it touches them): 1-1.5 MB more of a 118-node coordinator's max RSS, at its exit. Every
+   * file it wrote is closed by then and DDS shut down (vsm_bus_close). */
+  fflush(NULL);
+  _exit(rc);
 }
 
 /* The exit status of child pid into DIR/PID (written whole: a temporary name, then rename). */
@@ -344,6 +349,8 @@ int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
    * without the risk that the PID already belongs to somebody else (an unreaped child's PID is
    * never reused), so the launcher leaves this to the spawner. */
   double kill_at = 0.0, term_at = 0.0;
+  long top_rss = 0; /* the largest child's max RSS (kB, wait4: its exit included) and its line */
+  int top = -1;
   while (alive > 0) {
     if (launcher_died && term_at == 0.0) {
       fprintf(stderr, "vsm-node: --spawn: the launcher (pid %s) died: stopping the nodes still "
@@ -371,12 +378,18 @@ int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
         kill_at = now_s() + KILL_AFTER;
     }
     int status;
-    const pid_t p = waitpid(-1, &status, kill_at > 0.0 || term_at > 0.0 ? WNOHANG : 0);
+    struct rusage cru; /* the child's whole life, its exit included */
+    const pid_t p = wait4(-1, &status, kill_at > 0.0 || term_at > 0.0 ? WNOHANG : 0, &cru);
     if (p > 0) {
       record(dir, p, status);
       for (int i = 0; i < n; i++) /* reaped: its PID may be anybody's from now on */
-        if (lines[i].pid == p)
+        if (lines[i].pid == p) {
           lines[i].pid = -1;
+          if (cru.ru_maxrss > top_rss) {
+            top_rss = cru.ru_maxrss;
+            top = i;
+          }
+        }
       alive--;
     } else if (p == 0) { /* stopping: nobody ended yet */
       if (kill_at > 0.0 && now_s() >= kill_at) {
@@ -394,6 +407,8 @@ int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
   }
   struct rusage ru; /* its own memory (the library pages its children share), bench/scale.sh */
   if (getrusage(RUSAGE_SELF, &ru) == 0)
-    fprintf(stderr, "vsm-node: --spawn: all %d ended; max RSS %.1f MB\n", n, (double)ru.ru_maxrss / 1024.0);
+    fprintf(stderr, "vsm-node: --spawn: all %d ended; max RSS %.1f MB; the largest child %s%s, %.1f MB\n", n,
+            (double)ru.ru_maxrss / 1024.0, top < 0 || !strcmp(lines[top].id, "coordinator") || !strcmp(lines[top].id, "relay") ? "" : "node ",
+            top < 0 ? "none" : lines[top].id, (double)top_rss / 1024.0);
   return rc;
 }
