@@ -390,6 +390,10 @@ int coord_lockstep(coord_ctx *c) {
       return rc;
     if (c->final >= 0 && c->next_rec > c->final)
       return VSM_OK;
+    if (!c->network_released && c->next_rec > 0) { /* a step done: the handshake is over */
+      c->network_released = 1;
+      coord_release_network(c);
+    }
     if (lost_or_orphaned(c) != VSM_OK)
       return VSM_ELOST;
     if ((rc = take_signal(c)) != VSM_OK)

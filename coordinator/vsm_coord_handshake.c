@@ -8,6 +8,7 @@
 
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "vsm_log.h"
 #include "vsm_status.h"
@@ -210,4 +211,22 @@ int coord_publish_network(coord_ctx *c) {
   rc = vsm_bus_write(c->bus, VSM_TOPIC_NETWORK, &net);
   vsm_codec_network_release(&net);
   return rc;
+}
+
+/* Once a step is done every node and the relay have the Network (each said ready before the
+ * clock started), so its transient-local copy in the writer's history serves nobody and is
+ * the coordinator's memory (0.3 MB for 118 nodes all-to-all): it is replaced by an empty
+ * Network, which a node or the relay ignores (each takes one Network). The nodes' Configs stay
+ * (8 KB each all-to-all): a replacement goes to every node's Config reader, 118 x 119
+ * datagrams that cost a 118-ring run 0.3 s for 0.3 MB (bench/README.md). A write that fails
+ * costs memory only: said, and the run goes on. */
+void coord_release_network(coord_ctx *c) {
+  if (!c->hop)
+    return;
+  vsm_Network net;
+  memset(&net, 0, sizeof net);
+  net.run = c->run;
+  if (vsm_bus_write(c->bus, VSM_TOPIC_NETWORK, &net) != VSM_OK)
+    VSM_WARN("could not replace the Network with an empty one (memory only): %s",
+             vsm_bus_error(c->bus) ? vsm_bus_error(c->bus) : "the write failed");
 }
