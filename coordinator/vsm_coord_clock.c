@@ -2,8 +2,9 @@
  * a deadline that runs from the last progress), a Tick grants a block of steps with the
  * reference omega_ref at every stage time and the power increments that apply at each step,
  * never more than c->window steps (VSM_TICK_WINDOW, less beyond 64 nodes) ahead of the last
- * recorded step and, when paced, not ahead of the wall clock. A step that does not complete within the step timeout, a lost node
- * or a second signal aborts the run; the message names the node(s) missing. */
+ * recorded step and, when paced, not ahead of the wall clock. A step that does not complete
+ * within the step timeout, a lost node or a second signal aborts the run; the message names
+ * the node(s) missing. */
 #include "vsm_coord_ctx.h"
 
 #include <limits.h>
