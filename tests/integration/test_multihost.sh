@@ -160,7 +160,16 @@ check "kill run: the clock starts" wait_clock "$d" 60
 check "kill run: mid-run (rows past t = 0.05 s)" wait_rows "$d" 30 0.05
 victims=$(ip netns pids "$P-h2" | tr '\n' ' ')
 check "kill run: h2 runs 51 processes (its spawner and 50 nodes; got $(wc -w <<<"$victims"))" test "$(wc -w <<<"$victims")" = 51
-# only the processes in our own namespace h2, all of which our launcher started
+# only the processes in our own namespace h2, all of which our launcher started. The spawner
+# first: a node killed before it would be reaped by it and get a status (PIDs wrap, so the
+# list's order is not the start order); once its SIGKILL is sent it runs no more code
+spawner=""
+for v in $victims; do
+  pp=$(awk '/^PPid:/ { print $2 }' "/proc/$v/status" 2>/dev/null || true)
+  [[ " $victims " == *" $pp "* ]] || spawner=$v # its parent is outside h2 (ip netns exec)
+done
+check "kill run: h2's spawner found (pid ${spawner:-none})" test -n "$spawner"
+[[ -z $spawner ]] || kill -KILL "$spawner" 2>/dev/null || true
 # shellcheck disable=SC2086
 kill -KILL $victims 2>/dev/null || true
 t0=$SECONDS
