@@ -40,6 +40,7 @@ static void on_launcher_death(int sig) { launcher_died = sig; }
 static void on_stop_coordinator(int sig) { stop_coordinator = sig; }
 
 static int is_coordinator(const spawn_line *l) { return strcmp(l->id, "coordinator") == 0; }
+static int is_relay(const spawn_line *l) { return strcmp(l->id, "relay") == 0; }
 
 __attribute__((format(printf, 1, 2))) static int fail(const char *fmt, ...) {
   va_list ap;
@@ -174,7 +175,7 @@ static char **read_args(const char *path, int *na) {
  * "relay", the coordinator's for "coordinator"). Never returns. */
 static void run_child(const spawn_line *l, const spawn_line *all, int n_all, int argc, char **argv,
                       const vsm_spawn_mains *m, pid_t zygote, int main_argc, char **main_argv) {
-  const int relay = strcmp(l->id, "relay") == 0, coord = is_coordinator(l);
+  const int relay = is_relay(l), coord = is_coordinator(l);
   setsid(); /* its own session, as an exec'd node started with setsid has (see vsm_spawn.h) */
   prctl(PR_SET_PDEATHSIG, SIGTERM); /* a node never outlives its spawner */
   if (getppid() != zygote)
@@ -282,7 +283,7 @@ int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
       fclose(f);
       return 2;
     }
-    const int named = is_coordinator(&lines[n]) || !strcmp(lines[n].id, "relay");
+    const int named = is_coordinator(&lines[n]) || is_relay(&lines[n]);
     for (int i = 0; named && i < n; i++) /* one of each: the coordinator's descriptors are its */
       if (!strcmp(lines[i].id, lines[n].id)) {
         fclose(f);
@@ -407,8 +408,9 @@ int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
   }
   struct rusage ru; /* its own memory (the library pages its children share), bench/scale.sh */
   if (getrusage(RUSAGE_SELF, &ru) == 0)
-    fprintf(stderr, "vsm-node: --spawn: all %d ended; max RSS %.1f MB; the largest child %s%s, %.1f MB\n", n,
-            (double)ru.ru_maxrss / 1024.0, top < 0 || !strcmp(lines[top].id, "coordinator") || !strcmp(lines[top].id, "relay") ? "" : "node ",
+    fprintf(stderr, "vsm-node: --spawn: all %d ended; max RSS %.1f MB; the largest child %s%s, %.1f MB\n",
+            n, (double)ru.ru_maxrss / 1024.0,
+            top < 0 || is_coordinator(&lines[top]) || is_relay(&lines[top]) ? "" : "node ",
             top < 0 ? "none" : lines[top].id, (double)top_rss / 1024.0);
   return rc;
 }
