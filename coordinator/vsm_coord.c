@@ -64,11 +64,7 @@ nomem:
 }
 
 static void teardown(coord_ctx *c) {
-  for (int r = 0; c->rows && r < c->ring; r++) {
-    free(c->rows[r].got);
-    free(c->rows[r].rows);
-  }
-  free(c->rows);
+  coord_release_rows(c);
   for (size_t i = 0; c->nodes && i < c->n; i++)
     free(c->nodes[i].lat);
   free(c->nodes);

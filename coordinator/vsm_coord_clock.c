@@ -103,7 +103,7 @@ int coord_drain(coord_ctx *c) {
 void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
   size_t used = 0;
   buf[0] = 0;
-  const row_slot *r = &c->rows[c->next_rec % c->ring];
+  const row_slot *r = c->rows ? &c->rows[c->next_rec % c->ring] : NULL;
   long first = -1, last = -1; /* the open range of missing ids */
   for (size_t k = 0; k <= c->n; k++) {
     int miss = 0;
@@ -114,7 +114,7 @@ void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
       miss = what == 0   ? !c->nodes[i].nonce
              : what == 1 ? !c->nodes[i].ready
              : what == 2 ? !(c->nodes[i].left || c->nodes[i].lost)
-                         : !(r->step == c->next_rec && r->got[i]);
+                         : !(r && r->step == c->next_rec && r->got[i]);
     }
     if (miss && first >= 0 && id == last + 1) {
       last = id;

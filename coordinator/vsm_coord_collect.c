@@ -6,6 +6,7 @@
 #include "vsm_coord_ctx.h"
 
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "vsm_status.h"
@@ -26,6 +27,10 @@ void coord_on_report(void *ctx, const void *sample, int alive, double latency) {
     return;
   }
   const uint32_t nr = vsm_codec_report_n_rows(m);
+  if (!c->rows) { /* the run has ended (coord_release_rows): every row is out of the window */
+    c->dropped_bad += nr;
+    return;
+  }
   for (uint32_t k = 0; k < nr; k++) {
     const long long step = m->step + k;
     vsm_sample x;
@@ -84,4 +89,13 @@ int coord_record_steps(coord_ctx *c, int *progressed) {
     *progressed = 1;
   }
   return VSM_OK;
+}
+
+void coord_release_rows(coord_ctx *c) {
+  for (int r = 0; c->rows && r < c->ring; r++) {
+    free(c->rows[r].got);
+    free(c->rows[r].rows);
+  }
+  free(c->rows);
+  c->rows = NULL;
 }

@@ -152,6 +152,9 @@ int coord_lockstep(coord_ctx *c);
 /* vsm_coord_collect.c */
 void coord_on_report(void *ctx, const void *sample, int alive, double latency);
 int coord_record_steps(coord_ctx *c, int *progressed);
+/* The run has ended: the rows' ring goes (0.36 MB at 118 nodes, before the goodbyes' latencies
+ * and the summary need memory); Reports after it are dropped as out of window. */
+void coord_release_rows(coord_ctx *c);
 void coord_publish_trace(void *ctx, long step, double t, uint32_t node, const double v[7]);
 
 /* vsm_coord_requests.c */

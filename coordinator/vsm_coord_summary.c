@@ -30,6 +30,19 @@ static void wait_for_goodbyes(coord_ctx *c) {
   }
 }
 
+/* After the END or ABORT tick: what the lockstep held goes before the nodes leave (each leaving
+ * adds to Cyclone's memory for a moment, the goodbyes bring their latencies, and the summary
+ * needs memory too): the rows' ring, and the watch on discovery (its last finds kept). The
+ * coordinator's highest memory at 118 nodes all-to-all was this moment (bench/README.md). */
+static void let_go(coord_ctx *c) {
+  coord_release_rows(c);
+  if (c->watching) {
+    (void)vsm_bus_take_endpoints(c->bus, coord_on_endpoint, c);
+    vsm_bus_unwatch(c->bus);
+    c->watching = 0;
+  }
+}
+
 /* The END or ABORT tick for the lockstep's status rc, and the summary's status and reason. */
 static void end_run(coord_ctx *c, int rc, double wall, vsm_recorder_final *fin) {
   if (rc == VSM_OK || rc == VSM_EUNSTABLE) {
@@ -48,6 +61,7 @@ static void end_run(coord_ctx *c, int rc, double wall, vsm_recorder_final *fin) 
       fin->status = "unstable";
       fin->reason = c->lost_msg;
     }
+    let_go(c);
     wait_for_goodbyes(c);
   } else {
     if (!c->lost_msg[0])
@@ -58,25 +72,47 @@ static void end_run(coord_ctx *c, int rc, double wall, vsm_recorder_final *fin) 
       VSM_WARN("could not publish the abort: %s", vsm_strstatus(wrc));
     fin->status = "aborted";
     fin->reason = c->lost_msg;
+    let_go(c);
   }
+}
+
+typedef struct {
+  const coord_ctx *c;
+  const size_t *off; /* [n + 1]: node i's links are off[i] .. off[i + 1] */
+} lat_ctx;
+
+/* Link k of all the nodes' goodbyes, in node order (vsm_recorder_final.latency_get). */
+static void latency_at(const void *ctx, size_t k, vsm_link_latency *out) {
+  const lat_ctx *u = ctx;
+  size_t lo = 0, hi = u->c->n; /* the node i with off[i] <= k < off[i + 1] */
+  while (hi - lo > 1) {
+    const size_t mid = lo + (hi - lo) / 2;
+    if (u->off[mid] <= k)
+      lo = mid;
+    else
+      hi = mid;
+  }
+  *out = u->c->nodes[lo].lat[k - u->off[lo]];
 }
 
 /* events.csv and summary.json in out: VSM_OK or VSM_EIO (said). */
 static int write_summary(coord_ctx *c, vsm_recorder_final *fin, const char *out) {
   char err[1024];
   int rc = VSM_OK;
-  size_t n_lat = 0;
+  /* the links' latencies straight from each node's goodbye (a node that never said goodbye
+   * has none): lat_off[i] is where node i's start, so no merged copy is made */
+  size_t *lat_off = calloc(c->n + 1, sizeof *lat_off);
+  for (size_t i = 0; lat_off && i < c->n; i++)
+    lat_off[i + 1] = lat_off[i] + c->nodes[i].n_lat;
   for (size_t i = 0; i < c->n; i++)
-    n_lat += c->nodes[i].n_lat;
-  vsm_link_latency *lat = calloc(n_lat + 1, sizeof *lat);
-  for (size_t i = 0; lat && i < c->n; i++) {
-    if (c->nodes[i].n_lat) /* a node that never said goodbye has none (and lat NULL) */
-      memcpy(&lat[fin->n_latency], c->nodes[i].lat, c->nodes[i].n_lat * sizeof *lat);
-    fin->n_latency += c->nodes[i].n_lat;
     c->dropped_bad += c->nodes[i].dropped;
-  }
   c->dropped_bad += c->relay.dropped; /* the relay's strays (its goodbye), as a node's */
-  fin->latency = lat;
+  lat_ctx lc = {c, lat_off};
+  if (lat_off) {
+    fin->n_latency = lat_off[c->n];
+    fin->latency_get = latency_at;
+    fin->latency_ctx = &lc;
+  }
   fin->events = c->events;
   fin->dropped_foreign = c->dropped_foreign;
   fin->dropped_invalid = c->dropped_bad;
@@ -110,7 +146,7 @@ static int write_summary(coord_ctx *c, vsm_recorder_final *fin, const char *out)
     VSM_ERROR("%s", err);
     rc = VSM_EIO;
   }
-  free(lat);
+  free(lat_off);
   free(fe);
   return rc;
 }

@@ -246,7 +246,11 @@ static void fill_delay_link(const void *ctx, size_t k, cJSON *o) {
 }
 
 static void fill_latency(const void *ctx, size_t k, cJSON *o) {
-  const vsm_link_latency *l = &((const vsm_link_latency *)ctx)[k];
+  const vsm_recorder_final *fin = ctx;
+  vsm_link_latency got;
+  const vsm_link_latency *l = fin->latency ? &fin->latency[k] : &got;
+  if (!fin->latency)
+    fin->latency_get(fin->latency_ctx, k, &got);
   cJSON_AddNumberToObject(o, "from", l->from);
   cJSON_AddNumberToObject(o, "to", l->to);
   cJSON_AddNumberToObject(o, "samples", (double)l->count);
@@ -379,7 +383,7 @@ int vsm_recorder_finish(vsm_recorder *r, const vsm_recorder_final *fin, char *er
     add_spliced(dj, &sp[nsp++]);
   }
   if (fin->n_latency) {
-    sp[nsp] = (splice){"latency", 1, fin->n_latency, fill_latency, fin->latency};
+    sp[nsp] = (splice){"latency", 1, fin->n_latency, fill_latency, fin};
     add_spliced(j, &sp[nsp++]);
   }
   if (strcmp(fin->mode, "dds") == 0) {

@@ -78,6 +78,9 @@ typedef struct {
   uint32_t run_id; /* 0 for the reference */
   size_t n_latency;
   const vsm_link_latency *latency; /* observed real message latency per link (DDS runs) */
+  /* or, where latency is NULL, link k < n_latency from latency_get(latency_ctx, k, &l) */
+  void (*latency_get)(const void *ctx, size_t k, vsm_link_latency *out);
+  const void *latency_ctx;
   unsigned long long dropped_foreign, dropped_invalid; /* samples dropped and not used */
   size_t n_foreign;
   const vsm_foreign_endpoint *foreign; /* DDS runs: foreign endpoints seen on lockstep topics */

@@ -895,6 +895,21 @@ int vsm_bus_take_endpoints(vsm_bus *bus, void (*fn)(void *ctx, const vsm_bus_end
   return u.found;
 }
 
+void vsm_bus_unwatch(vsm_bus *bus) {
+  if (!bus || !bus->bt_part)
+    return;
+  for (int k = 0; k < 2; k++) {
+    if (bus->bt_cond[k] > 0)
+      dds_waitset_detach(bus->ws, bus->bt_cond[k]);
+    if (bus->bt_ep[k] > 0)
+      dds_delete(bus->bt_ep[k]); /* its read condition with it */
+    bus->bt_ep[k] = bus->bt_cond[k] = 0;
+  }
+  if (bus->bt_part > 0)
+    dds_delete(bus->bt_part);
+  bus->bt_part = 0;
+}
+
 void vsm_bus_close(vsm_bus *bus) {
   if (!bus)
     return;

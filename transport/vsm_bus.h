@@ -215,6 +215,11 @@ int vsm_bus_watch_run(vsm_bus *bus, uint32_t run, unsigned topics, const uint32_
 int vsm_bus_take_endpoints(vsm_bus *bus, void (*fn)(void *ctx, const vsm_bus_endpoint *e),
                            void *ctx);
 
+/* Stop watching (vsm_bus_watch_run): its builtin readers go, and with them their state of every
+ * endpoint seen (about 0.4 MB at 118 nodes), before the run's processes leave, each leaving
+ * would add a sample to them. vsm_bus_take_endpoints then says VSM_EINVAL. */
+void vsm_bus_unwatch(vsm_bus *bus);
+
 void vsm_bus_close(vsm_bus *bus);
 
 #endif
