@@ -83,7 +83,7 @@ typedef struct {
   int window, ring;
   long long next_tick, next_rec;
   int tick_held; /* the last grant found no room in the Tick writer's history */
-  int network_released; /* coord_release_network done */
+  int handshake_released; /* coord_release_handshake done */
   size_t ev_next;
   vsm_Event *evbuf;
   double refbuf[3 * VSM_TICK_BATCH];
@@ -135,7 +135,7 @@ void coord_on_join(void *ctx, const void *sample, int alive, double latency);
 int coord_all_ready(coord_ctx *c);
 int coord_all_left(coord_ctx *c);
 int coord_publish_network(coord_ctx *c);
-void coord_release_network(coord_ctx *c);
+void coord_release_handshake(coord_ctx *c);
 
 /* vsm_coord_runid.c */
 uint32_t coord_random_run_id(void);

@@ -220,7 +220,16 @@ int coord_publish_network(coord_ctx *c) {
  * (8 KB each all-to-all): a replacement goes to every node's Config reader, 118 x 119
  * datagrams that cost a 118-ring run 0.3 s for 0.3 MB (bench/README.md). A write that fails
  * costs memory only: said, and the run goes on. */
-void coord_release_network(coord_ctx *c) {
+void coord_release_handshake(coord_ctx *c) {
+  /* every node and the relay have their Config too: the writer goes, its history of one
+   * sample per node with it (8 KB a node at 118 all-to-all); a refusal later (a stray Join)
+   * makes it again (vsm_bus_drop_writer). The nodes see their Config's writer go and know
+   * the coordinator by its Tick writer from their first Tick on. */
+  const int drc = vsm_bus_drop_writer(c->bus, VSM_TOPIC_CONFIG);
+  if (drc != VSM_OK)
+    VSM_WARN("could not delete the Config writer (memory only): %s", vsm_strstatus(drc));
+  else
+    VSM_DEBUG("step 0 recorded: the Config writer and its history deleted");
   if (!c->hop)
     return;
   vsm_Network net;

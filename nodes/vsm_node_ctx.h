@@ -118,6 +118,8 @@ typedef struct {
   long tick_ring;
   long long cur; /* step being computed */
   int ended, aborted, coord_lost;
+  int ticked; /* a Tick of our run came: from then on the Tick writer tells us the coordinator is
+                 there, not the Config's, which the coordinator deletes once a step is done */
   char abort_reason[256];
   unsigned long long dropped;
   vsm_Row report[REPORT_BLOCK];

@@ -56,6 +56,7 @@ void node_on_tick(void *ctx, const void *sample, int alive, double latency) {
     c->dropped++;
     return;
   }
+  c->ticked = 1;
   if (t->kind == 1) {
     c->ended = 1;
     return;

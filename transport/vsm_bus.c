@@ -35,6 +35,7 @@ struct vsm_bus {
   unsigned trace_depth; /* a trace writer's history per node (0: VSM_TRACE_DEPTH) */
   /* vsm_bus_watch_run: the builtin discovery readers (participants, writers, readers) */
   dds_entity_t bt_part, bt_ep[2], bt_cond[2];
+  unsigned dropped; /* handshake writers deleted by vsm_bus_drop_writer, made again on a write */
   uint32_t watch_run;
   unsigned watch_topics;
   uint32_t *watch_ids;
@@ -106,6 +107,19 @@ static dds_qos_t *qos_handshake(void) {
   dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
   dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
   dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+  return q;
+}
+
+/* A handshake endpoint's QoS (the RunInfo reader's if run_reader). Two coordinators may claim
+ * one run id, and so write the same RunInfo, Config and Network instances: a writer that goes
+ * away unregisters its instances instead of disposing them (which would end the other
+ * coordinator's too; with no writer left they are not alive either way), and a RunInfo reader
+ * keeps more than the last sample per id. */
+static dds_qos_t *qos_handshake_endpoint(int run_reader) {
+  dds_qos_t *q = qos_handshake();
+  dds_qset_writer_data_lifecycle(q, false);
+  if (run_reader)
+    dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 16);
   return q;
 }
 
@@ -481,14 +495,7 @@ int vsm_bus_open(vsm_bus **out, uint32_t domain, const char *name, unsigned read
   const char *part0[] = {"vsm"};
   if ((rc = partitioned(bus, 1, part0, &bus->pub0, &bus->sub0)) != VSM_OK)
     return rc;
-  dds_qos_t *q = qos_handshake(), *qr = qos_handshake();
-  /* Two coordinators may claim one run id, and so write the same RunInfo, Config and Network
-   * instances: a writer that goes away unregisters its instances instead of disposing them
-   * (which would end the other coordinator's too; with no writer left they are not alive
-   * either way), and a RunInfo reader keeps more than the last sample per id */
-  dds_qset_writer_data_lifecycle(q, false);
-  dds_qset_writer_data_lifecycle(qr, false);
-  dds_qset_history(qr, DDS_HISTORY_KEEP_LAST, 16);
+  dds_qos_t *q = qos_handshake_endpoint(0), *qr = qos_handshake_endpoint(1);
   for (int t = 0; t < VSM_TOPIC_COUNT && rc == VSM_OK; t++)
     if (is_handshake(t))
       rc = endpoints(bus, t, bus->sub0, bus->pub0, t == VSM_TOPIC_RUN ? qr : q,
@@ -560,7 +567,27 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
   return rc;
 }
 
+int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t) {
+  if (!is_handshake((int)t) || t == VSM_TOPIC_RUN || bus->writer[t] <= 0)
+    return VSM_EINVAL;
+  const int rc = dds_delete(bus->writer[t]);
+  bus->writer[t] = 0;
+  bus->dropped |= VSM_BIT(t);
+  return rc < 0 ? fail(bus, rc) : VSM_OK;
+}
+
 int vsm_bus_try_write(vsm_bus *bus, vsm_topic t, const void *sample) {
+  if (!bus->writer[t] && (bus->dropped & VSM_BIT(t))) { /* vsm_bus_drop_writer's: again */
+    dds_qos_t *q = qos_handshake_endpoint(0);
+    bus->writer[t] = dds_create_writer(bus->pub0, bus->topic[t], q, NULL);
+    dds_delete_qos(q);
+    if (bus->writer[t] < 0) {
+      const int rc = bus->writer[t];
+      bus->writer[t] = 0;
+      return fail(bus, rc);
+    }
+    bus->dropped &= ~VSM_BIT(t);
+  }
   if (!bus->writer[t])
     return VSM_EINVAL;
   int rc = dds_write(bus->writer[t], sample);

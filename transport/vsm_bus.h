@@ -135,6 +135,13 @@ void vsm_bus_set_trace_depth(vsm_bus *bus, unsigned depth);
 int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t *nbs, size_t k,
                        unsigned read_mask, unsigned write_mask);
 
+/* Delete this process's writer of handshake topic t (CONFIG, NETWORK; not RUN) and its history
+ * with it: its readers see its instances unregistered (no writer left; a discovery message to
+ * each peer, not a sample per instance and reader). The next write of t makes the writer again,
+ * empty, with the same QoS. VSM_OK, or VSM_EINVAL for a topic this process writes no such
+ * handshake sample of. */
+int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t);
+
 /* Publish one sample of the topic's IDL type. A lockstep write that cannot go out at once (the
  * writer waits for acknowledgements) is retried for up to 5 s, then VSM_ETIMEOUT. */
 int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);

@@ -46,4 +46,28 @@ for p in "$coord" "$n1" "$n2" "$n3"; do
 done
 "$BIN/vsm-reference" "$scn" --out "$TMP/ref" --quiet
 check "the run is unharmed by the refused processes" "$BIN/vsm-compare" "$TMP/run/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
+
+# 4. after the first step the coordinator deletes its Config writer (its history is memory
+# only): a process claiming a taken id mid-run is still refused, through a writer made again,
+# and the nodes, whose Config's writer went away, go on with the run
+run4=5a2
+"$BIN/vsm-coordinator" "$scn" --out "$TMP/run4" --run "$run4" --realtime 1 --quiet --verbose 2>"$TMP/coord4.log" &
+coord=$!
+BG_PIDS+=("$coord")
+pids=()
+for id in 1 2 3; do
+  "$BIN/vsm-node" --id "$id" --run "$run4" 2>"$TMP/n4-$id.log" &
+  pids+=("$!")
+done
+BG_PIDS+=("${pids[@]}")
+check "the coordinator deletes its Config writer once step 0 is recorded" wait_log "$TMP/coord4.log" "the Config writer and its history deleted"
+rc=0; msg=$("$BIN/vsm-node" --id 2 --run "$run4" --start-timeout 10 2>&1) || rc=$?
+check "mid-run, duplicate id 2 exits 2 (got $rc)" test "$rc" = 2
+check "it says why: $msg" contains "$msg" "node 2 is already taken by pid ${pids[1]}"
+check "the coordinator was still running when it refused" kill -0 "$coord"
+for p in "$coord" "${pids[@]}"; do
+  rc=0; wait "$p" || rc=$?
+  check "process $p of the mid-run case exits 0 (got $rc)" test "$rc" = 0
+done
+check "the run is unharmed by the refused process" "$BIN/vsm-compare" "$TMP/run4/trajectory.csv" "$TMP/ref/trajectory.csv" --tol 0
 finish
