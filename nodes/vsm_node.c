@@ -20,7 +20,9 @@
 /* The Join nonce: random, never 0 (the coordinator's "unassigned"). */
 static uint64_t make_nonce(void) { return vsm_cli_random64(); }
 
-static int cfg_ready(node_ctx *c) { return c->have_cfg && (c->cfg_rejected || !c->hop || c->have_net); }
+static int cfg_ready(node_ctx *c) {
+  return c->have_cfg && (c->cfg_rejected || !c->need_net || c->have_net);
+}
 
 static int wired_ready(node_ctx *c) {
   /* every neighbour reads our State/Stage and we read each neighbour's (the coupling is

@@ -43,6 +43,8 @@ void node_on_config(void *ctx, const void *sample, int alive, double latency) {
   c->cfg_in_pending = 1;
 }
 
+static void set_neighbours(node_ctx *c, const vsm_wire_neighbor *nbs, size_t k);
+
 void node_apply_config(node_ctx *c) {
   if (!c->cfg_in_pending)
     return;
@@ -86,29 +88,41 @@ void node_apply_config(node_ctx *c) {
     c->hop = 0;
     c->exchange = VSM_EXCHANGE_TWO_ROUND;
   }
+  c->seed = nc.seed;
+  c->jitter = nc.jitter;
+  c->loss = nc.loss;
+  /* one round: the neighbours are the Network's (node_use_network), not the Config's */
+  c->need_net = nc.exchange == VSM_EXCHANGE_ONE_ROUND;
+  if (!c->need_net)
+    set_neighbours(c, nc.nb, nc.k);
+  vsm_codec_node_config_free(&nc);
+}
+
+/* The neighbours in summation order, and what is sized from them: the links, the neighbour
+ * rings and the tick ring. A failure rejects the Config (c->reason). */
+static void set_neighbours(node_ctx *c, const vsm_wire_neighbor *nbs, size_t k) {
+  c->k = k;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   c->Kbuf = calloc(c->k ? c->k : 1, sizeof *c->Kbuf);
   c->abuf = calloc(c->k ? c->k : 1, sizeof *c->abuf);
   c->phibuf = calloc(c->k ? c->k : 1, sizeof *c->phibuf);
   if (!c->nb || !c->Kbuf || !c->abuf || !c->phibuf) {
-    vsm_codec_node_config_free(&nc);
     c->cfg_rejected = 1;
     snprintf(c->reason, sizeof c->reason, "out of memory");
     return;
   }
   for (size_t j = 0; j < c->k; j++) {
-    const vsm_wire_neighbor *nb = &nc.nb[j];
+    const vsm_wire_neighbor *nb = &nbs[j];
     c->nb[j].id = nb->id;
     c->nb[j].K = nb->K;
     c->nb[j].theta0 = nb->theta0;
     c->Kbuf[j] = nb->K;
     c->phibuf[j] = nb->phi;
-    vsm_link_init(&c->nb[j].link, nc.seed, nb->id, c->o->id, nb->delay, nc.jitter, nc.dt, nc.loss);
+    vsm_link_init(&c->nb[j].link, c->seed, nb->id, c->o->id, nb->delay, c->jitter, c->dt, c->loss);
     c->nb[j].held_step = -2;
     if (c->nb[j].link.dmax > c->dmax_in)
       c->dmax_in = c->nb[j].link.dmax;
   }
-  vsm_codec_node_config_free(&nc);
   /* Two rounds (delays): a neighbour may be its delay plus the coordinator's window ahead.
    * One round: every member of the two-hop neighbourhood waits for this node's State too (the
    * coupling is symmetric), so none is more than one step ahead of the step this node is on:
@@ -219,11 +233,28 @@ static int build_hop(node_ctx *c) {
 
 void node_use_network(node_ctx *c, const vsm_wire_network *n) {
   c->net = *n;
+  c->have_net = 1;
+  vsm_wire_neighbor *nbs = NULL;
+  size_t k = 0;
+  const int rc = vsm_codec_network_neighbors(n, c->o->id, &nbs, &k);
+  if (rc != VSM_OK) {
+    c->cfg_rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "%s",
+             rc == VSM_ENOMEM ? "out of memory" : "the coordinator's Network does not list this node");
+    return;
+  }
+  set_neighbours(c, nbs, k);
+  free(nbs);
+  if (c->cfg_rejected)
+    return;
+  if (!c->hop) { /* through the relay: the neighbours were all it was for */
+    vsm_codec_network_free(&c->net);
+    return;
+  }
   if (build_hop(c) != VSM_OK) {
     c->cfg_rejected = 1;
-    snprintf(c->reason, sizeof c->reason, "the coordinator's Network does not match its Config");
+    snprintf(c->reason, sizeof c->reason, "the coordinator's Network is inconsistent");
   }
-  c->have_net = 1;
 }
 
 void node_on_network(void *ctx, const void *sample, int alive, double latency) {
@@ -235,7 +266,7 @@ void node_on_network(void *ctx, const void *sample, int alive, double latency) {
   vsm_wire_network cp;
   if (vsm_codec_network_decode(nw, &cp) != VSM_OK)
     return;
-  if (c->have_cfg && !c->cfg_rejected && c->hop && nw->run == c->run) {
+  if (c->have_cfg && !c->cfg_rejected && c->need_net && nw->run == c->run) {
     node_use_network(c, &cp);
     return;
   }

@@ -102,6 +102,8 @@ typedef struct {
   char reason[256];
   uint32_t n_nodes;
   double dt, step_timeout;
+  double jitter, loss; /* every incoming link's (Config) */
+  uint64_t seed;       /* of the links' draws */
   double start_wait; /* s: wiring up, and then the first tick (the start phase) */
   double realtime; /* the coordinator's pacing factor, 0 = as fast as possible */
   long long steps;
@@ -142,6 +144,7 @@ typedef struct {
   vsm_stage_angles mine;        /* own stage angles of step cur */
   /* the one-round exchange (Config.hop): every node of the two-hop neighbourhood H */
   int hop;                      /* 1: this run exchanges one round per step */
+  int need_net;                 /* one round: the neighbours are the Network's */
   int have_net;                 /* the Network of our run is here and built */
   vsm_wire_network nets[4];     /* Networks seen before our Config told us the run */
   size_t n_nets;

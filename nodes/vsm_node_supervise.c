@@ -25,7 +25,7 @@ static int drain(node_ctx *c) {
   node_apply_config(c); /* here, out of the take, and before the Networks (they need it) */
   if (taken < 0 || vsm_bus_take(c->bus, VSM_TOPIC_NETWORK, node_on_network, c) < 0)
     return VSM_EDDS;
-  if (c->have_cfg && c->hop && !c->have_net) /* a Network that came before our Config */
+  if (c->have_cfg && !c->cfg_rejected && c->need_net && !c->have_net) /* one before our Config */
     for (size_t k = 0; k < c->n_nets && !c->have_net; k++)
       if (c->nets[k].run == c->run) {
         node_use_network(c, &c->nets[k]);

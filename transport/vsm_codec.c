@@ -41,7 +41,8 @@ int vsm_codec_config_encode(const vsm_plan *p, size_t i, uint32_t node, uint64_t
   cfg->run = run;
   cfg->reason = (char *)"";
   const vsm_scenario *s = p->s;
-  const size_t k = p->nb_off[i + 1] - p->nb_off[i];
+  /* one round: the Network lists the neighbours (vsm_codec.h) */
+  const size_t k = p->exchange == VSM_EXCHANGE_ONE_ROUND ? 0 : p->nb_off[i + 1] - p->nb_off[i];
   vsm_Neighbor *nbs = calloc(k ? k : 1, sizeof *nbs);
   if (!nbs)
     return VSM_ENOMEM;
@@ -162,6 +163,29 @@ void vsm_codec_node_config_free(vsm_node_config *c) {
 }
 
 /* --- Network --------------------------------------------------------------------------------- */
+
+int vsm_codec_network_neighbors(const vsm_wire_network *n, uint32_t id, vsm_wire_neighbor **nb,
+                                size_t *k) {
+  *nb = NULL;
+  *k = 0;
+  size_t self = n->n;
+  for (size_t i = 0; i < n->n && self == n->n; i++)
+    if (n->id[i] == id)
+      self = i;
+  if (self == n->n)
+    return VSM_EINVAL;
+  const size_t deg = n->off[self + 1] - n->off[self];
+  vsm_wire_neighbor *out = calloc(deg ? deg : 1, sizeof *out);
+  if (!out)
+    return VSM_ENOMEM;
+  for (size_t e = 0; e < deg; e++) {
+    const size_t edge = n->off[self] + e;
+    out[e] = (vsm_wire_neighbor){n->id[n->idx[edge]], n->K[edge], NAN, 0, n->phi[edge]};
+  }
+  *nb = out;
+  *k = deg;
+  return VSM_OK;
+}
 
 int vsm_codec_network_encode(const vsm_plan *p, const uint32_t *ids, uint32_t run, vsm_Network *net) {
   const size_t n = p->n, m = p->nb_off[n];

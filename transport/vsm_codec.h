@@ -54,7 +54,11 @@ typedef struct {
   int relay;              /* the exchange goes through the run's relay (Bundle) */
 } vsm_node_config;
 
-/* Node index i's Config of the plan, answering Join (node, nonce) in run `run`. */
+/* Node index i's Config of the plan, answering Join (node, nonce) in run `run`. In the one-round
+ * exchange it lists no neighbours (k = 0): the run's Network has every node's, in the same
+ * summation order (vsm_codec_network_neighbors), and every node hears every node's Config, so
+ * a Config of O(k) bytes cost O(N^2 k) bytes at start-up and the coordinator's writer history
+ * O(N k) (8 KB a node at 118 all-to-all). */
 int vsm_codec_config_encode(const vsm_plan *plan, size_t i, uint32_t node, uint64_t nonce,
                             uint32_t run, double step_timeout, double realtime, vsm_Config *out);
 /* The relay's Config: the run's exchange, its nodes' ids in the plan's order (as neighbours,
@@ -85,6 +89,12 @@ int vsm_codec_network_encode(const vsm_plan *plan, const uint32_t *ids, uint32_t
 void vsm_codec_network_release(vsm_Network *net);
 int vsm_codec_network_decode(const vsm_Network *in, vsm_wire_network *out);
 void vsm_codec_network_free(vsm_wire_network *n);
+/* Node `id`'s neighbours from the Network, as its Config lists them in the other exchanges:
+ * the plan's summation order, delay 0, theta0 NAN (the one-round exchange has no delayed link,
+ * so no pre-t=0 history). *nb is malloc'd ([*k], at least one element). VSM_EINVAL if `id` is
+ * not in the Network, VSM_ENOMEM. */
+int vsm_codec_network_neighbors(const vsm_wire_network *n, uint32_t id, vsm_wire_neighbor **nb,
+                                size_t *k);
 
 /* --- Tick: a block of steps granted, or the end --------------------------------------------- */
 

@@ -48,7 +48,10 @@ static void test_plan(const char *file, vsm_exchange want) {
     CHECK(nc.jitter == s->delay.jitter && nc.loss == s->delay.loss && nc.seed == s->delay.seed &&
               nc.ref_delay == p->ref_delay && nc.exchange == p->exchange,
           "%s node %zu: delays and exchange", file, i);
-    CHECK(nc.k == p->nb_off[i + 1] - p->nb_off[i], "%s node %zu: degree", file, i);
+    /* one round: no neighbours in the Config, the Network lists them (below) */
+    const size_t deg = p->nb_off[i + 1] - p->nb_off[i];
+    CHECK(nc.k == (p->exchange == VSM_EXCHANGE_ONE_ROUND ? 0 : deg), "%s node %zu: degree %zu in the Config",
+          file, i, nc.k);
     for (size_t e = 0; e < nc.k; e++) {
       const size_t edge = p->nb_off[i] + e, j = p->nb_idx[edge];
       CHECK(nc.nb[e].id == s->nodes[j].id && nc.nb[e].K == p->nb_K[edge] &&
@@ -76,6 +79,27 @@ static void test_plan(const char *file, vsm_exchange want) {
   for (size_t e = 0; e < w.m; e++)
     ok &= w.idx[e] == p->nb_idx[e] && w.K[e] == p->nb_K[e] && w.phi[e] == p->nb_phi[e];
   CHECK(ok, "%s: the Network is the plan's parameters and graph", file);
+  /* each node's neighbours from the Network: the plan's, in its summation order, delay 0 and
+   * no pre-t=0 angle (theta0 NAN) */
+  for (size_t i = 0; i < p->n; i++) {
+    vsm_wire_neighbor *nb = NULL;
+    size_t k = 0;
+    CHECK(vsm_codec_network_neighbors(&w, ids[i], &nb, &k) == VSM_OK, "%s node %zu: neighbours", file, i);
+    int same = k == p->nb_off[i + 1] - p->nb_off[i];
+    for (size_t e = 0; same && e < k; e++) {
+      const size_t edge = p->nb_off[i] + e;
+      same = nb[e].id == ids[p->nb_idx[edge]] && nb[e].K == p->nb_K[edge] &&
+             nb[e].phi == p->nb_phi[edge] && nb[e].delay == 0 && isnan(nb[e].theta0);
+    }
+    CHECK(same, "%s node %zu: the Network's neighbours are the plan's", file, i);
+    free(nb);
+  }
+  {
+    vsm_wire_neighbor *nb = NULL;
+    size_t k = 7;
+    CHECK(vsm_codec_network_neighbors(&w, 4000000u, &nb, &k) == VSM_EINVAL && !nb && k == 0,
+          "a node the Network does not list: VSM_EINVAL");
+  }
   vsm_codec_network_free(&w);
   /* malformed: each one refused */
   net.nb_off._length--;
