@@ -391,9 +391,11 @@ int coord_lockstep(coord_ctx *c) {
       return rc;
     if (c->final >= 0 && c->next_rec > c->final)
       return VSM_OK;
-    if (!c->handshake_released && c->next_rec > 0) { /* a step done: the handshake is over */
-      c->handshake_released = 1;
-      coord_release_handshake(c);
+    if (!c->config_dropped && c->next_rec > 0) /* a step done: the handshake is over */
+      c->config_dropped = coord_drop_config(c);
+    if (!c->network_released && c->next_rec > 0) {
+      c->network_released = 1;
+      coord_release_network(c);
     }
     if (lost_or_orphaned(c) != VSM_OK)
       return VSM_ELOST;

@@ -216,20 +216,9 @@ int coord_publish_network(coord_ctx *c) {
 /* Once a step is done every node and the relay have the Network (each said ready before the
  * clock started), so its transient-local copy in the writer's history serves nobody and is
  * the coordinator's memory (0.3 MB for 118 nodes all-to-all): it is replaced by an empty
- * Network, which a node or the relay ignores (each takes one Network). The nodes' Configs stay
- * (8 KB each all-to-all): a replacement goes to every node's Config reader, 118 x 119
- * datagrams that cost a 118-ring run 0.3 s for 0.3 MB (bench/README.md). A write that fails
+ * Network, which a node or the relay ignores (each takes one Network). A write that fails
  * costs memory only: said, and the run goes on. */
-void coord_release_handshake(coord_ctx *c) {
-  /* every node and the relay have their Config too: the writer goes, its history of one
-   * sample per node with it (8 KB a node at 118 all-to-all); a refusal later (a stray Join)
-   * makes it again (vsm_bus_drop_writer). The nodes see their Config's writer go and know
-   * the coordinator by its Tick writer from their first Tick on. */
-  const int drc = vsm_bus_drop_writer(c->bus, VSM_TOPIC_CONFIG);
-  if (drc != VSM_OK)
-    VSM_WARN("could not delete the Config writer (memory only): %s", vsm_strstatus(drc));
-  else
-    VSM_DEBUG("step 0 recorded: the Config writer and its history deleted");
+void coord_release_network(coord_ctx *c) {
   if (!c->hop)
     return;
   vsm_Network net;
@@ -238,4 +227,21 @@ void coord_release_handshake(coord_ctx *c) {
   if (vsm_bus_write(c->bus, VSM_TOPIC_NETWORK, &net) != VSM_OK)
     VSM_WARN("could not replace the Network with an empty one (memory only): %s",
              vsm_bus_error(c->bus) ? vsm_bus_error(c->bus) : "the write failed");
+}
+
+int coord_drop_config(coord_ctx *c) {
+  /* every node has its Config and has had a Tick, and the relay took its own before it said
+   * ready: the writer goes, its history of one sample per node with it (8 KB a node at 118
+   * all-to-all), a discovery message per peer where replacing the Configs would be a sample
+   * per instance and reader (118 x 119 at 118 nodes); a refusal later (a stray Join) makes it
+   * again (vsm_bus_drop_writer). The nodes see their Config's writer go and know the
+   * coordinator by its Tick writer from their first grant on (node_on_config). */
+  const int rc = vsm_bus_drop_writer(c->bus, VSM_TOPIC_CONFIG);
+  if (rc == VSM_ETIMEOUT)
+    return 0; /* a reader has not acknowledged it all yet: a later pass */
+  if (rc != VSM_OK)
+    VSM_WARN("could not delete the Config writer (memory only): %s", vsm_strstatus(rc));
+  else
+    VSM_DEBUG("step 0 recorded: the Config writer and its history deleted");
+  return 1;
 }

@@ -1,7 +1,8 @@
 /* vsm_node_config: what the coordinator tells a node, decoded (through vsm_codec) into the
- * node's context. The Config gives the node's law, its neighbours in summation order, the
- * delays and the run's exchange; from it the neighbour rings and the tick ring are sized. In
- * the one-round exchange the Network (every node's parameters and the graph) gives the two-hop
+ * node's context. The Config gives the node's law, its neighbours in summation order (in the
+ * one-round exchange the Network's row of this node gives them instead), the delays and the
+ * run's exchange; from the neighbours the rings and the tick ring are sized. In the one-round
+ * exchange the Network (every node's parameters and the graph) also gives the two-hop
  * neighbourhood: the members whose States the node reads, and per neighbour the inputs of its
  * round A in its own summation order. A Network may arrive before the node's Config: up to
  * four are kept until the Config names the run. The take callback of Config only copies the
@@ -24,9 +25,9 @@ void node_on_config(void *ctx, const void *sample, int alive, double latency) {
   (void)latency;
   node_ctx *c = ctx;
   const vsm_Config *cfg = sample;
-  if (!alive) { /* the writer of our Config is gone: the coordinator, before any Tick came (after
-                 one, the coordinator deletes its Config writer once a step is done: its Tick
-                 writer says it is lost, node_on_tick) */
+  if (!alive) { /* the writer of our Config is gone: the coordinator, before any grant came (after
+                 a grant, the coordinator deletes its Config writer once a step is done: its
+                 Tick writer says it is lost, node_on_tick) */
     if (c->have_cfg && !c->ticked && cfg->node == c->o->id && cfg->nonce == c->nonce)
       c->coord_lost = 1;
     return;
@@ -173,7 +174,7 @@ static int build_hop(node_ctx *c) {
     const uint32_t j = n->idx[e];
     if (n->id[j] != c->nb[e - n->off[self]].id) {
       free(in);
-      return VSM_EINVAL; /* not the Config's neighbour order */
+      return VSM_EINVAL; /* not the neighbour order taken from this Network: inconsistent */
     }
     in[j] = 1;
     const size_t kj = n->off[j + 1] - n->off[j];

@@ -145,7 +145,7 @@ typedef struct {
   /* the one-round exchange (Config.hop): every node of the two-hop neighbourhood H */
   int hop;                      /* 1: this run exchanges one round per step */
   int need_net;                 /* one round: the neighbours are the Network's */
-  int have_net;                 /* the Network of our run is here and built */
+  int have_net;                 /* the Network of our run came (used, or found wrong) */
   vsm_wire_network nets[4];     /* Networks seen before our Config told us the run */
   size_t n_nets;
   vsm_wire_network net;         /* ours (owns the arrays hopnb points into) */

@@ -56,7 +56,6 @@ void node_on_tick(void *ctx, const void *sample, int alive, double latency) {
     c->dropped++;
     return;
   }
-  c->ticked = 1;
   if (t->kind == 1) {
     c->ended = 1;
     return;
@@ -72,6 +71,7 @@ void node_on_tick(void *ctx, const void *sample, int alive, double latency) {
     c->dropped++;
     return;
   }
+  c->ticked = 1; /* a grant of our run (node_on_config) */
   if (t->final_step >= 0 && t->final_step < c->steps && t->final_step >= c->cur)
     c->steps = t->final_step; /* the run ends earlier (a stop, or an open-ended run) */
   for (uint32_t k = 0; k < t->count; k++) {

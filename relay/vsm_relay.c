@@ -71,7 +71,6 @@ typedef struct {
   size_t q_head, q_len, q_cap;
   int pending;           /* the front of q would have blocked: the main thread writes it */
   int ended, aborted, coord_lost, failed;
-  int ticked; /* a Tick of our run came (on_config) */
   char abort_reason[256], fail_msg[192];
   uint32_t lost_node;
   unsigned long long dropped_foreign, dropped_bad, bundles, pending_writes;
@@ -178,9 +177,9 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   (void)latency;
   relay_ctx *c = ctx;
   const vsm_Config *cfg = sample;
-  if (!alive) { /* our Config's writer gone before any Tick: the coordinator (after, it deletes
-                 that writer once a step is done, and the Tick writer tells) */
-    if (c->have_cfg && !c->ticked && cfg->node == 0 && cfg->nonce == c->nonce)
+  if (!alive) { /* taken only before we report ready (wait_handshake): the coordinator is gone
+                   (it deletes its Config writer only once step 0 is recorded) */
+    if (c->have_cfg && cfg->node == 0 && cfg->nonce == c->nonce)
       c->coord_lost = 1;
     return;
   }
@@ -447,7 +446,6 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
   }
   if (t->run != c->run)
     return;
-  c->ticked = 1;
   if (t->kind == 0 && c->compute && vsm_codec_tick_valid(t)) {
     for (uint32_t k = 0; k < t->count; k++) {
       const long long step = t->step + k, r = step & (c->T - 1);

@@ -568,12 +568,18 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
 }
 
 int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t) {
-  if (!is_handshake((int)t) || t == VSM_TOPIC_RUN || bus->writer[t] <= 0)
+  if ((t != VSM_TOPIC_CONFIG && t != VSM_TOPIC_NETWORK) || bus->writer[t] <= 0)
     return VSM_EINVAL;
-  const int rc = dds_delete(bus->writer[t]);
+  /* a writer with unacknowledged samples would linger in dds_delete (up to Cyclone's 1 s
+   * WriterLingerDuration): not now */
+  int rc = dds_wait_for_acks(bus->writer[t], 0);
+  if (rc == DDS_RETCODE_TIMEOUT)
+    return VSM_ETIMEOUT;
+  if (rc < 0 || (rc = dds_delete(bus->writer[t])) < 0)
+    return fail(bus, rc);
   bus->writer[t] = 0;
   bus->dropped |= VSM_BIT(t);
-  return rc < 0 ? fail(bus, rc) : VSM_OK;
+  return VSM_OK;
 }
 
 int vsm_bus_try_write(vsm_bus *bus, vsm_topic t, const void *sample) {

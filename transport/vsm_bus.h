@@ -135,11 +135,12 @@ void vsm_bus_set_trace_depth(vsm_bus *bus, unsigned depth);
 int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t *nbs, size_t k,
                        unsigned read_mask, unsigned write_mask);
 
-/* Delete this process's writer of handshake topic t (CONFIG, NETWORK; not RUN) and its history
- * with it: its readers see its instances unregistered (no writer left; a discovery message to
- * each peer, not a sample per instance and reader). The next write of t makes the writer again,
- * empty, with the same QoS. VSM_OK, or VSM_EINVAL for a topic this process writes no such
- * handshake sample of. */
+/* Delete this process's writer of handshake topic t (CONFIG or NETWORK) and its history with it:
+ * its readers see its instances unregistered (no writer left; a discovery message to each
+ * peer, not a sample per instance and reader). The next write of t makes the writer again,
+ * empty, with the same QoS. VSM_OK; VSM_ETIMEOUT, nothing done, while a matched reader has not
+ * acknowledged all of it (the deletion would wait for that); VSM_EINVAL for another topic or
+ * one this process has no writer of. */
 int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t);
 
 /* Publish one sample of the topic's IDL type. A lockstep write that cannot go out at once (the

@@ -49,14 +49,18 @@ check "the run is unharmed by the refused processes" "$BIN/vsm-compare" "$TMP/ru
 
 # 4. after the first step the coordinator deletes its Config writer (its history is memory
 # only): a process claiming a taken id mid-run is still refused, through a writer made again,
-# and the nodes, whose Config's writer went away, go on with the run
+# and the nodes, whose Config's writer went away, go on with the run. Paced (10 s) so that the
+# refusal comes well before the end; node 3 drives its lockstep from the waitset, so its main
+# thread takes its Config going away mid-run (the listener-driven nodes see it at the end).
 run4=5a2
-"$BIN/vsm-coordinator" "$scn" --out "$TMP/run4" --run "$run4" --realtime 1 --quiet --verbose 2>"$TMP/coord4.log" &
+"$BIN/vsm-coordinator" "$scn" --out "$TMP/run4" --run "$run4" --realtime 0.4 --quiet --verbose 2>"$TMP/coord4.log" &
 coord=$!
 BG_PIDS+=("$coord")
 pids=()
 for id in 1 2 3; do
-  "$BIN/vsm-node" --id "$id" --run "$run4" 2>"$TMP/n4-$id.log" &
+  drive=listener
+  [[ $id != 3 ]] || drive=waitset
+  VSM_NODE_DRIVE=$drive "$BIN/vsm-node" --id "$id" --run "$run4" 2>"$TMP/n4-$id.log" &
   pids+=("$!")
 done
 BG_PIDS+=("${pids[@]}")
@@ -64,7 +68,8 @@ check "the coordinator deletes its Config writer once step 0 is recorded" wait_l
 rc=0; msg=$("$BIN/vsm-node" --id 2 --run "$run4" --start-timeout 10 2>&1) || rc=$?
 check "mid-run, duplicate id 2 exits 2 (got $rc)" test "$rc" = 2
 check "it says why: $msg" contains "$msg" "node 2 is already taken by pid ${pids[1]}"
-check "the coordinator was still running when it refused" kill -0 "$coord"
+check "the coordinator refused it before the run's end" \
+  bash -c "grep -q 'refused pid .*: duplicate id 2' '$TMP/coord4.log' && ! grep -q 'steps done' '$TMP/coord4.log'"
 for p in "$coord" "${pids[@]}"; do
   rc=0; wait "$p" || rc=$?
   check "process $p of the mid-run case exits 0 (got $rc)" test "$rc" = 0
