@@ -391,11 +391,11 @@ int coord_lockstep(coord_ctx *c) {
       return rc;
     if (c->final >= 0 && c->next_rec > c->final)
       return VSM_OK;
-    if (!c->config_dropped && c->next_rec > 0) /* a step done: the handshake is over */
-      c->config_dropped = coord_drop_config(c);
-    if (!c->network_released && c->next_rec > 0) {
-      c->network_released = 1;
-      coord_release_network(c);
+    if (c->next_rec > 0) { /* a step recorded: the handshake is over */
+      if (!c->config_dropped)
+        c->config_dropped = coord_drop_handshake_writer(c, VSM_TOPIC_CONFIG);
+      if (!c->network_dropped)
+        c->network_dropped = !c->hop || coord_drop_handshake_writer(c, VSM_TOPIC_NETWORK);
     }
     if (lost_or_orphaned(c) != VSM_OK)
       return VSM_ELOST;

@@ -83,8 +83,7 @@ typedef struct {
   int window, ring;
   long long next_tick, next_rec;
   int tick_held; /* the last grant found no room in the Tick writer's history */
-  int network_released; /* coord_release_network done */
-  int config_dropped;   /* coord_drop_config done */
+  int config_dropped, network_dropped; /* coord_drop_handshake_writer done */
   size_t ev_next;
   vsm_Event *evbuf;
   double refbuf[3 * VSM_TICK_BATCH];
@@ -136,10 +135,9 @@ void coord_on_join(void *ctx, const void *sample, int alive, double latency);
 int coord_all_ready(coord_ctx *c);
 int coord_all_left(coord_ctx *c);
 int coord_publish_network(coord_ctx *c);
-void coord_release_network(coord_ctx *c);
-/* Delete the Config writer once every node has its Config (a step recorded): 1 when done (or
- * failed, said), 0 to try again on a later pass (a reader has not acknowledged it all). */
-int coord_drop_config(coord_ctx *c);
+/* Delete the Config or Network writer once a step is recorded: 1 when done (or failed, said),
+ * 0 to try again on a later pass (a reader has not acknowledged it all). */
+int coord_drop_handshake_writer(coord_ctx *c, vsm_topic t);
 
 /* vsm_coord_runid.c */
 uint32_t coord_random_run_id(void);

@@ -213,35 +213,23 @@ int coord_publish_network(coord_ctx *c) {
   return rc;
 }
 
-/* Once a step is done every node and the relay have the Network (each said ready before the
- * clock started), so its transient-local copy in the writer's history serves nobody and is
- * the coordinator's memory (0.3 MB for 118 nodes all-to-all): it is replaced by an empty
- * Network, which a node or the relay ignores (each takes one Network). A write that fails
- * costs memory only: said, and the run goes on. */
-void coord_release_network(coord_ctx *c) {
-  if (!c->hop)
-    return;
-  vsm_Network net;
-  memset(&net, 0, sizeof net);
-  net.run = c->run;
-  if (vsm_bus_write(c->bus, VSM_TOPIC_NETWORK, &net) != VSM_OK)
-    VSM_WARN("could not replace the Network with an empty one (memory only): %s",
-             vsm_bus_error(c->bus) ? vsm_bus_error(c->bus) : "the write failed");
-}
-
-int coord_drop_config(coord_ctx *c) {
-  /* every node has its Config and has had a Tick, and the relay took its own before it said
-   * ready: the writer goes, its history of one sample per node with it (8 KB a node at 118
-   * all-to-all), a discovery message per peer where replacing the Configs would be a sample
-   * per instance and reader (118 x 119 at 118 nodes); a refusal later (a stray Join) makes it
-   * again (vsm_bus_drop_writer). The nodes see their Config's writer go and know the
-   * coordinator by its Tick writer from their first grant on (node_on_config). */
-  const int rc = vsm_bus_drop_writer(c->bus, VSM_TOPIC_CONFIG);
+/* Once a step is recorded the handshake is over: every node has its Config and its Network and
+ * has had a grant, and the relay took its own before it said ready. The writers' transient-
+ * local histories then serve nobody and are the coordinator's memory (at 118 all-to-all the
+ * Configs 8 KB a node, the Network 0.3 MB): each writer goes, a discovery message per peer
+ * (replacing the samples would be one per instance and reader, 118 x 119 for the Configs).
+ * The nodes and the relay ignore a Network that goes; a node takes its Config's going for the
+ * coordinator's loss only before its first grant (node_on_config). A refusal later (a stray
+ * Join) makes the Config writer again (vsm_bus_drop_writer). Failing costs memory only. */
+int coord_drop_handshake_writer(coord_ctx *c, vsm_topic t) {
+  const int rc = vsm_bus_drop_writer(c->bus, t);
   if (rc == VSM_ETIMEOUT)
     return 0; /* a reader has not acknowledged it all yet: a later pass */
   if (rc != VSM_OK)
-    VSM_WARN("could not delete the Config writer (memory only): %s", vsm_strstatus(rc));
+    VSM_WARN("could not delete the %s writer (memory only): %s",
+             t == VSM_TOPIC_CONFIG ? "Config" : "Network", vsm_strstatus(rc));
   else
-    VSM_DEBUG("step 0 recorded: the Config writer and its history deleted");
+    VSM_DEBUG("step %lld recorded: the %s writer and its history deleted", c->next_rec - 1,
+              t == VSM_TOPIC_CONFIG ? "Config" : "Network");
   return 1;
 }

@@ -12,6 +12,7 @@
 
 #include "vsm_cli.h"
 #include "vsm_log.h"
+#include "vsm_network.h"
 #include "vsm_status.h"
 
 /* Let the nodes see the end before our writers go away; they report latencies. */
@@ -84,15 +85,8 @@ typedef struct {
 /* Link k of all the nodes' goodbyes, in node order (vsm_recorder_final.latency_get). */
 static void latency_at(const void *ctx, size_t k, vsm_link_latency *out) {
   const lat_ctx *u = ctx;
-  size_t lo = 0, hi = u->c->n; /* the node i with off[i] <= k < off[i + 1] */
-  while (hi - lo > 1) {
-    const size_t mid = lo + (hi - lo) / 2;
-    if (u->off[mid] <= k)
-      lo = mid;
-    else
-      hi = mid;
-  }
-  *out = u->c->nodes[lo].lat[k - u->off[lo]];
+  const size_t i = vsm_csr_row(u->off, u->c->n, k);
+  *out = u->c->nodes[i].lat[k - u->off[i]];
 }
 
 /* events.csv and summary.json in out: VSM_OK or VSM_EIO (said). */

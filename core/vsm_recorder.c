@@ -13,6 +13,7 @@
 
 #include "vsm_events.h"
 #include "vsm_model.h"
+#include "vsm_network.h"
 #include "vsm_status.h"
 
 #define VSM_PI 3.14159265358979323846
@@ -232,14 +233,7 @@ static int write_spliced(FILE *f, const char *text, const splice *sp, size_t nsp
 /* the delays' links: from, to, steps */
 static void fill_delay_link(const void *ctx, size_t k, cJSON *o) {
   const vsm_plan *pl = ctx;
-  size_t i = 0, hi = pl->n; /* the receiver of link k: nb_off[i] <= k < nb_off[i + 1] */
-  while (hi - i > 1) {
-    const size_t mid = i + (hi - i) / 2;
-    if (pl->nb_off[mid] <= k)
-      i = mid;
-    else
-      hi = mid;
-  }
+  const size_t i = vsm_csr_row(pl->nb_off, pl->n, k); /* the receiver of link k */
   cJSON_AddNumberToObject(o, "from", pl->s->nodes[pl->nb_idx[k]].id);
   cJSON_AddNumberToObject(o, "to", pl->s->nodes[i].id);
   cJSON_AddNumberToObject(o, "steps", (double)pl->nb_delay[k]);

@@ -89,6 +89,16 @@ void node_apply_config(node_ctx *c) {
     c->hop = 0;
     c->exchange = VSM_EXCHANGE_TWO_ROUND;
   }
+  c->tick_ring = node_ring_size(c->ref_delay + VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 8);
+  c->ticks = calloc((size_t)c->tick_ring, sizeof *c->ticks);
+  if (!c->ticks) {
+    vsm_codec_node_config_free(&nc);
+    c->cfg_rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "out of memory");
+    return;
+  }
+  for (long r = 0; r < c->tick_ring; r++)
+    c->ticks[r].step = -1;
   c->seed = nc.seed;
   c->jitter = nc.jitter;
   c->loss = nc.loss;
@@ -99,8 +109,8 @@ void node_apply_config(node_ctx *c) {
   vsm_codec_node_config_free(&nc);
 }
 
-/* The neighbours in summation order, and what is sized from them: the links, the neighbour
- * rings and the tick ring. A failure rejects the Config (c->reason). */
+/* The neighbours in summation order, and what is sized from them: the links and the
+ * neighbour rings. A failure rejects the Config (c->reason). */
 static void set_neighbours(node_ctx *c, const vsm_wire_neighbor *nbs, size_t k) {
   c->k = k;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
@@ -130,15 +140,6 @@ static void set_neighbours(node_ctx *c, const vsm_wire_neighbor *nbs, size_t k) 
    * its States for cur and cur + 1 are all a ring holds (on_state_hop drops anything beyond
    * the ring, and the run then stops on its step timeout instead of computing with it). */
   c->nb_ring = c->hop ? 16 : node_ring_size(c->dmax_in + VSM_TICK_WINDOW + 8);
-  c->tick_ring = node_ring_size(c->ref_delay + VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 8);
-  c->ticks = calloc((size_t)c->tick_ring, sizeof *c->ticks);
-  if (!c->ticks) {
-    c->cfg_rejected = 1;
-    snprintf(c->reason, sizeof c->reason, "out of memory");
-    return;
-  }
-  for (long r = 0; r < c->tick_ring; r++)
-    c->ticks[r].step = -1;
   for (size_t j = 0; !c->hop && j < c->k; j++) { /* one round: the members' rings instead */
     c->nb[j].ring = calloc((size_t)c->nb_ring, sizeof(nb_slot));
     if (!c->nb[j].ring) {
@@ -156,26 +157,17 @@ static int cmp_member(const void *a, const void *b) {
   return x < y ? -1 : x > y;
 }
 
-/* Our two-hop neighbourhood and each neighbour's round A inputs, from c->net. The Network's
- * CSR is the coordinator's plan, so each neighbour's list is in its own summation order. */
-static int build_hop(node_ctx *c) {
+/* Our two-hop neighbourhood and each neighbour's round A inputs, from c->net, where we are at
+ * position `self` (our neighbours, c->nb, are that row). The Network's CSR is the
+ * coordinator's plan, so each neighbour's list is in its own summation order. */
+static int build_hop(node_ctx *c, size_t self) {
   const vsm_wire_network *n = &c->net;
-  long self = -1;
-  for (size_t i = 0; i < n->n; i++)
-    if (n->id[i] == c->o->id)
-      self = (long)i;
-  if (self < 0 || n->off[self + 1] - n->off[self] != c->k)
-    return VSM_EINVAL;
   unsigned char *in = calloc(n->n, 1);
   if (!in)
     return VSM_ENOMEM;
   size_t cnt = 0, maxk = 0;
   for (uint32_t e = n->off[self]; e < n->off[self + 1]; e++) {
     const uint32_t j = n->idx[e];
-    if (n->id[j] != c->nb[e - n->off[self]].id) {
-      free(in);
-      return VSM_EINVAL; /* not the neighbour order taken from this Network: inconsistent */
-    }
     in[j] = 1;
     const size_t kj = n->off[j + 1] - n->off[j];
     if (kj > maxk)
@@ -237,7 +229,8 @@ void node_use_network(node_ctx *c, const vsm_wire_network *n) {
   c->have_net = 1;
   vsm_wire_neighbor *nbs = NULL;
   size_t k = 0;
-  const int rc = vsm_codec_network_neighbors(n, c->o->id, &nbs, &k);
+  const size_t self = vsm_codec_network_index(n, c->o->id);
+  const int rc = vsm_codec_network_neighbors(n, self, &nbs, &k);
   if (rc != VSM_OK) {
     c->cfg_rejected = 1;
     snprintf(c->reason, sizeof c->reason, "%s",
@@ -252,9 +245,9 @@ void node_use_network(node_ctx *c, const vsm_wire_network *n) {
     vsm_codec_network_free(&c->net);
     return;
   }
-  if (build_hop(c) != VSM_OK) {
+  if (build_hop(c, self) != VSM_OK) {
     c->cfg_rejected = 1;
-    snprintf(c->reason, sizeof c->reason, "the coordinator's Network is inconsistent");
+    snprintf(c->reason, sizeof c->reason, "out of memory");
   }
 }
 

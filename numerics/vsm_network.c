@@ -6,6 +6,18 @@
 
 #include "vsm_status.h"
 
+size_t vsm_csr_row(const size_t *off, size_t n, size_t k) {
+  size_t lo = 0, hi = n; /* off[lo] <= k < off[hi] */
+  while (hi - lo > 1) {
+    const size_t mid = lo + (hi - lo) / 2;
+    if (off[mid] <= k)
+      lo = mid;
+    else
+      hi = mid;
+  }
+  return lo;
+}
+
 int vsm_network_init(vsm_network *net, size_t n, double h, const vsm_node_params *p,
                      const size_t *nb_off, const size_t *nb_idx, const double *nb_K,
                      const vsm_node_state *y0, const double *P0) {

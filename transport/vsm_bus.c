@@ -582,20 +582,26 @@ int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t) {
   return VSM_OK;
 }
 
+/* A writer vsm_bus_drop_writer deleted, made again (empty, the same QoS) for a write. */
+static int remake_writer(vsm_bus *bus, vsm_topic t) {
+  if (!(bus->dropped & VSM_BIT(t)))
+    return VSM_EINVAL; /* this process never had one */
+  dds_qos_t *q = qos_handshake_endpoint(0);
+  const dds_entity_t w = dds_create_writer(bus->pub0, bus->topic[t], q, NULL);
+  dds_delete_qos(q);
+  if (w < 0)
+    return fail(bus, w);
+  bus->writer[t] = w;
+  bus->dropped &= ~VSM_BIT(t);
+  return VSM_OK;
+}
+
 int vsm_bus_try_write(vsm_bus *bus, vsm_topic t, const void *sample) {
-  if (!bus->writer[t] && (bus->dropped & VSM_BIT(t))) { /* vsm_bus_drop_writer's: again */
-    dds_qos_t *q = qos_handshake_endpoint(0);
-    bus->writer[t] = dds_create_writer(bus->pub0, bus->topic[t], q, NULL);
-    dds_delete_qos(q);
-    if (bus->writer[t] < 0) {
-      const int rc = bus->writer[t];
-      bus->writer[t] = 0;
-      return fail(bus, rc);
-    }
-    bus->dropped &= ~VSM_BIT(t);
+  if (!bus->writer[t]) { /* the lockstep's writers always exist: not on their path */
+    const int mrc = remake_writer(bus, t);
+    if (mrc != VSM_OK)
+      return mrc;
   }
-  if (!bus->writer[t])
-    return VSM_EINVAL;
   int rc = dds_write(bus->writer[t], sample);
   if (rc == DDS_RETCODE_TIMEOUT) {
     bus->last_rc = rc;

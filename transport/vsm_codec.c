@@ -164,15 +164,18 @@ void vsm_codec_node_config_free(vsm_node_config *c) {
 
 /* --- Network --------------------------------------------------------------------------------- */
 
-int vsm_codec_network_neighbors(const vsm_wire_network *n, uint32_t id, vsm_wire_neighbor **nb,
+size_t vsm_codec_network_index(const vsm_wire_network *n, uint32_t id) {
+  size_t i = 0;
+  while (i < n->n && n->id[i] != id)
+    i++;
+  return i;
+}
+
+int vsm_codec_network_neighbors(const vsm_wire_network *n, size_t self, vsm_wire_neighbor **nb,
                                 size_t *k) {
   *nb = NULL;
   *k = 0;
-  size_t self = n->n;
-  for (size_t i = 0; i < n->n && self == n->n; i++)
-    if (n->id[i] == id)
-      self = i;
-  if (self == n->n)
+  if (self >= n->n)
     return VSM_EINVAL;
   const size_t deg = n->off[self + 1] - n->off[self];
   vsm_wire_neighbor *out = calloc(deg ? deg : 1, sizeof *out);

@@ -89,11 +89,13 @@ int vsm_codec_network_encode(const vsm_plan *plan, const uint32_t *ids, uint32_t
 void vsm_codec_network_release(vsm_Network *net);
 int vsm_codec_network_decode(const vsm_Network *in, vsm_wire_network *out);
 void vsm_codec_network_free(vsm_wire_network *n);
-/* Node `id`'s neighbours from the Network, as its Config lists them in the other exchanges:
- * the plan's summation order, delay 0, theta0 NAN (the one-round exchange has no delayed link,
- * so no pre-t=0 history). *nb is malloc'd ([*k], at least one element). VSM_EINVAL if `id` is
- * not in the Network, VSM_ENOMEM. */
-int vsm_codec_network_neighbors(const vsm_wire_network *n, uint32_t id, vsm_wire_neighbor **nb,
+/* The position of node `id` in the Network, n->n if it is not there. */
+size_t vsm_codec_network_index(const vsm_wire_network *n, uint32_t id);
+/* The neighbours of the node at position `self`, as its Config lists them in the other
+ * exchanges: the plan's summation order, delay 0, theta0 NAN (the one-round exchange has no
+ * delayed link, so no pre-t=0 history). *nb is malloc'd ([*k], at least one element).
+ * VSM_EINVAL if self >= n->n, VSM_ENOMEM. */
+int vsm_codec_network_neighbors(const vsm_wire_network *n, size_t self, vsm_wire_neighbor **nb,
                                 size_t *k);
 
 /* --- Tick: a block of steps granted, or the end --------------------------------------------- */

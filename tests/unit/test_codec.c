@@ -84,7 +84,8 @@ static void test_plan(const char *file, vsm_exchange want) {
   for (size_t i = 0; i < p->n; i++) {
     vsm_wire_neighbor *nb = NULL;
     size_t k = 0;
-    CHECK(vsm_codec_network_neighbors(&w, ids[i], &nb, &k) == VSM_OK, "%s node %zu: neighbours", file, i);
+    CHECK(vsm_codec_network_index(&w, ids[i]) == i, "%s node %zu: its position", file, i);
+    CHECK(vsm_codec_network_neighbors(&w, i, &nb, &k) == VSM_OK, "%s node %zu: neighbours", file, i);
     int same = k == p->nb_off[i + 1] - p->nb_off[i];
     for (size_t e = 0; same && e < k; e++) {
       const size_t edge = p->nb_off[i] + e;
@@ -97,8 +98,9 @@ static void test_plan(const char *file, vsm_exchange want) {
   {
     vsm_wire_neighbor *nb = NULL;
     size_t k = 7;
-    CHECK(vsm_codec_network_neighbors(&w, 4000000u, &nb, &k) == VSM_EINVAL && !nb && k == 0,
-          "a node the Network does not list: VSM_EINVAL");
+    CHECK(vsm_codec_network_index(&w, 4000000u) == w.n, "a node the Network does not list: n");
+    CHECK(vsm_codec_network_neighbors(&w, w.n, &nb, &k) == VSM_EINVAL && !nb && k == 0,
+          "a position past the Network: VSM_EINVAL");
   }
   vsm_codec_network_free(&w);
   /* malformed: each one refused */

@@ -4,7 +4,8 @@
  *     z = tau w, i.e. w_ss = P / (D + Kp + Ki tau), z_ss = tau w_ss, u_ss = -(Kp + Ki tau) w_ss
  *     (u does NOT wash out here: the node has nothing to share its power with);
  *   - in a connected network with sum P = 0 the synchronous frequency is 0, so z -> 0 and
- *     u -> 0 (the washout property), checked on the paper's 3-node case after a power step. */
+ *     u -> 0 (the washout property), checked on the paper's 3-node case after a power step;
+ *   - vsm_csr_row, the row of a CSR entry, with empty rows first, between and last. */
 #include <math.h>
 #include <stddef.h>
 
@@ -194,7 +195,19 @@ static void test_network_washout(void) {
   vsm_network_free(&net);
 }
 
+static void test_csr_row(void) {
+  /* rows 0 and 2 and 5 empty: entries 0-1 are row 1, 2-4 row 3, 5 row 4 */
+  const size_t off[] = {0, 0, 2, 2, 5, 6, 6};
+  const size_t want[] = {1, 1, 3, 3, 3, 4};
+  for (size_t k = 0; k < 6; k++)
+    CHECK(vsm_csr_row(off, 6, k) == want[k], "entry %zu: row %zu, expected %zu", k,
+          vsm_csr_row(off, 6, k), want[k]);
+  const size_t one[] = {0, 3};
+  CHECK(vsm_csr_row(one, 1, 2) == 0, "one row: row 0");
+}
+
 int main(void) {
+  test_csr_row();
   test_rhs_pi();
   test_rhs_none();
   test_coupling_sum();
