@@ -116,6 +116,12 @@ int vsm_node_run(const vsm_node_opts *o) {
   }
   VSM_DEBUG("configured for run %08x: %u nodes, %zu neighbours, %lld steps", (unsigned)c.run,
             (unsigned)c.n_nodes, c.k, c.steps);
+  /* The Network is in hand (or not needed): its reader goes, so the run's other processes free
+   * their proxies of it before our run endpoints reach them (docs/protocol.md, section 2). */
+  if ((rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_NETWORK)) != VSM_OK) {
+    VSM_ERROR("cannot delete the Network reader: %s", vsm_strstatus(rc));
+    goto out;
+  }
   /* the exchange goes only to the nodes that use it: the neighbours, and in the one-round
    * exchange the two-hop neighbourhood */
   /* (with a relay, only to the relay, self 0, and back from it as Bundles) */
@@ -143,6 +149,15 @@ int vsm_node_run(const vsm_node_opts *o) {
   if (node_wait_for(&c, wired_ready, c.start_wait, "all participants of the run to be discovered") !=
       VSM_OK)
     goto out;
+  /* The Config reader goes too, before we say ready (the coordinator then unregisters our
+   * Config, which this reader would take for the coordinator's loss); until the first Tick the
+   * coordinator's Tick writer, matched now, tells us it is there (node_check_coordinator). */
+  if ((rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_CONFIG)) != VSM_OK) {
+    VSM_ERROR("cannot delete the Config reader: %s", vsm_strstatus(rc));
+    goto out;
+  }
+  c.cfg_dropped = 1;
+  VSM_DEBUG("wired up: ready for run %08x", (unsigned)c.run);
   if ((rc = publish_join(&c, 1)) != VSM_OK) {
     VSM_ERROR("cannot report ready: %s", vsm_strstatus(rc));
     goto out;

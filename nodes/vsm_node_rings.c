@@ -71,7 +71,7 @@ void node_on_tick(void *ctx, const void *sample, int alive, double latency) {
     c->dropped++;
     return;
   }
-  c->ticked = 1; /* a grant of our run (node_on_config) */
+  c->ticked = 1; /* a grant of our run (check_coordinator) */
   if (t->final_step >= 0 && t->final_step < c->steps && t->final_step >= c->cur)
     c->steps = t->final_step; /* the run ends earlier (a stop, or an open-ended run) */
   for (uint32_t k = 0; k < t->count; k++) {

@@ -19,8 +19,9 @@
 
 static int drain(node_ctx *c) {
   int rc;
-  /* Always drain Config: every node hears every node's answer, and a sample left in a reader
-   * would keep the waitset triggered (a busy loop). */
+  /* Always drain Config while its reader lives (until we are wired up): every node hears every
+   * node's answer, and a sample left in a reader would keep the waitset triggered (a busy
+   * loop). A deleted reader takes nothing. */
   const int taken = vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, node_on_config, c);
   node_apply_config(c); /* here, out of the take, and before the Networks (they need it) */
   if (taken < 0 || vsm_bus_take(c->bus, VSM_TOPIC_NETWORK, node_on_network, c) < 0)
@@ -68,6 +69,18 @@ static int drain_shared(node_ctx *c) {
   return rc;
 }
 
+/* Between our Config reader's deletion and the first Tick the coordinator has written no
+ * sample we hold, so no instance of it can go not alive: it is there while its Tick writer
+ * is matched (the reader's match goes when its participant's lease ends, as an instance's
+ * would). From the first Tick on, the Tick's instances tell (node_on_tick). */
+static void check_coordinator(node_ctx *c) {
+  if (!c->cfg_dropped || c->ticked || c->coord_lost)
+    return;
+  int r, w;
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) == VSM_OK && w == 0)
+    c->coord_lost = 1;
+}
+
 /* The waits outside the lockstep (node_integrate() has its own): the Config, wiring up, the END. */
 int node_wait_for(node_ctx *c, ready_fn ready, double timeout, const char *what) {
   const double deadline = vsm_cli_now() + timeout;
@@ -85,6 +98,7 @@ int node_wait_for(node_ctx *c, ready_fn ready, double timeout, const char *what)
       return VSM_OK;
     if (c->ended)
       return 1; /* the coordinator ended the run early (it diverged): not an error */
+    check_coordinator(c);
     if (c->coord_lost) {
       VSM_ERROR("lost the coordinator (its writer disappeared) while waiting for %s at step %lld",
                 what, c->cur);
@@ -191,6 +205,7 @@ int node_integrate(node_ctx *c) {
       rc = 1; /* the coordinator ended the run early (it diverged): not an error */
       break;
     }
+    check_coordinator(c);
     if (c->coord_lost) {
       VSM_ERROR("lost the coordinator (its writer disappeared) while waiting for %s",
                 node_phase_what(c, what, sizeof what));

@@ -71,6 +71,7 @@ typedef struct {
   size_t q_head, q_len, q_cap;
   int pending;           /* the front of q would have blocked: the main thread writes it */
   int ended, aborted, coord_lost, failed;
+  int cfg_dropped, ticked; /* wired up, the Config reader deleted; a Tick of our run came */
   char abort_reason[256], fail_msg[192];
   uint32_t lost_node;
   unsigned long long dropped_foreign, dropped_bad, bundles, pending_writes;
@@ -177,8 +178,9 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   (void)latency;
   relay_ctx *c = ctx;
   const vsm_Config *cfg = sample;
-  if (!alive) { /* taken only before we report ready (wait_handshake): the coordinator is gone
-                   (it deletes its Config writer only once step 0 is recorded) */
+  if (!alive) { /* taken only until we are wired up (wait_handshake): the coordinator is gone (it
+                   unregisters our Config once we say ready, and deletes its Config writer
+                   once step 0 is recorded) */
     if (c->have_cfg && cfg->node == 0 && cfg->nonce == c->nonce)
       c->coord_lost = 1;
     return;
@@ -446,6 +448,7 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
   }
   if (t->run != c->run)
     return;
+  c->ticked = 1; /* from here on the Tick's instances say the coordinator is lost */
   if (t->kind == 0 && c->compute && vsm_codec_tick_valid(t)) {
     for (uint32_t k = 0; k < t->count; k++) {
       const long long step = t->step + k, r = step & (c->T - 1);
@@ -657,6 +660,10 @@ static int relay_lockstep(relay_ctx *c) {
       rc = VSM_EREJECT;
       break;
     }
+    int mr, mw; /* before the first Tick: the coordinator is there while its Tick writer is matched */
+    if (c->cfg_dropped && !c->ticked && vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &mr, &mw) == VSM_OK &&
+        mw == 0)
+      c->coord_lost = 1;
     if (c->coord_lost) {
       VSM_ERROR("lost the coordinator (its writer disappeared); newest step bundled %lld", c->newest);
       rc = VSM_ELOST;
@@ -758,6 +765,12 @@ int vsm_relay_run(const vsm_relay_opts *o) {
     status = 2;
     goto out;
   }
+  /* the Network is in hand (or not needed), and the Config reader goes once we are wired up:
+   * as a node's (vsm_node.c), so nobody keeps proxies of them */
+  if ((rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_NETWORK)) != VSM_OK) {
+    VSM_ERROR("cannot delete the Network reader: %s", vsm_strstatus(rc));
+    goto out;
+  }
   VSM_DEBUG("relay of run %08x: %zu nodes, %s exchange", (unsigned)c.run, c.n,
             vsm_exchange_name(c.exchange));
   const unsigned rd = VSM_BIT(VSM_TOPIC_STATE) |
@@ -770,6 +783,11 @@ int vsm_relay_run(const vsm_relay_opts *o) {
   c.joined = 1;
   if (wait_handshake(&c, 1, o->start_timeout + 0.5 * (double)c.n) != VSM_OK)
     goto out;
+  if ((rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_CONFIG)) != VSM_OK) {
+    VSM_ERROR("cannot delete the Config reader: %s", vsm_strstatus(rc));
+    goto out;
+  }
+  c.cfg_dropped = 1;
   if ((rc = publish_join(&c, 1)) != VSM_OK) {
     VSM_ERROR("cannot report ready: %s", vsm_strstatus(rc));
     goto out;

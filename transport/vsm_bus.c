@@ -36,6 +36,7 @@ struct vsm_bus {
   /* vsm_bus_watch_run: the builtin discovery readers (participants, writers, readers) */
   dds_entity_t bt_part, bt_ep[2], bt_cond[2];
   unsigned dropped; /* handshake writers deleted by vsm_bus_drop_writer, made again on a write */
+  unsigned dropped_readers; /* handshake readers deleted by vsm_bus_drop_reader */
   uint32_t watch_run;
   unsigned watch_topics;
   uint32_t *watch_ids;
@@ -582,6 +583,25 @@ int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t) {
   return VSM_OK;
 }
 
+int vsm_bus_drop_reader(vsm_bus *bus, vsm_topic t) {
+  if ((t != VSM_TOPIC_CONFIG && t != VSM_TOPIC_NETWORK) || bus->reader[t] <= 0)
+    return VSM_EINVAL;
+  int rc = dds_delete(bus->reader[t]); /* its read condition (and waitset attachment) with it */
+  if (rc < 0)
+    return fail(bus, rc);
+  bus->reader[t] = 0;
+  bus->rcond[t] = 0;
+  bus->dropped_readers |= VSM_BIT(t);
+  return VSM_OK;
+}
+
+int vsm_bus_unregister(vsm_bus *bus, vsm_topic t, const void *key) {
+  if (bus->writer[t] <= 0)
+    return VSM_EINVAL;
+  const int rc = dds_unregister_instance(bus->writer[t], key);
+  return rc < 0 ? fail(bus, rc) : VSM_OK;
+}
+
 /* A writer vsm_bus_drop_writer deleted, made again (empty, the same QoS) for a write. */
 static int remake_writer(vsm_bus *bus, vsm_topic t) {
   if (!(bus->dropped & VSM_BIT(t)))
@@ -668,7 +688,7 @@ static void take_one(void *arg, const void *sample, const dds_sample_info_t *inf
 
 int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx) {
   if (!bus->reader[t])
-    return VSM_EINVAL;
+    return bus->dropped_readers & VSM_BIT(t) ? 0 : VSM_EINVAL;
   take_user u = {bus->reader[t], fn, ctx};
   return take_all(bus, bus->reader[t], take_one, &u);
 }

@@ -143,6 +143,18 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
  * one this process has no writer of. */
 int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t);
 
+/* Delete this process's reader of handshake topic t (CONFIG or NETWORK) once it has what it
+ * needs from it: every process that discovered the reader holds a proxy of it until it goes
+ * (at 118 nodes a node's two were 0.6 MB of the coordinator's RSS, bench/README.md). From
+ * then on vsm_bus_take of t takes nothing (0) and vsm_bus_matched gives -1 writers for it.
+ * VSM_EINVAL for another topic or one this process has no reader of. */
+int vsm_bus_drop_reader(vsm_bus *bus, vsm_topic t);
+
+/* Unregister the instance whose key fields `key` holds from this process's writer of topic t:
+ * a transient-local writer frees its sample of it (late readers no longer get it) and every
+ * matched reader sees the instance not alive (vsm_bus_take's alive = 0). */
+int vsm_bus_unregister(vsm_bus *bus, vsm_topic t, const void *key);
+
 /* Publish one sample of the topic's IDL type. A lockstep write that cannot go out at once (the
  * writer waits for acknowledgements) is retried for up to 5 s, then VSM_ETIMEOUT. */
 int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);

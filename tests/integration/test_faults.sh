@@ -95,6 +95,38 @@ done
 lim=$(lease_times 1 6 | cut -d. -f1) # the lease, then the exits
 check "they noticed within a few seconds ($((SECONDS - t0)) s <= $lim s, not the 60 s start timeout)" test $((SECONDS - t0)) -le "$lim"
 
+# 2c. the coordinator killed while a node that is wired up and ready waits for its first
+# grant (a 6-ring without node 6: node 3's two-hop neighbourhood 1, 2, 4, 5 is all there, the
+# others wait for 6). Node 3 has deleted its Config reader by then: the Tick writer it has
+# matched going away is how it knows.
+"$SRC/scenarios/make_network.sh" --topology ring --nodes 6 --steps 100 --out "$TMP/ring6.json" >/dev/null
+"$BIN/vsm-coordinator" "$TMP/ring6.json" --out "$TMP/kr" --run 9e --start-timeout 60 --quiet >/dev/null 2>"$TMP/kr.log" &
+cp=$!
+BG_PIDS+=("$cp")
+np=()
+for i in 1 2 3 4 5; do
+  "$BIN/vsm-node" --id "$i" --run 9e --start-timeout 60 --verbose 2>"$TMP/kr-$i.log" &
+  np+=($!)
+  BG_PIDS+=($!)
+done
+wired() { grep -qs "wired up: ready" "$TMP/kr-3.log"; }
+for ((i = 0; i < 300; i++)); do
+  wired && break
+  sleep 0.1
+done
+check "node 3 is wired up and ready (its neighbourhood is all there)" wired
+check "and nodes 1, 2, 4, 5 are not (they wait for node 6)" \
+  bash -c "! grep -qs 'wired up' $TMP/kr-1.log $TMP/kr-2.log $TMP/kr-4.log $TMP/kr-5.log"
+kill -KILL "$cp"
+t0=$SECONDS
+for i in 0 1 2 3 4; do
+  rc=0; wait "${np[$i]}" || rc=$?
+  check "coordinator killed before the first grant: node $((i + 1)) exits 1 (got $rc)" test "$rc" = 1
+  check "and says it lost the coordinator: $(tail -n 1 "$TMP/kr-$((i + 1)).log")" grep -q "lost the coordinator" "$TMP/kr-$((i + 1)).log"
+done
+lim=$(lease_times 1 6 | cut -d. -f1)
+check "they noticed within a few seconds ($((SECONDS - t0)) s <= $lim s, not the 60 s start timeout)" test $((SECONDS - t0)) -le "$lim"
+
 # 3. a node stalled with SIGSTOP: named, nothing waits forever
 "$RS" "$scn" --out "$TMP/st" --run 9c --realtime 1 --step-timeout 2 --quiet >"$TMP/st.out" 2>&1 &
 p=$!
