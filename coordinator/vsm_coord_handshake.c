@@ -49,24 +49,6 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
   vsm_codec_config_release(&cfg);
 }
 
-/* A node (or the relay) that says ready holds its Config and has deleted its Config reader
- * (vsm_node.c): its sample in the writer's transient-local history serves nobody any more.
- * Unregistering it frees it now (Cyclone sizes a Config's sample at 4 kB: 0.5 MB at 118 nodes)
- * instead of at step 0 (coord_drop_handshake_writer); readers still taking Configs (processes
- * not yet wired up) see another's instance go, which they ignore. Failing costs memory only. */
-static void forget_config(coord_ctx *c, uint32_t node, uint64_t nonce) {
-  if (c->config_dropped)
-    return;
-  vsm_Config key;
-  vsm_codec_config_key(node, nonce, &key);
-  const int rc = vsm_bus_unregister(c->bus, VSM_TOPIC_CONFIG, &key);
-  char who[32] = "the relay";
-  if (node)
-    snprintf(who, sizeof who, "node %u", (unsigned)node);
-  if (rc != VSM_OK)
-    VSM_WARN("could not unregister the Config of %s (memory only): %s", who, vsm_strstatus(rc));
-}
-
 /* The relay's Join (node 0): answered with the relay's Config when the plan has a relay and
  * none has joined yet; it is lost, ready and leaving like a node. */
 static void relay_join(coord_ctx *c, const vsm_Join *j, int alive) {
@@ -113,10 +95,9 @@ static void relay_join(coord_ctx *c, const vsm_Join *j, int alive) {
       VSM_ERROR("cannot answer the relay: %s", vsm_strstatus(rc));
     vsm_codec_config_release(&cfg);
   } else if (ns->nonce == j->nonce) {
-    if (j->phase == 1 && !ns->ready) {
+    if (j->phase == 1)
       ns->ready = 1;
-      forget_config(c, 0, j->nonce);
-    } else if (j->phase == 2) {
+    else if (j->phase == 2) {
       ns->left = 1;
       ns->dropped = j->dropped;
     }
@@ -172,9 +153,8 @@ void coord_on_join(void *ctx, const void *sample, int alive, double latency) {
       send_config(c, j, idx, NULL);
     }
   } else if (ns && ns->nonce == j->nonce) {
-    if (j->phase == 1 && !ns->ready) {
+    if (j->phase == 1) {
       ns->ready = 1;
-      forget_config(c, j->node, j->nonce);
     } else if (j->phase == 2 && !ns->left) {
       ns->left = 1;
       ns->dropped = j->dropped;

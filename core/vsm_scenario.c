@@ -1117,6 +1117,10 @@ static int parse_root(vsm_scn_ctx *c, const cJSON *root, vsm_scenario *s) {
     rc = parse_nodes(c, root, s, &tab);
   if (rc == VSM_OK)
     rc = parse_coupling(c, root, s, tab);
+  if (rc == VSM_OK && !s->lossy) { /* no phase shift anywhere: no table of zeros (0.1 MB at 118) */
+    free(s->phi);
+    s->phi = NULL;
+  }
   if (rc == VSM_OK)
     rc = parse_disturbances(c, root, s, tab);
   if (rc == VSM_OK)

@@ -100,7 +100,8 @@ typedef struct {
   size_t n;            /* number of nodes, >= 2 */
   vsm_scn_node *nodes; /* [n], in file order */
   double *K;           /* [n*n] symmetric coupling, row-major by node index, zero diagonal */
-  double *phi;         /* [n*n] symmetric phase shifts, rad (0 where there is no edge) */
+  double *phi;         /* [n*n] symmetric phase shifts, rad (0 where there is no edge);
+                          NULL when none is given (not lossy) */
   bool lossy;          /* some phi != 0 */
   size_t n_dist;
   vsm_scn_disturbance *dist; /* [n_dist], sorted by step (stable: file order within a step) */

@@ -149,9 +149,8 @@ int vsm_node_run(const vsm_node_opts *o) {
   if (node_wait_for(&c, wired_ready, c.start_wait, "all participants of the run to be discovered") !=
       VSM_OK)
     goto out;
-  /* The Config reader goes too, before we say ready (the coordinator then unregisters our
-   * Config, which this reader would take for the coordinator's loss); until the first Tick the
-   * coordinator's Tick writer, matched now, tells us it is there (node_check_coordinator). */
+  /* The Config reader goes too, before we say ready; until the first Tick the coordinator's
+   * Tick writer, matched now, tells us it is there (check_coordinator). */
   if ((rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_CONFIG)) != VSM_OK) {
     VSM_ERROR("cannot delete the Config reader: %s", vsm_strstatus(rc));
     goto out;

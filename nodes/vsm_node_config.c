@@ -26,8 +26,8 @@ void node_on_config(void *ctx, const void *sample, int alive, double latency) {
   node_ctx *c = ctx;
   const vsm_Config *cfg = sample;
   if (!alive) { /* the writer of our Config is gone: the coordinator (this reader is deleted once
-                 we are wired up, before the coordinator may unregister our Config or delete
-                 its writer; from then on its Tick writer says it is there, check_coordinator) */
+                 we are wired up, long before the coordinator deletes its Config writer; from
+                 then on its Tick writer says it is there, check_coordinator) */
     if (c->have_cfg && cfg->node == c->o->id && cfg->nonce == c->nonce)
       c->coord_lost = 1;
     return;

@@ -123,7 +123,7 @@ typedef struct {
   int ticked; /* a Tick of our run came: from then on the Tick writer tells us the coordinator is
                  there (its instances go not alive when it goes) */
   int cfg_dropped; /* wired up, our Config reader deleted: until the first Tick the coordinator
-                      is there while its Tick writer is matched (node_check_coordinator) */
+                      is there while its Tick writer is matched (check_coordinator) */
   char abort_reason[256];
   unsigned long long dropped;
   vsm_Row report[REPORT_BLOCK];

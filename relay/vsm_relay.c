@@ -179,8 +179,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   relay_ctx *c = ctx;
   const vsm_Config *cfg = sample;
   if (!alive) { /* taken only until we are wired up (wait_handshake): the coordinator is gone (it
-                   unregisters our Config once we say ready, and deletes its Config writer
-                   once step 0 is recorded) */
+                   deletes its Config writer only once step 0 is recorded) */
     if (c->have_cfg && cfg->node == 0 && cfg->nonce == c->nonce)
       c->coord_lost = 1;
     return;

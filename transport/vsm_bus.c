@@ -595,13 +595,6 @@ int vsm_bus_drop_reader(vsm_bus *bus, vsm_topic t) {
   return VSM_OK;
 }
 
-int vsm_bus_unregister(vsm_bus *bus, vsm_topic t, const void *key) {
-  if (bus->writer[t] <= 0)
-    return VSM_EINVAL;
-  const int rc = dds_unregister_instance(bus->writer[t], key);
-  return rc < 0 ? fail(bus, rc) : VSM_OK;
-}
-
 /* A writer vsm_bus_drop_writer deleted, made again (empty, the same QoS) for a write. */
 static int remake_writer(vsm_bus *bus, vsm_topic t) {
   if (!(bus->dropped & VSM_BIT(t)))

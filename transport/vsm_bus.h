@@ -150,11 +150,6 @@ int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t);
  * VSM_EINVAL for another topic or one this process has no reader of. */
 int vsm_bus_drop_reader(vsm_bus *bus, vsm_topic t);
 
-/* Unregister the instance whose key fields `key` holds from this process's writer of topic t:
- * a transient-local writer frees its sample of it (late readers no longer get it) and every
- * matched reader sees the instance not alive (vsm_bus_take's alive = 0). */
-int vsm_bus_unregister(vsm_bus *bus, vsm_topic t, const void *key);
-
 /* Publish one sample of the topic's IDL type. A lockstep write that cannot go out at once (the
  * writer waits for acknowledgements) is retried for up to 5 s, then VSM_ETIMEOUT. */
 int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample);

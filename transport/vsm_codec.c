@@ -113,11 +113,6 @@ void vsm_codec_config_reject(uint32_t node, uint64_t nonce, uint32_t run, const 
   cfg->reason = (char *)reason;
 }
 
-void vsm_codec_config_key(uint32_t node, uint64_t nonce, vsm_Config *cfg) {
-  vsm_codec_config_reject(node, nonce, 0, "", cfg);
-  cfg->status = 0;
-}
-
 void vsm_codec_config_release(vsm_Config *cfg) {
   free(cfg->neighbors._buffer);
   cfg->neighbors._buffer = NULL;

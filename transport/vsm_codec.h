@@ -68,8 +68,6 @@ int vsm_codec_config_relay(const vsm_plan *plan, uint64_t nonce, uint32_t run,
 /* A refusal: status 1 and the reason (not copied: it must outlive the write). */
 void vsm_codec_config_reject(uint32_t node, uint64_t nonce, uint32_t run, const char *reason,
                              vsm_Config *out);
-/* Only the key (node, nonce): what vsm_bus_unregister needs of a Config. */
-void vsm_codec_config_key(uint32_t node, uint64_t nonce, vsm_Config *out);
 void vsm_codec_config_release(vsm_Config *cfg);
 int vsm_codec_config_decode(const vsm_Config *in, vsm_node_config *out);
 void vsm_codec_node_config_free(vsm_node_config *c);

@@ -218,9 +218,9 @@ static void fz_check_scenario(fz_ctx *c, const vsm_scenario *s) {
       double k = s->K[i * n + j];
       FZ_REQUIRE(c, k >= 0.0 && isfinite(k), "K[%zu][%zu] %g", i, j, k);
       FZ_REQUIRE(c, k == s->K[j * n + i], "K not symmetric at %zu,%zu", i, j);
-      FZ_REQUIRE(c, s->phi[i * n + j] == s->phi[j * n + i] && fabs(s->phi[i * n + j]) < 1.5708 &&
-                     (k != 0.0 || s->phi[i * n + j] == 0.0),
-                 "phi[%zu][%zu] %g", i, j, s->phi[i * n + j]);
+      const double ph = s->phi ? s->phi[i * n + j] : 0.0, phT = s->phi ? s->phi[j * n + i] : 0.0;
+      FZ_REQUIRE(c, ph == phT && fabs(ph) < 1.5708 && (k != 0.0 || ph == 0.0), "phi[%zu][%zu] %g",
+                 i, j, ph);
     }
     FZ_REQUIRE(c, s->K[i * n + i] == 0.0, "K[%zu][%zu] (self loop) %g", i, i, s->K[i * n + i]);
     if (c->bad)
@@ -280,7 +280,7 @@ static void fz_check_equilibrium(fz_ctx *c, const vsm_plan *pl, const double *P,
     double pe = P[i] + (gamma != 0.0 ? gamma * omega_ref : 0.0) - alpha * ws, sum = 0.0;
     for (size_t j = 0; j < n; j++)
       if (s->K[i * n + j] != 0.0)
-        sum += s->K[i * n + j] * sin(theta[i] - theta[j] - s->phi[i * n + j]);
+        sum += s->K[i * n + j] * sin(theta[i] - theta[j] - (s->phi ? s->phi[i * n + j] : 0.0));
     FZ_REQUIRE(c, fabs(pe - sum) <= FZ_EQ_TOL, "%s: power residual %g at node %zu accepted", what,
                pe - sum, i);
     g += pl->coi_w[i] * theta[i];

@@ -149,7 +149,7 @@ static void fleet_rhs(const fleet *f, const double *x, const double *seen, doubl
     double S = 0.0;
     for (size_t j = 0; j < n; j++)
       if (j != i && f->run.s.K[i * n + j] != 0.0)
-        S += f->run.s.K[i * n + j] * sin(y[i].theta - seen[j] - f->run.s.phi[i * n + j]);
+        S += f->run.s.K[i * n + j] * sin(y[i].theta - seen[j] - (f->run.s.phi ? f->run.s.phi[i * n + j] : 0.0));
     vsm_model_rhs(&f->run.plan.params[i], &y[i], f->run.plan.P0[i], S, f->run.s.omega_ref, &d);
     out[c] = *vsm_law_component(&d, f->st[c].kind);
   }
