@@ -18,6 +18,7 @@
 
 #define MAX_NODES 1024
 #define MAX_FIELDS 16
+#define SPEC_LINE_MAX 2048 /* characters of a spec line, its newline and NUL included */
 #define KILL_AFTER 2.0 /* s after the first forwarded signal: SIGKILL to the nodes still running */
 #define ORPHAN_GRACE 3.0 /* s the nodes get to end on their own (the coordinator's ABORT) once the
                             launcher died, before they are sent SIGTERM */
@@ -262,41 +263,82 @@ int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
   struct stat st;
   if (stat(dir, &st) != 0 || !S_ISDIR(st.st_mode))
     return fail("the status directory %s does not exist", dir);
+  /* The spec is read into one buffer of its own size and the lines parsed in place: every
+   * child inherits the spawner's touched pages and counts them in its RSS (two fixed tables of
+   * 1024 lines, 2 kB each, were 0.3 MB of every child at 118 nodes). */
   FILE *f = fopen(spec, "r");
   if (!f)
     return fail("cannot read the spec file %s", spec);
-  static spawn_line lines[MAX_NODES];
-  static char buf[MAX_NODES][2048];
-  int n = 0;
-  long lineno = 0;
-  while (n < MAX_NODES && fgets(buf[n], sizeof buf[n], f)) {
-    lineno++;
-    const size_t len = strcspn(buf[n], "\n");
-    if (!buf[n][len] && !feof(f)) {
-      fclose(f);
-      return fail("spec line %ld is longer than %zu characters", lineno, sizeof buf[n] - 2);
+  size_t cap = 4096, len = 0;
+  char *text = malloc(cap);
+  for (size_t got; text && (got = fread(text + len, 1, cap - len - 1, f)) > 0;) {
+    len += got;
+    if (len + 1 == cap && len < (size_t)MAX_NODES * SPEC_LINE_MAX) {
+      char *t = realloc(text, 2 * cap);
+      if (!t)
+        free(text);
+      text = t;
+      cap *= 2;
+    } else if (len + 1 == cap) {
+      break; /* over MAX_NODES full lines: the count below says so */
     }
-    buf[n][len] = 0;
-    if (!buf[n][0])
-      continue;
-    if (parse_line(buf[n], &lines[n], lineno) != 0) {
-      fclose(f);
-      return 2;
-    }
-    const int named = is_coordinator(&lines[n]) || is_relay(&lines[n]);
-    for (int i = 0; named && i < n; i++) /* one of each: the coordinator's descriptors are its */
-      if (!strcmp(lines[i].id, lines[n].id)) {
-        fclose(f);
-        return fail("spec line %ld: a second %s", lineno, lines[n].id);
-      }
-    n++;
   }
-  const int more = !feof(f);
+  const int read_err = ferror(f);
   fclose(f);
-  if (more)
-    return fail("%s holds more than %d nodes", spec, MAX_NODES);
-  if (n == 0)
-    return fail("%s names no node", spec);
+  if (!text)
+    return fail("out of memory reading the spec file %s", spec);
+  if (read_err) {
+    free(text);
+    return fail("cannot read the spec file %s", spec);
+  }
+  text[len] = 0;
+  size_t n_lines = 1;
+  for (size_t i = 0; i < len; i++)
+    n_lines += text[i] == '\n';
+  spawn_line *lines = calloc(n_lines < MAX_NODES ? n_lines : MAX_NODES, sizeof *lines);
+  if (!lines) {
+    free(text);
+    return fail("out of memory reading the spec file %s", spec);
+  }
+  int n = 0, more = 0, bad = 0;
+  long lineno = 0;
+  for (char *p = text; *p;) {
+    char *nl = strchr(p, '\n');
+    if (nl)
+      *nl = 0;
+    lineno++;
+    if (strlen(p) > SPEC_LINE_MAX - 2) {
+      bad = fail("spec line %ld is longer than %d characters", lineno, SPEC_LINE_MAX - 2);
+      break;
+    }
+    if (*p) {
+      if (n == MAX_NODES) {
+        more = 1;
+        break;
+      }
+      if ((bad = parse_line(p, &lines[n], lineno)) != 0)
+        break;
+      const int named = is_coordinator(&lines[n]) || is_relay(&lines[n]);
+      for (int i = 0; named && i < n && !bad; i++) /* one of each: the coordinator's descriptors are its */
+        if (!strcmp(lines[i].id, lines[n].id))
+          bad = fail("spec line %ld: a second %s", lineno, lines[n].id);
+      if (bad)
+        break;
+      n++;
+    }
+    if (!nl)
+      break;
+    p = nl + 1;
+  }
+  if (!bad && more)
+    bad = fail("%s holds more than %d nodes", spec, MAX_NODES);
+  if (!bad && n == 0)
+    bad = fail("%s names no node", spec);
+  if (bad) {
+    free(lines);
+    free(text);
+    return bad;
+  }
   struct sigaction sa;
   memset(&sa, 0, sizeof sa);
   sa.sa_handler = on_signal; /* no SA_RESTART: waitpid returns to forward it */
@@ -412,5 +454,7 @@ int vsm_spawn_main(int argc, char **argv, const vsm_spawn_mains *m) {
             n, (double)ru.ru_maxrss / 1024.0,
             top < 0 || is_coordinator(&lines[top]) || is_relay(&lines[top]) ? "" : "node ",
             top < 0 ? "none" : lines[top].id, (double)top_rss / 1024.0);
+  free(lines);
+  free(text);
   return rc;
 }

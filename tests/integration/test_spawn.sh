@@ -58,6 +58,16 @@ refused "a coordinator line keeping descriptor 2" "coordinator$T-$T$TMP/c.log$T@
 refused "a spec line without a log" "1$T-" "spec line 1: want ID<TAB>CPU<TAB>LOG"
 refused "a second coordinator line" "coordinator$T-$T$TMP/c.log$T@$TMP/args"$'\n'"coordinator$T-$T$TMP/d.log$T@$TMP/args" \
   "spec line 2: a second coordinator"
+refused "a line over 2046 characters" "1$T-$T$TMP/$(printf '%02040d' 0)" "spec line 1 is longer than 2046 characters"
+refused "a spec of blank lines" $'\n\n' "names no node"
+refused "a bad line after blank lines" $'\n\n'"x$T-$T$TMP/n.log" "spec line 3: the node id must be a positive integer"
+# the spec as written without a final newline: read whole (its one node runs; a status is recorded)
+printf '1\t-\t%s' "$TMP/nonl.log" >"$TMP/nonl.spec"
+rm -rf "$TMP/st3" && mkdir -p "$TMP/st3"
+out=$("$BIN/vsm-node" --spawn "$TMP/nonl.spec" "$TMP/st3" --domain "$VSM_DOMAIN" --start-timeout 0.1 2>&1) && rc=0 || rc=$?
+check "a spec without a final newline is read whole: node 1 started ($(head -c 120 <<<"$out"))" \
+  grep -q "^1 [0-9]" <<<"$out"
+check "... and its status recorded" test -n "$(ls "$TMP/st3")"
 # a coordinator whose arguments cannot be read: its status is 2, and the spawner says why
 printf 'coordinator\t-\t%s\t@%s\n' "$TMP/c.log" "$TMP/no-such-args" >"$TMP/noargsfile.spec"
 rm -rf "$TMP/st2" && mkdir -p "$TMP/st2"
