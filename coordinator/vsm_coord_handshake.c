@@ -218,8 +218,8 @@ int coord_publish_network(coord_ctx *c) {
  * local histories then serve nobody and are the coordinator's memory (at 118 all-to-all the
  * Configs 8 KB a node, the Network 0.3 MB): each writer goes, a discovery message per peer
  * (replacing the samples would be one per instance and reader, 118 x 119 for the Configs).
- * The nodes and the relay ignore a Network that goes; a node takes its Config's going for the
- * coordinator's loss only before its first grant (node_on_config). A refusal later (a stray
+ * The nodes and the relay deleted their readers of both before they said ready, so nothing
+ * of this reaches them (only a process still starting, which is then refused). A refusal later (a stray
  * Join) makes the Config writer again (vsm_bus_drop_writer). Failing costs memory only. */
 int coord_drop_handshake_writer(coord_ctx *c, vsm_topic t) {
   const int rc = vsm_bus_drop_writer(c->bus, t);

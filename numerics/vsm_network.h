@@ -41,11 +41,11 @@ typedef struct {
   int zoh;                   /* hold neighbours' step-start angles over the step (see vsm_rk4.h) */
 } vsm_network;
 
-/* Set up with initial states y0[n] and powers P0[n]. Pointers p, nb_* must outlive net. */
 /* The row of entry k of a CSR layout with n rows (off[n + 1], k < off[n]): the i with
  * off[i] <= k < off[i + 1] (rows without entries are skipped). Binary search. */
 size_t vsm_csr_row(const size_t *off, size_t n, size_t k);
 
+/* Set up with initial states y0[n] and powers P0[n]. Pointers p, nb_* must outlive net. */
 int vsm_network_init(vsm_network *net, size_t n, double h, const vsm_node_params *p,
                      const size_t *nb_off, const size_t *nb_idx, const double *nb_K,
                      const vsm_node_state *y0, const double *P0);

@@ -568,8 +568,11 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
   return rc;
 }
 
+/* The handshake topics whose endpoints go once they have served (Config and Network). */
+static int droppable(vsm_topic t) { return t == VSM_TOPIC_CONFIG || t == VSM_TOPIC_NETWORK; }
+
 int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t) {
-  if ((t != VSM_TOPIC_CONFIG && t != VSM_TOPIC_NETWORK) || bus->writer[t] <= 0)
+  if (!droppable(t) || bus->writer[t] <= 0)
     return VSM_EINVAL;
   /* a writer with unacknowledged samples would linger in dds_delete (up to Cyclone's 1 s
    * WriterLingerDuration): not now */
@@ -584,7 +587,7 @@ int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t) {
 }
 
 int vsm_bus_drop_reader(vsm_bus *bus, vsm_topic t) {
-  if ((t != VSM_TOPIC_CONFIG && t != VSM_TOPIC_NETWORK) || bus->reader[t] <= 0)
+  if (!droppable(t) || bus->reader[t] <= 0)
     return VSM_EINVAL;
   int rc = dds_delete(bus->reader[t]); /* its read condition (and waitset attachment) with it */
   if (rc < 0)

@@ -109,12 +109,7 @@ for i in 1 2 3 4 5; do
   np+=($!)
   BG_PIDS+=($!)
 done
-wired() { grep -qs "wired up: ready" "$TMP/kr-3.log"; }
-for ((i = 0; i < 300; i++)); do
-  wired && break
-  sleep 0.1
-done
-check "node 3 is wired up and ready (its neighbourhood is all there)" wired
+check "node 3 is wired up and ready (its neighbourhood is all there)" wait_log "$TMP/kr-3.log" "wired up: ready" 30
 check "and nodes 1, 2, 4, 5 are not (they wait for node 6)" \
   bash -c "! grep -qs 'wired up' $TMP/kr-1.log $TMP/kr-2.log $TMP/kr-4.log $TMP/kr-5.log"
 kill -KILL "$cp"

@@ -49,9 +49,9 @@ check "the run is unharmed by the refused processes" "$BIN/vsm-compare" "$TMP/ru
 
 # 4. after the first step the coordinator deletes its Config writer (its history is memory
 # only): a process claiming a taken id mid-run is still refused, through a writer made again,
-# and the nodes, whose Config's writer went away, go on with the run. Paced (10 s) so that the
-# refusal comes well before the end; node 3 drives its lockstep from the waitset, so its main
-# thread takes its Config going away mid-run (the listener-driven nodes see it at the end).
+# and the nodes go on with the run (they deleted their Config readers before they said ready,
+# so the writer's going reaches none of them; node 3 drives its lockstep from the waitset, the
+# others from the listener). Paced (10 s) so that the refusal comes well before the end.
 run4=5a2
 "$BIN/vsm-coordinator" "$scn" --out "$TMP/run4" --run "$run4" --realtime 0.4 --quiet --verbose 2>"$TMP/coord4.log" &
 coord=$!
