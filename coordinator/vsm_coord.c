@@ -129,6 +129,7 @@ static int wire(coord_ctx *c) {
              (unsigned)o->domain, vsm_ports_discovery(o->domain, 0),
              vsm_ports_discovery(o->domain, nix - 1) + 1, lo, hi, vsm_ports_highest_below(nix, lo));
   c->hop = c->plan->exchange == VSM_EXCHANGE_ONE_ROUND;
+  c->bridged = vsm_bus_bridged();
   /* the lockstep topics this run has (the one-round exchange has no Stage), for strangers */
   const unsigned steptopics = VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_STATE) |
                               VSM_BIT(VSM_TOPIC_REPORT) | (c->hop ? 0u : VSM_BIT(VSM_TOPIC_STAGE));
@@ -146,6 +147,9 @@ static int wire(coord_ctx *c) {
   c->exchange = c->exchange_buf;
   VSM_INFO("exchange: %s, %s (%s)", vsm_exchange_name(c->plan->exchange),
            c->plan->relay ? "through the relay" : "direct", c->plan->relay_why);
+  if (c->bridged)
+    VSM_INFO("bridged: the relay carries the Joins, Configs, Network, Ticks and Reports of the "
+             "%zu nodes, which this coordinator does not discover (the launcher's layout)", c->n);
   coord_announce(c, 0);
   if (c->final >= 0)
     VSM_INFO("run %08x: scenario %s, %zu nodes, %lld steps, domain %u; waiting for nodes",

@@ -140,7 +140,7 @@ void coord_missing_nodes(coord_ctx *c, int what, char *buf, size_t len) {
                             : what == 1 ? !rl->ready
                             : what == 2 ? rl->nonce && !(rl->left || rl->lost)
                                         : 0;
-  if (c->plan->relay && relay_missing && used + 16 < len)
+  if ((c->plan->relay || c->bridged) && relay_missing && used + 16 < len)
     snprintf(buf + used, len - used, "%sthe relay", used ? " and " : "");
 }
 

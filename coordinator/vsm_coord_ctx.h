@@ -105,6 +105,9 @@ typedef struct {
   double startup_seconds;    /* launch to clock start; -1 until the clock starts */
   int hop;                   /* the one-round exchange (Network published) */
   node_slot relay;           /* the run's relay (plan->relay): a member like a node, Join node 0 */
+  int bridged;               /* the relay carries the handshake and the clock: the launcher's
+                                layout hides the nodes from us ($VSM_DDS_BRIDGE=1; docs/protocol.md,
+                                section 2, "Bridged runs") */
   char exchange_buf[48];     /* "one-round, relay" */
   const char *exchange;      /* summary.json "exchange": one-round, two-round, four-round, zoh */
   unsigned long long trace_dropped; /* trace samples an observer was too slow to take */

@@ -49,18 +49,33 @@ static void send_config(coord_ctx *c, const vsm_Join *j, long idx, const char *r
   vsm_codec_config_release(&cfg);
 }
 
+static void lose_relay(coord_ctx *c) {
+  node_slot *ns = &c->relay;
+  ns->lost = 1;
+  if (!c->lost_any)
+    snprintf(c->lost_msg, sizeof c->lost_msg, "the relay (pid %d) was lost at step %lld",
+             (int)ns->pid, c->next_rec);
+  c->lost_any = 1;
+}
+
+/* A bridged run's node instances go with the relay's Join writer: its loss, not theirs (the
+ * relay unregisters a lost node's instance and keeps its writer). */
+static int bridge_gone(coord_ctx *c) {
+  int r, w, rr, rw;
+  if (!c->bridged || !c->relay.nonce || c->relay.left)
+    return 0;
+  return c->relay.lost ||
+         (vsm_bus_matched(c->bus, VSM_TOPIC_JOIN, &r, &w) == VSM_OK && w == 0) ||
+         (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &rr, &rw) == VSM_OK && rw == 0);
+}
+
 /* The relay's Join (node 0): answered with the relay's Config when the plan has a relay and
  * none has joined yet; it is lost, ready and leaving like a node. */
 static void relay_join(coord_ctx *c, const vsm_Join *j, int alive) {
   node_slot *ns = &c->relay;
   if (!alive) {
-    if (ns->nonce == j->nonce && !ns->left && !ns->lost) {
-      ns->lost = 1;
-      if (!c->lost_any)
-        snprintf(c->lost_msg, sizeof c->lost_msg, "the relay (pid %d) was lost at step %lld",
-                 (int)ns->pid, c->next_rec);
-      c->lost_any = 1;
-    }
+    if (ns->nonce == j->nonce && !ns->left && !ns->lost)
+      lose_relay(c);
     return;
   }
   if (j->run != 0 && j->run != c->run)
@@ -68,7 +83,7 @@ static void relay_join(coord_ctx *c, const vsm_Join *j, int alive) {
   if (j->phase == 0) {
     char why[160];
     vsm_Config cfg;
-    if (!c->plan->relay) {
+    if (!c->plan->relay && !c->bridged) {
       snprintf(why, sizeof why, "run %08x has no relay (its exchange is %s)", (unsigned)c->run,
                vsm_exchange_name(c->plan->exchange));
       VSM_WARN("refused a relay (pid %d): this run has none", (int)j->pid);
@@ -87,6 +102,8 @@ static void relay_join(coord_ctx *c, const vsm_Join *j, int alive) {
         return;
       }
       cfg.realtime = c->o->realtime;
+      if (c->bridged)
+        cfg.relay |= 2;
     } else {
       return; /* its hello again: the transient-local Config covers it */
     }
@@ -115,7 +132,11 @@ void coord_on_join(void *ctx, const void *sample, int alive, double latency) {
   long idx = coord_index_of(c, j->node);
   node_slot *ns = idx >= 0 ? &c->nodes[idx] : NULL;
   if (!alive) {
-    if (ns && ns->nonce == j->nonce && !ns->left && !ns->lost) {
+    if (ns && ns->nonce == j->nonce && !ns->left && !ns->lost && bridge_gone(c)) {
+      if (!c->relay.lost)
+        lose_relay(c);
+      ns->lost = 1;
+    } else if (ns && ns->nonce == j->nonce && !ns->left && !ns->lost) {
       ns->lost = 1;
       if (!c->lost_any)
         snprintf(c->lost_msg, sizeof c->lost_msg, "node %u (pid %d) was lost at step %lld",
@@ -172,13 +193,15 @@ int coord_all_ready(coord_ctx *c) {
   for (size_t i = 0; i < c->n; i++)
     if (!c->nodes[i].ready)
       return 0;
-  if (c->plan->relay && !c->relay.ready)
+  if ((c->plan->relay || c->bridged) && !c->relay.ready)
     return 0;
-  int r, w; /* (the relay reads the Ticks too: it computes with their reference) */
-  if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK ||
-      r < (int)c->n + (c->plan->relay ? 1 : 0))
+  /* (the relay reads the Ticks too: it computes with their reference; bridged, it is the one
+   * reader and writer we see, and it said ready once every node's are matched to its own) */
+  int r, w;
+  const int readers = c->bridged ? 1 : (int)c->n + (c->plan->relay ? 1 : 0);
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || r < readers)
     return 0;
-  if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || w < (int)c->n)
+  if (vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &r, &w) != VSM_OK || w < (c->bridged ? 1 : (int)c->n))
     return 0;
   return 1;
 }
@@ -187,7 +210,7 @@ int coord_all_left(coord_ctx *c) {
   for (size_t i = 0; i < c->n; i++)
     if (!c->nodes[i].left && !c->nodes[i].lost)
       return 0;
-  if (c->plan->relay && c->relay.nonce && !c->relay.left && !c->relay.lost)
+  if ((c->plan->relay || c->bridged) && c->relay.nonce && !c->relay.left && !c->relay.lost)
     return 0; /* its goodbye carries the strays it dropped */
   return 1;
 }

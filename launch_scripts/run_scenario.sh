@@ -25,6 +25,10 @@ BUILD_DIR=${VSM_BUILD_DIR:-$repo/build}
 DOMAIN=${VSM_DOMAIN:-0}
 PIN=${VSM_PIN:-on}
 SPAWN=${VSM_SPAWN:-fork}
+BRIDGE=${VSM_BRIDGE:-auto}
+# a run of at least this many nodes is bridged by default (--bridge auto; docs/protocol.md,
+# section 2, "Bridged runs")
+BRIDGE_MIN_NODES=80
 prog=run_scenario.sh
 # shellcheck source=launch_scripts/procs.sh
 source "$here/procs.sh"
@@ -60,6 +64,13 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
                        nodes on 2 cores, faster start-up, a coordinator of 9.0 MB instead of
                        13.6 for 54 nodes; nodes/vsm_spawn.h); exec: one exec per process (also
                        what --stagger > 0 uses)
+  --bridge auto|on|off auto (default, or \$VSM_BRIDGE): runs of $BRIDGE_MIN_NODES nodes or more are bridged:
+                       the relay carries the handshake and the clock between the coordinator
+                       and the nodes, so that only the relay discovers every node (at 118
+                       nodes the coordinator's memory was mostly its proxies of theirs); on:
+                       every run, off: none. Only with the shipped DDS configuration's
+                       discovery layout (not with CYCLONEDDS_URI or --secure); a run without
+                       a relay gets one that only bridges (docs/protocol.md, section 2)
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
   --force-size         run even if the outputs are estimated above 10 GB (refused otherwise)
@@ -116,6 +127,7 @@ while [[ $# -gt 0 ]]; do
     --stagger) need_value "$@"; stagger=$2; shift 2 ;;
     --pin) need_value "$@"; PIN=$2; shift 2 ;;
     --spawn) need_value "$@"; SPAWN=$2; shift 2 ;;
+    --bridge) need_value "$@"; BRIDGE=$2; shift 2 ;;
     --secure) need_value "$@"; secure=$2; shift 2 ;;
     --quiet) quiet=1; shift ;;
     --hosts) need_value "$@"; hosts_file=$2; shift 2 ;;
@@ -135,6 +147,7 @@ if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain mus
 [[ $GRACE =~ ^[0-9]+$ ]] || die_usage "VSM_GRACE must be a whole number of seconds (got '$GRACE')"
 [[ $PIN == on || $PIN == off ]] || die_usage "--pin must be on or off (got '$PIN'; VSM_PIN sets the default)"
 [[ $SPAWN == fork || $SPAWN == exec ]] || die_usage "--spawn must be fork or exec (got '$SPAWN'; VSM_SPAWN sets the default)"
+[[ $BRIDGE == auto || $BRIDGE == on || $BRIDGE == off ]] || die_usage "--bridge must be auto, on or off (got '$BRIDGE'; VSM_BRIDGE sets the default)"
 if [[ -n $run ]] && { ! [[ $run =~ ^[0-9a-fA-F]{1,8}$ ]] || ((16#$run == 0)); }; then
   die_usage "--run must be a non-zero hex number of at most 8 digits (got '$run')"
 fi
@@ -303,6 +316,17 @@ if command -v setsid >/dev/null && [[ $- != *m* ]]; then detach=(setsid); fi
 # A user's own CYCLONEDDS_URI (or --secure) keeps Cyclone's own discovery.
 base=""
 n_procs=$((n_nodes + 1)) # the coordinator and the nodes, and the relay if the run has one
+# a bridged run (--bridge): the relay carries the handshake and the clock, so only it
+# discovers the nodes; a run whose exchange is direct gets a relay that only bridges
+bridge=0 bridge_relay=0
+if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]] &&
+  [[ $BRIDGE == on || ($BRIDGE == auto && n_nodes -ge BRIDGE_MIN_NODES) ]]; then
+  bridge=1
+  if [[ -z $relay_pos ]]; then
+    bridge_relay=1 relay_pos=$((n_nodes + 1)) relay_nbs=""
+    for ((p = 1; p <= n_nodes; p++)); do relay_nbs+="${relay_nbs:+,}$p"; done
+  fi
+fi
 [[ -z $relay_pos ]] || n_procs=$((n_procs + 1))
 # launchers on one domain choose their blocks one at a time, each holding the lock until its
 # processes have bound their ports (a process whose index is taken anyway falls back to a free
@@ -316,16 +340,28 @@ if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]]; then
   base=$("$BUILD_DIR/vsm-ports" --domain "$DOMAIN" --free "$n_procs") || base=""
   [[ -n $base ]] || echo "$prog: warning: no block of $n_procs free participant indices on domain $DOMAIN; every process discovers every other one (slower start)" >&2
 fi
+if [[ -z $base ]] && ((bridge)); then # no layout: everybody discovers everybody, no bridge
+  bridge=0
+  if ((bridge_relay)); then relay_pos="" relay_nbs="" n_procs=$((n_procs - 1)); fi
+fi
 declare -A dds_index=() dds_peers=()
 if [[ -n $base ]]; then
   for id in $ids; do
     peers=$base nbs=${node_nbs[$id]}
+    ((!bridge)) || peers=$((base + relay_pos)) # the relay and its neighbours, not the coordinator
     for p in ${nbs//,/ }; do peers+=",$((base + p))"; done
     dds_index[$id]=$((base + ${node_pos[$id]})) dds_peers[$id]=$peers
   done
   # the coordinator sends discovery to every index: its nodes, and tools (vsm-monitor,
-  # vsm-inject) whenever they started; nodes answer it, tools answer it
+  # vsm-inject) whenever they started; nodes answer it, tools answer it. Bridged, to every
+  # index below the run's block (where tools are: they take the lowest free ones) and to the
+  # relay, never to a node
   dds_index[coordinator]=$base dds_peers[coordinator]='*'
+  if ((bridge)); then
+    peers=$((base + relay_pos))
+    for ((p = 0; p < base; p++)); do peers+=",$p"; done
+    dds_peers[coordinator]=$peers
+  fi
   if [[ -n $relay_pos ]]; then
     peers=$base
     for p in ${relay_nbs//,/ }; do peers+=",$((base + p))"; done
@@ -339,6 +375,7 @@ layout_env() {
   lenv=()
   if [[ -n $base ]]; then
     lenv=("VSM_DDS_INDEX=${dds_index[$1]}" "VSM_DDS_PEERS=${dds_peers[$1]}")
+    ((!bridge)) || [[ $1 != coordinator ]] || lenv+=("VSM_DDS_BRIDGE=1")
   fi
 }
 

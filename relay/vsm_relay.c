@@ -16,6 +16,7 @@
 #include "vsm_codec.h"
 #include "vsm_exchange.h"
 #include "vsm_log.h"
+#include "vsm_relay_bridge.h"
 #include "vsm_status.h"
 
 /* Kinds of bundle: 0 the States, 1..4 the Stages of part 0 (round B), 2, 3, 4 (four-round). */
@@ -89,6 +90,10 @@ typedef struct {
   double *tick_wref;         /* [3 T] */
   long long compute_next;    /* the next step whose States are to be completed */
   double *a1, *a2, *b1, *b2; /* [n] scratch */
+  int exchange_on;           /* the exchange goes through us (Bundles); 0: we only bridge */
+  int bridge;                /* we carry the handshake and the clock (vsm_relay_bridge.h) */
+  int net_reader, join_reader; /* made once our Config says we need them */
+  vsm_bridge br;
   pthread_mutex_t mu;
   pthread_cond_t cv;
 } relay_ctx;
@@ -117,8 +122,10 @@ static long index_of(const relay_ctx *c, uint32_t id) {
 static int set_up(relay_ctx *c, const vsm_node_config *nc) {
   c->n = nc->k;
   c->exchange = nc->exchange;
-  c->kinds = kinds_of(nc->exchange);
-  c->compute = nc->exchange == VSM_EXCHANGE_ONE_ROUND;
+  c->exchange_on = nc->relay;
+  c->bridge = nc->bridge;
+  c->kinds = nc->relay ? kinds_of(nc->exchange) : 0u;
+  c->compute = nc->relay && nc->exchange == VSM_EXCHANGE_ONE_ROUND;
   c->ref_delay = nc->ref_delay;
   c->step_timeout = nc->step_timeout;
   c->dt = nc->dt;
@@ -127,15 +134,18 @@ static int set_up(relay_ctx *c, const vsm_node_config *nc) {
   c->sorted = calloc(c->n + 1, sizeof *c->sorted);
   c->sorted_idx = calloc(c->n + 1, sizeof *c->sorted_idx);
   /* undelayed (the one-round exchange) no node is more than a step ahead of the bundle it
-   * needs; with delays a node may look ahead by up to the coordinator's window */
-  c->R = c->compute ? 16 : ring_size(VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 16);
-  c->ring = calloc((size_t)c->R, sizeof *c->ring);
+   * needs; with delays a node may look ahead by up to the coordinator's window (a relay that
+   * only bridges gathers nothing) */
+  c->R = !c->exchange_on ? 0 : c->compute ? 8 : ring_size(VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 16);
+  c->ring = calloc((size_t)c->R + 1, sizeof *c->ring);
   c->q_cap = (size_t)c->R * N_KINDS;
-  c->q = calloc(c->q_cap, sizeof *c->q);
+  c->q = calloc(c->q_cap + 1, sizeof *c->q);
   if (!c->ids || !c->sorted || !c->sorted_idx || !c->ring || !c->q)
     return VSM_ENOMEM;
   for (size_t i = 0; i < c->n; i++)
     c->ids[i] = nc->nb[i].id;
+  if (c->bridge && vsm_bridge_init(&c->br, c->bus, c->run, c->ids, c->n) != VSM_OK)
+    return VSM_ENOMEM;
   /* ascending ids with their indices (insertion sort: once, and n <= a domain's nodes) */
   for (size_t i = 0; i < c->n; i++) {
     size_t k = i;
@@ -174,14 +184,22 @@ static int set_up(relay_ctx *c, const vsm_node_config *nc) {
   return VSM_OK;
 }
 
-static void on_config(void *ctx, const void *sample, int alive, double latency) {
-  (void)latency;
+static void on_config(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
   relay_ctx *c = ctx;
   const vsm_Config *cfg = sample;
-  if (!alive) { /* taken only until we are wired up (wait_handshake): the coordinator is gone (it
-                   deletes its Config writer only once step 0 is recorded) */
-    if (c->have_cfg && cfg->node == 0 && cfg->nonce == c->nonce)
-      c->coord_lost = 1;
+  if (!alive) { /* before the first Tick the coordinator is gone (it deletes its Config writer
+                   only once step 0 is recorded); taken only until we are wired up, unless we
+                   bridge the run */
+    if (c->have_cfg && cfg->node == 0 && cfg->nonce == c->nonce) {
+      if (!c->ticked)
+        c->coord_lost = 1;
+    } else if (c->bridge) {
+      vsm_bridge_config(&c->br, sd, cfg, 0);
+    }
+    return;
+  }
+  if (c->bridge && cfg->node != 0) {
+    vsm_bridge_config(&c->br, sd, cfg, 1);
     return;
   }
   if (c->have_cfg || cfg->node != 0 || cfg->nonce != c->nonce || (c->o->run && cfg->run != c->o->run))
@@ -190,7 +208,7 @@ static void on_config(void *ctx, const void *sample, int alive, double latency) 
   c->run = cfg->run;
   vsm_node_config nc;
   const int rc = vsm_codec_config_decode(cfg, &nc);
-  if (rc != VSM_OK || nc.rejected || !nc.relay) {
+  if (rc != VSM_OK || nc.rejected || (!nc.relay && !nc.bridge)) {
     c->rejected = 1;
     snprintf(c->reason, sizeof c->reason, "%s",
              rc == VSM_ENOMEM ? "out of memory"
@@ -220,12 +238,22 @@ static void use_network(relay_ctx *c, vsm_wire_network *w) {
   }
   c->net = *w;
   c->have_net = 1;
+  /* a lossless network's phase shifts are all 0: none kept (vsm_coupling_sum_phi takes NULL for
+   * that, with the same bits), 0.1 MB less at 118 nodes all-to-all */
+  size_t e = 0;
+  while (e < c->net.m && c->net.phi[e] == 0.0)
+    e++;
+  if (e == c->net.m) {
+    free(c->net.phi);
+    c->net.phi = NULL;
+  }
 }
 
-static void on_network(void *ctx, const void *sample, int alive, double latency) {
-  (void)latency;
+static void on_network(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
   relay_ctx *c = ctx;
   const vsm_Network *nw = sample;
+  if (c->bridge)
+    vsm_bridge_network(&c->br, sd, nw, alive);
   if (!alive || c->have_net || (c->o->run && nw->run != c->o->run))
     return;
   vsm_wire_network w;
@@ -348,8 +376,8 @@ static void round_a(relay_ctx *c, slot *s, const double wref[3]) {
     const vsm_State *x = &s->st[j];
     const vsm_node_state y = {x->theta, x->omega, x->z, x->p_m};
     double a3, a4;
-    vsm_exchange_round_a(&w->p[j], &y, x->P, k, w->K + w->off[j], w->phi + w->off[j], c->b1, c->b2,
-                         wref, c->dt, &a3, &a4);
+    vsm_exchange_round_a(&w->p[j], &y, x->P, k, w->K + w->off[j], w->phi ? w->phi + w->off[j] : NULL,
+                         c->b1, c->b2, wref, c->dt, &a3, &a4);
     s->an[j] = (vsm_NodeAngles){c->ids[j], x->theta, x->omega, a3, a4};
   }
 }
@@ -464,24 +492,57 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
   }
 }
 
+static void on_join(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
+  relay_ctx *c = ctx;
+  vsm_bridge_join(&c->br, sd, sample, alive);
+}
+
+/* A bridged run's Tick: first on to the nodes, as it came, then ours. */
+static void on_tick_both(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
+  relay_ctx *c = ctx;
+  if (alive)
+    vsm_bridge_tick(&c->br, sd, sample);
+  on_tick(ctx, sample, alive, 0.0);
+}
+
 /* Listener entry points (Cyclone's receive thread). */
 static void on_data(relay_ctx *c, vsm_topic t) {
   pthread_mutex_lock(&c->mu);
-  const int rc = vsm_bus_take(c->bus, t,
-                              t == VSM_TOPIC_STATE   ? on_state
-                              : t == VSM_TOPIC_STAGE ? on_stage
-                                                     : on_tick,
-                              c);
+  const int rc = t == VSM_TOPIC_REPORT              ? vsm_bridge_reports(&c->br)
+                 : t == VSM_TOPIC_TICK && c->bridge ? vsm_bus_take_both(c->bus, t, on_tick_both, c)
+                                                    : vsm_bus_take(c->bus, t,
+                                                      t == VSM_TOPIC_STATE   ? on_state
+                                                      : t == VSM_TOPIC_STAGE ? on_stage
+                                                                             : on_tick,
+                                                      c);
   if (rc < 0)
     fail(c, VSM_EDDS, "DDS read failed (newest step %lld)", c->newest);
   flush(c);
-  if (c->pending || c->ended || c->aborted || c->coord_lost || c->failed || c->lost_node)
+  if (c->pending || c->ended || c->aborted || c->coord_lost || c->failed || c->lost_node ||
+      (c->bridge && vsm_bridge_queued(&c->br)))
     pthread_cond_signal(&c->cv);
   pthread_mutex_unlock(&c->mu);
 }
 static void on_state_data(void *arg) { on_data(arg, VSM_TOPIC_STATE); }
 static void on_stage_data(void *arg) { on_data(arg, VSM_TOPIC_STAGE); }
 static void on_tick_data(void *arg) { on_data(arg, VSM_TOPIC_TICK); }
+static void on_report_data(void *arg) { on_data(arg, VSM_TOPIC_REPORT); }
+
+/* The handshake (main thread): our Config, and in a bridged run the nodes' Joins up and the
+ * coordinator's Configs and Network down. With the lock held while we wait for our Config and
+ * the wiring (no listener runs yet); without it in the lockstep, where a write that waits for
+ * acknowledgements must leave the receive thread free (the bridge locks its own state).
+ * Negative: a read failed. */
+static int pump(relay_ctx *c) {
+  int rc = 0;
+  if (c->join_reader)
+    rc = vsm_bus_take_both(c->bus, VSM_TOPIC_JOIN, on_join, c);
+  if (rc >= 0)
+    rc = vsm_bus_take_both(c->bus, VSM_TOPIC_CONFIG, on_config, c);
+  if (rc >= 0 && c->net_reader)
+    rc = vsm_bus_take_both(c->bus, VSM_TOPIC_NETWORK, on_network, c);
+  return rc;
+}
 
 /* The main thread's half of a write that would have blocked (called with the lock held). */
 static void write_pending(relay_ctx *c) {
@@ -521,6 +582,10 @@ static int publish_join(relay_ctx *c, int phase) {
 
 static int wired(relay_ctx *c) {
   int r, w, n = (int)c->n;
+  if (c->bridge && !vsm_bridge_wired(&c->br))
+    return 0;
+  if (!c->exchange_on)
+    return 1;
   if (vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w) != VSM_OK || w < n)
     return 0;
   if (c->exchange != VSM_EXCHANGE_ONE_ROUND &&
@@ -536,9 +601,17 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
   const double deadline = vsm_cli_now() + timeout;
   for (;;) {
     pthread_mutex_lock(&c->mu);
-    int rc = vsm_bus_take(c->bus, VSM_TOPIC_CONFIG, on_config, c);
-    if (rc >= 0)
-      rc = vsm_bus_take(c->bus, VSM_TOPIC_NETWORK, on_network, c);
+    int rc = pump(c);
+    /* what our Config says we need: the Network (to compute with, or to pass on), the nodes'
+     * Joins (to pass on); made now, their writers' histories still reach them */
+    if (rc >= 0 && c->have_cfg && !c->rejected && (c->compute || c->bridge) && !c->net_reader) {
+      rc = vsm_bus_add_reader(c->bus, VSM_TOPIC_NETWORK) == VSM_OK ? 0 : -1;
+      c->net_reader = rc == 0;
+    }
+    if (rc >= 0 && c->have_cfg && !c->rejected && c->bridge && !c->join_reader) {
+      rc = vsm_bus_add_reader(c->bus, VSM_TOPIC_JOIN) == VSM_OK ? 0 : -1;
+      c->join_reader = rc == 0;
+    }
     if (c->have_cfg && !c->rejected && c->compute && !c->have_net) /* one before our Config */
       for (size_t k = 0; k < c->n_nets && !c->have_net; k++)
         if (c->nets[k].run == c->run) {
@@ -547,13 +620,19 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
           use_network(c, &w);
         }
     if (rc >= 0 && c->joined)
-      rc = vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c);
+      rc = c->bridge ? vsm_bus_take_both(c->bus, VSM_TOPIC_TICK, on_tick_both, c)
+                     : vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c);
     const int done = what == 0 ? c->have_cfg && (c->rejected || !c->compute || c->have_net) : wired(c);
     const int aborted = c->aborted, lost = c->coord_lost;
+    const int bfail = c->br.failed;
     pthread_mutex_unlock(&c->mu);
     if (rc < 0) {
       VSM_ERROR("DDS read failed while waiting for %s", what ? "the run's nodes" : "a configuration");
       return VSM_EDDS;
+    }
+    if (bfail) {
+      VSM_ERROR("%s", c->br.fail_msg);
+      return bfail;
     }
     if (done)
       return VSM_OK;
@@ -576,11 +655,19 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
         VSM_ERROR("timed out after %.1f s waiting for a coordinator's configuration for the relay "
                   "on domain %u%s", timeout, (unsigned)c->o->domain,
                   c->o->run ? " (run given by --run)" : "");
-      } else {
+      } else if (c->exchange_on) {
         int r = -1, w = -1;
         vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w);
         VSM_ERROR("timed out after %.1f s waiting for the run's %zu nodes to be discovered (%d "
                   "of their State writers matched)", timeout, c->n, w < 0 ? 0 : w);
+      } else {
+        int r = -1, w = -1, rr = -1, rw = -1;
+        vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w);
+        vsm_bus_matched(c->bus, VSM_TOPIC_REPORT, &rr, &rw);
+        VSM_ERROR("timed out after %.1f s waiting for the run's %zu nodes to be discovered (%d "
+                  "of their Tick readers, %d of their Report writers matched; the coordinator's "
+                  "Tick writer %s)", timeout, c->n, r < 0 ? 0 : r, rw < 0 ? 0 : rw,
+                  w > 0 ? "matched" : "not matched");
       }
       return VSM_ETIMEOUT;
     }
@@ -620,18 +707,26 @@ static void missing(relay_ctx *c, char *buf, size_t len, long long *step, int *k
 /* The lockstep: the listeners do the work; the main thread writes what would have blocked and
  * watches. 0: the run ended, negative: failed or aborted (logged). */
 static int relay_lockstep(relay_ctx *c) {
-  if (vsm_bus_listen(c->bus, VSM_TOPIC_STATE, on_state_data, c) != VSM_OK ||
-      (c->exchange != VSM_EXCHANGE_ONE_ROUND &&
-       vsm_bus_listen(c->bus, VSM_TOPIC_STAGE, on_stage_data, c) != VSM_OK) ||
+  const int stages = c->exchange_on && c->exchange != VSM_EXCHANGE_ONE_ROUND;
+  if ((c->exchange_on && vsm_bus_listen(c->bus, VSM_TOPIC_STATE, on_state_data, c) != VSM_OK) ||
+      (stages && vsm_bus_listen(c->bus, VSM_TOPIC_STAGE, on_stage_data, c) != VSM_OK) ||
+      (c->bridge && vsm_bus_listen(c->bus, VSM_TOPIC_REPORT, on_report_data, c) != VSM_OK) ||
       vsm_bus_listen(c->bus, VSM_TOPIC_TICK, on_tick_data, c) != VSM_OK) {
     VSM_ERROR("cannot attach the relay's listeners");
     return VSM_EDDS;
   }
   /* what arrived before the listeners */
-  on_data(c, VSM_TOPIC_STATE);
-  if (c->exchange != VSM_EXCHANGE_ONE_ROUND)
+  if (c->exchange_on)
+    on_data(c, VSM_TOPIC_STATE);
+  if (stages)
     on_data(c, VSM_TOPIC_STAGE);
+  if (c->bridge)
+    on_data(c, VSM_TOPIC_REPORT);
   on_data(c, VSM_TOPIC_TICK);
+  /* a bridged run's end: the nodes' goodbyes (their latencies) still go up through us, so we
+   * leave when every node has left or is lost, or after this long */
+  const double end_wait = 2.0 * vsm_bus_lease_s() + 2.0;
+  double end_since = 0.0;
   /* no deadline of its own beyond the nodes' (the coordinator names a stuck step first; a
    * lost coordinator is seen by its lease): twice theirs, with the pacing's slack */
   const double limit = 4.0 * c->step_timeout + (c->realtime > 0 ? 2.0 * c->dt / c->realtime : 0.0);
@@ -651,6 +746,38 @@ static int relay_lockstep(relay_ctx *c) {
       VSM_ERROR("%s", c->fail_msg);
       rc = c->failed;
       break;
+    }
+    if (c->bridge) {
+      /* the handshake's writes may wait for acknowledgements, which the receive thread
+       * processes (our listeners take the lock there): without the lock */
+      pthread_mutex_unlock(&c->mu);
+      const int prc = pump(c);
+      vsm_bridge_flush(&c->br);
+      vsm_bridge_trim(&c->br);
+      pthread_mutex_lock(&c->mu);
+      if (prc < 0) {
+        VSM_ERROR("DDS read failed while passing on the handshake");
+        rc = VSM_EDDS;
+        break;
+      }
+      if (c->br.failed) {
+        VSM_ERROR("%s", c->br.fail_msg);
+        rc = c->br.failed;
+        break;
+      }
+    }
+    if (c->ended || c->aborted) {
+      if (end_since == 0.0)
+        end_since = now;
+      if (c->bridge && !vsm_bridge_all_done(&c->br) && now - end_since < end_wait) {
+        pthread_mutex_unlock(&c->mu);
+        nanosleep(&(struct timespec){0, 10 * 1000 * 1000}, NULL);
+        pthread_mutex_lock(&c->mu);
+        continue;
+      }
+      if (c->bridge && !vsm_bridge_all_done(&c->br))
+        VSM_WARN("%zu of %zu nodes had neither left nor been lost %.1f s after the end",
+                 c->n - c->br.n_done, c->n, end_wait);
     }
     if (c->ended)
       break;
@@ -725,6 +852,7 @@ static void release(relay_ctx *c) {
   free(c->b1);
   free(c->b2);
   vsm_codec_network_free(&c->net);
+  vsm_bridge_free(&c->br);
   for (size_t k = 0; k < c->n_nets; k++)
     vsm_codec_network_free(&c->nets[k]);
   free(c->ids);
@@ -744,8 +872,14 @@ int vsm_relay_run(const vsm_relay_opts *o) {
   const int nl = snprintf(name, sizeof name, "vsm-relay");
   if (o->run)
     snprintf(name + nl, sizeof name - (size_t)nl, " run %08x", (unsigned)o->run);
-  if ((rc = vsm_bus_open(&c.bus, o->domain, name, VSM_BIT(VSM_TOPIC_CONFIG) | VSM_BIT(VSM_TOPIC_NETWORK),
-                         VSM_BIT(VSM_TOPIC_JOIN))) != VSM_OK) {
+  /* a bridged run has us read and write the same topics: never our own samples */
+  vsm_bus_ignore_local();
+  /* the Network and the nodes' Joins only once our Config says we need them (wait_handshake);
+   * the Config and Network writers only if we bridge the run (their first write makes them) */
+  if ((rc = vsm_bus_open(&c.bus, o->domain, name, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
+          VSM_OK ||
+      (rc = vsm_bus_defer_writer(c.bus, VSM_TOPIC_CONFIG)) != VSM_OK ||
+      (rc = vsm_bus_defer_writer(c.bus, VSM_TOPIC_NETWORK)) != VSM_OK) {
     VSM_ERROR("cannot open DDS domain %u: %s", (unsigned)o->domain,
               vsm_bus_error(c.bus) ? vsm_bus_error(c.bus) : vsm_strstatus(rc));
     goto out;
@@ -765,28 +899,32 @@ int vsm_relay_run(const vsm_relay_opts *o) {
     goto out;
   }
   /* the Network is in hand (or not needed), and the Config reader goes once we are wired up:
-   * as a node's (vsm_node.c), so nobody keeps proxies of them */
-  if ((rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_NETWORK)) != VSM_OK) {
+   * as a node's (vsm_node.c), so nobody keeps proxies of them; a bridge keeps both, to pass
+   * on what comes later (a refusal, the writers' going) */
+  if (!c.bridge && c.net_reader && (rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_NETWORK)) != VSM_OK) {
     VSM_ERROR("cannot delete the Network reader: %s", vsm_strstatus(rc));
     goto out;
   }
-  VSM_DEBUG("relay of run %08x: %zu nodes, %s exchange", (unsigned)c.run, c.n,
-            vsm_exchange_name(c.exchange));
+  VSM_DEBUG("relay of run %08x: %zu nodes, %s exchange%s%s", (unsigned)c.run, c.n,
+            vsm_exchange_name(c.exchange), c.exchange_on ? " through us" : " (direct)",
+            c.bridge ? "; bridging the handshake and the clock" : "");
   const unsigned rd = VSM_BIT(VSM_TOPIC_STATE) |
                       (c.exchange != VSM_EXCHANGE_ONE_ROUND ? VSM_BIT(VSM_TOPIC_STAGE) : 0u);
-  if ((rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_TICK), 0)) != VSM_OK ||
-      (rc = vsm_bus_route_node(c.bus, c.run, 0, c.ids, c.n, rd, VSM_BIT(VSM_TOPIC_BUNDLE))) != VSM_OK) {
+  const unsigned bridged = c.bridge ? VSM_BIT(VSM_TOPIC_TICK) | VSM_BIT(VSM_TOPIC_REPORT) : 0u;
+  if ((rc = vsm_bus_join_run(c.bus, c.run, VSM_BIT(VSM_TOPIC_TICK) | bridged, bridged)) != VSM_OK ||
+      (c.exchange_on &&
+       (rc = vsm_bus_route_node(c.bus, c.run, 0, c.ids, c.n, rd, VSM_BIT(VSM_TOPIC_BUNDLE))) != VSM_OK)) {
     VSM_ERROR("cannot join run %08x: %s", (unsigned)c.run, vsm_strstatus(rc));
     goto out;
   }
   c.joined = 1;
   if (wait_handshake(&c, 1, o->start_timeout + 0.5 * (double)c.n) != VSM_OK)
     goto out;
-  if ((rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_CONFIG)) != VSM_OK) {
+  if (!c.bridge && (rc = vsm_bus_drop_reader(c.bus, VSM_TOPIC_CONFIG)) != VSM_OK) {
     VSM_ERROR("cannot delete the Config reader: %s", vsm_strstatus(rc));
     goto out;
   }
-  c.cfg_dropped = 1;
+  c.cfg_dropped = 1; /* (a bridge's is still there: wired up, either way) */
   if ((rc = publish_join(&c, 1)) != VSM_OK) {
     VSM_ERROR("cannot report ready: %s", vsm_strstatus(rc));
     goto out;
@@ -798,12 +936,23 @@ int vsm_relay_run(const vsm_relay_opts *o) {
              c.dropped_foreign);
   struct rusage ru;
   if (getrusage(RUSAGE_SELF, &ru) == 0)
-    VSM_INFO("%llu bundles up to step %lld; max RSS %.1f MB; CPU %.3f s user + %.3f s system; "
-             "%llu writes waited", c.bundles, c.newest, (double)ru.ru_maxrss / 1024.0,
+    VSM_INFO("%llu bundles up to step %lld; passed on %llu Joins, %llu Configs, %llu Ticks, %llu "
+             "Reports; max RSS %.1f MB; CPU %.3f s user + %.3f s system; "
+             "%llu writes waited", c.bundles, c.newest, c.br.joins, c.br.configs, c.br.ticks,
+             c.br.reports, (double)ru.ru_maxrss / 1024.0,
              (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec,
              (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec, c.pending_writes);
   publish_join(&c, 2);
   status = 0;
+#ifndef __SANITIZE_ADDRESS__
+  /* Done: once the coordinator has our goodbye (and the nodes' we passed on), the process ends
+   * without taking its participant down. That deletes a proxy of every node's participant and
+   * endpoints (a gc request each, 1,900 of them at 118 nodes: 0.2 MB more of the relay's
+   * peak RSS, bench/README.md); the coordinator is past needing us, and the others see our
+   * lease end. Sanitized builds go the long way, so that the leak check sees everything. */
+  if (vsm_bus_wait_acks(c.bus, VSM_TOPIC_JOIN, 1.0) == VSM_OK)
+    _exit(0);
+#endif
 out:
   vsm_bus_close(c.bus);
   release(&c);

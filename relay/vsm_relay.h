@@ -15,7 +15,12 @@
  * writer and reader are matched, and leaves with a Join when the coordinator ends the run. A
  * relay that dies or stalls is lost to the coordinator by its lease, which aborts the run
  * naming it. Bundles are written in Cyclone's receive thread as the last sample of one
- * arrives; a write that would block is left to the main thread, as in the node. */
+ * arrives; a write that would block is left to the main thread, as in the node.
+ *
+ * In a bridged run (run_scenario.sh --bridge; its Config's relay field has bit 1) it also
+ * carries the handshake and the clock between the coordinator and the nodes, which do not
+ * discover each other (vsm_relay_bridge.h); in a run whose exchange is direct it does only
+ * that. */
 #ifndef VSM_RELAY_H
 #define VSM_RELAY_H
 

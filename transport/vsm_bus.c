@@ -143,10 +143,32 @@ static int fail(vsm_bus *bus, int rc) {
   return VSM_EDDS;
 }
 
+/* vsm_bus_ignore_local: this process's readers take nothing its own writers write. */
+static int ignore_local;
+
+void vsm_bus_ignore_local(void) { ignore_local = 1; }
+
+static int endpoints_q(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q,
+                       int read, int write);
+
 /* A reader (with its read condition on the waitset) and/or a writer of topic t, in the
  * given subscriber/publisher. The one way every endpoint of this module is made. */
-static int endpoints(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q,
+static int endpoints(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q0,
                      int read, int write) {
+  dds_qos_t *own = NULL; /* vsm_bus_ignore_local: the same QoS, and nothing of our own */
+  if (ignore_local) {
+    own = dds_create_qos();
+    dds_copy_qos(own, q0);
+    dds_qset_ignorelocal(own, DDS_IGNORELOCAL_PARTICIPANT);
+  }
+  const dds_qos_t *q = own ? own : q0;
+  const int rc = endpoints_q(bus, t, sub, pub, q, read, write);
+  dds_delete_qos(own);
+  return rc;
+}
+
+static int endpoints_q(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q,
+                       int read, int write) {
   if (read) {
     bus->reader[t] = dds_create_reader(sub, bus->topic[t], q, NULL);
     if (bus->reader[t] < 0)
@@ -411,9 +433,19 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
 /* The heartbeat interval and, with the compiled-in configuration (the only one that reads
  * them), the discovery layout: the same parse as vsm_bus_open's, so a bad value is a usage
  * error (exit 2) before anything starts instead of a failed open (exit 1) later. */
+int vsm_bus_bridged(void) {
+  const char *b = getenv("VSM_DDS_BRIDGE"), *uri = getenv("CYCLONEDDS_URI");
+  return b && !strcmp(b, "1") && !(uri && *uri);
+}
+
 int vsm_bus_check_env(char *err, size_t errlen) {
   if (heartbeat_ms(err, errlen) < 0)
     return -1;
+  const char *br = getenv("VSM_DDS_BRIDGE");
+  if (br && *br && strcmp(br, "0") && strcmp(br, "1")) {
+    snprintf(err, errlen, "VSM_DDS_BRIDGE must be 0 or 1 (got '%s')", br);
+    return -1;
+  }
   const char *uri = getenv("CYCLONEDDS_URI");
   if (uri && *uri)
     return 0;
@@ -568,8 +600,137 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
   return rc;
 }
 
-/* The handshake topics whose endpoints go once they have served (Config and Network). */
-static int droppable(vsm_topic t) { return t == VSM_TOPIC_CONFIG || t == VSM_TOPIC_NETWORK; }
+/* The handshake topics whose endpoints go once they have served (Config and Network; and the
+ * relay's Join reader, in a run it does not bridge). */
+static int droppable(vsm_topic t) {
+  return t == VSM_TOPIC_CONFIG || t == VSM_TOPIC_NETWORK || t == VSM_TOPIC_JOIN;
+}
+
+int vsm_bus_defer_writer(vsm_bus *bus, vsm_topic t) {
+  if (!droppable(t) || bus->writer[t] > 0)
+    return VSM_EINVAL;
+  bus->dropped |= VSM_BIT(t);
+  return VSM_OK;
+}
+
+/* Cyclone's serdata references (libddsc exports them; its header needs GNU C, we are C11) */
+struct ddsi_serdata *ddsi_serdata_ref(const struct ddsi_serdata *serdata_const);
+void ddsi_serdata_unref(struct ddsi_serdata *serdata);
+
+int vsm_bus_take_raw(vsm_bus *bus, vsm_topic t, void (*fn)(void *ctx, struct ddsi_serdata *sd),
+                     void *ctx) {
+  if (!bus->reader[t])
+    return VSM_EINVAL;
+  int total = 0;
+  for (;;) {
+    struct ddsi_serdata *buf[MAX_TAKE] = {NULL};
+    dds_sample_info_t info[MAX_TAKE];
+    const int n = dds_takecdr(bus->reader[t], buf, MAX_TAKE, info, DDS_ANY_STATE);
+    if (n < 0)
+      return fail(bus, n);
+    for (int i = 0; i < n; i++) {
+      if (info[i].valid_data)
+        fn(ctx, buf[i]);
+      else
+        ddsi_serdata_unref(buf[i]);
+    }
+    total += n;
+    if (n < MAX_TAKE)
+      return total;
+  }
+}
+
+static int remake_writer(vsm_bus *bus, vsm_topic t);
+
+int vsm_bus_try_write_raw(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd) {
+  if (!bus->writer[t]) {
+    const int mrc = remake_writer(bus, t); /* a deferred (or dropped) handshake writer */
+    if (mrc != VSM_OK)
+      return mrc;
+  }
+  const int rc = dds_writecdr(bus->writer[t], ddsi_serdata_ref(sd)); /* it takes one reference */
+  if (rc == DDS_RETCODE_TIMEOUT) {
+    bus->last_rc = rc;
+    return VSM_ETIMEOUT;
+  }
+  return rc < 0 ? fail(bus, rc) : VSM_OK;
+}
+
+int vsm_bus_write_raw(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd) {
+  int rc = vsm_bus_try_write_raw(bus, t, sd);
+  const dds_time_t deadline = dds_time() + DDS_SECS(5);
+  while (rc == VSM_ETIMEOUT && dds_time() < deadline) { /* as vsm_bus_write */
+    dds_sleepfor(DDS_USECS(200));
+    rc = vsm_bus_try_write_raw(bus, t, sd);
+  }
+  return rc;
+}
+
+void vsm_bus_raw_unref(struct ddsi_serdata *sd) { ddsi_serdata_unref(sd); }
+struct ddsi_serdata *vsm_bus_raw_ref(struct ddsi_serdata *sd) { return ddsi_serdata_ref(sd); }
+
+bool ddsi_serdata_to_sample(const struct ddsi_serdata *d, void *sample, void **bufptr, void *buflim);
+
+int vsm_bus_take_both(vsm_bus *bus, vsm_topic t, vsm_bus_raw_fn fn, void *ctx) {
+  if (!bus->reader[t])
+    return bus->dropped_readers & VSM_BIT(t) ? 0 : VSM_EINVAL;
+  const dds_topic_descriptor_t *desc = descs[t];
+  int total = 0;
+  for (;;) {
+    struct ddsi_serdata *buf[MAX_TAKE] = {NULL};
+    dds_sample_info_t info[MAX_TAKE];
+    const int n = dds_takecdr(bus->reader[t], buf, MAX_TAKE, info, DDS_ANY_STATE);
+    if (n < 0)
+      return fail(bus, n);
+    int rc = VSM_OK;
+    for (int i = 0; i < n; i++) {
+      void *sample = dds_alloc(desc->m_size);
+      /* a sample without data (an instance's end) has only its key: the instance's */
+      if (rc == VSM_OK &&
+          (!sample || (info[i].valid_data ? !ddsi_serdata_to_sample(buf[i], sample, NULL, NULL)
+                                          : dds_instance_get_key(bus->reader[t], info[i].instance_handle,
+                                                                 sample) < 0)))
+        rc = VSM_EINVAL;
+      if (rc == VSM_OK && info[i].valid_data)
+        fn(ctx, buf[i], sample, 1);
+      if (rc == VSM_OK && info[i].instance_state != DDS_IST_ALIVE)
+        fn(ctx, buf[i], sample, 0);
+      if (sample)
+        dds_sample_free(sample, desc, DDS_FREE_ALL);
+      ddsi_serdata_unref(buf[i]);
+    }
+    if (rc != VSM_OK)
+      return rc;
+    total += n;
+    if (n < MAX_TAKE)
+      return total;
+  }
+}
+
+int vsm_bus_add_reader(vsm_bus *bus, vsm_topic t) {
+  if (!droppable(t) || bus->reader[t] > 0)
+    return VSM_EINVAL;
+  dds_qos_t *q = qos_handshake_endpoint(0);
+  const int rc = endpoints(bus, t, bus->sub0, bus->pub0, q, 1, 0);
+  dds_delete_qos(q);
+  if (rc == VSM_OK)
+    bus->dropped_readers &= ~VSM_BIT(t);
+  return rc;
+}
+
+int vsm_bus_unregister(vsm_bus *bus, vsm_topic t, const void *key) {
+  if (bus->writer[t] <= 0)
+    return VSM_OK; /* nothing of ours to unregister */
+  const int rc = dds_unregister_instance(bus->writer[t], key);
+  return rc < 0 && rc != DDS_RETCODE_PRECONDITION_NOT_MET ? fail(bus, rc) : VSM_OK;
+}
+
+int vsm_bus_wait_acks(vsm_bus *bus, vsm_topic t, double timeout) {
+  if (bus->writer[t] <= 0)
+    return VSM_OK;
+  const int rc = dds_wait_for_acks(bus->writer[t], (dds_duration_t)(timeout * 1e9));
+  return rc == DDS_RETCODE_TIMEOUT ? VSM_ETIMEOUT : rc < 0 ? fail(bus, rc) : VSM_OK;
+}
 
 int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t) {
   if (!droppable(t) || bus->writer[t] <= 0)
@@ -603,6 +764,8 @@ static int remake_writer(vsm_bus *bus, vsm_topic t) {
   if (!(bus->dropped & VSM_BIT(t)))
     return VSM_EINVAL; /* this process never had one */
   dds_qos_t *q = qos_handshake_endpoint(0);
+  if (ignore_local)
+    dds_qset_ignorelocal(q, DDS_IGNORELOCAL_PARTICIPANT);
   const dds_entity_t w = dds_create_writer(bus->pub0, bus->topic[t], q, NULL);
   dds_delete_qos(q);
   if (w < 0)

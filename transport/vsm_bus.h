@@ -95,6 +95,11 @@ int vsm_bus_check_capacity(size_t n, char *err, size_t errlen);
  * starts, as a usage error (exit 2). */
 int vsm_bus_check_env(char *err, size_t errlen);
 
+/* 1 when the launcher's discovery layout has the relay bridge the run ($VSM_DDS_BRIDGE=1, and
+ * the shipped configuration: CYCLONEDDS_URI unset): the coordinator discovers only the relay
+ * (and the tools), the nodes only the relay (relay/vsm_relay_bridge.h). */
+int vsm_bus_bridged(void);
+
 /* The participant lease of the shipped configuration (launch_scripts/cyclonedds-loopback.xml),
  * in s: how long a process may go without running before its peers lose it. */
 #define VSM_BUS_LEASE_S 1.5
@@ -135,6 +140,10 @@ void vsm_bus_set_trace_depth(vsm_bus *bus, unsigned depth);
 int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t *nbs, size_t k,
                        unsigned read_mask, unsigned write_mask);
 
+/* Wait up to timeout s until every matched reader has acknowledged all our writer of t wrote:
+ * VSM_OK (also without such a writer), VSM_ETIMEOUT. */
+int vsm_bus_wait_acks(vsm_bus *bus, vsm_topic t, double timeout);
+
 /* Delete this process's writer of handshake topic t (CONFIG or NETWORK) and its history with it:
  * its readers see its instances unregistered (no writer left; a discovery message to each
  * peer, not a sample per instance and reader). The next write of t makes the writer again,
@@ -143,7 +152,45 @@ int vsm_bus_route_node(vsm_bus *bus, uint32_t run, uint32_t self, const uint32_t
  * one this process has no writer of. */
 int vsm_bus_drop_writer(vsm_bus *bus, vsm_topic t);
 
-/* Delete this process's reader of handshake topic t (CONFIG or NETWORK) once it has what it
+/* Handshake topic t (CONFIG, NETWORK or JOIN) gets its writer at its first write, not now: the
+ * relay's copies of the coordinator's Configs and Network exist only in a run it bridges.
+ * VSM_EINVAL for another topic or one that has a writer. */
+int vsm_bus_defer_writer(vsm_bus *bus, vsm_topic t);
+
+/* Samples as they came, serialized (the relay passing them on, unchanged and unparsed): take
+ * every valid sample of t, calling fn with one reference to each, which fn owns (it ends it
+ * with vsm_bus_raw_unref). The number taken, or a negative status. */
+struct ddsi_serdata;
+int vsm_bus_take_raw(vsm_bus *bus, vsm_topic t, void (*fn)(void *ctx, struct ddsi_serdata *sd),
+                     void *ctx);
+/* Write a sample vsm_bus_take_raw gave (the caller keeps its reference): at once or
+ * VSM_ETIMEOUT (try), or waiting for up to 5 s (write), as vsm_bus_try_write/vsm_bus_write. */
+int vsm_bus_try_write_raw(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd);
+int vsm_bus_write_raw(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd);
+void vsm_bus_raw_unref(struct ddsi_serdata *sd);
+struct ddsi_serdata *vsm_bus_raw_ref(struct ddsi_serdata *sd); /* one more reference */
+/* vsm_bus_take with each sample also as it came: fn(ctx, sd, sample, alive) as vsm_bus_take's
+ * fn, sd valid only during the call (vsm_bus_try_write_raw and vsm_bus_write_raw take their own
+ * reference). VSM_EINVAL if a sample cannot be read. */
+typedef void (*vsm_bus_raw_fn)(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive);
+int vsm_bus_take_both(vsm_bus *bus, vsm_topic t, vsm_bus_raw_fn fn, void *ctx);
+
+/* A reader of handshake topic t (CONFIG, NETWORK or JOIN) made now, not at vsm_bus_open: the
+ * writers' transient-local histories still reach it. VSM_EINVAL for another topic or one that
+ * has a reader. */
+int vsm_bus_add_reader(vsm_bus *bus, vsm_topic t);
+
+/* Unregister the instance of our writer of t whose key fields `key` has (the relay passing on
+ * that its source's instance is gone: with no writer left, its readers see it not alive).
+ * VSM_OK also when this process has no writer of t or never wrote that instance. */
+int vsm_bus_unregister(vsm_bus *bus, vsm_topic t, const void *key);
+
+/* From now on (call before vsm_bus_open) every reader of this process ignores what this
+ * process's own writers write: the relay, which reads and writes the same topics when it
+ * bridges a run (docs/protocol.md, section 2). */
+void vsm_bus_ignore_local(void);
+
+/* Delete this process's reader of handshake topic t (CONFIG, NETWORK, or JOIN) once it has what it
  * needs from it: every process that discovered the reader holds a proxy of it until it goes
  * (at 118 nodes a node's two were 0.6 MB of the coordinator's RSS, bench/README.md). From
  * then on vsm_bus_take of t takes nothing (0) and vsm_bus_matched gives -1 writers for it.

@@ -92,7 +92,7 @@ int vsm_codec_config_relay(const vsm_plan *p, uint64_t nonce, uint32_t run, doub
   for (size_t i = 0; i < p->n; i++)
     nbs[i].id = p->s->nodes[i].id;
   cfg->exchange = (uint8_t)p->exchange;
-  cfg->relay = 1;
+  cfg->relay = p->relay ? 1 : 0; /* the coordinator adds 2 when the relay bridges the run */
   cfg->n_nodes = (uint32_t)p->n;
   cfg->dt = p->s->dt;
   cfg->steps = p->s->steps;
@@ -144,7 +144,8 @@ int vsm_codec_config_decode(const vsm_Config *in, vsm_node_config *c) {
   c->seed = in->seed;
   c->ref_delay = (long)in->ref_delay;
   c->exchange = (vsm_exchange)in->exchange;
-  c->relay = in->relay != 0;
+  c->relay = (in->relay & 1) != 0;
+  c->bridge = (in->relay & 2) != 0;
   c->k = in->neighbors._length;
   c->nb = calloc(c->k ? c->k : 1, sizeof *c->nb);
   if (!c->nb)

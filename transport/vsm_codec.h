@@ -51,7 +51,10 @@ typedef struct {
   uint64_t seed;
   long ref_delay;         /* steps */
   vsm_exchange exchange;
-  int relay;              /* the exchange goes through the run's relay (Bundle) */
+  int relay;              /* the exchange goes through the run's relay (Bundle): Config.relay bit 0 */
+  int bridge;             /* the relay's Config only: it carries the handshake and the clock
+                             between the coordinator and the nodes (bit 1; docs/protocol.md,
+                             section 2, "Bridged runs") */
 } vsm_node_config;
 
 /* Node index i's Config of the plan, answering Join (node, nonce) in run `run`. In the one-round
