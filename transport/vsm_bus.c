@@ -640,30 +640,16 @@ int vsm_bus_take_raw(vsm_bus *bus, vsm_topic t, void (*fn)(void *ctx, struct dds
   }
 }
 
-static int remake_writer(vsm_bus *bus, vsm_topic t);
+static int try_raw(vsm_bus *bus, vsm_topic t, const void *sd);
+static int retry(vsm_bus *bus, vsm_topic t, const void *arg,
+                 int (*try_fn)(vsm_bus *, vsm_topic, const void *));
 
 int vsm_bus_try_write_raw(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd) {
-  if (!bus->writer[t]) {
-    const int mrc = remake_writer(bus, t); /* a deferred (or dropped) handshake writer */
-    if (mrc != VSM_OK)
-      return mrc;
-  }
-  const int rc = dds_writecdr(bus->writer[t], ddsi_serdata_ref(sd)); /* it takes one reference */
-  if (rc == DDS_RETCODE_TIMEOUT) {
-    bus->last_rc = rc;
-    return VSM_ETIMEOUT;
-  }
-  return rc < 0 ? fail(bus, rc) : VSM_OK;
+  return try_raw(bus, t, sd);
 }
 
 int vsm_bus_write_raw(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd) {
-  int rc = vsm_bus_try_write_raw(bus, t, sd);
-  const dds_time_t deadline = dds_time() + DDS_SECS(5);
-  while (rc == VSM_ETIMEOUT && dds_time() < deadline) { /* as vsm_bus_write */
-    dds_sleepfor(DDS_USECS(200));
-    rc = vsm_bus_try_write_raw(bus, t, sd);
-  }
-  return rc;
+  return retry(bus, t, sd, try_raw);
 }
 
 void vsm_bus_raw_unref(struct ddsi_serdata *sd) { ddsi_serdata_unref(sd); }
@@ -775,13 +761,8 @@ static int remake_writer(vsm_bus *bus, vsm_topic t) {
   return VSM_OK;
 }
 
-int vsm_bus_try_write(vsm_bus *bus, vsm_topic t, const void *sample) {
-  if (!bus->writer[t]) { /* the lockstep's writers always exist: not on their path */
-    const int mrc = remake_writer(bus, t);
-    if (mrc != VSM_OK)
-      return mrc;
-  }
-  int rc = dds_write(bus->writer[t], sample);
+/* A write's status as ours: VSM_ETIMEOUT if it would have blocked. */
+static int write_status(vsm_bus *bus, int rc) {
   if (rc == DDS_RETCODE_TIMEOUT) {
     bus->last_rc = rc;
     return VSM_ETIMEOUT;
@@ -789,18 +770,43 @@ int vsm_bus_try_write(vsm_bus *bus, vsm_topic t, const void *sample) {
   return rc < 0 ? fail(bus, rc) : VSM_OK;
 }
 
-int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample) {
-  int rc = vsm_bus_try_write(bus, t, sample);
+/* Our writer of t, made again if vsm_bus_drop_writer deleted it (or vsm_bus_defer_writer put it
+ * off); the lockstep's writers always exist, so this is not on their path. */
+static int have_writer(vsm_bus *bus, vsm_topic t) {
+  return bus->writer[t] ? VSM_OK : remake_writer(bus, t);
+}
+
+static int try_sample(vsm_bus *bus, vsm_topic t, const void *sample) {
+  const int rc = have_writer(bus, t);
+  return rc != VSM_OK ? rc : write_status(bus, dds_write(bus->writer[t], sample));
+}
+
+static int try_raw(vsm_bus *bus, vsm_topic t, const void *sd) {
+  const int rc = have_writer(bus, t);
+  /* dds_writecdr takes one reference, whatever it returns: the caller keeps its own */
+  return rc != VSM_OK ? rc
+                      : write_status(bus, dds_writecdr(bus->writer[t],
+                                                       ddsi_serdata_ref((const struct ddsi_serdata *)sd)));
+}
+
+/* try_fn once, and a lockstep write that would block again in 0.2 ms naps for up to 5 s
+ * (handshake writers block, up to 1 s, inside Cyclone). */
+static int retry(vsm_bus *bus, vsm_topic t, const void *arg,
+                 int (*try_fn)(vsm_bus *, vsm_topic, const void *)) {
+  int rc = try_fn(bus, t, arg);
   if (rc != VSM_ETIMEOUT || is_handshake((int)t))
-    return rc; /* handshake writers block (up to 1 s) inside Cyclone */
-  /* a lockstep writer that would block: wait for the acknowledgements in 0.2 ms naps */
+    return rc;
   const dds_time_t deadline = dds_time() + DDS_SECS(5);
   while (rc == VSM_ETIMEOUT && dds_time() < deadline) {
     dds_sleepfor(DDS_USECS(200));
-    rc = vsm_bus_try_write(bus, t, sample);
+    rc = try_fn(bus, t, arg);
   }
   return rc;
 }
+
+int vsm_bus_try_write(vsm_bus *bus, vsm_topic t, const void *sample) { return try_sample(bus, t, sample); }
+
+int vsm_bus_write(vsm_bus *bus, vsm_topic t, const void *sample) { return retry(bus, t, sample, try_sample); }
 
 /* Take every available sample of reader rd, MAX_TAKE at a time, calling each(arg, sample,
  * info, now) for every one (now: the time of its batch's take). Returns how many, or a
