@@ -616,11 +616,14 @@ int vsm_bus_defer_writer(vsm_bus *bus, vsm_topic t) {
 /* Cyclone's serdata references (libddsc exports them; its header needs GNU C, we are C11) */
 struct ddsi_serdata *ddsi_serdata_ref(const struct ddsi_serdata *serdata_const);
 void ddsi_serdata_unref(struct ddsi_serdata *serdata);
+bool ddsi_serdata_to_sample(const struct ddsi_serdata *d, void *sample, void **bufptr, void *buflim);
 
-int vsm_bus_take_raw(vsm_bus *bus, vsm_topic t, void (*fn)(void *ctx, struct ddsi_serdata *sd),
-                     void *ctx) {
-  if (!bus->reader[t])
-    return VSM_EINVAL;
+/* Take every available sample of t as it came, MAX_TAKE at a time, calling each(bus, t, sd,
+ * info, arg) for every one; each ends or keeps the reference it is given and returns VSM_OK or
+ * a status that ends the take. The number taken, or a negative status. */
+typedef int (*cdr_fn)(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd,
+                      const dds_sample_info_t *info, void *arg);
+static int take_cdr(vsm_bus *bus, vsm_topic t, cdr_fn each, void *arg) {
   int total = 0;
   for (;;) {
     struct ddsi_serdata *buf[MAX_TAKE] = {NULL};
@@ -628,16 +631,44 @@ int vsm_bus_take_raw(vsm_bus *bus, vsm_topic t, void (*fn)(void *ctx, struct dds
     const int n = dds_takecdr(bus->reader[t], buf, MAX_TAKE, info, DDS_ANY_STATE);
     if (n < 0)
       return fail(bus, n);
+    int rc = VSM_OK;
     for (int i = 0; i < n; i++) {
-      if (info[i].valid_data)
-        fn(ctx, buf[i]);
+      if (rc == VSM_OK)
+        rc = each(bus, t, buf[i], &info[i], arg);
       else
         ddsi_serdata_unref(buf[i]);
     }
+    if (rc != VSM_OK)
+      return rc;
     total += n;
     if (n < MAX_TAKE)
       return total;
   }
+}
+
+typedef struct {
+  void (*fn)(void *ctx, struct ddsi_serdata *sd);
+  void *ctx;
+} raw_user;
+
+static int take_raw_one(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd,
+                        const dds_sample_info_t *info, void *arg) {
+  (void)bus;
+  (void)t;
+  const raw_user *u = arg;
+  if (info->valid_data)
+    u->fn(u->ctx, sd); /* its reference now */
+  else
+    ddsi_serdata_unref(sd);
+  return VSM_OK;
+}
+
+int vsm_bus_take_raw(vsm_bus *bus, vsm_topic t, void (*fn)(void *ctx, struct ddsi_serdata *sd),
+                     void *ctx) {
+  if (!bus->reader[t])
+    return VSM_EINVAL;
+  raw_user u = {fn, ctx};
+  return take_cdr(bus, t, take_raw_one, &u);
 }
 
 static int try_raw(vsm_bus *bus, vsm_topic t, const void *sd);
@@ -655,42 +686,37 @@ int vsm_bus_write_raw(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd) {
 void vsm_bus_raw_unref(struct ddsi_serdata *sd) { ddsi_serdata_unref(sd); }
 struct ddsi_serdata *vsm_bus_raw_ref(struct ddsi_serdata *sd) { return ddsi_serdata_ref(sd); }
 
-bool ddsi_serdata_to_sample(const struct ddsi_serdata *d, void *sample, void **bufptr, void *buflim);
+typedef struct {
+  vsm_bus_raw_fn fn;
+  void *ctx;
+} both_user;
+
+static int take_both_one(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd,
+                         const dds_sample_info_t *info, void *arg) {
+  const both_user *u = arg;
+  const dds_topic_descriptor_t *desc = descs[t];
+  void *sample = dds_alloc(desc->m_size);
+  int rc = VSM_OK;
+  /* a sample without data (an instance's end) has only its key: the instance's */
+  if (!sample || (info->valid_data ? !ddsi_serdata_to_sample(sd, sample, NULL, NULL)
+                                   : dds_instance_get_key(bus->reader[t], info->instance_handle,
+                                                          sample) < 0))
+    rc = VSM_EINVAL;
+  if (rc == VSM_OK && info->valid_data)
+    u->fn(u->ctx, sd, sample, 1);
+  if (rc == VSM_OK && info->instance_state != DDS_IST_ALIVE)
+    u->fn(u->ctx, sd, sample, 0);
+  if (sample)
+    dds_sample_free(sample, desc, DDS_FREE_ALL);
+  ddsi_serdata_unref(sd);
+  return rc;
+}
 
 int vsm_bus_take_both(vsm_bus *bus, vsm_topic t, vsm_bus_raw_fn fn, void *ctx) {
   if (!bus->reader[t])
     return bus->dropped_readers & VSM_BIT(t) ? 0 : VSM_EINVAL;
-  const dds_topic_descriptor_t *desc = descs[t];
-  int total = 0;
-  for (;;) {
-    struct ddsi_serdata *buf[MAX_TAKE] = {NULL};
-    dds_sample_info_t info[MAX_TAKE];
-    const int n = dds_takecdr(bus->reader[t], buf, MAX_TAKE, info, DDS_ANY_STATE);
-    if (n < 0)
-      return fail(bus, n);
-    int rc = VSM_OK;
-    for (int i = 0; i < n; i++) {
-      void *sample = dds_alloc(desc->m_size);
-      /* a sample without data (an instance's end) has only its key: the instance's */
-      if (rc == VSM_OK &&
-          (!sample || (info[i].valid_data ? !ddsi_serdata_to_sample(buf[i], sample, NULL, NULL)
-                                          : dds_instance_get_key(bus->reader[t], info[i].instance_handle,
-                                                                 sample) < 0)))
-        rc = VSM_EINVAL;
-      if (rc == VSM_OK && info[i].valid_data)
-        fn(ctx, buf[i], sample, 1);
-      if (rc == VSM_OK && info[i].instance_state != DDS_IST_ALIVE)
-        fn(ctx, buf[i], sample, 0);
-      if (sample)
-        dds_sample_free(sample, desc, DDS_FREE_ALL);
-      ddsi_serdata_unref(buf[i]);
-    }
-    if (rc != VSM_OK)
-      return rc;
-    total += n;
-    if (n < MAX_TAKE)
-      return total;
-  }
+  both_user u = {fn, ctx};
+  return take_cdr(bus, t, take_both_one, &u);
 }
 
 int vsm_bus_add_reader(vsm_bus *bus, vsm_topic t) {
