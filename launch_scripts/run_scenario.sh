@@ -338,6 +338,13 @@ if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]]; then
   fi
   # the highest block of free indices (vsm-ports: the port mapping and the kernel's table)
   base=$("$BUILD_DIR/vsm-ports" --domain "$DOMAIN" --free "$n_procs") || base=""
+  if [[ -z $base ]] && ((bridge_relay)); then
+    # no room for a relay that would only bridge (at 118 nodes it takes the last index, and a
+    # tool may hold one): the run goes unbridged rather than without its layout
+    bridge=0 bridge_relay=0 relay_pos="" relay_nbs="" n_procs=$((n_procs - 1))
+    base=$("$BUILD_DIR/vsm-ports" --domain "$DOMAIN" --free "$n_procs") || base=""
+    [[ -z $base ]] || echo "$prog: warning: no block of $((n_procs + 1)) free participant indices on domain $DOMAIN for a bridged run (a tool or another run holds one): not bridged" >&2
+  fi
   [[ -n $base ]] || echo "$prog: warning: no block of $n_procs free participant indices on domain $DOMAIN; every process discovers every other one (slower start)" >&2
 fi
 if [[ -z $base ]] && ((bridge)); then # no layout: everybody discovers everybody, no bridge

@@ -497,6 +497,20 @@ static void on_join(void *ctx, struct ddsi_serdata *sd, const void *sample, int 
   vsm_bridge_join(&c->br, sd, sample, alive);
 }
 
+/* In the lockstep (no lock held): only what the bridge passes on; our own Config and Network
+ * are in hand, and the coordinator's loss is the Tick's to say from here on. */
+static void on_config_fwd(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
+  relay_ctx *c = ctx;
+  const vsm_Config *cfg = sample;
+  if (cfg->node != 0)
+    vsm_bridge_config(&c->br, sd, cfg, alive);
+}
+
+static void on_network_fwd(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
+  relay_ctx *c = ctx;
+  vsm_bridge_network(&c->br, sd, sample, alive);
+}
+
 /* A bridged run's Tick: first on to the nodes, as it came, then ours. */
 static void on_tick_both(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
   relay_ctx *c = ctx;
@@ -533,14 +547,14 @@ static void on_report_data(void *arg) { on_data(arg, VSM_TOPIC_REPORT); }
  * the wiring (no listener runs yet); without it in the lockstep, where a write that waits for
  * acknowledgements must leave the receive thread free (the bridge locks its own state).
  * Negative: a read failed. */
-static int pump(relay_ctx *c) {
+static int pump(relay_ctx *c, int lockstep) {
   int rc = 0;
   if (c->join_reader)
     rc = vsm_bus_take_both(c->bus, VSM_TOPIC_JOIN, on_join, c);
   if (rc >= 0)
-    rc = vsm_bus_take_both(c->bus, VSM_TOPIC_CONFIG, on_config, c);
+    rc = vsm_bus_take_both(c->bus, VSM_TOPIC_CONFIG, lockstep ? on_config_fwd : on_config, c);
   if (rc >= 0 && c->net_reader)
-    rc = vsm_bus_take_both(c->bus, VSM_TOPIC_NETWORK, on_network, c);
+    rc = vsm_bus_take_both(c->bus, VSM_TOPIC_NETWORK, lockstep ? on_network_fwd : on_network, c);
   return rc;
 }
 
@@ -601,7 +615,7 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
   const double deadline = vsm_cli_now() + timeout;
   for (;;) {
     pthread_mutex_lock(&c->mu);
-    int rc = pump(c);
+    int rc = pump(c, 0);
     /* what our Config says we need: the Network (to compute with, or to pass on), the nodes'
      * Joins (to pass on); made now, their writers' histories still reach them */
     if (rc >= 0 && c->have_cfg && !c->rejected && (c->compute || c->bridge) && !c->net_reader) {
@@ -624,14 +638,15 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
                      : vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c);
     const int done = what == 0 ? c->have_cfg && (c->rejected || !c->compute || c->have_net) : wired(c);
     const int aborted = c->aborted, lost = c->coord_lost;
-    const int bfail = c->br.failed;
+    char bmsg[sizeof c->br.fail_msg];
+    const int bfail = c->bridge ? vsm_bridge_failed(&c->br, bmsg, sizeof bmsg) : 0;
     pthread_mutex_unlock(&c->mu);
     if (rc < 0) {
       VSM_ERROR("DDS read failed while waiting for %s", what ? "the run's nodes" : "a configuration");
       return VSM_EDDS;
     }
     if (bfail) {
-      VSM_ERROR("%s", c->br.fail_msg);
+      VSM_ERROR("%s", bmsg);
       return bfail;
     }
     if (done)
@@ -751,25 +766,27 @@ static int relay_lockstep(relay_ctx *c) {
       /* the handshake's writes may wait for acknowledgements, which the receive thread
        * processes (our listeners take the lock there): without the lock */
       pthread_mutex_unlock(&c->mu);
-      const int prc = pump(c);
+      const int prc = pump(c, 1);
       vsm_bridge_flush(&c->br);
       vsm_bridge_trim(&c->br);
+      char bmsg[sizeof c->br.fail_msg];
+      const int bfail = vsm_bridge_failed(&c->br, bmsg, sizeof bmsg);
       pthread_mutex_lock(&c->mu);
       if (prc < 0) {
         VSM_ERROR("DDS read failed while passing on the handshake");
         rc = VSM_EDDS;
         break;
       }
-      if (c->br.failed) {
-        VSM_ERROR("%s", c->br.fail_msg);
-        rc = c->br.failed;
+      if (bfail) {
+        VSM_ERROR("%s", bmsg);
+        rc = bfail;
         break;
       }
     }
     if (c->ended || c->aborted) {
       if (end_since == 0.0)
         end_since = now;
-      if (c->bridge && !vsm_bridge_all_done(&c->br) && now - end_since < end_wait) {
+      if (c->bridge && !vsm_bridge_all_done(&c->br) && now - end_since < end_wait && !*c->o->stop) {
         pthread_mutex_unlock(&c->mu);
         nanosleep(&(struct timespec){0, 10 * 1000 * 1000}, NULL);
         pthread_mutex_lock(&c->mu);
@@ -935,6 +952,7 @@ int vsm_relay_run(const vsm_relay_opts *o) {
     VSM_INFO("dropped %llu stray samples (%llu foreign)", c.dropped_foreign + c.dropped_bad,
              c.dropped_foreign);
   struct rusage ru;
+  pthread_mutex_lock(&c.mu); /* (the listeners count the Ticks and Reports under it) */
   if (getrusage(RUSAGE_SELF, &ru) == 0)
     VSM_INFO("%llu bundles up to step %lld; passed on %llu Joins, %llu Configs, %llu Ticks, %llu "
              "Reports; max RSS %.1f MB; CPU %.3f s user + %.3f s system; "
@@ -942,6 +960,7 @@ int vsm_relay_run(const vsm_relay_opts *o) {
              c.br.reports, (double)ru.ru_maxrss / 1024.0,
              (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec,
              (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec, c.pending_writes);
+  pthread_mutex_unlock(&c.mu);
   publish_join(&c, 2);
   status = 0;
 #ifndef __SANITIZE_ADDRESS__
@@ -954,6 +973,9 @@ int vsm_relay_run(const vsm_relay_opts *o) {
     _exit(0);
 #endif
 out:
+  /* the queued samples go back while their domain exists (Cyclone recycles small ones into
+   * the domain's pool) */
+  vsm_bridge_free(&c.br);
   vsm_bus_close(c.bus);
   release(&c);
   pthread_cond_destroy(&c.cv);

@@ -17,11 +17,12 @@ int vsm_bridge_init(vsm_bridge *b, vsm_bus *bus, uint32_t run, const uint32_t *i
   b->sorted = calloc(n + 1, sizeof *b->sorted);
   b->done = calloc(n + 1, 1);
   b->ready = calloc(n + 1, 1);
+  b->nonce = calloc(n + 1, sizeof *b->nonce);
   b->q[0].cap = 16;
   b->q[1].cap = 2 * n + 16;
   for (int k = 0; k < 2; k++)
     b->q[k].sd = calloc(b->q[k].cap, sizeof *b->q[k].sd);
-  if (!b->sorted || !b->done || !b->ready || !b->q[0].sd || !b->q[1].sd)
+  if (!b->sorted || !b->done || !b->ready || !b->nonce || !b->q[0].sd || !b->q[1].sd)
     return VSM_ENOMEM;
   for (size_t i = 0; i < n; i++) { /* insertion sort: once, n <= a domain's nodes */
     size_t k = i;
@@ -46,6 +47,7 @@ void vsm_bridge_free(vsm_bridge *b) {
   free(b->sorted);
   free(b->done);
   free(b->ready);
+  free(b->nonce);
   b->sorted = NULL;
   b->done = NULL;
   pthread_mutex_destroy(&b->qmu);
@@ -67,12 +69,23 @@ static long index_of(const vsm_bridge *b, uint32_t id) {
 static void fail_locked(vsm_bridge *b, int rc, const char *what, uint32_t node) {
   if (b->failed)
     return;
-  b->failed = rc;
   if (node)
     snprintf(b->fail_msg, sizeof b->fail_msg, "cannot pass on %s (node %u): %s", what,
              (unsigned)node, vsm_strstatus(rc));
   else
     snprintf(b->fail_msg, sizeof b->fail_msg, "cannot pass on %s: %s", what, vsm_strstatus(rc));
+  b->failed = rc;
+}
+
+int vsm_bridge_failed(vsm_bridge *b, char *buf, size_t len) {
+  if (!b->sorted)
+    return 0; /* never set up */
+  pthread_mutex_lock(&b->qmu);
+  const int f = b->failed;
+  if (f)
+    snprintf(buf, len, "%s", b->fail_msg);
+  pthread_mutex_unlock(&b->qmu);
+  return f;
 }
 
 static void fail(vsm_bridge *b, int rc, const char *what, uint32_t node) {
@@ -81,8 +94,15 @@ static void fail(vsm_bridge *b, int rc, const char *what, uint32_t node) {
   pthread_mutex_unlock(&b->qmu);
 }
 
-static void mark_done(vsm_bridge *b, uint32_t node) {
+/* The run's node `node` if (node, nonce) is the process the coordinator accepted as it, else
+ * -1 (a refused duplicate, a node of another run, one not configured yet). */
+static long member(const vsm_bridge *b, uint32_t node, uint64_t nonce) {
   const long i = index_of(b, node);
+  return i >= 0 && nonce && b->nonce[i] == nonce ? i : -1;
+}
+
+static void mark_done(vsm_bridge *b, uint32_t node, uint64_t nonce) {
+  const long i = member(b, node, nonce);
   if (i >= 0 && !b->done[i]) {
     b->done[i] = 1;
     b->n_done++;
@@ -96,21 +116,21 @@ void vsm_bridge_join(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Join *j, 
   if (!alive) {
     /* the node is gone (its lease ended, or it left): so is its instance upstream */
     rc = vsm_bus_unregister(b->bus, VSM_TOPIC_JOIN, j);
-    mark_done(b, j->node);
+    mark_done(b, j->node, j->nonce);
   } else {
     if (j->run != 0 && j->run != b->run)
       return; /* a node of another run */
     rc = vsm_bus_write_raw(b->bus, VSM_TOPIC_JOIN, sd);
     b->joins++;
     if (j->phase == 1) {
-      const long i = index_of(b, j->node);
+      const long i = member(b, j->node, j->nonce);
       if (i >= 0 && !(b->ready[i] & 1)) {
         b->ready[i] |= 1;
         b->n_ready++;
       }
     }
     if (j->phase == 2) {
-      mark_done(b, j->node);
+      mark_done(b, j->node, j->nonce);
       /* the goodbye (with its latencies, 4 kB at 118 nodes) is the instance's last word: our
        * history need not keep it once it is acknowledged */
       if (rc == VSM_OK)
@@ -122,8 +142,14 @@ void vsm_bridge_join(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Join *j, 
 }
 
 void vsm_bridge_config(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Config *cfg, int alive) {
-  if (cfg->node == 0 || cfg->run != b->run)
+  /* (an instance's end has only its key, node and nonce: ours to end if we wrote it) */
+  if (cfg->node == 0 || (alive && cfg->run != b->run))
     return;
+  if (alive && cfg->status == 0) { /* accepted: this (node, nonce) is the run's node */
+    const long i = index_of(b, cfg->node);
+    if (i >= 0)
+      b->nonce[i] = cfg->nonce;
+  }
   /* the coordinator deletes its Config writer once step 0 is recorded (its history serves
    * nobody): so do we, instance by instance */
   const int rc = alive ? vsm_bus_write_raw(b->bus, VSM_TOPIC_CONFIG, sd)

@@ -35,6 +35,7 @@ typedef struct {
   uint32_t *sorted;         /* [n] the run's node ids, ascending */
   unsigned char *done;      /* [n] 1: left (its phase 2 passed on) or lost */
   size_t n_done;
+  uint64_t *nonce;          /* [n] the nonce of the Join the coordinator accepted (0: none yet) */
   unsigned char *ready;     /* [n] 1: its phase 1 passed on */
   size_t n_ready;
   int trimmed;              /* bit 0: our Config copies gone, bit 1: our Network's */
@@ -80,6 +81,9 @@ int vsm_bridge_wired(vsm_bridge *b);
  * of the Configs and of the Network go (vsm_bus_drop_writer); until then, a later call tries
  * again. Main thread. */
 void vsm_bridge_trim(vsm_bridge *b);
+
+/* 1 (and the reason in buf) once a write could not go out; any thread. */
+int vsm_bridge_failed(vsm_bridge *b, char *buf, size_t len);
 
 /* Every node has left or is lost. */
 int vsm_bridge_all_done(const vsm_bridge *b);

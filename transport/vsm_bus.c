@@ -731,7 +731,7 @@ int vsm_bus_add_reader(vsm_bus *bus, vsm_topic t) {
 }
 
 int vsm_bus_unregister(vsm_bus *bus, vsm_topic t, const void *key) {
-  if (bus->writer[t] <= 0)
+  if (bus->writer[t] <= 0 || dds_lookup_instance(bus->writer[t], key) == DDS_HANDLE_NIL)
     return VSM_OK; /* nothing of ours to unregister */
   const int rc = dds_unregister_instance(bus->writer[t], key);
   return rc < 0 && rc != DDS_RETCODE_PRECONDITION_NOT_MET ? fail(bus, rc) : VSM_OK;

@@ -97,8 +97,12 @@ for i in 1 4 8; do
 done
 check "coordinator -9: nothing left" none_alive "$out/pids"
 
-# --- a second process claiming node 2 of a bridged run is refused
-"$RS" "$TMP/long.json" --out "$TMP/dup" --quiet --bridge on --realtime 1 --run b41d9e >"$TMP/dup.log" 2>&1 &
+# --- a second process claiming node 2 of a bridged run is refused (the refusal comes to it
+# directly and through the relay: it discovers everyone), and the run, stopped later, still
+# ends well, node 2's goodbye included (the relay counts a node as gone by the Join the
+# coordinator accepted, not by its id alone; that the refused one's going could end the
+# relay's wait early is a race this test does not force)
+"$RS" "$TMP/long.json" --out "$TMP/dup" --quiet --bridge on --realtime 1 --t-end inf --run b41d9e >"$TMP/dup.log" 2>&1 &
 rs=$!
 BG_PIDS+=("$rs")
 if wait_clock "$TMP/dup"; then
@@ -106,11 +110,16 @@ if wait_clock "$TMP/dup"; then
   "$BIN/vsm-node" --id 2 --run b41d9e --start-timeout 20 >"$TMP/dup-node.log" 2>&1 || rc=$?
   check "a taken id in a bridged run: refused (exit 2, got $rc)" test "$rc" = 2
   check "a taken id in a bridged run: says why" grep -q "node 2 is already taken by pid" "$TMP/dup-node.log"
+  check "then stopped: vsm-inject --stop is answered" "$BIN/vsm-inject" --stop --run b41d9e --timeout 20
 else
   fail "the bridged run for the duplicate id did not start"
 fi
-kill -TERM "$rs" 2>/dev/null || true
-wait "$rs" 2>/dev/null || true
+rc=0
+wait "$rs" 2>/dev/null || rc=$?
+check "the run with a refused duplicate: exits 0 (got $rc)" test "$rc" = 0
+check "the run with a refused duplicate: no node lost" bash -c '! grep -q "was lost" "$1"' _ "$TMP/dup/logs/coordinator.log"
+check "the run with a refused duplicate: node 2 left with its latencies" \
+  bash -c 'tr -d " \t\n" <"$1" | grep -q "\"to\":2,"' _ "$TMP/dup/summary.json"
 check "duplicate id: nothing left" none_alive "$TMP/dup/pids"
 
 # --- bad values
