@@ -82,8 +82,6 @@ typedef struct {
   int compute;
   int have_net;
   vsm_wire_network net;      /* ours: every node's parameters and the graph, in node order */
-  vsm_wire_network nets[4];  /* Networks seen before the Config named the run */
-  size_t n_nets;
   long ref_delay;            /* steps */
   long T;                    /* the tick ring: the reference of each granted step */
   long long *tick_step;      /* [T] -1 = empty */
@@ -254,20 +252,12 @@ static void on_network(void *ctx, struct ddsi_serdata *sd, const void *sample, i
   const vsm_Network *nw = sample;
   if (c->bridge)
     vsm_bridge_network(&c->br, sd, nw, alive);
-  if (!alive || c->have_net || (c->o->run && nw->run != c->o->run))
+  /* (the reader is made once our Config is here, wait_handshake: no Network comes before it) */
+  if (!alive || c->have_net || !c->have_cfg || c->rejected || !c->compute || nw->run != c->run)
     return;
   vsm_wire_network w;
-  if (vsm_codec_network_decode(nw, &w) != VSM_OK)
-    return;
-  if (c->have_cfg && !c->rejected && c->compute && nw->run == c->run) {
+  if (vsm_codec_network_decode(nw, &w) == VSM_OK)
     use_network(c, &w);
-    return;
-  }
-  if (c->have_cfg || c->n_nets == sizeof c->nets / sizeof c->nets[0]) {
-    vsm_codec_network_free(&w); /* not ours, or no room: a run of ours is announced once */
-    return;
-  }
-  c->nets[c->n_nets++] = w;
 }
 
 /* --- the samples ------------------------------------------------------------------------------ */
@@ -626,13 +616,6 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
       rc = vsm_bus_add_reader(c->bus, VSM_TOPIC_JOIN) == VSM_OK ? 0 : -1;
       c->join_reader = rc == 0;
     }
-    if (c->have_cfg && !c->rejected && c->compute && !c->have_net) /* one before our Config */
-      for (size_t k = 0; k < c->n_nets && !c->have_net; k++)
-        if (c->nets[k].run == c->run) {
-          vsm_wire_network w = c->nets[k];
-          c->nets[k] = c->nets[--c->n_nets];
-          use_network(c, &w);
-        }
     if (rc >= 0 && c->joined)
       rc = c->bridge ? vsm_bus_take_both(c->bus, VSM_TOPIC_TICK, on_tick_both, c)
                      : vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c);
@@ -870,8 +853,6 @@ static void release(relay_ctx *c) {
   free(c->b2);
   vsm_codec_network_free(&c->net);
   vsm_bridge_free(&c->br);
-  for (size_t k = 0; k < c->n_nets; k++)
-    vsm_codec_network_free(&c->nets[k]);
   free(c->ids);
   free(c->sorted);
   free(c->sorted_idx);
