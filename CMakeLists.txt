@@ -50,7 +50,7 @@ add_library(vsm_core STATIC
   core/vsm_scenario.c core/vsm_recorder.c core/vsm_log.c core/vsm_cli.c core/vsm_plan.c
   core/vsm_refsim.c core/vsm_events.c core/vsm_matpower.c core/vsm_dyn.c core/vsm_case.c
   core/vsm_place.c core/vsm_file.c core/vsm_run.c core/vsm_ports.c core/vsm_outlock.c
-  core/vsm_stepcheck.c core/vsm_jsonout.c)
+  core/vsm_stepcheck.c core/vsm_jsonout.c core/vsm_ids.c)
 target_include_directories(vsm_core PUBLIC core)
 target_link_libraries(vsm_core PUBLIC vsm_numerics PkgConfig::CJSON)
 

@@ -10,6 +10,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "vsm_ids.h"
 #include "vsm_log.h"
 #include "vsm_ports.h"
 #include "vsm_outlock.h"
@@ -47,16 +48,8 @@ static int setup(coord_ctx *c, char *err, size_t errlen) {
     if (!c->rows[r].got || !c->rows[r].rows)
       goto nomem;
   }
-  for (size_t i = 0; i < n; i++) { /* insertion sort: ids are few and mostly sorted */
-    size_t k = i;
-    while (k > 0 && c->ids_sorted[k - 1] > c->s->nodes[i].id) {
-      c->ids_sorted[k] = c->ids_sorted[k - 1];
-      c->idx_sorted[k] = c->idx_sorted[k - 1];
-      k--;
-    }
-    c->ids_sorted[k] = c->s->nodes[i].id;
-    c->idx_sorted[k] = i;
-  }
+  for (size_t i = 0; i < n; i++)
+    vsm_ids_insert(c->ids_sorted, c->idx_sorted, i, c->s->nodes[i].id, i);
   return VSM_OK;
 nomem:
   snprintf(err, errlen, "out of memory");

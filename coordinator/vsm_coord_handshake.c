@@ -10,19 +10,13 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "vsm_ids.h"
 #include "vsm_log.h"
 #include "vsm_status.h"
 
 long coord_index_of(const coord_ctx *c, uint32_t id) {
-  size_t lo = 0, hi = c->n;
-  while (lo < hi) {
-    size_t mid = (lo + hi) / 2;
-    if (c->ids_sorted[mid] < id)
-      lo = mid + 1;
-    else
-      hi = mid;
-  }
-  return (lo < c->n && c->ids_sorted[lo] == id) ? (long)c->idx_sorted[lo] : -1;
+  const long k = vsm_ids_find(c->ids_sorted, c->n, id);
+  return k < 0 ? -1 : (long)c->idx_sorted[k];
 }
 
 /* "1, 2, 3": the scenario's node ids, as many as fit buf; 1 when some did not fit. */
@@ -132,12 +126,10 @@ void coord_on_join(void *ctx, const void *sample, int alive, double latency) {
   long idx = coord_index_of(c, j->node);
   node_slot *ns = idx >= 0 ? &c->nodes[idx] : NULL;
   if (!alive) {
-    if (ns && ns->nonce == j->nonce && !ns->left && !ns->lost && bridge_gone(c)) {
-      if (!c->relay.lost)
-        lose_relay(c);
+    if (ns && ns->nonce == j->nonce && !ns->left && !ns->lost) {
       ns->lost = 1;
-    } else if (ns && ns->nonce == j->nonce && !ns->left && !ns->lost) {
-      ns->lost = 1;
+      if (bridge_gone(c) && !c->relay.lost)
+        lose_relay(c); /* the reason is the relay's, said first */
       if (!c->lost_any)
         snprintf(c->lost_msg, sizeof c->lost_msg, "node %u (pid %d) was lost at step %lld",
                  (unsigned)j->node, (int)ns->pid, c->next_rec);

@@ -347,10 +347,7 @@ if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]]; then
   fi
   [[ -n $base ]] || echo "$prog: warning: no block of $n_procs free participant indices on domain $DOMAIN; every process discovers every other one (slower start)" >&2
 fi
-if [[ -z $base ]] && ((bridge)); then # no layout: everybody discovers everybody, no bridge
-  bridge=0
-  if ((bridge_relay)); then relay_pos="" relay_nbs="" n_procs=$((n_procs - 1)); fi
-fi
+[[ -n $base ]] || bridge=0 # no layout: everybody discovers everybody, and a bridge would double it
 declare -A dds_index=() dds_peers=()
 if [[ -n $base ]]; then
   for id in $ids; do

@@ -15,6 +15,7 @@
 #include "vsm_cli.h"
 #include "vsm_codec.h"
 #include "vsm_exchange.h"
+#include "vsm_ids.h"
 #include "vsm_log.h"
 #include "vsm_relay_bridge.h"
 #include "vsm_status.h"
@@ -104,15 +105,8 @@ static long ring_size(long need) {
 }
 
 static long index_of(const relay_ctx *c, uint32_t id) {
-  size_t lo = 0, hi = c->n;
-  while (lo < hi) {
-    const size_t mid = (lo + hi) / 2;
-    if (c->sorted[mid] < id)
-      lo = mid + 1;
-    else
-      hi = mid;
-  }
-  return lo < c->n && c->sorted[lo] == id ? (long)c->sorted_idx[lo] : -1;
+  const long k = vsm_ids_find(c->sorted, c->n, id);
+  return k < 0 ? -1 : (long)c->sorted_idx[k];
 }
 
 /* --- configuration -------------------------------------------------------------------------- */
@@ -140,21 +134,12 @@ static int set_up(relay_ctx *c, const vsm_node_config *nc) {
   c->q = calloc(c->q_cap + 1, sizeof *c->q);
   if (!c->ids || !c->sorted || !c->sorted_idx || !c->ring || !c->q)
     return VSM_ENOMEM;
-  for (size_t i = 0; i < c->n; i++)
-    c->ids[i] = nc->nb[i].id;
-  if (c->bridge && vsm_bridge_init(&c->br, c->bus, c->run, c->ids, c->n) != VSM_OK)
-    return VSM_ENOMEM;
-  /* ascending ids with their indices (insertion sort: once, and n <= a domain's nodes) */
   for (size_t i = 0; i < c->n; i++) {
-    size_t k = i;
-    while (k > 0 && c->sorted[k - 1] > c->ids[i]) {
-      c->sorted[k] = c->sorted[k - 1];
-      c->sorted_idx[k] = c->sorted_idx[k - 1];
-      k--;
-    }
-    c->sorted[k] = c->ids[i];
-    c->sorted_idx[k] = i;
+    c->ids[i] = nc->nb[i].id;
+    vsm_ids_insert(c->sorted, c->sorted_idx, i, c->ids[i], i);
   }
+  if (c->bridge && vsm_bridge_init(&c->br, c->bus, c->run, c->sorted, c->n) != VSM_OK)
+    return VSM_ENOMEM;
   for (long r = 0; r < c->R; r++) {
     slot *s = &c->ring[r];
     s->step = -1;
@@ -509,21 +494,27 @@ static void on_tick_both(void *ctx, struct ddsi_serdata *sd, const void *sample,
   on_tick(ctx, sample, alive, 0.0);
 }
 
+/* Take what topic t has (the lock held): a bridged run's Ticks go on to the nodes as they came,
+ * and its Reports unparsed. */
+static int take(relay_ctx *c, vsm_topic t) {
+  switch (t) {
+  case VSM_TOPIC_STATE: return vsm_bus_take(c->bus, t, on_state, c);
+  case VSM_TOPIC_STAGE: return vsm_bus_take(c->bus, t, on_stage, c);
+  case VSM_TOPIC_REPORT: return vsm_bridge_reports(&c->br);
+  default:
+    return c->bridge ? vsm_bus_take_both(c->bus, t, on_tick_both, c) : vsm_bus_take(c->bus, t, on_tick, c);
+  }
+}
+
 /* Listener entry points (Cyclone's receive thread). */
 static void on_data(relay_ctx *c, vsm_topic t) {
   pthread_mutex_lock(&c->mu);
-  const int rc = t == VSM_TOPIC_REPORT              ? vsm_bridge_reports(&c->br)
-                 : t == VSM_TOPIC_TICK && c->bridge ? vsm_bus_take_both(c->bus, t, on_tick_both, c)
-                                                    : vsm_bus_take(c->bus, t,
-                                                      t == VSM_TOPIC_STATE   ? on_state
-                                                      : t == VSM_TOPIC_STAGE ? on_stage
-                                                                             : on_tick,
-                                                      c);
+  const int rc = take(c, t);
   if (rc < 0)
     fail(c, VSM_EDDS, "DDS read failed (newest step %lld)", c->newest);
   flush(c);
   if (c->pending || c->ended || c->aborted || c->coord_lost || c->failed || c->lost_node ||
-      (c->bridge && vsm_bridge_queued(&c->br)))
+      (c->bridge && (t == VSM_TOPIC_TICK || t == VSM_TOPIC_REPORT) && vsm_bridge_queued(&c->br)))
     pthread_cond_signal(&c->cv);
   pthread_mutex_unlock(&c->mu);
 }
@@ -617,8 +608,7 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
       c->join_reader = rc == 0;
     }
     if (rc >= 0 && c->joined)
-      rc = c->bridge ? vsm_bus_take_both(c->bus, VSM_TOPIC_TICK, on_tick_both, c)
-                     : vsm_bus_take(c->bus, VSM_TOPIC_TICK, on_tick, c);
+      rc = take(c, VSM_TOPIC_TICK);
     const int done = what == 0 ? c->have_cfg && (c->rejected || !c->compute || c->have_net) : wired(c);
     const int aborted = c->aborted, lost = c->coord_lost;
     char bmsg[sizeof c->br.fail_msg];
@@ -766,22 +756,18 @@ static int relay_lockstep(relay_ctx *c) {
         break;
       }
     }
-    if (c->ended || c->aborted) {
+    int draining = 0; /* the run is over, and nodes' goodbyes are still to pass on */
+    if ((c->ended || c->aborted) && c->bridge && !vsm_bridge_all_done(&c->br)) {
       if (end_since == 0.0)
         end_since = now;
-      if (c->bridge && !vsm_bridge_all_done(&c->br) && now - end_since < end_wait && !*c->o->stop) {
-        pthread_mutex_unlock(&c->mu);
-        nanosleep(&(struct timespec){0, 10 * 1000 * 1000}, NULL);
-        pthread_mutex_lock(&c->mu);
-        continue;
-      }
-      if (c->bridge && !vsm_bridge_all_done(&c->br))
+      draining = now - end_since < end_wait && !*c->o->stop;
+      if (!draining)
         VSM_WARN("%zu of %zu nodes had neither left nor been lost %.1f s after the end",
                  c->n - c->br.n_done, c->n, end_wait);
     }
-    if (c->ended)
+    if (c->ended && !draining)
       break;
-    if (c->aborted) {
+    if (c->aborted && !draining) {
       VSM_ERROR("the coordinator aborted the run after %llu bundles: %s", c->bundles, c->abort_reason);
       rc = VSM_EREJECT;
       break;
@@ -825,7 +811,7 @@ static int relay_lockstep(relay_ctx *c) {
     }
     struct timespec ts;
     clock_gettime(CLOCK_REALTIME, &ts);
-    ts.tv_nsec += 100 * 1000 * 1000;
+    ts.tv_nsec += (draining ? 10 : 100) * 1000 * 1000; /* draining: the goodbyes come to pump() */
     if (ts.tv_nsec >= 1000000000L) {
       ts.tv_sec++;
       ts.tv_nsec -= 1000000000L;

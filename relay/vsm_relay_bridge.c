@@ -5,16 +5,17 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "vsm_ids.h"
 #include "vsm_log.h"
 #include "vsm_status.h"
 
-int vsm_bridge_init(vsm_bridge *b, vsm_bus *bus, uint32_t run, const uint32_t *ids, size_t n) {
+int vsm_bridge_init(vsm_bridge *b, vsm_bus *bus, uint32_t run, const uint32_t *sorted, size_t n) {
   memset(b, 0, sizeof *b);
   b->bus = bus;
   b->run = run;
   b->n = n;
+  b->sorted = sorted;
   pthread_mutex_init(&b->qmu, NULL);
-  b->sorted = calloc(n + 1, sizeof *b->sorted);
   b->done = calloc(n + 1, 1);
   b->ready = calloc(n + 1, 1);
   b->nonce = calloc(n + 1, sizeof *b->nonce);
@@ -22,29 +23,20 @@ int vsm_bridge_init(vsm_bridge *b, vsm_bus *bus, uint32_t run, const uint32_t *i
   b->q[1].cap = 2 * n + 16;
   for (int k = 0; k < 2; k++)
     b->q[k].sd = calloc(b->q[k].cap, sizeof *b->q[k].sd);
-  if (!b->sorted || !b->done || !b->ready || !b->nonce || !b->q[0].sd || !b->q[1].sd)
+  if (!b->done || !b->ready || !b->nonce || !b->q[0].sd || !b->q[1].sd)
     return VSM_ENOMEM;
-  for (size_t i = 0; i < n; i++) { /* insertion sort: once, n <= a domain's nodes */
-    size_t k = i;
-    while (k > 0 && b->sorted[k - 1] > ids[i]) {
-      b->sorted[k] = b->sorted[k - 1];
-      k--;
-    }
-    b->sorted[k] = ids[i];
-  }
   return VSM_OK;
 }
 
 void vsm_bridge_free(vsm_bridge *b) {
   if (!b->sorted)
-    return; /* never set up */
+    return; /* never set up (vsm_bridge_init sets it first) */
   for (int k = 0; k < 2; k++) {
     rawq *q = &b->q[k];
     for (size_t i = 0; i < q->len; i++)
       vsm_bus_raw_unref(q->sd[(q->head + i) % q->cap]);
     free(q->sd);
   }
-  free(b->sorted);
   free(b->done);
   free(b->ready);
   free(b->nonce);
@@ -53,17 +45,7 @@ void vsm_bridge_free(vsm_bridge *b) {
   pthread_mutex_destroy(&b->qmu);
 }
 
-static long index_of(const vsm_bridge *b, uint32_t id) {
-  size_t lo = 0, hi = b->n;
-  while (lo < hi) {
-    const size_t mid = (lo + hi) / 2;
-    if (b->sorted[mid] < id)
-      lo = mid + 1;
-    else
-      hi = mid;
-  }
-  return lo < b->n && b->sorted[lo] == id ? (long)lo : -1;
-}
+static long index_of(const vsm_bridge *b, uint32_t id) { return vsm_ids_find(b->sorted, b->n, id); }
 
 /* (with qmu held) */
 static void fail_locked(vsm_bridge *b, int rc, const char *what, uint32_t node) {

@@ -32,7 +32,7 @@ typedef struct {
   vsm_bus *bus;
   uint32_t run;
   size_t n;
-  uint32_t *sorted;         /* [n] the run's node ids, ascending */
+  const uint32_t *sorted;   /* [n] the run's node ids, ascending (the relay's: borrowed) */
   unsigned char *done;      /* [n] 1: left (its phase 2 passed on) or lost */
   size_t n_done;
   uint64_t *nonce;          /* [n] the nonce of the Join the coordinator accepted (0: none yet) */
@@ -51,8 +51,9 @@ typedef struct {
   char fail_msg[192];
 } vsm_bridge;
 
-/* For the run's n nodes (ids in any order). VSM_OK or VSM_ENOMEM. */
-int vsm_bridge_init(vsm_bridge *b, vsm_bus *bus, uint32_t run, const uint32_t *ids, size_t n);
+/* For the run's n nodes: sorted[n] their ids, ascending (vsm_ids.h), which must outlive the
+ * bridge; the bridge's per-node state is in that order. VSM_OK or VSM_ENOMEM. */
+int vsm_bridge_init(vsm_bridge *b, vsm_bus *bus, uint32_t run, const uint32_t *sorted, size_t n);
 void vsm_bridge_free(vsm_bridge *b);
 
 /* Pass one handshake sample on as it came (sd; the vsm_bus_take_both callbacks' arguments), or

@@ -148,25 +148,7 @@ static int ignore_local;
 
 void vsm_bus_ignore_local(void) { ignore_local = 1; }
 
-static int endpoints_q(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q,
-                       int read, int write);
-
-/* A reader (with its read condition on the waitset) and/or a writer of topic t, in the
- * given subscriber/publisher. The one way every endpoint of this module is made. */
-static int endpoints(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q0,
-                     int read, int write) {
-  dds_qos_t *own = NULL; /* vsm_bus_ignore_local: the same QoS, and nothing of our own */
-  if (ignore_local) {
-    own = dds_create_qos();
-    dds_copy_qos(own, q0);
-    dds_qset_ignorelocal(own, DDS_IGNORELOCAL_PARTICIPANT);
-  }
-  const dds_qos_t *q = own ? own : q0;
-  const int rc = endpoints_q(bus, t, sub, pub, q, read, write);
-  dds_delete_qos(own);
-  return rc;
-}
-
+/* endpoints() with the QoS as it is given */
 static int endpoints_q(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q,
                        int read, int write) {
   if (read) {
@@ -186,6 +168,22 @@ static int endpoints_q(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, 
       return fail(bus, bus->writer[t]);
   }
   return VSM_OK;
+}
+
+/* A reader (with its read condition on the waitset) and/or a writer of topic t, in the
+ * given subscriber/publisher. The one way every endpoint of this module is made. */
+static int endpoints(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q0,
+                     int read, int write) {
+  dds_qos_t *own = NULL; /* vsm_bus_ignore_local: the same QoS, and nothing of our own */
+  if (ignore_local) {
+    own = dds_create_qos();
+    dds_copy_qos(own, q0);
+    dds_qset_ignorelocal(own, DDS_IGNORELOCAL_PARTICIPANT);
+  }
+  const dds_qos_t *q = own ? own : q0;
+  const int rc = endpoints_q(bus, t, sub, pub, q, read, write);
+  dds_delete_qos(own);
+  return rc;
 }
 
 /* A publisher (pub != NULL) and/or subscriber (sub != NULL) on the n partitions. */

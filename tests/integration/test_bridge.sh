@@ -4,7 +4,7 @@
 # and the discovery layout hides the nodes from the coordinator: a ring (direct exchange, a
 # relay that only bridges) and an all-to-all network (relayed exchange) equal vsm-reference at
 # tolerance 0, as do the two-round exchange with delays and the four-round one with a mixed
-# fleet. The coordinator does not see the nodes: the relay killed takes the whole run with it,
+# fleet; --bridge auto bridges 80 nodes, not 79. The coordinator does not see the nodes: the relay killed takes the whole run with it,
 # named by the coordinator, even in a ring, where nothing else needs it. A node killed or
 # stopped is still named (its loss comes through the relay), the coordinator killed ends
 # every node and the relay, a process claiming a taken id is still refused, and nothing is
@@ -33,6 +33,15 @@ check "ring8 --bridge off: not bridged, no relay" bash -c '! grep -q "bridged:" 
 check "ring8: bridged and not, the same trajectory" cmp -s "$TMP/r8/trajectory.csv" "$TMP/r8o/trajectory.csv"
 check "ring8 --bridge auto (8 nodes): not bridged" "$RS" "$TMP/ring8.json" --out "$TMP/r8a" --quiet
 check "ring8 --bridge auto: no relay" test ! -e "$TMP/r8a/logs/relay.log"
+
+# --- --bridge auto: 80 nodes and more are bridged, 79 are not (a short ring)
+for n in 79 80; do
+  "$SRC/scenarios/make_network.sh" --topology ring --nodes "$n" --steps 50 --out "$TMP/ring$n.json" >/dev/null
+  check "ring$n (auto): exits 0" "$RS" "$TMP/ring$n.json" --out "$TMP/r$n" --quiet
+done
+check "ring80 (auto): bridged" bridged "$TMP/r80"
+check "ring80 (auto): equal to vsm-reference" same_as_reference "$TMP/ring80.json" "$TMP/r80"
+check "ring79 (auto): not bridged, no relay" bash -c '! grep -q "bridged:" "$1/logs/coordinator.log" && test ! -e "$1/logs/relay.log"' _ "$TMP/r79"
 
 # --- all-to-all: the relayed exchange, bridged too; and the other exchanges
 "$SRC/scenarios/make_network.sh" --topology all --nodes 10 --steps 400 --out "$TMP/all10.json" >/dev/null
