@@ -31,9 +31,13 @@
       <ReceiveBufferSize>256kB</ReceiveBufferSize>
     </Sizing>
     <Internal>
-      <!-- A fixed writer-history limit (VSM_BUS_WHC_BYTES in transport/vsm_bus.h): a node
-           computes in Cyclone's receive thread, where a write must never block, and keeps its
-           unacknowledged lockstep data far below this (docs/protocol.md, section 3). -->
+      <!-- A writer-history limit that does not adapt: every writer keeps Cyclone's initial
+           one, WhcHighInit (30 kB), for its life; WhcHigh (VSM_BUS_WHC_BYTES in
+           transport/vsm_bus.h) is only the ceiling an adaptive one would grow to. A node
+           computes in Cyclone's receive thread, where a write must never block: there it
+           writes with vsm_bus_try_write and hands a write the full history refused to its
+           main thread (docs/protocol.md, section 3). WhcHighInit 4MB was measured
+           (bench/README.md): fewer acknowledgements, slower steps. -->
       <Watermarks>
         <WhcAdaptive>false</WhcAdaptive>
         <WhcHigh>4MB</WhcHigh>

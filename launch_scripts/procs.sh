@@ -10,6 +10,28 @@ vsm_default_grace() {
   [[ $s =~ ^[0-9]+([.][0-9]+)?$ ]] || s=1
   awk -v s="$s" 'BEGIN { g = 5 * s; printf "%d\n", (g == int(g) ? g : int(g) + 1) }'
 }
+# vsm_nap SECONDS: a pause that forks nothing, for the launchers' polling loops: a timed read
+# on a pipe nobody writes (made on first use, its name unlinked at once). A `sleep` there is a
+# fork and an exec 20 times a second, 6 % of both cores in a 54-node run (bench/README.md). A
+# trapped signal ends the pause early, as it ends a sleep. Without a pipe (mkfifo failed), sleep.
+vsm_nap_fd=""
+vsm_nap() {
+  if [[ -z $vsm_nap_fd ]]; then
+    local f
+    f=$(mktemp -u "${TMPDIR:-/tmp}/vsm-nap.XXXXXX") || f=""
+    if [[ -n $f ]] && mkfifo -m 600 "$f" 2>/dev/null && exec {vsm_nap_fd}<>"$f"; then
+      rm -f "$f"
+    else
+      vsm_nap_fd=none
+      [[ -z $f ]] || rm -f "$f"
+    fi
+  fi
+  if [[ $vsm_nap_fd == none ]]; then
+    sleep "$1" || true
+  else
+    read -r -t "$1" -u "$vsm_nap_fd" _ || true # no redirection: a trap run during it inherits it
+  fi
+}
 # vsm_stop_pids SECONDS PID...: TERM each live PID (and CONT, so a stopped one can act on it),
 # give them SECONDS to exit, then KILL whatever is left.
 vsm_stop_pids() {

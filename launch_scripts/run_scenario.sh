@@ -480,7 +480,7 @@ spawn_nodes() {
       echo "$prog: error: the node spawner (pid $sp) started ${#spawned[@]} of $n_spawn processes; see $out/logs/spawner.log" >&2
       break
     fi
-    sleep 0.01 || true
+    vsm_nap 0.01
   done
   for line in "${spawned[@]}"; do
     nid=${line%% *} npid=${line#* }
@@ -532,7 +532,7 @@ if [[ -n $base ]]; then
     dead=0 # a process that already exited will never bind: stop waiting
     for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null || dead=1; done
     ((dead == 0)) || break
-    sleep 0.05 || true
+    vsm_nap 0.05
   done
 fi
 flock -u "$lock_fd" 2>/dev/null || true
@@ -541,9 +541,9 @@ exec {lock_fd}>&-
 # Supervise: collect every exit status; after the first failure give the others GRACE seconds
 # to notice (the protocol makes them exit on their own), then the EXIT trap stops them. A poll
 # with kill -0, then `wait PID` for the status of a known child (bash keeps it), is robust where
-# `wait -n` can miss a child that was already reaped. (The sleep's fork and exec, 20 times a
-# second, are 2 % of both cores in a 64-node run; a CHLD trap with a `read -t` wait instead
-# crashed bash 5.2 once in some 30 runs, so the sleep stays.)
+# `wait -n` can miss a child that was already reaped. The pause is vsm_nap's timed read, not a
+# `sleep` (a fork and an exec 20 times a second: 6 % of both cores in a 54-node run). No CHLD
+# trap: one with a `read -t` wait crashed bash 5.2 once in some 30 runs.
 # A failed process's last log lines; the nodes and the relay that failed are said after the
 # loop: each one's lines when at most three failed, else one line per exit status with the node
 # ids as ranges (the cause is the coordinator's reason, said once; each process's detail stays
@@ -587,7 +587,7 @@ while ((${#left[@]})); do
     fi
     rc=0
     if [[ -n ${forked[$p]:-} ]]; then # a forked node: its spawner writes the status once reaped
-      for ((w = 0; w < 100; w++)); do [[ -f $out/logs/.status/$p ]] && break; sleep 0.02 || true; done
+      for ((w = 0; w < 100; w++)); do [[ -f $out/logs/.status/$p ]] && break; vsm_nap 0.02; done
       read -r rc 2>/dev/null <"$out/logs/.status/$p" || rc=1 # no status: its spawner died first
     else
       wait "$p" 2>/dev/null || rc=$?
@@ -615,7 +615,7 @@ while ((${#left[@]})); do
     ((status == 2)) || echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them" >&2
     break
   fi
-  sleep 0.05 || true # a Ctrl-C kills this sleep too; the trap, not set -e, decides
+  vsm_nap 0.05 # a Ctrl-C ends this pause too; the trap, not set -e, decides
 done
 ((${#left[@]} == 0 || status != 0)) || status=1
 ((${#node_fail_detail[@]} == 0)) || say_failed_nodes

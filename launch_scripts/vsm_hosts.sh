@@ -328,7 +328,7 @@ vsm_hosts_run() {
         status=1 fail_deadline=$SECONDS
         break
       fi
-      sleep 0.01 || true
+      vsm_nap 0.01
     done
     for line in "${spawned[@]}"; do
       id=${line%% *}
@@ -394,7 +394,7 @@ vsm_hosts_run() {
           [[ $q == coordinator || -z ${npid[$q]:-} || -n ${nstat[$q]} || -f ${sdir[h]}/${npid[$q]} ]] || missing+=("$q")
         done
         ((${#missing[@]})) || break
-        sleep 0.02 || true
+        vsm_nap 0.02
       done
       if ((rc != 0 || ${#missing[@]})); then
         local how="exited with status $rc"
@@ -416,7 +416,7 @@ vsm_hosts_run() {
       ((status == 2)) || echo "$prog: error: processes still running ${GRACE}s after a failure; stopping them on every host" >&2
       break
     fi
-    sleep 0.05 || true
+    vsm_nap 0.05
   done
   for k in "${!fail_by[@]}"; do
     read -r h rc <<<"$k"

@@ -221,7 +221,9 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx);
  * below the history's limit (VSM_BUS_WHC_BYTES; docs/protocol.md, section 3). */
 int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg);
 
-/* The writer history's high-water mark set in the shipped configuration (bytes). */
+/* The writer history's ceiling in the shipped configuration (WhcHigh, bytes). Not adaptive,
+ * a writer stays at Cyclone's initial limit (WhcHighInit, 30 kB): callers in the receive
+ * thread write with vsm_bus_try_write, which never blocks. */
 #define VSM_BUS_WHC_BYTES (4 * 1024 * 1024)
 
 /* Wait up to timeout seconds for data on any reader. 1: something to do, 0: timed out,
