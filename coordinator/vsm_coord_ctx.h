@@ -47,6 +47,7 @@ typedef struct {
   int ready, left, lost;
   size_t n_lat;
   vsm_link_latency *lat; /* [n_lat] incoming links, reported when leaving */
+  int lat_every; /* lat[0] stands for all n_lat links (VSM_LATENCY_EVERY_LINK: the relay's) */
   unsigned long long dropped;
   vsm_guid guid; /* its participant (from its hello), to tell its endpoints from strangers' */
   int have_guid;

@@ -177,6 +177,10 @@ void coord_on_join(void *ctx, const void *sample, int alive, double latency) {
       ns->lat = calloc(nl + 1, sizeof *ns->lat);
       for (size_t k = 0; ns->lat && k < nl; k++)
         vsm_codec_join_latency(j, k, &ns->lat[ns->n_lat++]);
+      /* one entry for every incoming link (through the relay): its links are the plan's */
+      ns->lat_every = ns->n_lat == 1 && ns->lat[0].from == VSM_LATENCY_EVERY_LINK;
+      if (ns->lat_every)
+        ns->n_lat = c->plan->nb_off[idx + 1] - c->plan->nb_off[idx];
     }
   }
 }

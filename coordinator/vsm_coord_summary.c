@@ -86,7 +86,15 @@ typedef struct {
 static void latency_at(const void *ctx, size_t k, vsm_link_latency *out) {
   const lat_ctx *u = ctx;
   const size_t i = vsm_csr_row(u->off, u->c->n, k);
-  *out = u->c->nodes[i].lat[k - u->off[i]];
+  const node_slot *ns = &u->c->nodes[i];
+  const size_t q = k - u->off[i];
+  if (ns->lat_every) { /* the relay's Bundles: every link alike, in the plan's order */
+    const vsm_plan *p = u->c->plan;
+    *out = ns->lat[0];
+    out->from = p->s->nodes[p->nb_idx[p->nb_off[i] + q]].id;
+  } else {
+    *out = ns->lat[q];
+  }
 }
 
 /* events.csv and summary.json in out: VSM_OK or VSM_EIO (said). */

@@ -62,12 +62,17 @@ static int publish_join(node_ctx *c, int phase) {
   vsm_Latency *lat = NULL;
   if (phase == 2 && (lat = calloc(c->k + 1, sizeof *lat)) != NULL) {
     uint32_t n = 0;
-    for (size_t e = 0; e < c->k; e++) {
-      const vsm_histo *h = &c->nb[e].lat;
-      lat[n].from = c->nb[e].id;
-      lat[n].count = h->count;
-      lat[n].median = h->count ? vsm_histo_quantile(h, 0.5) : 0.0;
-      lat[n].p99 = h->count ? vsm_histo_quantile(h, 0.99) : 0.0;
+    /* through the relay every link has the Bundles' latencies: said once for all of them
+     * (VSM_LATENCY_EVERY_LINK) when they counted alike, as they do (vsm_node_ctx.h) */
+    int same = c->bundle_lat != NULL && c->k > 0;
+    for (size_t e = 1; same && e < c->k; e++)
+      same = c->nb[e].n_lat == c->nb[0].n_lat;
+    for (size_t e = 0; e < (same ? 1 : c->k); e++) {
+      const vsm_histo *h = c->bundle_lat ? c->bundle_lat : &c->nb[e].lat;
+      lat[n].from = same ? VSM_LATENCY_EVERY_LINK : c->nb[e].id;
+      lat[n].count = c->nb[e].n_lat;
+      lat[n].median = lat[n].count && h->count ? vsm_histo_quantile(h, 0.5) : 0.0;
+      lat[n].p99 = lat[n].count && h->count ? vsm_histo_quantile(h, 0.99) : 0.0;
       n++;
     }
     vsm_codec_join_latencies(lat, n, &j);
@@ -187,6 +192,7 @@ out:
   for (size_t j = 0; c.nb && j < c.k; j++)
     free(c.nb[j].ring);
   free(c.nb);
+  free(c.bundle_lat);
   free(c.Kbuf);
   free(c.phibuf);
   for (size_t m = 0; c.mem && m < c.n_mem; m++)

@@ -91,7 +91,9 @@ void node_apply_config(node_ctx *c) {
   }
   c->tick_ring = node_ring_size(c->ref_delay + VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + 8);
   c->ticks = calloc((size_t)c->tick_ring, sizeof *c->ticks);
-  if (!c->ticks) {
+  if (c->relay)
+    c->bundle_lat = calloc(1, sizeof *c->bundle_lat);
+  if (!c->ticks || (c->relay && !c->bundle_lat)) {
     vsm_codec_node_config_free(&nc);
     c->cfg_rejected = 1;
     snprintf(c->reason, sizeof c->reason, "out of memory");

@@ -51,7 +51,8 @@ typedef struct {
   long held_step; /* which older sample held[] holds (-2: none) */
   double held[4]; /* its four stage angles: after a run of losses it may be older than the ring */
   nb_slot *ring; /* [nb_ring] */
-  vsm_histo lat; /* observed real latency of its samples */
+  vsm_histo lat; /* observed real latency of its samples (not used through the relay) */
+  unsigned long long n_lat; /* its samples measured (lat.count, or through the relay) */
 } nb_t;
 
 typedef struct {
@@ -96,6 +97,10 @@ typedef struct {
   int four;      /* the four-round exchange: every stage angle is a Stage of its own */
   int relay;     /* the exchange goes through the run's relay: Bundles in, not the neighbours' */
   int relay_lost; /* the relay's Bundle writer disappeared */
+  /* Through the relay every neighbour's samples come in the relay's Bundles, each with the
+   * Bundle's latency: every link's histogram would be the same. One is kept (the first
+   * neighbour's, so the link's own), the links count their samples (nb_t.n_lat). */
+  vsm_histo *bundle_lat;
   int relay_stages; /* one round through the relay: it computes every node's round A and sends
                        the stage-3/4 angles with the States (the node writes no Stage) */
   int stage;     /* staged: the RK4 stage (0..3) whose angles are awaited */

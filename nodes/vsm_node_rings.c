@@ -104,6 +104,16 @@ void node_on_tick(void *ctx, const void *sample, int alive, double latency) {
   }
 }
 
+/* One sample of neighbour nb measured (its latency's histogram bin): into its link's
+ * histogram, or through the relay into the Bundles' one (vsm_node_ctx.h). */
+static void node_count_latency(node_ctx *c, nb_t *nb, int lat_bin) {
+  nb->n_lat++;
+  if (!c->bundle_lat)
+    vsm_histo_add_bin(&nb->lat, lat_bin);
+  else if (nb == c->nb)
+    vsm_histo_add_bin(c->bundle_lat, lat_bin);
+}
+
 static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long step, int *lost,
                          int alive, int lat_bin) {
   nb_t *nb = find_nb(c, node);
@@ -120,7 +130,7 @@ static nb_slot *slot_for(node_ctx *c, uint32_t node, uint32_t run, long long ste
   }
   if (step < c->cur - c->dmax_in - 1)
     return NULL; /* our run's, but older than any link can still select: not needed */
-  vsm_histo_add_bin(&nb->lat, lat_bin);
+  node_count_latency(c, nb, lat_bin);
   nb_slot *s = &nb->ring[step & (c->nb_ring - 1)];
   if (s->step != step) {
     s->step = step;
@@ -184,7 +194,7 @@ static void on_state_hop(node_ctx *c, const vsm_State *m, int alive, int lat_bin
     return;
   nb_t *nb = find_nb(c, m->node);
   if (nb)
-    vsm_histo_add_bin(&nb->lat, lat_bin);
+    node_count_latency(c, nb, lat_bin);
   hop_slot *s = &mb->ring[m->step & (c->nb_ring - 1)];
   if (s->step == m->step || !isfinite(m->theta) || !isfinite(m->omega) || !isfinite(m->z) ||
       !isfinite(m->P) || !isfinite(m->p_m)) {

@@ -127,6 +127,11 @@ int vsm_codec_report_row(const vsm_Report *r, uint32_t k, vsm_sample *out);
 
 /* --- Join: the leaving node's observed latencies ---------------------------------------------- */
 
+/* Latency.from of a goodbye's only entry that stands for every incoming link of the node
+ * (each link's count and latencies are the entry's): through the relay, where every link's
+ * samples come in the relay's Bundles. No node has id 0. */
+#define VSM_LATENCY_EVERY_LINK 0u
+
 /* lat[n] (to = the node) into the Join; j points into lat. */
 void vsm_codec_join_latencies(vsm_Latency *lat, uint32_t n, vsm_Join *j);
 size_t vsm_codec_join_n_latencies(const vsm_Join *j);

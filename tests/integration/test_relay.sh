@@ -42,6 +42,38 @@ check "all-to-all 10 direct: exits 0" "$RS" "$TMP/a10d.json" --out "$TMP/a10d" -
 check "all-to-all 10 direct: summary says one-round" test "$(jget "$TMP/a10d/summary.json" exchange)" = "one-round"
 check "all-to-all 10: direct and relay give the same trajectory" cmp -s "$TMP/a10/trajectory.csv" "$TMP/a10d/trajectory.csv"
 check "direct: no relay process" test ! -e "$TMP/a10d/logs/relay.log"
+# Through the relay a node says its links' latencies once for all of them (VSM_LATENCY_EVERY_LINK,
+# transport/vsm_codec.h): summary.json still lists every incoming link, in the direct run's
+# order, each with its own samples and latencies.
+links() { python3 -c 'import json, sys
+for l in json.load(open(sys.argv[1]))["latency"]: print(l["from"], l["to"])' "$1"; }
+counted() { # counted SUMMARY SAMPLES: every link has SAMPLES samples and positive latencies
+  python3 -c 'import json, sys
+ls = json.load(open(sys.argv[1]))["latency"]
+sys.exit(not ls or any(l["samples"] != int(sys.argv[2]) or not l["median_s"] > 0 or not l["p99_s"] >= l["median_s"] for l in ls))' "$1" "$2"
+}
+same_links() { # same_links A B N: the same N links (from, to) in the same order
+  cmp -s <(links "$1") <(links "$2") && test "$(links "$1" | wc -l)" = "$3"
+}
+check "all-to-all 10: the relay run lists the direct run's 90 links, in its order" \
+  same_links "$TMP/a10/summary.json" "$TMP/a10d/summary.json" 90
+check "all-to-all 10 through the relay: each link counted its 2 x 500 samples" counted "$TMP/a10/summary.json" 1000
+# uneven degrees and ids that are not 1..N (the coordinator lists each node's links from its plan)
+uneven='{"name":"uneven","dt":0.001,"t_end":0.3,"output_interval":0.01,"controller":"pi_washout","exchange":"%s",
+"nodes":[{"id":7,"M":1.1,"D":1.2,"P":0.5,"Kp":2,"Ki":1,"tau":1},{"id":3,"M":1.3,"D":1.0,"P":-0.5,"Kp":2,"Ki":1,"tau":1},
+{"id":12,"M":1.2,"D":1.1,"P":0.25,"Kp":2,"Ki":1,"tau":1},{"id":5,"M":1.4,"D":1.2,"P":-0.25,"Kp":2,"Ki":1,"tau":1},
+{"id":9,"M":1.0,"D":1.3,"P":0,"Kp":2,"Ki":1,"tau":1}],
+"coupling":{"edges":[{"i":7,"j":3,"K":3},{"i":3,"j":12,"K":2},{"i":12,"j":5,"K":4},{"i":5,"j":9,"K":3},{"i":7,"j":12,"K":2},{"i":3,"j":5,"K":1}]},
+"disturbances":[{"t":0.1,"node":7,"dP":0.5,"balanced":true}]}'
+for ex in relay direct; do
+  # shellcheck disable=SC2059  # the scenario is the format
+  printf "$uneven\n" "$ex" >"$TMP/uneven-$ex.json"
+  check "uneven degrees ($ex): exits 0" "$RS" "$TMP/uneven-$ex.json" --out "$TMP/uneven-$ex" --quiet
+done
+check "uneven degrees: the relay run lists the direct run's 12 links, in its order" \
+  same_links "$TMP/uneven-relay/summary.json" "$TMP/uneven-direct/summary.json" 12
+check "uneven degrees through the relay: each link counted its 2 x 300 samples" counted "$TMP/uneven-relay/summary.json" 600
+check "uneven degrees: equal to vsm-reference" same_as_reference "$TMP/uneven-relay.json" "$TMP/uneven-relay"
 # --spawn exec: the relay is its own vsm-relay process (forked by the spawner otherwise)
 check "all-to-all 10, --spawn exec: exits 0" "$RS" "$TMP/a10.json" --out "$TMP/a10x" --quiet --spawn exec
 check "all-to-all 10, --spawn exec: the same trajectory" cmp -s "$TMP/a10/trajectory.csv" "$TMP/a10x/trajectory.csv"
