@@ -148,6 +148,9 @@ static int ignore_local;
 
 void vsm_bus_ignore_local(void) { ignore_local = 1; }
 
+static unsigned writer_limit_kb; /* vsm_bus_writer_limit: 0 = Cyclone's */
+void vsm_bus_writer_limit(unsigned kb) { writer_limit_kb = kb; }
+
 /* endpoints() with the QoS as it is given */
 static int endpoints_q(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q,
                        int read, int write) {
@@ -267,6 +270,15 @@ static char *with_heartbeat(char *xml, long ms) {
   return insert_before(xml, "</Internal>", text);
 }
 
+/* vsm_bus_writer_limit's WhcHighInit in the shipped configuration's Watermarks. */
+static char *with_writer_limit(char *xml) {
+  if (!xml || !writer_limit_kb)
+    return xml;
+  char text[64];
+  snprintf(text, sizeof text, "<WhcHighInit>%ukB</WhcHighInit>", writer_limit_kb);
+  return insert_before(xml, "</Watermarks>", text);
+}
+
 /* The shipped configuration's participant lease, 1.5 s, scaled by $VSM_TIMEOUT_SCALE like every
  * other default deadline: a machine too loaded for the plain deadlines (a sanitized build, 151
  * processes on two cores) also renews leases late, and a starved process must not look dead. */
@@ -338,7 +350,7 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
   if (hb < 0)
     return NULL;
   if (!*layout)
-    return with_trace(with_lease(with_heartbeat(strdup(vsm_loopback_xml), hb)));
+    return with_trace(with_lease(with_writer_limit(with_heartbeat(strdup(vsm_loopback_xml), hb))));
   long index;
   const char *end;
   if (!have_ix || parse_index(ix, &end, &index) != 0 || *end) {
@@ -425,7 +437,7 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
       return NULL;
     }
   }
-  return with_trace(with_lease(with_heartbeat(xml, hb)));
+  return with_trace(with_lease(with_writer_limit(with_heartbeat(xml, hb))));
 }
 
 /* The heartbeat interval and, with the compiled-in configuration (the only one that reads

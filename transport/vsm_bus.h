@@ -190,6 +190,13 @@ int vsm_bus_unregister(vsm_bus *bus, vsm_topic t, const void *key);
  * bridges a run (docs/protocol.md, section 2). */
 void vsm_bus_ignore_local(void);
 
+/* Before vsm_bus_open: this process's writers keep a history limit of kb kB (Cyclone's
+ * Internal/Watermarks/WhcHighInit; not adaptive, it lasts) instead of Cyclone's 30 kB, with the
+ * shipped configuration (not a user's CYCLONEDDS_URI). A writer asks its readers for
+ * acknowledgements whenever half its limit is unacknowledged: the relay's Bundle, 2.2 kB to
+ * 54 nodes, did every 7 steps, 54 datagrams each time (docs/protocol.md section 9). */
+void vsm_bus_writer_limit(unsigned kb);
+
 /* Delete this process's reader of handshake topic t (CONFIG, NETWORK, or JOIN) once it has what it
  * needs from it: every process that discovered the reader holds a proxy of it until it goes
  * (at 118 nodes a node's two were 0.6 MB of the coordinator's RSS, bench/README.md). From
