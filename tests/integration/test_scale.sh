@@ -97,6 +97,10 @@ VSM_DDS_TRACE=$TMP/hb.trace VSM_DDS_HEARTBEAT_MS=1500 "$BIN/vsm-node" --id 1 --r
   --domain "$VSM_DOMAIN" --start-timeout 1 >/dev/null 2>&1 || true
 check "VSM_DDS_HEARTBEAT_MS=1500: Cyclone's heartbeat interval is 1500 ms" \
   grep -q "Internal/HeartbeatInterval/#text: 1500 ms" "$TMP/hb.trace"
+# the relay's writers keep a 100 kB history limit (vsm_bus_writer_limit), a node's Cyclone's 30 kB
+VSM_DDS_TRACE=$TMP/relay.trace "$BIN/vsm-relay" --run 1 --domain "$VSM_DOMAIN" --start-timeout 1 >/dev/null 2>&1 || true
+check "the relay's writer history limit is 100 kB" grep -q "Internal/Watermarks/WhcHighInit/#text: 100 KiB" "$TMP/relay.trace"
+check "a node's is Cyclone's 30 kB" grep -q "Internal/Watermarks/WhcHighInit/#text: 30 KiB" "$TMP/hb.trace"
 rc=0
 msg=$("$BIN/vsm-coordinator" --check "$TMP/ring8.json" --cpus 2 2>&1) || rc=$?
 check "vsm-coordinator --cpus without --dds-layout: exit 2 (got $rc: $msg)" \
