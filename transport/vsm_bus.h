@@ -229,8 +229,8 @@ int vsm_bus_take(vsm_bus *bus, vsm_topic t, vsm_bus_fn fn, void *ctx);
 int vsm_bus_listen(vsm_bus *bus, vsm_topic t, void (*fn)(void *arg), void *arg);
 
 /* The writer history's ceiling in the shipped configuration (WhcHigh, bytes). Not adaptive,
- * a writer stays at Cyclone's initial limit (WhcHighInit, 30 kB): callers in the receive
- * thread write with vsm_bus_try_write, which never blocks. */
+ * a writer stays at its initial limit (WhcHighInit: Cyclone's 30 kB, or vsm_bus_writer_limit's):
+ * callers in the receive thread write with vsm_bus_try_write, which never blocks. */
 #define VSM_BUS_WHC_BYTES (4 * 1024 * 1024)
 
 /* Wait up to timeout seconds for data on any reader. 1: something to do, 0: timed out,
