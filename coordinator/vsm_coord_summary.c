@@ -103,9 +103,14 @@ static int write_summary(coord_ctx *c, vsm_recorder_final *fin, const char *out)
   int rc = VSM_OK;
   /* the links' latencies straight from each node's goodbye (a node that never said goodbye
    * has none): lat_off[i] is where node i's start, so no merged copy is made */
-  size_t *lat_off = calloc(c->n + 1, sizeof *lat_off);
-  for (size_t i = 0; lat_off && i < c->n; i++)
+  size_t *lat_off = calloc(c->n + 1, sizeof *lat_off), n_every = 0;
+  for (size_t i = 0; lat_off && i < c->n; i++) {
     lat_off[i + 1] = lat_off[i] + c->nodes[i].n_lat;
+    n_every += c->nodes[i].lat_every ? 1 : 0;
+  }
+  if (n_every)
+    VSM_INFO("latencies: %zu of %zu nodes said them once for all their links (the relay's Bundles)",
+             n_every, c->n);
   for (size_t i = 0; i < c->n; i++)
     c->dropped_bad += c->nodes[i].dropped;
   c->dropped_bad += c->relay.dropped; /* the relay's strays (its goodbye), as a node's */

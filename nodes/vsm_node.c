@@ -63,7 +63,8 @@ static int publish_join(node_ctx *c, int phase) {
   if (phase == 2 && (lat = calloc(c->k + 1, sizeof *lat)) != NULL) {
     uint32_t n = 0;
     /* through the relay every link has the Bundles' latencies: said once for all of them
-     * (VSM_LATENCY_EVERY_LINK) when they counted alike, as they do (vsm_node_ctx.h) */
+     * (VSM_LATENCY_EVERY_LINK) when they counted alike, as they do (vsm_node_ctx.h); else
+     * each link with its own count and the first link's histogram, the only one kept */
     int same = c->bundle_lat != NULL && c->k > 0;
     for (size_t e = 1; same && e < c->k; e++)
       same = c->nb[e].n_lat == c->nb[0].n_lat;

@@ -58,6 +58,9 @@ same_links() { # same_links A B N: the same N links (from, to) in the same order
 check "all-to-all 10: the relay run lists the direct run's 90 links, in its order" \
   same_links "$TMP/a10/summary.json" "$TMP/a10d/summary.json" 90
 check "all-to-all 10 through the relay: each link counted its 2 x 500 samples" counted "$TMP/a10/summary.json" 1000
+check "all-to-all 10 through the relay: every node said its latencies once" \
+  grep -q "latencies: 10 of 10 nodes said them once for all their links" "$TMP/a10/logs/coordinator.log"
+check "all-to-all 10 direct: no node did" bash -c '! grep -q "said them once" "$1"' _ "$TMP/a10d/logs/coordinator.log"
 # uneven degrees and ids that are not 1..N (the coordinator lists each node's links from its plan)
 uneven='{"name":"uneven","dt":0.001,"t_end":0.3,"output_interval":0.01,"controller":"pi_washout","exchange":"%s",
 "nodes":[{"id":7,"M":1.1,"D":1.2,"P":0.5,"Kp":2,"Ki":1,"tau":1},{"id":3,"M":1.3,"D":1.0,"P":-0.5,"Kp":2,"Ki":1,"tau":1},
@@ -95,6 +98,17 @@ check "delay_ring: two-round, relay" test "$(jget "$TMP/delay_ring/summary.json"
 check "ring4_lossy (jitter, loss): two-round, relay" test "$(jget "$TMP/ring4_lossy/summary.json" exchange)" = "two-round, relay"
 check "mixed4: four-round, relay" test "$(jget "$TMP/mixed4/summary.json" exchange)" = "four-round, relay"
 check "mixed4_zoh: zoh, relay" test "$(jget "$TMP/mixed4_zoh/summary.json" exchange)" = "zoh, relay"
+# the two-round exchange through the relay takes the neighbours from the Config, not the
+# Network: its links too as a direct run lists them (a direct run's counts may be short by
+# the samples that came too late to be used, so they are not compared)
+with_exchange "$D/delay_ring.json" "$TMP/delay_ring_d.json" direct
+check "delay_ring direct: exits 0" "$RS" "$TMP/delay_ring_d.json" --out "$TMP/delay_ring_d" --quiet
+check "delay_ring: the relay run lists the direct run's 8 links, in its order" \
+  same_links "$TMP/delay_ring/summary.json" "$TMP/delay_ring_d/summary.json" 8
+check "delay_ring through the relay: every node said its latencies once" \
+  grep -q "latencies: 4 of 4 nodes said them once for all their links" "$TMP/delay_ring/logs/coordinator.log"
+check "delay_ring through the relay: each link counted its 2 x 500 samples (State and Stage)" \
+  counted "$TMP/delay_ring/summary.json" 1000
 
 # --- the relay killed, and stopped, mid-run: the run aborts naming it, nothing is left
 a2a 10 60 >"$TMP/long.json"
