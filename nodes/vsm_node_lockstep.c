@@ -272,7 +272,9 @@ void node_on_bundle_data(void *arg) { on_data(arg, VSM_TOPIC_BUNDLE); }
 
 /* Whether the lockstep may run in the receive thread: the unacknowledged data a writer can
  * hold (the coordinator's window plus the longest look-ahead a delay allows, in States, Stages
- * and Reports) stays far below the history's limit, so a write there never blocks. */
+ * and Reports) stays far below the history's ceiling (VSM_BUS_WHC_BYTES). A write there never
+ * blocks in any case: it is a try-write, and one the history refuses (a writer's real limit
+ * is its initial one, 30 kB: vsm_bus.h) goes to the main thread (vsm_node_writes.c). */
 int node_listener_safe(const node_ctx *c) {
   const double steps_ahead = (double)(VSM_TICK_WINDOW + 2 * VSM_TICK_BATCH + c->dmax_in + 8);
   const double per_step = 256.0; /* bytes per State or Stage sample, with RTPS overhead, rounded up */
