@@ -860,7 +860,7 @@ int vsm_relay_run(const vsm_relay_opts *o) {
   vsm_bus_ignore_local();
   /* the Bundle goes to every node: asking all of them for acknowledgements at half of 100 kB
    * unacknowledged instead of half of Cyclone's 30 kB (bench/README.md: all-to-all 54 steps
-   * 4-7 % faster, 6 fewer datagrams a step; for every process it slowed the 64-ring) */
+   * 2-7 % faster, 6 fewer datagrams a step; for every process it slowed the 64-ring) */
   vsm_bus_writer_limit(100);
   /* the Network and the nodes' Joins only once our Config says we need them (wait_handshake);
    * the Config and Network writers only if we bridge the run (their first write makes them) */
