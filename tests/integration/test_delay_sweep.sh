@@ -27,9 +27,15 @@ one_error_line() { # the output is exactly one "delay_sweep.sh: error: ..." line
   [[ $(wc -l <<<"$1") == 1 && $1 == "delay_sweep.sh: error: "* ]] || { echo "  got: $1"; return 1; }
 }
 
+# the sweeps' two job slots: domains DB and DB + 1, clear of the suite's own (one per test
+# from VSM_TEST_DOMAIN_BASE + 1) and, with the default base 40, below domain 102, where the
+# ports fall in Linux's ephemeral range (README): delay_sweep.sh's default, $VSM_DOMAIN + 100,
+# put them there, and once in a sanitized pass another process's socket took a port a node
+# needed ("node(s) 3 never joined")
+DB=$((VSM_DOMAIN + 50))
 # --- the sweep: 3 coupling delays x 2 controllers, 2 cases at once ------------------------
 rc=0
-"$DS" "$short" --param coupling --values 0,0.05,0.2 --jobs 2 --out "$TMP/sweep" \
+"$DS" --domain-base "$DB" "$short" --param coupling --values 0,0.05,0.2 --jobs 2 --out "$TMP/sweep" \
   >"$TMP/sweep.out" 2>"$TMP/sweep.err" || rc=$?
 check "sweep exits 0 (got $rc)" test "$rc" = 0
 csv=$TMP/sweep/sweep.csv
@@ -86,7 +92,7 @@ check "--help exits 0 and documents the stability criterion" \
 # vsm-reference: with delay.coupling 0.8 s the natural response grows (growth rate ~ +0.05/s
 # at t_end 20, 30 and 80), while without delay it decays.
 rc=0
-"$DS" "$natural" --param coupling --values 0,0.8 --controllers none --jobs 2 --out "$TMP/unstable" \
+"$DS" --domain-base "$DB" "$natural" --param coupling --values 0,0.8 --controllers none --jobs 2 --out "$TMP/unstable" \
   >"$TMP/unstable.out" 2>"$TMP/unstable.err" || rc=$?
 check "natural sweep exits 0 (got $rc)" test "$rc" = 0
 check "natural, coupling delay 0: stable" test "$(csv_field "$TMP/unstable/sweep.csv" 0 none 7)" = true
@@ -95,7 +101,7 @@ check "natural sweep: no process left behind" none_alive_under "$TMP/unstable/ca
 
 # --- a link delay (A sender, B receiver) ------------------------------------------------
 rc=0
-"$DS" "$short" --param link:2-1 --values 0.1 --controllers none --out "$TMP/link" >/dev/null 2>&1 || rc=$?
+"$DS" --domain-base "$DB" "$short" --param link:2-1 --values 0.1 --controllers none --out "$TMP/link" >/dev/null 2>&1 || rc=$?
 check "link sweep exits 0 (got $rc)" test "$rc" = 0
 s=$TMP/link/cases/none-link2-1-0.1/scenario.json
 check "link:2-1 sets delay.links = [{from 2, to 1, delay 0.1}]" test \
@@ -105,7 +111,7 @@ check "link sweep: one row" test "$(tail -n +2 "$TMP/link/sweep.csv" | wc -l)" =
 
 # --- --critical: bisection with real runs on dt = 0.01, t_end 60 ------------------------
 rc=0
-"$DS" "$coarse" --param coupling --critical --max-delay 1.0 --jobs 2 --out "$TMP/crit" \
+"$DS" --domain-base "$DB" "$coarse" --param coupling --critical --max-delay 1.0 --jobs 2 --out "$TMP/crit" \
   >"$TMP/crit.out" 2>"$TMP/crit.err" || rc=$?
 check "critical search exits 0 (got $rc)" test "$rc" = 0
 cj=$TMP/crit/critical.json

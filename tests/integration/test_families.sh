@@ -32,7 +32,8 @@ check "... before any run" test ! -e "$TMP/plainfile/sub"
 check "--help exits 0 and shows the defaults" bash -c "'$FS' --help | grep -q 'default 2'"
 
 # --- the study, short ------------------------------------------------------------------------
-D=$((VSM_DOMAIN + 100)) # domains D and D + 1 (two job slots), clear of the other tests'
+D=$((VSM_DOMAIN + 50)) # domains D and D + 1 (two job slots), clear of the other tests'
+# (and, with the default base 40, below domain 102: see test_delay_sweep.sh)
 rc=0; "$FS" --quick --no-build --out "$O" --domain "$D" >"$TMP/run.out" 2>"$TMP/run.err" || rc=$?
 check "families.sh --quick exits 0 (got $rc; $(tail -n 2 "$TMP/run.err" | tr '\n' ' '))" test "$rc" = 0
 check "results.md written and printed" test -s "$O/results.md" -a -n "$(grep -F '### loss' "$TMP/run.out")"
