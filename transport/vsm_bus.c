@@ -338,6 +338,12 @@ static int is_ipv4(const char *s, size_t len) {
   return parts == 4;
 }
 
+/* What every use of the shipped configuration adds to it, layout or not: the heartbeat
+ * interval (hb ms, 0: Cyclone's), this process's writer limit, the scaled lease, the trace. */
+static char *with_settings(char *xml, long hb) {
+  return with_trace(with_lease(with_writer_limit(with_heartbeat(xml, hb))));
+}
+
 /* The compiled-in loopback configuration, with the launcher's discovery layout if it gave
  * one (VSM_DDS_INDEX, VSM_DDS_PEERS, VSM_DDS_ADDRESS: see vsm_bus.h; *layout says whether),
  * and the heartbeat interval if set. NULL with err set on a bad layout or interval. */
@@ -350,7 +356,7 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
   if (hb < 0)
     return NULL;
   if (!*layout)
-    return with_trace(with_lease(with_writer_limit(with_heartbeat(strdup(vsm_loopback_xml), hb))));
+    return with_settings(strdup(vsm_loopback_xml), hb);
   long index;
   const char *end;
   if (!have_ix || parse_index(ix, &end, &index) != 0 || *end) {
@@ -437,7 +443,7 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
       return NULL;
     }
   }
-  return with_trace(with_lease(with_writer_limit(with_heartbeat(xml, hb))));
+  return with_settings(xml, hb);
 }
 
 /* The heartbeat interval and, with the compiled-in configuration (the only one that reads
