@@ -75,7 +75,8 @@ target_link_libraries(vsm_transport PRIVATE vsm_idl PUBLIC vsm_core CycloneDDS::
 
 # --- programs -------------------------------------------------------------------------------
 # the relay (vsm-relay, and vsm-node's spawner forks it beside the nodes: nodes/vsm_spawn.h)
-add_library(vsm_relay STATIC relay/vsm_relay.c relay/vsm_relay_bridge.c relay/vsm_relay_cli.c)
+add_library(vsm_relay STATIC relay/vsm_relay.c relay/vsm_relay_bridge.c relay/vsm_relay_cli.c
+            relay/vsm_relay_half.c)
 target_include_directories(vsm_relay PUBLIC relay)
 target_link_libraries(vsm_relay PUBLIC vsm_transport)
 add_executable(vsm-relay relay/vsm_relay_main.c)

@@ -126,11 +126,12 @@ for cfg in "${configs[@]}"; do
   relay_log=""
   [[ ! -f $dir/logs/relay.log ]] || relay_log=$dir/logs/relay.log
   # per node (and the relay): "...; max RSS X MB; CPU U s user + S s system; ..." (the first "CPU")
-  read -r cpu rss < <(awk '/max RSS/ { u = ""; for (i = 1; i <= NF; i++) { if ($i == "RSS") r = $(i + 1); if ($i == "CPU" && u == "") { u = $(i + 1); s = $(i + 5) } }
-                                   cpu += u + s; if (r > rmax) rmax = r }
+  # (a split relay's line also says its second half's "max RSS": the larger counts)
+  read -r cpu rss < <(awk '/max RSS/ { u = ""; for (i = 1; i <= NF; i++) { if ($i == "RSS" && $(i + 1) + 0 > rmax) rmax = $(i + 1) + 0; if ($i == "CPU" && u == "") { u = $(i + 1); s = $(i + 5) } }
+                                   cpu += u + s }
                             END { printf "%.6f %.1f\n", cpu, rmax }' "$dir"/logs/node-*.log ${relay_log:+"$relay_log"})
   # the relay's and the coordinator's own (empty: no relay)
-  mrss() { awk '/max RSS/ { for (i = 1; i <= NF; i++) if ($i == "RSS") r = $(i + 1) } END { print r }' "$@"; }
+  mrss() { awk '/max RSS/ { r = ""; for (i = 1; i <= NF; i++) if ($i == "RSS" && (r == "" || $(i + 1) + 0 > r + 0)) r = $(i + 1) } END { print r }' "$@"; }
   rrss=$([[ -z $relay_log ]] || mrss "$relay_log") crss=$(mrss "$dir/logs/coordinator.log")
   srss=$([[ ! -f $dir/logs/spawner.log ]] || mrss "$dir/logs/spawner.log") # the forking process
   # the spawner's word on its children (wait4: a child's whole life, its exit included)

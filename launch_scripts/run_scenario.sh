@@ -29,6 +29,10 @@ BRIDGE=${VSM_BRIDGE:-auto}
 # a run of at least this many nodes is bridged by default (--bridge auto; docs/protocol.md,
 # section 2, "Bridged runs")
 BRIDGE_MIN_NODES=80
+SPLIT=${VSM_RELAY_SPLIT:-auto}
+# a bridged run through the relay of at least this many nodes splits its relay (--relay-split
+# auto; relay/vsm_relay_half.h)
+SPLIT_MIN_NODES=100
 prog=run_scenario.sh
 # shellcheck source=launch_scripts/procs.sh
 source "$here/procs.sh"
@@ -71,6 +75,11 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
                        every run, off: none. Only with the shipped DDS configuration's
                        discovery layout (not with CYCLONEDDS_URI or --secure); a run without
                        a relay gets one that only bridges (docs/protocol.md, section 2)
+  --relay-split auto|on|off  auto (default, or \$VSM_RELAY_SPLIT): a bridged run of
+                       $SPLIT_MIN_NODES nodes or more whose exchange goes through the relay runs
+                       the relay in two processes, each discovering half the nodes (at 118 nodes
+                       all-to-all one relay's proxies of every node came to 9.3-9.8 MB); on:
+                       every bridged run through a relay, off: none (docs/protocol.md, section 2)
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml
   --force-size         run even if the outputs are estimated above 10 GB (refused otherwise)
@@ -128,6 +137,7 @@ while [[ $# -gt 0 ]]; do
     --pin) need_value "$@"; PIN=$2; shift 2 ;;
     --spawn) need_value "$@"; SPAWN=$2; shift 2 ;;
     --bridge) need_value "$@"; BRIDGE=$2; shift 2 ;;
+    --relay-split) need_value "$@"; SPLIT=$2; shift 2 ;;
     --secure) need_value "$@"; secure=$2; shift 2 ;;
     --quiet) quiet=1; shift ;;
     --hosts) need_value "$@"; hosts_file=$2; shift 2 ;;
@@ -148,6 +158,7 @@ if ! [[ $DOMAIN =~ ^[0-9]+$ ]] || ((DOMAIN > 229)); then die_usage "--domain mus
 [[ $PIN == on || $PIN == off ]] || die_usage "--pin must be on or off (got '$PIN'; VSM_PIN sets the default)"
 [[ $SPAWN == fork || $SPAWN == exec ]] || die_usage "--spawn must be fork or exec (got '$SPAWN'; VSM_SPAWN sets the default)"
 [[ $BRIDGE == auto || $BRIDGE == on || $BRIDGE == off ]] || die_usage "--bridge must be auto, on or off (got '$BRIDGE'; VSM_BRIDGE sets the default)"
+[[ $SPLIT == auto || $SPLIT == on || $SPLIT == off ]] || die_usage "--relay-split must be auto, on or off (got '$SPLIT'; VSM_RELAY_SPLIT sets the default)"
 if [[ -n $run ]] && { ! [[ $run =~ ^[0-9a-fA-F]{1,8}$ ]] || ((16#$run == 0)); }; then
   die_usage "--run must be a non-zero hex number of at most 8 digits (got '$run')"
 fi
@@ -318,7 +329,7 @@ base=""
 n_procs=$((n_nodes + 1)) # the coordinator and the nodes, and the relay if the run has one
 # a bridged run (--bridge): the relay carries the handshake and the clock, so only it
 # discovers the nodes; a run whose exchange is direct gets a relay that only bridges
-bridge=0 bridge_relay=0
+bridge=0 bridge_relay=0 half_ids="" half_peers=""
 if [[ -z ${CYCLONEDDS_URI:-} && -z $secure ]] &&
   [[ $BRIDGE == on || ($BRIDGE == auto && n_nodes -ge BRIDGE_MIN_NODES) ]]; then
   bridge=1
@@ -371,6 +382,21 @@ if [[ -n $base ]]; then
     for p in ${relay_nbs//,/ }; do peers+=",$((base + p))"; done
     dds_index[relay]=$((base + relay_pos)) dds_peers[relay]=$peers
   fi
+  # the relay in two processes (--relay-split): the nodes of the second half of the positions
+  # are its second half's, which has no index and reaches out to them; their only peer is
+  # themselves (Cyclone gives a participant without peers every index of the host)
+  if ((bridge && !bridge_relay)) && [[ -n $relay_pos ]] &&
+    [[ $SPLIT == on || ($SPLIT == auto && n_nodes -ge SPLIT_MIN_NODES) ]] && ((n_nodes >= 2)); then
+    half_ids="" half_peers="" peers=$base
+    for id in $ids; do
+      if ((${node_pos[$id]} > n_nodes / 2)); then
+        half_ids+="${half_ids:+,}$id" half_peers+="${half_peers:+,}${dds_index[$id]}" dds_peers[$id]=${dds_index[$id]}
+      else
+        peers+=",${dds_index[$id]}"
+      fi
+    done
+    dds_peers[relay]=$peers
+  fi
 fi
 # layout_env ID: lenv=(the environment of one process: its discovery layout), set in this
 # shell (a $(...) per process is a fork each, 119 of them in a large run)
@@ -380,6 +406,7 @@ layout_env() {
   if [[ -n $base ]]; then
     lenv=("VSM_DDS_INDEX=${dds_index[$1]}" "VSM_DDS_PEERS=${dds_peers[$1]}")
     ((!bridge)) || [[ $1 != coordinator ]] || lenv+=("VSM_DDS_BRIDGE=1")
+    [[ -z $half_ids || $1 != relay ]] || lenv+=("VSM_RELAY_HALF_IDS=$half_ids" "VSM_RELAY_HALF_PEERS=$half_peers")
   fi
 }
 

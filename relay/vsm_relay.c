@@ -18,6 +18,7 @@
 #include "vsm_ids.h"
 #include "vsm_log.h"
 #include "vsm_relay_bridge.h"
+#include "vsm_relay_half.h"
 #include "vsm_status.h"
 
 /* Kinds of bundle: 0 the States, 1..4 the Stages of part 0 (round B), 2, 3, 4 (four-round). */
@@ -72,6 +73,7 @@ typedef struct {
   bundle_ref *q;         /* [R * N_KINDS] complete bundles not yet written, in order */
   size_t q_head, q_len, q_cap;
   int pending;           /* the front of q would have blocked: the main thread writes it */
+  int front_to_half;     /* the front of q went to our second half already */
   int ended, aborted, coord_lost, failed;
   int cfg_dropped, ticked; /* wired up, the Config reader deleted; a Tick of our run came */
   char abort_reason[256], fail_msg[192];
@@ -93,6 +95,10 @@ typedef struct {
   int bridge;                /* we carry the handshake and the clock (vsm_relay_bridge.h) */
   int net_reader, join_reader; /* made once our Config says we need them */
   vsm_bridge br;
+  vsm_half *half;            /* our second half (vsm_relay_half.h), or NULL */
+  int half_wired, half_lost; /* (under mu) */
+  char half_why[300];
+  pthread_mutex_t bmu;       /* the bridge's handshake state: our main thread and the half's reader */
   pthread_mutex_t mu;
   pthread_cond_t cv;
 } relay_ctx;
@@ -167,6 +173,38 @@ static int set_up(relay_ctx *c, const vsm_node_config *nc) {
   return VSM_OK;
 }
 
+static void on_half(void *ctx, int t, const void *sample, int alive);
+
+/* Our second half takes its nodes from here on: the bridge sends their Configs to it, and it
+ * joins the run (a run it cannot serve is refused: our Config decides). */
+static void split(relay_ctx *c) {
+  const char *why = NULL;
+  if (!c->bridge || !c->exchange_on)
+    why = "the relay's split needs a bridged run whose exchange goes through the relay";
+  size_t found = 0;
+  for (size_t i = 0; i < c->n; i++)
+    found += vsm_half_serves(c->half, c->ids[i]) != 0;
+  if (!why && found != vsm_half_count(c->half))
+    why = "$VSM_RELAY_HALF_IDS names a node that is not in the run";
+  if (!why && found == c->n)
+    why = "$VSM_RELAY_HALF_IDS names every node of the run: the relay would serve none";
+  if (why) {
+    c->rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "%s", why);
+    return;
+  }
+  vsm_bridge_split(&c->br, c->half);
+  if (vsm_half_listen(c->half, on_half, c) != VSM_OK ||
+      vsm_half_setup(c->half, c->run, c->kinds != 1u) != VSM_OK) {
+    c->rejected = 1;
+    snprintf(c->reason, sizeof c->reason, "cannot reach the relay's second half (pid %d)",
+             (int)vsm_half_pid(c->half));
+    return;
+  }
+  VSM_INFO("split: this relay discovers %zu nodes, its second half (pid %d) the other %zu",
+           c->n - vsm_half_count(c->half), (int)vsm_half_pid(c->half), vsm_half_count(c->half));
+}
+
 static void on_config(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
   relay_ctx *c = ctx;
   const vsm_Config *cfg = sample;
@@ -206,6 +244,8 @@ static void on_config(void *ctx, struct ddsi_serdata *sd, const void *sample, in
     snprintf(c->reason, sizeof c->reason, "out of memory");
   }
   vsm_codec_node_config_free(&nc);
+  if (!c->rejected && c->half)
+    split(c);
 }
 
 /* The one-round exchange: our run's Network, if it is the plan our Config came from. */
@@ -296,6 +336,14 @@ static void flush(relay_ctx *c) {
     const bundle_ref *b = &c->q[c->q_head];
     vsm_Bundle bd;
     slot *s = encode(c, b, &bd);
+    /* our second half's nodes first: it sends to them on the other CPU while we send to ours */
+    if (c->half && !c->front_to_half) {
+      if (vsm_half_send(c->half, VSM_TOPIC_BUNDLE, VSM_HALF_WRITE, &bd) != VSM_OK) {
+        pthread_cond_signal(&c->cv); /* the half is lost (vsm_half_lost): the main thread says it */
+        return;
+      }
+      c->front_to_half = 1;
+    }
     const int rc = vsm_bus_try_write(c->bus, VSM_TOPIC_BUNDLE, &bd);
     if (rc == VSM_ETIMEOUT) {
       c->pending = 1;
@@ -310,6 +358,7 @@ static void flush(relay_ctx *c) {
     c->bundles++;
     c->q_head = (c->q_head + 1) % c->q_cap;
     c->q_len--;
+    c->front_to_half = 0;
   }
 }
 
@@ -469,7 +518,9 @@ static void on_tick(void *ctx, const void *sample, int alive, double latency) {
 
 static void on_join(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive) {
   relay_ctx *c = ctx;
+  pthread_mutex_lock(&c->bmu);
   vsm_bridge_join(&c->br, sd, sample, alive);
+  pthread_mutex_unlock(&c->bmu);
 }
 
 /* In the lockstep (no lock held): only what the bridge passes on; our own Config and Network
@@ -523,6 +574,44 @@ static void on_stage_data(void *arg) { on_data(arg, VSM_TOPIC_STAGE); }
 static void on_tick_data(void *arg) { on_data(arg, VSM_TOPIC_TICK); }
 static void on_report_data(void *arg) { on_data(arg, VSM_TOPIC_REPORT); }
 
+/* What our second half sends up (its reader thread): its nodes' samples, as if they came to us. */
+static void on_half(void *ctx, int t, const void *sample, int alive) {
+  relay_ctx *c = ctx;
+  if (t == VSM_TOPIC_JOIN) {
+    pthread_mutex_lock(&c->bmu);
+    vsm_bridge_join(&c->br, NULL, sample, alive);
+    pthread_mutex_unlock(&c->bmu);
+    return;
+  }
+  if (t == VSM_TOPIC_REPORT) {
+    if (alive)
+      vsm_bridge_report(&c->br, sample);
+    return;
+  }
+  if (t == VSM_TOPIC_STATE && !alive) { /* the node is gone: upstream too */
+    pthread_mutex_lock(&c->bmu);
+    vsm_bridge_node_gone(&c->br, ((const vsm_State *)sample)->node);
+    pthread_mutex_unlock(&c->bmu);
+  }
+  pthread_mutex_lock(&c->mu);
+  if (t == VSM_TOPIC_STATE)
+    on_state(c, sample, alive, 0.0);
+  else if (t == VSM_TOPIC_STAGE)
+    on_stage(c, sample, alive, 0.0);
+  else if (t == -1)
+    c->half_wired = 1;
+  else if (t == -2 && !c->half_lost) {
+    c->half_lost = 1;
+    snprintf(c->half_why, sizeof c->half_why, "%s", (const char *)sample);
+  }
+  if (t == VSM_TOPIC_STATE || t == VSM_TOPIC_STAGE)
+    flush(c);
+  /* the main thread only for what it does (as on_data), not for every sample */
+  if (t < 0 || !alive || c->pending || c->failed || c->lost_node)
+    pthread_cond_signal(&c->cv);
+  pthread_mutex_unlock(&c->mu);
+}
+
 /* The handshake (main thread): our Config, and in a bridged run the nodes' Joins up and the
  * coordinator's Configs and Network down. With the lock held while we wait for our Config and
  * the wiring (no listener runs yet); without it in the lockstep, where a write that waits for
@@ -552,7 +641,8 @@ static void write_pending(relay_ctx *c) {
     fail(c, rc, "writing the bundle of step %lld failed", b.step);
     return;
   }
-  s->sent |= 1u << b.kind;
+  s->sent |= 1u << b.kind; /* (our second half has it: flush sent it first) */
+  c->front_to_half = 0;
   c->bundles++;
   c->q_head = (c->q_head + 1) % c->q_cap;
   c->q_len--;
@@ -576,7 +666,9 @@ static int publish_join(relay_ctx *c, int phase) {
 }
 
 static int wired(relay_ctx *c) {
-  int r, w, n = (int)c->n;
+  int r, w, n = (int)(c->n - vsm_half_count(c->half)); /* (the half's nodes are its to wait for) */
+  if (c->half && !c->half_wired)
+    return 0;
   if (c->bridge && !vsm_bridge_wired(&c->br))
     return 0;
   if (!c->exchange_on)
@@ -610,7 +702,7 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
     if (rc >= 0 && c->joined)
       rc = take(c, VSM_TOPIC_TICK);
     const int done = what == 0 ? c->have_cfg && (c->rejected || !c->compute || c->have_net) : wired(c);
-    const int aborted = c->aborted, lost = c->coord_lost;
+    const int aborted = c->aborted, lost = c->coord_lost, half_lost = c->half_lost;
     char bmsg[sizeof c->br.fail_msg];
     const int bfail = c->bridge ? vsm_bridge_failed(&c->br, bmsg, sizeof bmsg) : 0;
     pthread_mutex_unlock(&c->mu);
@@ -624,6 +716,11 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
     }
     if (done)
       return VSM_OK;
+    if (half_lost) {
+      VSM_ERROR("lost the relay's second half (pid %d) while waiting for %s: %s",
+                (int)vsm_half_pid(c->half), what ? "the run's nodes" : "a configuration", c->half_why);
+      return VSM_ELOST;
+    }
     if (aborted) {
       VSM_ERROR("the coordinator aborted the run before it started: %s", c->abort_reason);
       return VSM_EREJECT;
@@ -730,6 +827,13 @@ static int relay_lockstep(relay_ctx *c) {
       seen = c->bundles;
       since = now;
     }
+    if (c->half_lost || vsm_half_lost(c->half)) {
+      /* as if we had been killed: our Join writer's end (the nodes' instances with ours) is
+       * the coordinator's to see by our lease, so that it names us, not one of them */
+      VSM_ERROR("lost the relay's second half (pid %d): %s; newest step bundled %lld",
+                (int)vsm_half_pid(c->half), c->half_lost ? c->half_why : "a send to it failed", c->newest);
+      _exit(1);
+    }
     if (c->failed) {
       VSM_ERROR("%s", c->fail_msg);
       rc = c->failed;
@@ -750,7 +854,7 @@ static int relay_lockstep(relay_ctx *c) {
         rc = VSM_EDDS;
         break;
       }
-      if (bfail) {
+      if (bfail && !vsm_half_lost(c->half)) { /* (a lost half is said below) */
         VSM_ERROR("%s", bmsg);
         rc = bfail;
         break;
@@ -848,6 +952,7 @@ int vsm_relay_run(const vsm_relay_opts *o) {
   relay_ctx c;
   memset(&c, 0, sizeof c);
   pthread_mutex_init(&c.mu, NULL);
+  pthread_mutex_init(&c.bmu, NULL);
   pthread_cond_init(&c.cv, NULL);
   c.o = o;
   c.nonce = vsm_cli_random64();
@@ -856,12 +961,22 @@ int vsm_relay_run(const vsm_relay_opts *o) {
   const int nl = snprintf(name, sizeof name, "vsm-relay");
   if (o->run)
     snprintf(name + nl, sizeof name - (size_t)nl, " run %08x", (unsigned)o->run);
+  /* a split run (the launcher's layout): our second half, forked before DDS starts */
+  char herr[256];
+  if (vsm_half_start(&c.half, o->domain, o->start_timeout, herr, sizeof herr) < 0) {
+    VSM_ERROR("%s", herr);
+    status = 2;
+    goto out;
+  }
   /* a bridged run has us read and write the same topics: never our own samples */
   vsm_bus_ignore_local();
   /* the Bundle goes to every node: asking all of them for acknowledgements at half of 100 kB
    * unacknowledged instead of half of Cyclone's 30 kB (bench/README.md: all-to-all 54 steps
    * 2-7 % faster, 6 fewer datagrams a step; for every process it slowed the 64-ring) */
   vsm_bus_writer_limit(100);
+  /* smaller receive buffers: a relay receives only small datagrams, and those of up to 64 kB
+   * still fit (bench/README.md: 0.2-0.3 MB less at 118 nodes all-to-all) */
+  vsm_bus_receive_buffers(66, 140);
   /* the Network and the nodes' Joins only once our Config says we need them (wait_handshake);
    * the Config and Network writers only if we bridge the run (their first write makes them) */
   if ((rc = vsm_bus_open(&c.bus, o->domain, name, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
@@ -923,14 +1038,22 @@ int vsm_relay_run(const vsm_relay_opts *o) {
     VSM_INFO("dropped %llu stray samples (%llu foreign)", c.dropped_foreign + c.dropped_bad,
              c.dropped_foreign);
   struct rusage ru;
+  char halfs[96] = "";
+  if (c.half) { /* every node has left: the half's part is done */
+    long kb = 0;
+    const pid_t hp = vsm_half_pid(c.half);
+    vsm_half_end(c.half, 2.0, &kb);
+    c.half = NULL;
+    snprintf(halfs, sizeof halfs, "; the second half (pid %d) max RSS %.1f MB", (int)hp, (double)kb / 1024.0);
+  }
   pthread_mutex_lock(&c.mu); /* (the listeners count the Ticks and Reports under it) */
   if (getrusage(RUSAGE_SELF, &ru) == 0)
     VSM_INFO("%llu bundles up to step %lld; passed on %llu Joins, %llu Configs, %llu Ticks, %llu "
              "Reports; max RSS %.1f MB; CPU %.3f s user + %.3f s system; "
-             "%llu writes waited", c.bundles, c.newest, c.br.joins, c.br.configs, c.br.ticks,
+             "%llu writes waited%s", c.bundles, c.newest, c.br.joins, c.br.configs, c.br.ticks,
              c.br.reports, (double)ru.ru_maxrss / 1024.0,
              (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec,
-             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec, c.pending_writes);
+             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec, c.pending_writes, halfs);
   pthread_mutex_unlock(&c.mu);
   publish_join(&c, 2);
   status = 0;
@@ -944,6 +1067,8 @@ int vsm_relay_run(const vsm_relay_opts *o) {
     _exit(0);
 #endif
 out:
+  vsm_half_end(c.half, 1.0, NULL); /* (a failed run: the half goes first) */
+  c.half = NULL;
   /* the queued samples go back while their domain exists (Cyclone recycles small ones into
    * the domain's pool) */
   vsm_bridge_free(&c.br);
@@ -951,5 +1076,6 @@ out:
   release(&c);
   pthread_cond_destroy(&c.cv);
   pthread_mutex_destroy(&c.mu);
+  pthread_mutex_destroy(&c.bmu);
   return status;
 }

@@ -15,6 +15,7 @@ int vsm_bridge_init(vsm_bridge *b, vsm_bus *bus, uint32_t run, const uint32_t *s
   b->run = run;
   b->n = n;
   b->sorted = sorted;
+  b->n_near = n;
   pthread_mutex_init(&b->qmu, NULL);
   b->done = calloc(n + 1, 1);
   b->ready = calloc(n + 1, 1);
@@ -102,7 +103,7 @@ void vsm_bridge_join(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Join *j, 
   } else {
     if (j->run != 0 && j->run != b->run)
       return; /* a node of another run */
-    rc = vsm_bus_write_raw(b->bus, VSM_TOPIC_JOIN, sd);
+    rc = sd ? vsm_bus_write_raw(b->bus, VSM_TOPIC_JOIN, sd) : vsm_bus_write(b->bus, VSM_TOPIC_JOIN, j);
     b->joins++;
     if (j->phase == 1) {
       const long i = member(b, j->node, j->nonce);
@@ -133,9 +134,11 @@ void vsm_bridge_config(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Config 
       b->nonce[i] = cfg->nonce;
   }
   /* the coordinator deletes its Config writer once step 0 is recorded (its history serves
-   * nobody): so do we, instance by instance */
-  const int rc = alive ? vsm_bus_write_raw(b->bus, VSM_TOPIC_CONFIG, sd)
-                       : vsm_bus_unregister(b->bus, VSM_TOPIC_CONFIG, cfg);
+   * nobody): so do we, instance by instance; the second half's nodes' go to it */
+  const int rc = vsm_half_serves(b->half, cfg->node)
+                     ? vsm_half_send(b->half, VSM_TOPIC_CONFIG, alive ? VSM_HALF_WRITE : VSM_HALF_UNREGISTER, cfg)
+                 : alive ? vsm_bus_write_raw(b->bus, VSM_TOPIC_CONFIG, sd)
+                         : vsm_bus_unregister(b->bus, VSM_TOPIC_CONFIG, cfg);
   b->configs += alive != 0;
   if (rc != VSM_OK)
     fail(b, rc, "a Config", cfg->node);
@@ -144,8 +147,10 @@ void vsm_bridge_config(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Config 
 void vsm_bridge_network(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Network *nw, int alive) {
   if (nw->run != b->run)
     return;
-  const int rc = alive ? vsm_bus_write_raw(b->bus, VSM_TOPIC_NETWORK, sd)
-                       : vsm_bus_unregister(b->bus, VSM_TOPIC_NETWORK, nw);
+  int rc = alive ? vsm_bus_write_raw(b->bus, VSM_TOPIC_NETWORK, sd)
+                 : vsm_bus_unregister(b->bus, VSM_TOPIC_NETWORK, nw);
+  if (rc == VSM_OK && b->half)
+    rc = vsm_half_send(b->half, VSM_TOPIC_NETWORK, alive ? VSM_HALF_WRITE : VSM_HALF_UNREGISTER, nw);
   b->networks += alive != 0;
   if (rc != VSM_OK)
     fail(b, rc, "the Network", 0);
@@ -190,7 +195,37 @@ void vsm_bridge_tick(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Tick *t) 
   pthread_mutex_lock(&b->qmu);
   b->ticks++;
   forward(b, 0, vsm_bus_raw_ref(sd));
+  if (b->half && vsm_half_send(b->half, VSM_TOPIC_TICK, VSM_HALF_WRITE, t) != VSM_OK)
+    fail_locked(b, VSM_ELOST, "a Tick to the relay's second half", 0);
   pthread_mutex_unlock(&b->qmu);
+}
+
+void vsm_bridge_report(vsm_bridge *b, const vsm_Report *r) {
+  if (r->run != b->run)
+    return;
+  /* written at once: this node's Reports all come this way, so they stay in order */
+  const int rc = vsm_bus_write(b->bus, VSM_TOPIC_REPORT, r);
+  pthread_mutex_lock(&b->qmu);
+  b->reports++;
+  if (rc != VSM_OK)
+    fail_locked(b, rc, "a Report", r->node);
+  pthread_mutex_unlock(&b->qmu);
+}
+
+void vsm_bridge_node_gone(vsm_bridge *b, uint32_t node) {
+  const long i = index_of(b, node);
+  if (i < 0 || !b->nonce[i] || b->done[i])
+    return;
+  vsm_Join j;
+  memset(&j, 0, sizeof j);
+  j.node = node;
+  j.nonce = b->nonce[i];
+  vsm_bridge_join(b, NULL, &j, 0);
+}
+
+void vsm_bridge_split(vsm_bridge *b, vsm_half *h) {
+  b->half = h;
+  b->n_near = b->n - vsm_half_count(h);
 }
 
 static void on_report_raw(void *ctx, struct ddsi_serdata *sd) {
@@ -241,7 +276,7 @@ void vsm_bridge_flush(vsm_bridge *b) {
 
 int vsm_bridge_wired(vsm_bridge *b) {
   int r, w;
-  const int n = (int)b->n;
+  const int n = (int)b->n_near; /* (the half's are the half's to wait for) */
   if (vsm_bus_matched(b->bus, VSM_TOPIC_TICK, &r, &w) != VSM_OK || r < n || w < 1)
     return 0;
   return vsm_bus_matched(b->bus, VSM_TOPIC_REPORT, &r, &w) == VSM_OK && r >= 1 && w >= n;
@@ -260,5 +295,10 @@ void vsm_bridge_trim(vsm_bridge *b) {
     b->trimmed |= 1;
   if (!(b->trimmed & 2) && (rc = vsm_bus_drop_writer(b->bus, VSM_TOPIC_NETWORK)) != VSM_ETIMEOUT)
     b->trimmed |= 2;
+  if ((b->trimmed & 3) == 3 && b->half && !(b->trimmed & 4)) { /* and the half's */
+    b->trimmed |= 4;
+    vsm_half_send(b->half, VSM_TOPIC_CONFIG, VSM_HALF_DROP, NULL);
+    vsm_half_send(b->half, VSM_TOPIC_NETWORK, VSM_HALF_DROP, NULL);
+  }
   (void)rc; /* a writer we never made (no Network) is VSM_EINVAL: nothing to drop */
 }

@@ -22,6 +22,7 @@
 #include <stdint.h>
 
 #include "vsm_bus.h"
+#include "vsm_relay_half.h"
 
 typedef struct {
   struct ddsi_serdata **sd; /* [cap] a ring */
@@ -47,6 +48,10 @@ typedef struct {
    * while nothing waits before it */
   pthread_mutex_t qmu;
   rawq q[2];
+  vsm_half *half;           /* the relay's second half (vsm_relay_half.h), or NULL: its nodes'
+                               Configs go down to it instead of out, and so do the Network,
+                               the Ticks and the trim; its nodes' Joins and Reports come from it */
+  size_t n_near;            /* the nodes our own DDS reaches: n, less the half's */
   int failed;               /* a write that could not go out (VSM_* status) */
   char fail_msg[192];
 } vsm_bridge;
@@ -56,8 +61,9 @@ typedef struct {
 int vsm_bridge_init(vsm_bridge *b, vsm_bus *bus, uint32_t run, const uint32_t *sorted, size_t n);
 void vsm_bridge_free(vsm_bridge *b);
 
-/* Pass one handshake sample on as it came (sd; the vsm_bus_take_both callbacks' arguments), or
- * the end of its instance (alive 0). Joins and Configs of node 0 (the relay's own, or another
+/* Pass one handshake sample on as it came (sd; the vsm_bus_take_both callbacks' arguments; NULL
+ * for a Join from the second half: the parsed sample is written), or the end of its instance
+ * (alive 0). Joins and Configs of node 0 (the relay's own, or another
  * relay's) are not passed on. From the main thread: a write may wait up to 1 s. */
 void vsm_bridge_join(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Join *j, int alive);
 void vsm_bridge_config(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Config *cfg, int alive);
@@ -67,6 +73,14 @@ void vsm_bridge_network(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Networ
 void vsm_bridge_tick(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Tick *t);
 /* Take the nodes' Reports and pass them on, unparsed (a listener). Negative: a read failed. */
 int vsm_bridge_reports(vsm_bridge *b);
+/* A Report of one of the second half's nodes, parsed (its reader thread, which may wait). */
+void vsm_bridge_report(vsm_bridge *b, const vsm_Report *r);
+/* The second half's node `node` is gone (its State's writer is): its Join instance ends
+ * upstream too, unless it left or ended already (the Join's own end may not come: vsm_bus.c,
+ * take_both_one). */
+void vsm_bridge_node_gone(vsm_bridge *b, uint32_t node);
+/* From now on the half `h` serves its nodes (after vsm_bridge_init). */
+void vsm_bridge_split(vsm_bridge *b, vsm_half *h);
 
 /* Something waits for vsm_bridge_flush. */
 int vsm_bridge_queued(vsm_bridge *b);

@@ -150,6 +150,11 @@ void vsm_bus_ignore_local(void) { ignore_local = 1; }
 
 static unsigned writer_limit_kb; /* vsm_bus_writer_limit: 0 = Cyclone's */
 void vsm_bus_writer_limit(unsigned kb) { writer_limit_kb = kb; }
+static unsigned rbuf_chunk_kb, rbuf_kb; /* vsm_bus_receive_buffers: 0 = the shipped file's */
+void vsm_bus_receive_buffers(unsigned chunk_kb, unsigned buffer_kb) {
+  rbuf_chunk_kb = chunk_kb;
+  rbuf_kb = buffer_kb;
+}
 
 /* endpoints() with the QoS as it is given */
 static int endpoints_q(vsm_bus *bus, int t, dds_entity_t sub, dds_entity_t pub, const dds_qos_t *q,
@@ -279,6 +284,19 @@ static char *with_writer_limit(char *xml) {
   return insert_before(xml, "</Watermarks>", text);
 }
 
+/* vsm_bus_receive_buffers' sizes in place of the shipped configuration's ReceiveBufferSize (xml
+ * unchanged when not set, or when the file has no such element to replace). */
+#define RBUF_TEXT "<ReceiveBufferSize>256kB</ReceiveBufferSize>"
+static char *with_receive_buffers(char *xml) {
+  if (!xml || !rbuf_kb || !strstr(xml, RBUF_TEXT))
+    return xml;
+  char text[128];
+  snprintf(text, sizeof text,
+           "<ReceiveBufferSize>%ukB</ReceiveBufferSize><ReceiveBufferChunkSize>%ukB</ReceiveBufferChunkSize>",
+           rbuf_kb, rbuf_chunk_kb);
+  return replace_once(xml, RBUF_TEXT, text);
+}
+
 /* The shipped configuration's participant lease, 1.5 s, scaled by $VSM_TIMEOUT_SCALE like every
  * other default deadline: a machine too loaded for the plain deadlines (a sanitized build, 151
  * processes on two cores) also renews leases late, and a starved process must not look dead. */
@@ -339,9 +357,10 @@ static int is_ipv4(const char *s, size_t len) {
 }
 
 /* What every use of the shipped configuration adds to it, layout or not: the heartbeat
- * interval (hb ms, 0: Cyclone's), this process's writer limit, the scaled lease, the trace. */
+ * interval (hb ms, 0: Cyclone's), this process's writer limit and receive buffers, the scaled
+ * lease, the trace. */
 static char *with_settings(char *xml, long hb) {
-  return with_trace(with_lease(with_writer_limit(with_heartbeat(xml, hb))));
+  return with_trace(with_lease(with_receive_buffers(with_writer_limit(with_heartbeat(xml, hb)))));
 }
 
 /* The compiled-in loopback configuration, with the launcher's discovery layout if it gave
@@ -357,10 +376,11 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
     return NULL;
   if (!*layout)
     return with_settings(strdup(vsm_loopback_xml), hb);
-  long index;
+  long index = -1; /* -1: "none", no index (ports the kernel picks): it reaches its peers, and
+                      they answer the discovery it sends them (the relay's second half) */
   const char *end;
-  if (!have_ix || parse_index(ix, &end, &index) != 0 || *end) {
-    snprintf(err, errlen, "VSM_DDS_INDEX must be a participant index in [0, %d] (got '%s')",
+  if (!have_ix || (strcmp(ix, "none") != 0 && (parse_index(ix, &end, &index) != 0 || *end))) {
+    snprintf(err, errlen, "VSM_DDS_INDEX must be a participant index in [0, %d] or none (got '%s')",
              VSM_BUS_MAX_INDEX, have_ix ? ix : "");
     return NULL;
   }
@@ -392,6 +412,8 @@ static char *loopback_config(uint32_t domain, int auto_index, int *layout, char 
   memcpy(xml, vsm_loopback_xml, used);
   if (auto_index) /* the fallback: any free index, the same few peers */
     used += (size_t)snprintf(xml + used, cap - used, "%s", auto_ix);
+  else if (index < 0)
+    used += (size_t)snprintf(xml + used, cap - used, "<ParticipantIndex>none</ParticipantIndex>");
   else
     used += (size_t)snprintf(xml + used, cap - used, "<ParticipantIndex>%ld</ParticipantIndex>", index);
   const char *mid = a + strlen(auto_ix);
@@ -713,10 +735,17 @@ static int take_both_one(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd,
   const dds_topic_descriptor_t *desc = descs[t];
   void *sample = dds_alloc(desc->m_size);
   int rc = VSM_OK;
-  /* a sample without data (an instance's end) has only its key: the instance's */
-  if (!sample || (info->valid_data ? !ddsi_serdata_to_sample(sd, sample, NULL, NULL)
-                                   : dds_instance_get_key(bus->reader[t], info->instance_handle,
-                                                          sample) < 0))
+  /* a sample without data (an instance's end) has only its key: the instance's. Once its last
+   * sample was taken and its writer unregistered it, the take of that end has freed the
+   * instance and its key with it: an end nobody can name, passed over (whoever needs to know
+   * of a node's end hears it on another topic too: vsm_bridge_node_gone) */
+  if (sample && !info->valid_data &&
+      dds_instance_get_key(bus->reader[t], info->instance_handle, sample) < 0) {
+    dds_sample_free(sample, desc, DDS_FREE_ALL);
+    ddsi_serdata_unref(sd);
+    return VSM_OK;
+  }
+  if (!sample || (info->valid_data && !ddsi_serdata_to_sample(sd, sample, NULL, NULL)))
     rc = VSM_EINVAL;
   if (rc == VSM_OK && info->valid_data)
     u->fn(u->ctx, sd, sample, 1);
@@ -726,6 +755,63 @@ static int take_both_one(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd,
     dds_sample_free(sample, desc, DDS_FREE_ALL);
   ddsi_serdata_unref(sd);
   return rc;
+}
+
+/* Cyclone's CDR streams (exported; their header needs GNU C) */
+typedef struct {
+  const unsigned char *m_buffer;
+  uint32_t m_size, m_index, m_xcdr_version;
+} cdr_istream;
+typedef struct {
+  unsigned char *m_buffer;
+  uint32_t m_size, m_index, m_xcdr_version;
+} cdr_ostream;
+void dds_istream_init(cdr_istream *st, uint32_t size, const void *input, uint32_t xcdr_version);
+void dds_istream_fini(cdr_istream *st);
+void dds_ostream_init(cdr_ostream *st, uint32_t size, uint32_t xcdr_version);
+void dds_ostream_fini(cdr_ostream *st);
+const uint32_t *dds_stream_write(cdr_ostream *os, const char *data, const uint32_t *ops);
+const uint32_t *dds_stream_read(cdr_istream *is, char *data, const uint32_t *ops);
+
+int vsm_bus_pack(vsm_topic t, const void *sample, unsigned char **buf, size_t *len) {
+  if ((int)t < 0 || t >= VSM_TOPIC_COUNT)
+    return VSM_EINVAL;
+  cdr_ostream os;
+  dds_ostream_init(&os, 0, 1);
+  dds_stream_write(&os, sample, descs[t]->m_ops);
+  *buf = malloc(os.m_index ? os.m_index : 1);
+  if (!*buf) {
+    dds_ostream_fini(&os);
+    return VSM_ENOMEM;
+  }
+  memcpy(*buf, os.m_buffer, os.m_index);
+  *len = os.m_index;
+  dds_ostream_fini(&os);
+  return VSM_OK;
+}
+
+/* (the bytes are our own process's, vsm_bus_pack's: Cyclone's reader checks no bounds) */
+void *vsm_bus_unpack(vsm_topic t, const unsigned char *buf, size_t len) {
+  if ((int)t < 0 || t >= VSM_TOPIC_COUNT || len > UINT32_MAX)
+    return NULL;
+  void *sample = dds_alloc(descs[t]->m_size);
+  if (!sample)
+    return NULL;
+  cdr_istream is;
+  dds_istream_init(&is, (uint32_t)len, buf, 1);
+  dds_stream_read(&is, sample, descs[t]->m_ops);
+  const int whole = is.m_index <= len;
+  dds_istream_fini(&is);
+  if (!whole) {
+    vsm_bus_sample_free(t, sample);
+    return NULL;
+  }
+  return sample;
+}
+
+void vsm_bus_sample_free(vsm_topic t, void *sample) {
+  if (sample)
+    dds_sample_free(sample, descs[t], DDS_FREE_ALL);
 }
 
 int vsm_bus_take_both(vsm_bus *bus, vsm_topic t, vsm_bus_raw_fn fn, void *ctx) {

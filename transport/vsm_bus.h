@@ -68,7 +68,8 @@ typedef struct vsm_bus vsm_bus;
  * Discovery layout: with the compiled-in configuration (CYCLONEDDS_URI unset) a participant
  * takes the first free index and sends discovery to all VSM_BUS_MAX_INDEX + 1 ports, so every
  * process discovers every other one (O(N^2) pairs). A launcher that knows the run sets
- * VSM_DDS_INDEX (this process's fixed participant index) and VSM_DDS_PEERS (the indices of the
+ * VSM_DDS_INDEX (this process's fixed participant index, or "none": ports the kernel picks, for
+ * a process that only reaches out, as the relay's second half) and VSM_DDS_PEERS (the indices of the
  * only processes it needs: for a node the coordinator and its neighbours, for the coordinator
  * every node; "*" for every index: the coordinator, so that it also finds tools started before
  * it at once), so discovery costs O(N k) pairs. Tools keep the automatic layout; they reach
@@ -173,6 +174,14 @@ struct ddsi_serdata *vsm_bus_raw_ref(struct ddsi_serdata *sd); /* one more refer
  * fn, sd valid only during the call (vsm_bus_try_write_raw and vsm_bus_write_raw take their own
  * reference). VSM_EINVAL if a sample cannot be read. */
 typedef void (*vsm_bus_raw_fn)(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive);
+
+/* A sample of topic t as bytes (XCDR1, this machine's byte order: for another process of this
+ * host, the relay's second half, relay/vsm_relay_half.h) into *buf (malloc'd, *len bytes), and
+ * back: vsm_bus_unpack gives a new sample (NULL: malformed or out of memory) that
+ * vsm_bus_sample_free ends. */
+int vsm_bus_pack(vsm_topic t, const void *sample, unsigned char **buf, size_t *len);
+void *vsm_bus_unpack(vsm_topic t, const unsigned char *buf, size_t len);
+void vsm_bus_sample_free(vsm_topic t, void *sample);
 int vsm_bus_take_both(vsm_bus *bus, vsm_topic t, vsm_bus_raw_fn fn, void *ctx);
 
 /* A reader of handshake topic t (CONFIG, NETWORK or JOIN) made now, not at vsm_bus_open: the
@@ -196,6 +205,14 @@ void vsm_bus_ignore_local(void);
  * acknowledgements whenever half its limit is unacknowledged: the relay's Bundle, 2.2 kB to
  * 54 nodes, did every 7 steps, 54 datagrams each time (docs/protocol.md section 9). */
 void vsm_bus_writer_limit(unsigned kb);
+
+/* Before vsm_bus_open: each of this process's receive threads takes its datagrams in buffers
+ * of buffer_kb kB (Cyclone's Sizing/ReceiveBufferSize; the shipped file's 256 kB otherwise),
+ * each datagram in at most chunk_kb kB (ReceiveBufferChunkSize; Cyclone's 128 kB), with the
+ * shipped configuration (not a user's CYCLONEDDS_URI). The relay, whose every discovered node
+ * costs memory, takes 140 and 66: a UDP datagram is at most 64 kB (bench/README.md, "The
+ * relay's receive buffers"). */
+void vsm_bus_receive_buffers(unsigned chunk_kb, unsigned buffer_kb);
 
 /* Delete this process's reader of handshake topic t (CONFIG, NETWORK, or JOIN) once it has what it
  * needs from it: every process that discovered the reader holds a proxy of it until it goes

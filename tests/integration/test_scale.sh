@@ -101,6 +101,11 @@ check "VSM_DDS_HEARTBEAT_MS=1500: Cyclone's heartbeat interval is 1500 ms" \
 VSM_DDS_TRACE=$TMP/relay.trace "$BIN/vsm-relay" --run 1 --domain "$VSM_DOMAIN" --start-timeout 1 >/dev/null 2>&1 || true
 check "the relay's writer history limit is 100 kB" grep -q "Internal/Watermarks/WhcHighInit/#text: 100 KiB" "$TMP/relay.trace"
 check "a node's is Cyclone's 30 kB" grep -q "Internal/Watermarks/WhcHighInit/#text: 30 KiB" "$TMP/hb.trace"
+# and its receive buffers are smaller (vsm_bus_receive_buffers), a node's the shipped file's
+check "the relay's receive buffers are 140 kB" grep -q "Sizing/ReceiveBufferSize/#text: 140 KiB" "$TMP/relay.trace"
+check "the relay takes a datagram in at most 66 kB" grep -q "Sizing/ReceiveBufferChunkSize/#text: 66 KiB" "$TMP/relay.trace"
+check "a node's receive buffers are 256 kB, its chunk Cyclone's 128 kB" \
+  bash -c 'grep -q "Sizing/ReceiveBufferSize/#text: 256 KiB" "$1" && grep -q "Sizing/ReceiveBufferChunkSize/#text: 128 KiB" "$1"' _ "$TMP/hb.trace"
 rc=0
 msg=$("$BIN/vsm-coordinator" --check "$TMP/ring8.json" --cpus 2 2>&1) || rc=$?
 check "vsm-coordinator --cpus without --dds-layout: exit 2 (got $rc: $msg)" \
@@ -123,6 +128,11 @@ if [[ ${VSM_TIMEOUT_SCALE:-1} == 1 ]]; then
   "$MK" --topology all --nodes 118 --steps 50 --out "$TMP/all118.json"
   check "all118: run_scenario.sh exits 0" "$RS" "$TMP/all118.json" --out "$TMP/a118" --quiet
   check "all118: through the relay" test "$(jget "$TMP/a118/summary.json" exchange)" = "one-round, relay"
+  # bridged (80 nodes or more) and split (100 or more): each relay process discovers 59 nodes
+  check "all118: the relay in two processes, 59 nodes each (--relay-split auto)" \
+    grep -Eq "split: this relay discovers 59 nodes, its second half \(pid [0-9]+\) the other 59" "$TMP/a118/logs/relay.log"
+  half118=$(sed -n 's/.*its second half (pid \([0-9]*\)).*/\1/p' "$TMP/a118/logs/relay.log" | head -n 1)
+  check "all118: the relay's second half is gone" bash -c '[[ -n $1 ]] && ! kill -0 "$1" 2>/dev/null' _ "$half118"
   "$BIN/vsm-reference" "$TMP/all118.json" --out "$TMP/refa118" --quiet
   check "all118: DDS equals the in-process solver exactly" \
     "$BIN/vsm-compare" "$TMP/a118/trajectory.csv" "$TMP/refa118/trajectory.csv" --tol 0
