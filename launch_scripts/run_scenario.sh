@@ -396,6 +396,8 @@ if [[ -n $base ]]; then
       fi
     done
     dds_peers[relay]=$peers
+  elif [[ $SPLIT == on ]]; then
+    echo "$prog: warning: --relay-split on: this run's relay is not split (only a bridged run whose exchange goes through the relay is)" >&2
   fi
 fi
 # layout_env ID: lenv=(the environment of one process: its discovery layout), set in this

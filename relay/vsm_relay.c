@@ -744,7 +744,9 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
         int r = -1, w = -1;
         vsm_bus_matched(c->bus, VSM_TOPIC_STATE, &r, &w);
         VSM_ERROR("timed out after %.1f s waiting for the run's %zu nodes to be discovered (%d "
-                  "of their State writers matched)", timeout, c->n, w < 0 ? 0 : w);
+                  "of their State writers matched%s)", timeout, c->n, w < 0 ? 0 : w,
+                  !c->half ? "" : c->half_wired ? "; our second half has its nodes"
+                                                : "; our second half not yet wired up to its nodes");
       } else {
         int r = -1, w = -1, rr = -1, rw = -1;
         vsm_bus_matched(c->bus, VSM_TOPIC_TICK, &r, &w);
