@@ -119,6 +119,25 @@ wait_log() {
   return 1
 }
 # output contains a fixed string
+# a2a N T_END [EXCHANGE]: an all-to-all network of N nodes, PI, a balanced step at 0.1 s, with
+# "exchange" set if given (make_network.sh's generator is for rings)
+a2a() {
+  local n=$1 i p nodes=""
+  for ((i = 1; i <= n; i++)); do
+    p=0.5
+    ((i % 2)) || p=-0.5
+    ((n % 2 == 0 || i < n)) || p=0
+    nodes+="${nodes:+,}{\"id\":$i,\"M\":1.$((i % 5)),\"D\":1.$((i % 3)),\"P\":$p,\"Kp\":2,\"Ki\":1,\"tau\":1}"
+  done
+  printf '{"name":"a2a%s","dt":0.001,"t_end":%s,"output_interval":0.01,"controller":"pi_washout",%s"nodes":[%s],"coupling":{"all_to_all":2},"disturbances":[{"t":0.1,"node":1,"dP":0.5,"balanced":true}]}\n' \
+    "$n" "$2" "${3:+\"exchange\":\"$3\",}" "$nodes"
+}
+# same_as_reference SCENARIO RUNDIR: the run's trajectory.csv and coi.csv are vsm-reference's,
+# byte for byte
+same_as_reference() {
+  "$BIN/vsm-reference" "$1" --out "$2.ref" --quiet >/dev/null 2>&1 &&
+    cmp -s "$2/trajectory.csv" "$2.ref/trajectory.csv" && cmp -s "$2/coi.csv" "$2.ref/coi.csv"
+}
 contains() { grep -qF -- "$2" <<<"$1"; }
 finish() {
   echo "$PASSES passed, $FAILS failed"

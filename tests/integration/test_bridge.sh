@@ -12,10 +12,6 @@
 source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 D=$SRC/tests/data/scenarios
-same_as_reference() { # same_as_reference SCENARIO RUNDIR
-  "$BIN/vsm-reference" "$1" --out "$2.ref" --quiet >/dev/null 2>&1 &&
-    cmp -s "$2/trajectory.csv" "$2.ref/trajectory.csv" && cmp -s "$2/coi.csv" "$2.ref/coi.csv"
-}
 bridged() { grep -q "^vsm-coordinator: bridged: the relay carries" "$1/logs/coordinator.log"; }
 
 # --- a ring: direct exchange, a relay that only bridges

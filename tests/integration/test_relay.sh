@@ -11,24 +11,8 @@ source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 D=$SRC/tests/data/scenarios
 
-# all-to-all N, PI, a balanced step at 0.1 s (make_network.sh's generator is for rings)
-a2a() { # a2a N T_END [EXCHANGE]
-  local n=$1 i p nodes=""
-  for ((i = 1; i <= n; i++)); do
-    p=0.5
-    ((i % 2)) || p=-0.5
-    ((n % 2 == 0 || i < n)) || p=0
-    nodes+="${nodes:+,}{\"id\":$i,\"M\":1.$((i % 5)),\"D\":1.$((i % 3)),\"P\":$p,\"Kp\":2,\"Ki\":1,\"tau\":1}"
-  done
-  printf '{"name":"a2a%s","dt":0.001,"t_end":%s,"output_interval":0.01,"controller":"pi_washout",%s"nodes":[%s],"coupling":{"all_to_all":2},"disturbances":[{"t":0.1,"node":1,"dP":0.5,"balanced":true}]}\n' \
-    "$n" "$2" "${3:+\"exchange\":\"$3\",}" "$nodes"
-}
 # with_exchange IN OUT VALUE: the scenario with "exchange" set
 with_exchange() { "$BIN/vsm-scenario" "$1" --set exchange="$3" --out "$2"; }
-same_as_reference() { # same_as_reference SCENARIO RUNDIR
-  "$BIN/vsm-reference" "$1" --out "$2.ref" --quiet >/dev/null 2>&1 &&
-    cmp -s "$2/trajectory.csv" "$2.ref/trajectory.csv" && cmp -s "$2/coi.csv" "$2.ref/coi.csv"
-}
 
 # --- auto: all-to-all 10 goes through the relay, bit-identical to the reference and to direct
 a2a 10 0.5 >"$TMP/a10.json"

@@ -11,27 +11,12 @@ source "$(dirname "$0")/lib.sh"
 RS=$SRC/launch_scripts/run_scenario.sh
 D=$SRC/tests/data/scenarios
 
-a2a() { # a2a N T_END: all-to-all N, PI, a balanced step at 0.1 s
-  local n=$1 i p nodes=""
-  for ((i = 1; i <= n; i++)); do
-    p=0.5
-    ((i % 2)) || p=-0.5
-    ((n % 2 == 0 || i < n)) || p=0
-    nodes+="${nodes:+,}{\"id\":$i,\"M\":1.$((i % 5)),\"D\":1.$((i % 3)),\"P\":$p,\"Kp\":2,\"Ki\":1,\"tau\":1}"
-  done
-  printf '{"name":"a2a%s","dt":0.001,"t_end":%s,"output_interval":0.01,"controller":"pi_washout","exchange":"relay","nodes":[%s],"coupling":{"all_to_all":2},"disturbances":[{"t":0.1,"node":1,"dP":0.5,"balanced":true}]}\n' \
-    "$n" "$2" "$nodes"
-}
-same_as_reference() { # same_as_reference SCENARIO RUNDIR
-  "$BIN/vsm-reference" "$1" --out "$2.ref" --quiet >/dev/null 2>&1 &&
-    cmp -s "$2/trajectory.csv" "$2.ref/trajectory.csv" && cmp -s "$2/coi.csv" "$2.ref/coi.csv"
-}
 gone() { [[ -n $1 ]] && ! alive "$1"; }
 half_pid() { sed -n 's/.*its second half (pid \([0-9]*\)).*/\1/p' "$1/logs/relay.log" | head -n 1; }
 SPLIT=(--bridge on --relay-split on)
 
 # --- one-round, all-to-all 12: six nodes each
-a2a 12 0.4 >"$TMP/a12.json"
+a2a 12 0.4 relay >"$TMP/a12.json"
 check "all-to-all 12, split: exits 0" "$RS" "$TMP/a12.json" --out "$TMP/a12" --quiet "${SPLIT[@]}"
 check "all-to-all 12, split: the relay says so" \
   grep -Eq "split: this relay discovers 6 nodes, its second half \(pid [0-9]+\) the other 6" "$TMP/a12/logs/relay.log"
@@ -69,7 +54,7 @@ check "delay_ring, split: two-round, relay" test "$(jget "$TMP/delay_ring/summar
 check "mixed4, split: four-round, relay" test "$(jget "$TMP/mixed4/summary.json" exchange)" = "four-round, relay"
 
 # --- losses mid-run: the relay (-9, -STOP), its second half (-9)
-a2a 12 60 >"$TMP/long.json"
+a2a 12 60 relay >"$TMP/long.json"
 for how in KILL STOP HALF; do
   out=$TMP/lost-$how
   "$RS" "$TMP/long.json" --out "$out" --quiet "${SPLIT[@]}" >"$out.log" 2>&1 &
