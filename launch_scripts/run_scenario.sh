@@ -78,7 +78,7 @@ Run SCENARIO as a distributed co-simulation: a coordinator plus one vsm-node per
   --relay-split auto|on|off  auto (default, or \$VSM_RELAY_SPLIT): a bridged run of
                        $SPLIT_MIN_NODES nodes or more whose exchange goes through the relay runs
                        the relay in two processes, each discovering half the nodes (at 118 nodes
-                       all-to-all one relay's proxies of every node came to 9.3-9.8 MB); on:
+                       all-to-all one relay's proxies of every node came to 9.2-9.8 MB); on:
                        every bridged run through a relay, off: none (docs/protocol.md, section 2)
   --secure DIR         DDS Security: each process runs with its own identity from DIR (made by
                        make_credentials.sh), CYCLONEDDS_URI=file://DIR/<name>/cyclonedds.xml

@@ -96,8 +96,8 @@ typedef struct {
   int net_reader, join_reader; /* made once our Config says we need them */
   vsm_bridge br;
   vsm_half *half;            /* our second half (vsm_relay_half.h), or NULL */
-  int half_wired, half_lost; /* (under mu) */
-  char half_why[300];
+  int half_wired;            /* it has its nodes (under mu); its loss: vsm_half_lost */
+  int split_refused;         /* our Config's run is not one the launcher's split fits */
   pthread_mutex_t bmu;       /* the bridge's handshake state: our main thread and the half's reader */
   pthread_mutex_t mu;
   pthread_cond_t cv;
@@ -189,14 +189,14 @@ static void split(relay_ctx *c) {
   if (!why && found == c->n)
     why = "$VSM_RELAY_HALF_IDS names every node of the run: the relay would serve none";
   if (why) {
-    c->rejected = 1;
+    c->rejected = c->split_refused = 1;
     snprintf(c->reason, sizeof c->reason, "%s", why);
     return;
   }
   vsm_bridge_split(&c->br, c->half);
   if (vsm_half_listen(c->half, on_half, c) != VSM_OK ||
       vsm_half_setup(c->half, c->run, c->kinds != 1u) != VSM_OK) {
-    c->rejected = 1;
+    c->rejected = c->split_refused = 1;
     snprintf(c->reason, sizeof c->reason, "cannot reach the relay's second half (pid %d)",
              (int)vsm_half_pid(c->half));
     return;
@@ -588,11 +588,6 @@ static void on_half(void *ctx, int t, const void *sample, int alive) {
       vsm_bridge_report(&c->br, sample);
     return;
   }
-  if (t == VSM_TOPIC_STATE && !alive) { /* the node is gone: upstream too */
-    pthread_mutex_lock(&c->bmu);
-    vsm_bridge_node_gone(&c->br, ((const vsm_State *)sample)->node);
-    pthread_mutex_unlock(&c->bmu);
-  }
   pthread_mutex_lock(&c->mu);
   if (t == VSM_TOPIC_STATE)
     on_state(c, sample, alive, 0.0);
@@ -600,10 +595,6 @@ static void on_half(void *ctx, int t, const void *sample, int alive) {
     on_stage(c, sample, alive, 0.0);
   else if (t == -1)
     c->half_wired = 1;
-  else if (t == -2 && !c->half_lost) {
-    c->half_lost = 1;
-    snprintf(c->half_why, sizeof c->half_why, "%s", (const char *)sample);
-  }
   if (t == VSM_TOPIC_STATE || t == VSM_TOPIC_STAGE)
     flush(c);
   /* the main thread only for what it does (as on_data), not for every sample */
@@ -702,7 +693,8 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
     if (rc >= 0 && c->joined)
       rc = take(c, VSM_TOPIC_TICK);
     const int done = what == 0 ? c->have_cfg && (c->rejected || !c->compute || c->have_net) : wired(c);
-    const int aborted = c->aborted, lost = c->coord_lost, half_lost = c->half_lost;
+    const int aborted = c->aborted, lost = c->coord_lost;
+    const char *half_lost = vsm_half_lost(c->half);
     char bmsg[sizeof c->br.fail_msg];
     const int bfail = c->bridge ? vsm_bridge_failed(&c->br, bmsg, sizeof bmsg) : 0;
     pthread_mutex_unlock(&c->mu);
@@ -718,7 +710,7 @@ static int wait_handshake(relay_ctx *c, int what, double timeout) {
       return VSM_OK;
     if (half_lost) {
       VSM_ERROR("lost the relay's second half (pid %d) while waiting for %s: %s",
-                (int)vsm_half_pid(c->half), what ? "the run's nodes" : "a configuration", c->half_why);
+                (int)vsm_half_pid(c->half), what ? "the run's nodes" : "a configuration", half_lost);
       return VSM_ELOST;
     }
     if (aborted) {
@@ -829,11 +821,12 @@ static int relay_lockstep(relay_ctx *c) {
       seen = c->bundles;
       since = now;
     }
-    if (c->half_lost || vsm_half_lost(c->half)) {
+    const char *half_lost = vsm_half_lost(c->half);
+    if (half_lost) {
       /* as if we had been killed: our Join writer's end (the nodes' instances with ours) is
        * the coordinator's to see by our lease, so that it names us, not one of them */
       VSM_ERROR("lost the relay's second half (pid %d): %s; newest step bundled %lld",
-                (int)vsm_half_pid(c->half), c->half_lost ? c->half_why : "a send to it failed", c->newest);
+                (int)vsm_half_pid(c->half), half_lost, c->newest);
       _exit(1);
     }
     if (c->failed) {
@@ -963,13 +956,6 @@ int vsm_relay_run(const vsm_relay_opts *o) {
   const int nl = snprintf(name, sizeof name, "vsm-relay");
   if (o->run)
     snprintf(name + nl, sizeof name - (size_t)nl, " run %08x", (unsigned)o->run);
-  /* a split run (the launcher's layout): our second half, forked before DDS starts */
-  char herr[256];
-  if (vsm_half_start(&c.half, o->domain, o->start_timeout, herr, sizeof herr) < 0) {
-    VSM_ERROR("%s", herr);
-    status = 2;
-    goto out;
-  }
   /* a bridged run has us read and write the same topics: never our own samples */
   vsm_bus_ignore_local();
   /* the Bundle goes to every node: asking all of them for acknowledgements at half of 100 kB
@@ -977,8 +963,16 @@ int vsm_relay_run(const vsm_relay_opts *o) {
    * 2-7 % faster, 6 fewer datagrams a step; for every process it slowed the 64-ring) */
   vsm_bus_writer_limit(100);
   /* smaller receive buffers: a relay receives only small datagrams, and those of up to 64 kB
-   * still fit (bench/README.md: 0.2-0.3 MB less at 118 nodes all-to-all) */
+   * still fit (bench/README.md: 0.1-0.2 MB less at 118 nodes all-to-all) */
   vsm_bus_receive_buffers(66, 140);
+  /* a split run (the launcher's layout): our second half, forked before DDS starts, with the
+   * settings above */
+  char herr[256];
+  if (vsm_half_start(&c.half, o->domain, o->start_timeout, herr, sizeof herr) < 0) {
+    VSM_ERROR("%s", herr);
+    status = 2;
+    goto out;
+  }
   /* the Network and the nodes' Joins only once our Config says we need them (wait_handshake);
    * the Config and Network writers only if we bridge the run (their first write makes them) */
   if ((rc = vsm_bus_open(&c.bus, o->domain, name, VSM_BIT(VSM_TOPIC_CONFIG), VSM_BIT(VSM_TOPIC_JOIN))) !=
@@ -999,7 +993,8 @@ int vsm_relay_run(const vsm_relay_opts *o) {
   if (wait_handshake(&c, 0, o->start_timeout) != VSM_OK)
     goto out;
   if (c.rejected) {
-    VSM_ERROR("refused by the coordinator of run %08x: %s", (unsigned)c.run, c.reason);
+    VSM_ERROR(c.split_refused ? "cannot split the relay of run %08x: %s" : "refused by the coordinator of run %08x: %s",
+              (unsigned)c.run, c.reason);
     status = 2;
     goto out;
   }

@@ -212,17 +212,6 @@ void vsm_bridge_report(vsm_bridge *b, const vsm_Report *r) {
   pthread_mutex_unlock(&b->qmu);
 }
 
-void vsm_bridge_node_gone(vsm_bridge *b, uint32_t node) {
-  const long i = index_of(b, node);
-  if (i < 0 || !b->nonce[i] || b->done[i])
-    return;
-  vsm_Join j;
-  memset(&j, 0, sizeof j);
-  j.node = node;
-  j.nonce = b->nonce[i];
-  vsm_bridge_join(b, NULL, &j, 0);
-}
-
 void vsm_bridge_split(vsm_bridge *b, vsm_half *h) {
   b->half = h;
   b->n_near = b->n - vsm_half_count(h);

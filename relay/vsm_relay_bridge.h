@@ -75,10 +75,6 @@ void vsm_bridge_tick(vsm_bridge *b, struct ddsi_serdata *sd, const vsm_Tick *t);
 int vsm_bridge_reports(vsm_bridge *b);
 /* A Report of one of the second half's nodes, parsed (its reader thread, which may wait). */
 void vsm_bridge_report(vsm_bridge *b, const vsm_Report *r);
-/* The second half's node `node` is gone (its State's writer is): its Join instance ends
- * upstream too, unless it left or ended already (the Join's own end may not come: vsm_bus.c,
- * take_both_one). */
-void vsm_bridge_node_gone(vsm_bridge *b, uint32_t node);
 /* From now on the half `h` serves its nodes (after vsm_bridge_init). */
 void vsm_bridge_split(vsm_bridge *b, vsm_half *h);
 

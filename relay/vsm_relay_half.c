@@ -5,6 +5,7 @@
 #include <poll.h>
 #include <pthread.h>
 #include <signal.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -44,37 +45,31 @@ struct vsm_half {
   uint32_t *ids; /* ascending */
   size_t n;
   pthread_mutex_t wmu; /* one frame at a time */
-  int lost;
+  atomic_int lost;     /* why says why once it is 1 */
+  char why[300];
   pthread_t reader;
   int reading;
   vsm_half_fn fn;
   void *ctx;
-  long rss_kb;     /* from the half's goodbye */
-  int bye;
-  pthread_mutex_t mu; /* bye, rss_kb */
-  pthread_cond_t cv;
+  long rss_kb; /* from the half's goodbye (the reader's until vsm_half_end has joined it) */
 };
+
+/* (the first loss says why; any thread) */
+static void lose(vsm_half *h, const char *why) {
+  int no = 0;
+  if (atomic_compare_exchange_strong(&h->lost, &no, 2)) {
+    snprintf(h->why, sizeof h->why, "%s", why);
+    atomic_store(&h->lost, 1);
+  }
+}
 
 /* --- the socket -------------------------------------------------------------------------- */
 
-static int write_all(int fd, const void *p, size_t len) {
-  const unsigned char *b = p;
-  while (len) {
-    const ssize_t k = send(fd, b, len, MSG_NOSIGNAL);
-    if (k < 0 && errno == EINTR)
-      continue;
-    if (k <= 0)
-      return -1;
-    b += k;
-    len -= (size_t)k;
-  }
-  return 0;
-}
-
-static int read_all(int fd, void *p, size_t len) {
+/* All len bytes sent (writing) or read: 0, or -1 (closed, broken). */
+static int io_all(int fd, void *p, size_t len, int writing) {
   unsigned char *b = p;
   while (len) {
-    const ssize_t k = read(fd, b, len);
+    const ssize_t k = writing ? send(fd, b, len, MSG_NOSIGNAL) : read(fd, b, len);
     if (k < 0 && errno == EINTR)
       continue;
     if (k <= 0)
@@ -89,7 +84,7 @@ static int send_frame(int fd, pthread_mutex_t *mu, int type, int topic, int arg,
                       size_t len) {
   frame f = {(uint32_t)len, (uint8_t)type, (uint8_t)topic, (uint8_t)arg, 0};
   pthread_mutex_lock(mu);
-  const int rc = write_all(fd, &f, sizeof f) == 0 && (!len || write_all(fd, data, len) == 0) ? 0 : -1;
+  const int rc = io_all(fd, &f, sizeof f, 1) == 0 && (!len || io_all(fd, (void *)data, len, 1) == 0) ? 0 : -1;
   pthread_mutex_unlock(mu);
   return rc;
 }
@@ -97,12 +92,12 @@ static int send_frame(int fd, pthread_mutex_t *mu, int type, int topic, int arg,
 /* One frame into f and *data (malloc'd, NULL when empty): 0, or -1 (closed, broken). */
 static int read_frame(int fd, frame *f, unsigned char **data) {
   *data = NULL;
-  if (read_all(fd, f, sizeof *f) != 0 || f->len > MAX_FRAME)
+  if (io_all(fd, f, sizeof *f, 0) != 0 || f->len > MAX_FRAME)
     return -1;
   if (!f->len)
     return 0;
   *data = malloc(f->len);
-  if (!*data || read_all(fd, *data, f->len) != 0) {
+  if (!*data || io_all(fd, *data, f->len, 0) != 0) {
     free(*data);
     *data = NULL;
     return -1;
@@ -204,10 +199,6 @@ static void half_child(int fd, uint32_t domain, double start_timeout, const uint
   h.n = n;
   pthread_mutex_init(&h.wmu, NULL);
   VSM_INFO("pid %ld: the relay's second half, %zu nodes, domain %u", (long)getpid(), n, (unsigned)domain);
-  /* the relay's settings (vsm_relay.c): its Bundle to its nodes asks for acknowledgements at
-   * half of 100 kB, and its receive buffers are small */
-  vsm_bus_writer_limit(100);
-  vsm_bus_receive_buffers(66, 140);
   int rc;
   if ((rc = vsm_bus_open(&h.bus, domain, "vsm-relay second half", VSM_BIT(VSM_TOPIC_JOIN), 0)) != VSM_OK ||
       (rc = vsm_bus_defer_writer(h.bus, VSM_TOPIC_CONFIG)) != VSM_OK ||
@@ -382,10 +373,7 @@ int vsm_half_start(vsm_half **out, uint32_t domain, double start_timeout, char *
   setsockopt(sv[0], SOL_SOCKET, SO_RCVBUF, &buf, sizeof buf);
   h->fd = sv[0];
   h->pid = pid;
-  h->rss_kb = 0;
   pthread_mutex_init(&h->wmu, NULL);
-  pthread_mutex_init(&h->mu, NULL);
-  pthread_cond_init(&h->cv, NULL);
   *out = h;
   return 1;
 }
@@ -393,7 +381,7 @@ int vsm_half_start(vsm_half **out, uint32_t domain, double start_timeout, char *
 size_t vsm_half_count(const vsm_half *h) { return h ? h->n : 0; }
 int vsm_half_serves(const vsm_half *h, uint32_t node) { return h && vsm_ids_find(h->ids, h->n, node) >= 0; }
 pid_t vsm_half_pid(const vsm_half *h) { return h ? h->pid : 0; }
-int vsm_half_lost(const vsm_half *h) { return h && h->lost; }
+const char *vsm_half_lost(vsm_half *h) { return h && atomic_load(&h->lost) == 1 ? h->why : NULL; }
 
 int vsm_half_setup(vsm_half *h, uint32_t run, int stages) {
   const uint32_t v[2] = {run, stages ? 1u : 0u};
@@ -401,10 +389,10 @@ int vsm_half_setup(vsm_half *h, uint32_t run, int stages) {
 }
 
 int vsm_half_send(vsm_half *h, vsm_topic t, int op, const void *sample) {
-  if (h->lost)
+  if (atomic_load(&h->lost))
     return VSM_ELOST;
   if (send_sample(h->fd, &h->wmu, DOWN_SAMPLE, t, op, op == VSM_HALF_DROP ? NULL : sample) != 0) {
-    h->lost = 1;
+    lose(h, "a send to it failed");
     return VSM_ELOST;
   }
   return VSM_OK;
@@ -437,26 +425,18 @@ static void *reader(void *arg) {
       snprintf(why, sizeof why, "%.*s", (int)(f.len < 280 ? f.len : 280), data ? (const char *)data : "");
       free(data);
       break;
-    } else if (f.type == UP_BYE) {
+    } else if (f.type == UP_BYE) { /* its last word: the end's, not a loss */
       int64_t kb = 0;
       if (f.len == sizeof kb)
         memcpy(&kb, data, sizeof kb);
-      pthread_mutex_lock(&h->mu);
       h->rss_kb = (long)kb;
-      h->bye = 1;
-      pthread_cond_broadcast(&h->cv);
-      pthread_mutex_unlock(&h->mu);
       free(data);
       return NULL;
     }
     free(data);
   }
-  h->lost = 1;
-  pthread_mutex_lock(&h->mu);
-  const int bye = h->bye;
-  pthread_mutex_unlock(&h->mu);
-  if (!bye)
-    h->fn(h->ctx, -2, why, 0);
+  lose(h, why);
+  h->fn(h->ctx, -2, NULL, 0);
   return NULL;
 }
 
@@ -474,7 +454,7 @@ void vsm_half_end(vsm_half *h, double timeout, long *rss_kb) {
     *rss_kb = 0;
   if (!h)
     return;
-  if (!h->lost)
+  if (!atomic_load(&h->lost))
     send_frame(h->fd, &h->wmu, DOWN_END, 0, 0, NULL, 0);
   const double deadline = vsm_cli_now() + timeout;
   int status, reaped = 0;
@@ -502,7 +482,5 @@ void vsm_half_end(vsm_half *h, double timeout, long *rss_kb) {
     *rss_kb = h->rss_kb;
   free(h->ids);
   pthread_mutex_destroy(&h->wmu);
-  pthread_mutex_destroy(&h->mu);
-  pthread_cond_destroy(&h->cv);
   free(h);
 }

@@ -15,7 +15,8 @@
  * It writes what comes down on the same topics, and reads what goes up, so its nodes cannot
  * tell it from the relay; the relay computes and bridges as before, for all the nodes. A
  * sample crosses the socket as the bytes of its CDR (vsm_bus_pack): one codec, the IDL's.
- * The relay's loss ends the half (the socket closes; PR_SET_PDEATHSIG as well); the half's
+ * It has the relay's DDS settings (its writer limit and receive buffers: forked after they are
+ * set). The relay's loss ends the half (the socket closes; PR_SET_PDEATHSIG as well); the half's
  * loss fails the relay, which the coordinator then loses. */
 #ifndef VSM_RELAY_HALF_H
 #define VSM_RELAY_HALF_H
@@ -48,13 +49,14 @@ int vsm_half_setup(vsm_half *h, uint32_t run, int stages);
 enum { VSM_HALF_WRITE = 0, VSM_HALF_UNREGISTER = 1, VSM_HALF_DROP = 2 };
 int vsm_half_send(vsm_half *h, vsm_topic t, int op, const void *sample);
 
-/* 1 once the half is gone: a send to it failed, or its socket closed. */
-int vsm_half_lost(const vsm_half *h);
+/* Once the half is gone (a send to it failed, its socket closed, it said it failed): why, a line
+ * of text; NULL while it is there (and for h NULL). Any thread. */
+const char *vsm_half_lost(vsm_half *h);
 
 /* What comes up, in the half's reader thread: fn(ctx, t, sample, alive) for every sample (the
  * sample is freed after the call), fn(ctx, -1, NULL, 1) once the half is wired up (its nodes'
- * writers and readers matched), fn(ctx, -2, why, 0) when the half is lost or failed (why: a
- * line of text). */
+ * writers and readers matched), fn(ctx, -2, NULL, 0) when it is lost
+ * (vsm_half_lost says why). */
 typedef void (*vsm_half_fn)(void *ctx, int t, const void *sample, int alive);
 int vsm_half_listen(vsm_half *h, vsm_half_fn fn, void *ctx);
 

@@ -736,9 +736,10 @@ static int take_both_one(vsm_bus *bus, vsm_topic t, struct ddsi_serdata *sd,
   void *sample = dds_alloc(desc->m_size);
   int rc = VSM_OK;
   /* a sample without data (an instance's end) has only its key: the instance's. Once its last
-   * sample was taken and its writer unregistered it, the take of that end has freed the
-   * instance and its key with it: an end nobody can name, passed over (whoever needs to know
-   * of a node's end hears it on another topic too: vsm_bridge_node_gone) */
+   * sample was taken and its writer unregistered it (a node's Join after its goodbye), the
+   * take of that end has freed the instance and its key with it: an end nobody can name, and
+   * one that says nothing new, passed over (a writer lost without unregistering leaves the
+   * instance, and its key, to its end) */
   if (sample && !info->valid_data &&
       dds_instance_get_key(bus->reader[t], info->instance_handle, sample) < 0) {
     dds_sample_free(sample, desc, DDS_FREE_ALL);

@@ -174,6 +174,7 @@ struct ddsi_serdata *vsm_bus_raw_ref(struct ddsi_serdata *sd); /* one more refer
  * fn, sd valid only during the call (vsm_bus_try_write_raw and vsm_bus_write_raw take their own
  * reference). VSM_EINVAL if a sample cannot be read. */
 typedef void (*vsm_bus_raw_fn)(void *ctx, struct ddsi_serdata *sd, const void *sample, int alive);
+int vsm_bus_take_both(vsm_bus *bus, vsm_topic t, vsm_bus_raw_fn fn, void *ctx);
 
 /* A sample of topic t as bytes (XCDR1, this machine's byte order: for another process of this
  * host, the relay's second half, relay/vsm_relay_half.h) into *buf (malloc'd, *len bytes), and
@@ -182,7 +183,6 @@ typedef void (*vsm_bus_raw_fn)(void *ctx, struct ddsi_serdata *sd, const void *s
 int vsm_bus_pack(vsm_topic t, const void *sample, unsigned char **buf, size_t *len);
 void *vsm_bus_unpack(vsm_topic t, const unsigned char *buf, size_t len);
 void vsm_bus_sample_free(vsm_topic t, void *sample);
-int vsm_bus_take_both(vsm_bus *bus, vsm_topic t, vsm_bus_raw_fn fn, void *ctx);
 
 /* A reader of handshake topic t (CONFIG, NETWORK or JOIN) made now, not at vsm_bus_open: the
  * writers' transient-local histories still reach it. VSM_EINVAL for another topic or one that
